@@ -3,12 +3,12 @@
 import pytest
 
 from conftest import shared_file
-from gyrocompass.analysis.characterise import characterise_path
+from gyrocompass.analysis.characterize import characterize_path
 
 
 @pytest.fixture(scope="module")
 def adis():
-    return characterise_path(
+    return characterize_path(
         shared_file("adis16405_static_100hz.csv.gz"), column="gyro_x_deg_s", latitude_deg=61.449
     )
 
@@ -29,7 +29,7 @@ def test_adis16405_cannot_gyrocompass_at_tampere(adis):
 
 
 def test_mtig_contamination_is_flagged():
-    res = characterise_path(shared_file("mtig_static_100hz_contaminated.csv.gz"), taus="decade")
+    res = characterize_path(shared_file("mtig_static_100hz_contaminated.csv.gz"), taus="decade")
     assert res.outliers.flagged and res.outliers.count > 50
     assert any("contaminated" in w for w in res.warnings)
     assert res.recording.units == "rad/s"

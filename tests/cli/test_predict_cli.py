@@ -7,7 +7,7 @@ from gyrocompass.cli.main import main
 
 
 def test_predict_json_for_the_papers_setup(capsys):
-    assert main(["predict", "--sensor", "scc1300-d02", "--latitude", "61.449", "--protocol", "two-position",
+    assert main(["predict", "--sensor", "scc1300-d02", "--latitude", "61.449", "--protocol", "seek",
                  "--dwell", "5min", "--dead-time", "20s", "--duration", "8h", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     for key in ("times_s", "heading_two_sigma_deg", "cramer_rao_two_sigma_deg", "time_to_two_sigma_s", "optimal_dwell_s", "sources"):
@@ -19,7 +19,7 @@ def test_predict_json_for_the_papers_setup(capsys):
 
 def test_four_position_adds_earth_rate(capsys, tmp_path):
     png = tmp_path / "p.png"
-    assert main(["predict", "--latitude", "61.449", "--protocol", "four-position", "--duration", "16h", "--json",
+    assert main(["predict", "--latitude", "61.449", "--protocol", "earth-rate", "--duration", "16h", "--json",
                  "--plot", str(png)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["earth_rate_two_sigma_deg_s"]) == len(doc["times_s"])

@@ -224,12 +224,12 @@ def test_optimal_dwell_closed_form():
 
 def test_prediction_for_the_papers_setup():
     model = NoiseModel(load_sensor("scc1300-d02"))
-    p = predict_accuracy(model, latitude_deg=61.449, protocol="two-position", dwell_s=300, dead_time_s=20,
+    p = predict_accuracy(model, latitude_deg=61.449, protocol="seek", dwell_s=300, dead_time_s=20,
                          duration_s=8 * 3600)
     # the paper measured 4.03 deg 2-sigma after 8 h, including 2 h turning in from 90 deg off east
     assert 3.0 < p.heading_two_sigma_deg[-1] < 5.5
     assert p.cramer_rao_two_sigma_deg[-1] <= p.heading_two_sigma_deg[-1] * 1.02
-    e = predict_accuracy(model, latitude_deg=61.449, protocol="four-position", dwell_s=300, dead_time_s=20,
+    e = predict_accuracy(model, latitude_deg=61.449, protocol="earth-rate", dwell_s=300, dead_time_s=20,
                          duration_s=16 * 3600)
     # paper, fig. 5: 2-sigma 1.932e-4 deg/s after 16 h
     assert 0.3 < e.earth_rate_two_sigma_deg_s[-1] / 1.932e-4 < 3.0
@@ -239,7 +239,7 @@ def test_prediction_without_temperature_sensitivity_stays_near_the_bound():
     model = NoiseModel(load_sensor("adis16495"))  # no temperature coefficient in its preset
     assert model.spec.temp_coeff_deg_s_per_c == 0.0
     for dwell_s in (44.0, 300.0):
-        p = predict_accuracy(model, latitude_deg=61.449, protocol="two-position", dwell_s=dwell_s, dead_time_s=20,
+        p = predict_accuracy(model, latitude_deg=61.449, protocol="seek", dwell_s=dwell_s, dead_time_s=20,
                              duration_s=2 * 3600)
         assert p.cramer_rao_two_sigma_deg[-1] <= p.heading_two_sigma_deg[-1] < 1.2 * p.cramer_rao_two_sigma_deg[-1]
         assert p.steady_state_two_sigma_deg is not None
@@ -256,14 +256,17 @@ def test_prediction_without_temperature_sensitivity_stays_near_the_bound():
     ],
 )
 def test_degenerate_predictions(kwargs, match):
-    args = dict(latitude_deg=61.449, protocol="two-position", dwell_s=300.0, dead_time_s=20.0, duration_s=8 * 3600)
+    args = dict(latitude_deg=61.449, protocol="seek", dwell_s=300.0, dead_time_s=20.0, duration_s=8 * 3600)
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         predict_accuracy(NoiseModel(load_sensor("scc1300-d02")), **args)
 
 
 def test_seek_refit_removes_the_temperature_explained_bias_change():
-    from gyrocompass.experiments.protocols import seek_refit, seek_summary
+    from gyrocompass.core.estimation.batch import BatchGNEstimator
+    from gyrocompass.core.estimation.heading import HeadingReport
+    from gyrocompass.core.estimation.measurements import DifferencedRate
+    from gyrocompass.experiments.seek import seek_summary
 
     tun = _tuning(61.449, r_rate=(5e-5 * RAD_PER_DEG) ** 2)  # quiet, so the bias stands out
     a = tun.amplitude_rad_s
@@ -273,15 +276,27 @@ def test_seek_refit_removes_the_temperature_explained_bias_change():
     ang = math.radians(60.0) + np.radians(rng.normal(size=40) * 3.0)  # the seek holds the axis near east
     dT = np.full(ang.size, 0.2)  # a steady warm-up: every pair half 0.2 degC warmer
     z = a * np.cos(ang + psi0) + k_t * dT + rng.normal(size=ang.size) * math.sqrt(tun.r_rate_rad2_s2)
-    fit = seek_refit(ang, z, list(dT), tun, psi0)
-    assert abs(fit["heading_deg"] - 30.0) < fit["heading_two_sigma_deg"]
-    blind = seek_refit(ang, z, [None] * ang.size, tun, psi0)  # without the temperatures
-    assert abs(blind["heading_deg"] - 30.0) > 2.0  # k_T 0.2 degC / A: about 2.9 deg
-    ok = seek_summary(30.0, 1.0, {"heading_deg": 30.5, "heading_two_sigma_deg": 2.0}, "paper-ekf")
-    assert "warning" not in ok and ok["heading_deg"] == 30.0
-    off = seek_summary(30.0, 1.0, {"heading_deg": 28.0, "heading_two_sigma_deg": 2.0}, "batch-gn")
-    assert "warning" not in off and off["heading_deg"] == 28.0 and off["ekf_heading_deg"] == 30.0
-    assert "warning" in seek_summary(30.0, 1.0, {"heading_deg": 28.0, "heading_two_sigma_deg": 2.0}, "paper-ekf")
+
+    def refit(temps):
+        est = BatchGNEstimator(tun)
+        est.start(psi0, 1.0, 0.0)
+        for th, zi, t in zip(ang, z, temps):
+            est.update(DifferencedRate(0.0, float(th), float(zi), t, 1, 1, 1))
+        r = est.estimate()
+        return math.degrees(r.heading_rad), 2 * math.degrees(math.sqrt(r.var_rad2))
+
+    h, two_sigma = refit(list(dT))
+    assert abs(h - 30.0) < two_sigma
+    blind, _ = refit([math.nan] * ang.size)  # without the temperatures
+    assert abs(blind - 30.0) > 2.0  # k_T 0.2 degC / A: about 2.9 deg
+    deg = math.radians
+    ekf = HeadingReport(deg(30.0), deg(1.0) ** 2)
+    close, far = HeadingReport(deg(30.5), deg(1.0) ** 2), HeadingReport(deg(28.0), deg(1.0) ** 2)
+    ok = seek_summary(("paper-ekf", ekf), ekf, close, [], 1)
+    assert ok["warning"] is None and ok["heading_deg"] == pytest.approx(30.0)
+    off = seek_summary(("batch-gn", far), ekf, far, [], 1)
+    assert off["warning"] is None and off["heading_deg"] == pytest.approx(28.0) and off["ekf_heading_deg"] == pytest.approx(30.0)
+    assert seek_summary(("paper-ekf", ekf), ekf, far, [], 1)["warning"] is not None
 
 
 def test_nis_test_passes_a_consistent_filter_and_flags_an_inconsistent_one():

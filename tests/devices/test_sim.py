@@ -77,7 +77,7 @@ def test_quantisation_keeps_earth_rate_means_unbiased():
 def test_reversal_changes_the_rate_by_twice_the_projection():
     psi0 = 30.0
     lat = 61.449
-    rig = make_sim_rig(QUIET, Truth(lat, psi0), seed=2, stage=StageSpec(position_error_sd_deg=0.0, settle_amplitude_deg=0.0))
+    rig = make_sim_rig(QUIET, Truth(lat, psi0), seed=2, stage=StageSpec(stage_position_sd_deg=0.0, settle_amplitude_deg=0.0))
     plus = _record(rig, 10.0).rate_deg_s.mean()
     rig.stage.move_to(180.0)
     rig.stage.wait_until_stopped(60.0)
@@ -124,7 +124,7 @@ def test_high_and_low_rate_give_the_same_allan_deviation_beyond_one_second():
 
 
 def test_stage_steps_errors_backlash_and_timeout():
-    spec = StageSpec(position_error_sd_deg=0.0, backlash_deg=0.05, settle_amplitude_deg=0.0)
+    spec = StageSpec(stage_position_sd_deg=0.0, backlash_deg=0.05, settle_amplitude_deg=0.0)
     rig = make_sim_rig(QUIET, Truth(45.0, 0.0), seed=1, stage=spec)
     st = rig.stage
     st.move_to(10.004)
@@ -138,7 +138,7 @@ def test_stage_steps_errors_backlash_and_timeout():
     with pytest.raises(DeviceError, match="still moving"):
         st.wait_until_stopped(1.0)
     assert not st.is_moving()
-    noisy = make_sim_rig(QUIET, Truth(45.0, 0.0), seed=3, stage=StageSpec(position_error_sd_deg=0.01)).stage
+    noisy = make_sim_rig(QUIET, Truth(45.0, 0.0), seed=3, stage=StageSpec(stage_position_sd_deg=0.01)).stage
     errs = []
     for k in range(1, 41):
         noisy.move_to(90.0 * k)
@@ -149,7 +149,7 @@ def test_stage_steps_errors_backlash_and_timeout():
 
 
 def test_homing_returns_to_the_true_zero():
-    rig = make_sim_rig(QUIET, Truth(45.0, 0.0), seed=3, stage=StageSpec(position_error_sd_deg=0.02, backlash_deg=0.03))
+    rig = make_sim_rig(QUIET, Truth(45.0, 0.0), seed=3, stage=StageSpec(stage_position_sd_deg=0.02, backlash_deg=0.03))
     for a in (37.0, 200.0, 90.0):
         rig.stage.move_to(a)
         rig.stage.wait_until_stopped(60)

@@ -105,7 +105,7 @@ def test_existing_session_is_not_overwritten(tmp_path, capsys):
 def test_rig_file(tmp_path, capsys):
     rig = tmp_path / "rig.toml"
     rig.write_text('[rig]\nkind = "sim"\nseed = 9\nsensor = "hg1700"\nlatitude_deg = 45.0\n'
-                   '[truth]\nheading_of_zero_deg = 10.0\n[stage]\nposition_error_sd_deg = 0.001\n')
+                   '[truth]\nheading_of_zero_deg = 10.0\n[stage]\nstage_position_sd_deg = 0.001\n')
     doc = _run(capsys, "seek", "--rig", str(rig), "--rate", "20", "--duration", "1h", "--dwell", "2min",
                "--session", str(tmp_path / "r"))
     assert doc["true_heading_deg"] == 10.0

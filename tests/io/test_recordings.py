@@ -5,7 +5,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 from gyrocompass.io.recordings import open_recording
 
 

@@ -3,7 +3,7 @@ import pytest
 
 from conftest import shared_file
 from gyrocompass.core.gyro_model import analytic_adev
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 from gyrocompass.io.sensor_files import load_sensor, preset_names
 
 
@@ -52,9 +52,9 @@ def test_unknown_sensor():
 
 
 def test_adis16405_preset_lies_inside_the_real_recordings_intervals():
-    from gyrocompass.analysis.characterise import characterise_path
+    from gyrocompass.analysis.characterize import characterize_path
 
-    res = characterise_path(shared_file("adis16405_static_100hz.csv.gz"), column="gyro_x_deg_s")
+    res = characterize_path(shared_file("adis16405_static_100hz.csv.gz"), column="gyro_x_deg_s")
     d = res.allan["oadev"]
     keep = res.allan.taus_s >= 0.5  # below, the sensor's own decimation filter shapes the curve
     model = analytic_adev(load_sensor("adis16405"), res.allan.taus_s[keep])

@@ -28,7 +28,7 @@ def _cli(*args, timeout=300):
 def _segments(session: Path):
     man = [json.loads(l) for l in (session / "manifest.jsonl").read_text().splitlines()]
     steps = [r for r in man if r["type"] == "step"]
-    tables = [pq.read_table(session / "segments" / r["segment"]) for r in steps]
+    tables = [pq.read_table(session / "segments" / r["segment"]["name"]) for r in steps]
     return (np.concatenate([t["time_s"].to_numpy() for t in tables]),
             np.concatenate([t["rate_deg_s"].to_numpy() for t in tables]))
 

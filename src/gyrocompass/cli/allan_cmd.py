@@ -8,7 +8,7 @@ import math
 import click
 
 from gyrocompass.core.allan.deviations import DEFAULT_CONFIDENCE, KINDS
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 
 
 def _parse_taus(text: str):
@@ -93,7 +93,7 @@ def _print_table(res) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per input (a list when several).")
 def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, plot_path, as_json):
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
-    from gyrocompass.analysis.characterise import characterise_recording
+    from gyrocompass.analysis.characterize import characterize_recording
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.io.recordings import open_recording
 
@@ -112,7 +112,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             rec.source = PhaseToRateSource(rec.source, rec.rate_hz)
         with progress_bar(3 * rec.n_samples, f"allan {path.split('/')[-1]}") as tick:
             results.append(
-                characterise_recording(
+                characterize_recording(
                     rec, kinds=kinds, taus=tau_spec, latitude_deg=latitude_deg, confidence=confidence, progress=tick
                 )
             )

@@ -1,7 +1,7 @@
 """Entry point of the ``gyrocompass`` command.
 
 Every error a user can cause ends as one line on stderr and exit code 2; an interrupted command
-exits 130.  ``GYROCOMPASS_DEBUG=1`` shows the traceback of an unexpected failure.
+exits 130 (Ctrl-C) or 128 + the signal's number (SIGTERM, SIGHUP, SIGQUIT).  ``GYROCOMPASS_DEBUG=1`` shows the traceback of an unexpected failure.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import sys
 import click
 
 from gyrocompass import __version__
-from gyrocompass.errors import GyrocompassError
+from gyrocompass.core.errors import GyrocompassError
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -62,7 +62,11 @@ def main(argv: list[str] | None = None) -> int:
     except click.exceptions.Abort:
         click.echo("gyrocompass: aborted", err=True)
         return 130
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", None)
+        if signum is not None:  # SIGTERM, SIGHUP, SIGQUIT: the run stopped the stage and recorded it
+            click.echo(f"gyrocompass: stopped by signal {signum}", err=True)
+            return 128 + int(signum)
         click.echo("gyrocompass: interrupted", err=True)
         return 130
     except GyrocompassError as exc:

@@ -7,8 +7,8 @@ import math
 
 import click
 
-from gyrocompass.params import check_latitude, parse_duration_s
-from gyrocompass.errors import InputError
+from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.core.errors import InputError
 
 
 @click.command()
@@ -16,16 +16,17 @@ from gyrocompass.errors import InputError
 @click.option("--allan", "allan_json", default=None, type=click.Path(dir_okay=False),
               help="JSON written by 'gyrocompass allan --json': use that gyro's measured noise.")
 @click.option("--latitude", "latitude_deg", type=float, required=True, help="Latitude, deg.")
-@click.option("--protocol", type=click.Choice(["two-position", "four-position", "sweep"]), default="two-position",
-              show_default=True)
+@click.option("--protocol", type=click.Choice(["seek", "earth-rate", "sweep"]), default="seek", show_default=True,
+              help="The experiment, as 'gyrocompass run' names it: seek (two positions, once at east), "
+                   "earth-rate (N, E, S, W) or sweep.")
 @click.option("--dwell", default="5min", show_default=True, help="Dwell per position (90s, 5min, ...).")
 @click.option("--dead-time", "dead_time", default="20s", show_default=True, help="Slew plus settling per move.")
 @click.option("--duration", default="8h", show_default=True, help="Time budget.")
-@click.option("--stage-sd", "stage_sd_deg", type=float, default=0.005, show_default=True,
+@click.option("--stage-position-sd", "stage_position_sd_deg", type=float, default=0.005, show_default=True,
               help="Random positioning error of the stage per move, deg.")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the curves (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the prediction as one JSON object.")
-def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, duration, stage_sd_deg, plot_path, as_json):
+def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, duration, stage_position_sd_deg, plot_path, as_json):
     """Predict the heading 2-sigma over time, the time to 5, 2 and 1 deg and the optimal dwell."""
     from gyrocompass.core.estimation.noise_model import NoiseModel
     from gyrocompass.core.estimation.prediction import predict_accuracy
@@ -36,13 +37,13 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     dwell_s = parse_duration_s(dwell, "--dwell")
     dead_s = parse_duration_s(dead_time, "--dead-time", allow_zero=True)
     duration_s = parse_duration_s(duration)
-    if not (math.isfinite(stage_sd_deg) and stage_sd_deg >= 0):
-        raise InputError(f"--stage-sd {stage_sd_deg} deg must be >= 0")
+    if not (math.isfinite(stage_position_sd_deg) and stage_position_sd_deg >= 0):
+        raise InputError(f"--stage-position-sd {stage_position_sd_deg} deg must be >= 0")
     base = load_sensor(sensor)
     model = noise_model_from_allan_json(allan_json, base) if allan_json else NoiseModel(base)
     try:
         pred = predict_accuracy(model, latitude_deg=latitude_deg, protocol=protocol, dwell_s=dwell_s,
-                                dead_time_s=dead_s, duration_s=duration_s, stage_position_sd_deg=stage_sd_deg)
+                                dead_time_s=dead_s, duration_s=duration_s, stage_position_sd_deg=stage_position_sd_deg)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     doc = pred.as_dict()

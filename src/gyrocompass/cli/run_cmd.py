@@ -3,111 +3,177 @@
 from __future__ import annotations
 
 import json
+import sys
+from typing import Any
 
 import click
 
-from gyrocompass.params import parse_duration_s
-from gyrocompass.sessions.configs import build_configs
+from gyrocompass.cli.params import parse_duration_s
+from gyrocompass.sessions.documents import Document, StepDone
 
 
-class _Bar:
-    def __init__(self, total_s: float, desc: str, enabled: bool = True) -> None:
+class EstimatorName(click.ParamType):
+    """A registered estimator's name, looked up when the command runs (so a registered plugin counts)."""
+
+    name = "estimator"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> str:
+        """The name, if registered."""
+        from gyrocompass.core.estimation.registry import ESTIMATORS
+
+        if value not in ESTIMATORS:
+            self.fail(f"{value!r} is not one of {', '.join(ESTIMATORS)}", param, ctx)
+        return str(value)
+
+    def get_metavar(self, param: Any, ctx: Any = None) -> str:
+        """What the help shows."""
+        from gyrocompass.core.estimation.registry import ESTIMATORS
+
+        return "[" + "|".join(ESTIMATORS) + "]"
+
+
+class ProgressSink:
+    """A progress bar over simulated (or real) seconds: a lossy sink, shown only on a terminal."""
+
+    critical = False
+    wants_checkpoints = False
+
+    def __init__(self, total_s: float, desc: str) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=round(total_s), desc=desc, unit="s", unit_scale=True, delay=1.0, leave=False,
-                        dynamic_ncols=True, disable=not enabled,
-                        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} sim-s [{elapsed}<{remaining}] {postfix}")
+        self.bar = tqdm(total=max(1, round(total_s)), desc=desc, unit="s", unit_scale=True, delay=1.0, leave=False,
+                        dynamic_ncols=True, disable=not sys.stderr.isatty(),
+                        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} s [{elapsed}<{remaining}] {postfix}")
         self.done = 0
 
-    def __call__(self, elapsed_s: float, total_s: float, status: str) -> None:
-        target = min(round(elapsed_s), self.bar.total)
+    def __call__(self, doc: Document) -> None:
+        """Advance on every step."""
+        if not isinstance(doc, StepDone):
+            return
+        target = min(round(doc.elapsed_s), self.bar.total)
         if target > self.done:
             self.bar.update(target - self.done)
             self.done = target
-        if status:
-            self.bar.set_postfix_str(status, refresh=False)
+        if doc.status:
+            self.bar.set_postfix_str(doc.status, refresh=False)
 
     def close(self) -> None:
+        """Remove the bar."""
         self.bar.close()
 
 
-def _emit(outcome, as_json: bool) -> None:
-    res = outcome.result
+def _scored(outcome: Any) -> dict[str, Any]:
+    from gyrocompass.analysis.scoring import score
+    from gyrocompass.analysis.sessions import open_session
+
+    res = dict(outcome.result)
+    if outcome.session is not None and res:
+        data = open_session(outcome.session, verify_segments=False)
+        res = score(res, data.truth)
+        if data.name == "characterize" and outcome.status in ("completed", "already completed"):
+            from gyrocompass.analysis.replay import characterization_summary, characterize_session
+
+            res["allan"] = characterization_summary(characterize_session(data))
+    return res
+
+
+def _emit(outcome: Any, as_json: bool) -> None:
+    res = _scored(outcome)
     if res.get("warning"):
         click.echo(f"gyrocompass: warning: {res['warning']}", err=True)
     if as_json:
-        click.echo(json.dumps({"status": outcome.status, "session": str(outcome.store.dir), **res}, allow_nan=False))
+        click.echo(json.dumps({"status": outcome.status, "session": str(outcome.session), **res}, allow_nan=False))
         return
-    click.echo(f"session {outcome.store.dir}: {outcome.status}")
-    if "heading_deg" in res:
+    click.echo(f"session {outcome.session}: {outcome.status}")
+    if res.get("heading_deg") is not None:
         line = f"heading of the stage zero {res['heading_deg']:.2f} +- {res['heading_two_sigma_deg']:.2f} deg (2-sigma)"
         if "true_heading_deg" in res:
             line += f"; truth {res['true_heading_deg']:.2f} deg, error {res['error_deg']:+.2f} deg"
         click.echo(line)
-    if "earth_rate_deg_s" in res:
+    if res.get("earth_rate_deg_s") is not None:
         click.echo(f"Earth rate {res['earth_rate_deg_s']:.4g} +- {res['earth_rate_two_sigma_deg_s']:.2g} deg/s (2-sigma); "
                    f"theoretical {res['theoretical_earth_rate_deg_s']:.4g} deg/s")
-    if "allan" in res and res["allan"].get("verdict"):
+    if res.get("allan") and res["allan"].get("verdict"):
         click.echo(f"verdict: {res['allan']['verdict']['reason']}")
     for k in ("pairs", "dwells", "n_samples"):
         if k in res:
             click.echo(f"{k}: {res[k]}")
 
 
-def _with_characterisation(outcome):
-    if outcome.result.get("protocol") == "characterize" and outcome.status in ("completed", "already completed"):
-        from gyrocompass.analysis.session_analysis import characterise_session
-
-        outcome.result["allan"] = characterise_session(outcome.store.dir)
-    return outcome
-
-
 @click.command()
-@click.argument("protocol", type=click.Choice(["earth-rate", "sweep", "seek", "characterize"]))
+@click.argument("experiment", type=click.Choice(["earth-rate", "sweep", "seek", "characterize"]))
 @click.option("--rig", default="sim", show_default=True, help="'sim' or a rig TOML file ([rig], [truth], [stage], [environment]).")
-@click.option("--sensor", default=None, help="Sensor preset or TOML file (default scc1300-d02).")
-@click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude, deg (default 61.449).")
+@click.option("--sensor", default=None, help="Sensor preset or TOML file of the rig's gyro (default scc1300-d02).")
+@click.option("--filter-sensor", default=None,
+              help="Tune the estimators with this sensor's noise model instead of the rig's (a mis-known gyro).")
+@click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude, deg (default: the rig's, 61.449).")
 @click.option("--true-heading", "true_heading_deg", type=float, default=None, help="Simulation: true heading of the stage zero, deg.")
-@click.option("--initial-offset", "initial_offset_deg", type=float, default=90.0, show_default=True,
-              help="Seek on a simulated rig: the stage zero's true offset from east, deg (the paper's 90).")
+@click.option("--initial-offset", "initial_offset_deg", type=float, default=None,
+              help="Seek on a simulated rig: the stage zero's true offset from east, deg (default: the paper's 90).")
 @click.option("--known-heading", "known_heading_deg", type=float, default=None,
               help="Earth-rate and characterize: the known heading of the stage zero (default: the simulation's truth).")
-@click.option("--dwell", default="5min", show_default=True, help="Dwell per position.")
-@click.option("--settle", default="10s", show_default=True, help="Discarded after every move.")
+@click.option("--dwell", default=None, help="Dwell per position (default 5min).")
+@click.option("--settle", default=None, help="Discarded after every move (default 10s).")
 @click.option("--duration", default=None, help="Length (default: seek 8h, earth-rate 16h, sweep 8h, characterize 2h).")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's).")
-@click.option("--estimator", type=click.Choice(["paper-ekf", "batch-gn"]), default="paper-ekf", show_default=True,
-              help="Seek: paper-ekf reports the loop's EKF; batch-gn lets the EKF steer and re-fits all pairs at the end.")
-@click.option("--prior", type=click.Choice(["stated", "sweep"]), default="stated", show_default=True,
-              help="Seek: initial heading from a stated prior or from a 360 deg sweep.")
-@click.option("--prior-heading", "prior_heading_deg", type=float, default=90.0, show_default=True,
-              help="Stated prior: believed heading of the stage zero, deg.")
-@click.option("--prior-sd", "prior_sd_deg", type=float, default=45.0, show_default=True, help="Stated prior's 1-sigma, deg.")
+@click.option("--estimator", type=EstimatorName(), default=None,
+              help="Seek: the reported estimator (default paper-ekf; one that cannot steer lets the paper EKF steer).")
+@click.option("--prior", type=click.Choice(["stated", "sweep"]), default=None,
+              help="Seek: initial heading from a stated prior (default) or from a 360 deg sweep.")
+@click.option("--prior-heading", "prior_heading_deg", type=float, default=None,
+              help="Stated prior: believed heading of the stage zero, deg (default 90).")
+@click.option("--prior-sd", "prior_sd_deg", type=float, default=None, help="Stated prior's 1-sigma, deg (default 45).")
+@click.option("--stage-position-sd", "stage_position_sd_deg", type=float, default=None,
+              help="The stage's random positioning error per move, deg, for the filter (default: the rig's).")
 @click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None, help="Seek: stop at this 2-sigma, deg.")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Simulation seed (default 0).")
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
-@click.pass_context
-def run(ctx, protocol, rig, sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg, dwell,
-        settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, target_two_sigma_deg, seed,
-        session_dir, as_json):
-    """Run an experiment protocol on a rig, recording a crash-safe session."""
-    import sys
-
+def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
+        dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
+        target_two_sigma_deg, seed, session_dir, as_json):
+    """Run an experiment on a rig, recording a crash-safe session."""
+    from gyrocompass.cli.configs import check_finite_deg, durations, experiment_config, sim_rig_config
+    from gyrocompass.core.errors import InputError
+    from gyrocompass.devices.rigs import rig_truth
+    from gyrocompass.experiments.registry import experiment_class
+    from gyrocompass.io.sensor_files import load_sensor
     from gyrocompass.sessions.runner import run_session
 
-    config, rig_config = build_configs(
-        protocol, rig=rig, sensor=sensor, latitude_deg=latitude_deg, true_heading_deg=true_heading_deg,
-        initial_offset_deg=initial_offset_deg, dwell=dwell, settle=settle, duration=duration, rate_hz=rate_hz,
-        seed=seed, prior=prior, prior_heading_deg=prior_heading_deg, prior_sd_deg=prior_sd_deg,
-        target_two_sigma_deg=target_two_sigma_deg, known_heading_deg=known_heading_deg, estimator=estimator,
-    )
-    bar = _Bar(config["duration_s"], protocol)
+    for value, flag in ((true_heading_deg, "--true-heading"), (initial_offset_deg, "--initial-offset"),
+                        (prior_heading_deg, "--prior-heading"), (known_heading_deg, "--known-heading"),
+                        (prior_sd_deg, "--prior-sd"), (stage_position_sd_deg, "--stage-position-sd")):
+        check_finite_deg(value, flag)
+    if true_heading_deg is not None and initial_offset_deg is not None:
+        raise InputError("--true-heading and --initial-offset both set the true heading; give one")
+    if initial_offset_deg is not None and experiment != "seek":
+        raise InputError(f"--initial-offset does not apply to {experiment}; use --true-heading")
+    # the seek starts believing the stage zero points east; the truth is offset from that
+    offset = 90.0 if initial_offset_deg is None else initial_offset_deg
+    heading = true_heading_deg if initial_offset_deg is None else 90.0 - offset
+    rig_config = sim_rig_config(rig, sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=seed,
+                                heading_of_zero_deg=heading,
+                                default_heading_of_zero_deg=90.0 - offset if experiment == "seek" else 0.0)
+    times, shown = durations(dwell, settle, duration)
+    if times["duration_s"] is None:
+        times["duration_s"] = experiment_class(experiment).default_duration_s
+    values: dict[str, Any] = {**times, "latitude_deg": latitude_deg, "prior": prior, "prior_heading_deg": prior_heading_deg,
+                              "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
+                              "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg}
+    if filter_sensor is not None:
+        spec = load_sensor(filter_sensor)
+        values["sensor"] = spec.with_changes(sample_rate_hz=rig_config.sensor.sample_rate_hz,
+                                             bandwidth_hz=min(spec.bandwidth_hz, rig_config.sensor.sample_rate_hz / 2))
+    if experiment in ("earth-rate", "characterize") and known_heading_deg is None:
+        truth = rig_truth(rig_config)
+        values["known_heading_deg"] = truth.heading_of_zero_deg if truth is not None else None
+    config = experiment_config(experiment, rig_config, values, shown)
+    bar = ProgressSink(config.duration_s, experiment)
     try:
-        outcome = run_session(protocol, config, rig_config, session_dir, argv=sys.argv, progress=bar)
+        outcome = run_session(experiment_class(experiment)(config), rig_config, session_dir, argv=sys.argv, sinks=[bar])
     finally:
         bar.close()
-    _emit(_with_characterisation(outcome), as_json)
+    _emit(outcome, as_json)
     return 0
 
 
@@ -118,34 +184,37 @@ def run(ctx, protocol, rig, sensor, latitude_deg, true_heading_deg, initial_offs
 def resume(session_dir, set_aside, as_json):
     """Continue an interrupted session from its last completed step."""
     from gyrocompass.sessions.runner import resume_session
-    from gyrocompass.sessions.store import SessionStore
 
-    records = SessionStore(session_dir).scan_manifest().records
-    total = records[0]["config"]["duration_s"] if records and records[0].get("type") == "header" else 0
-    bar = _Bar(total, "resume")
+    bar = ProgressSink(0, "resume")
     try:
-        outcome = resume_session(session_dir, set_aside=set_aside, progress=bar)
+        outcome = resume_session(session_dir, set_aside=set_aside, sinks=[bar])
     finally:
         bar.close()
     for note in outcome.notes:
         click.echo(f"set aside: {note}", err=True)
-    _emit(_with_characterisation(outcome), as_json)
+    _emit(outcome, as_json)
     return 0
 
 
 @click.command()
 @click.argument("session_dir", type=click.Path(file_okay=False))
-@click.option("--estimator", type=click.Choice(["paper-ekf", "batch-gn", "sine-fit"]), default=None,
-              help="Re-estimate with this estimator (default: the protocol's own).")
+@click.option("--estimator", type=EstimatorName(), default=None,
+              help="Re-estimate with this estimator (default: the session's own).")
 @click.option("--settle", default=None, help="Discard this much more of every dwell's start (e.g. 30s).")
-@click.option("--sensor", default=None, help="Tune the filter with this sensor's noise model instead.")
+@click.option("--sensor", default=None, help="Tune the estimators with this sensor's noise model instead.")
+@click.option("--stored-means", is_flag=True,
+              help="Use the dwell means stored in the records instead of recomputing them from the samples (fast).")
 @click.option("--json", "as_json", is_flag=True)
-def replay(session_dir, estimator, settle, sensor, as_json):
+def replay(session_dir, estimator, settle, sensor, stored_means, as_json):
     """Re-run the estimation on a session's recorded samples, without hardware."""
     from gyrocompass.analysis.replay import replay_session
+    from gyrocompass.io.sensor_files import load_sensor
 
     extra = 0.0 if settle is None else parse_duration_s(settle, "--settle", allow_zero=True)
-    res = replay_session(session_dir, estimator=estimator, extra_settle_s=extra, sensor=sensor)
+    spec = None
+    if sensor is not None:
+        spec = load_sensor(sensor)
+    res = replay_session(session_dir, estimator=estimator, extra_settle_s=extra, sensor=spec, stored_means=stored_means)
     if res.get("warning"):
         click.echo(f"gyrocompass: warning: {res['warning']}", err=True)
     if as_json:
@@ -159,7 +228,7 @@ def replay(session_dir, estimator, settle, sensor, as_json):
 
 @click.command()
 @click.argument("session_dir", type=click.Path(file_okay=False))
-@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False), help="The HTML report.")
+@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False), help="The HTML report (.html).")
 def report(session_dir, out_path):
     """Write a self-contained HTML report (figures embedded) and a JSON summary beside it."""
     from gyrocompass.analysis.report import write_report

@@ -6,8 +6,8 @@ import json
 
 import click
 
-from gyrocompass.params import check_latitude, parse_duration_s
-from gyrocompass.errors import InputError
+from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.core.errors import InputError
 
 
 @click.command()

@@ -110,6 +110,8 @@ class GyroSpec:
     def __post_init__(self) -> None:
         owner = f"sensor {self.name!r}"
         check_fields(self, _GYRO_LIMITS, owner)
+        if self.filter_order not in (1.0, 2.0):
+            raise ValueError(f"{owner}: filter_order={self.filter_order:g} must be 1 or 2 (first-order sections)")
         object.__setattr__(self, "filter_order", int(self.filter_order))
         if self.sample_rate_hz < 2.0 * self.bandwidth_hz * 0.999:
             raise ValueError(
@@ -206,7 +208,12 @@ class EnvironmentSpec:
     def __post_init__(self) -> None:
         check_fields(self, _ENVIRONMENT_LIMITS, "environment")
 
+    def as_dict(self) -> dict:
+        """The fields as a plain dict."""
+        return asdict(self)
+
     def temperature_c(self, t_s):
+        """The environment's temperature at times ``t_s`` (s), degC."""
         t = np.asarray(t_s, dtype=float)
         return (
             self.ambient_c

@@ -1,43 +1,74 @@
 """The small interfaces every rig device satisfies, simulated or real.
 
-Experiments are written against these and never ask which kind of device they have.  Every wait
-takes a timeout; a device that fails raises :class:`DeviceError` (one line) after stopping what
-it moved.
+Experiments are written against these and never ask which kind of device they have.  Angles
+are in degrees and follow :mod:`gyrocompass.core.conventions` (a stage angle is clockwise seen
+from above); times are seconds on the rig's :class:`Clock`.  Every wait takes a timeout; a
+device that fails raises :class:`DeviceError` with one line, after stopping what it moved where
+it can.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from gyrocompass.errors import GyrocompassError
+from gyrocompass.core.errors import GyrocompassError
+from gyrocompass.core.samples import FLAG_SATURATED
 
 
 class DeviceError(GyrocompassError):
-    """A device did not answer, answered nonsense, or reported a fault."""
+    """A device did not answer, answered nonsense, or reported a fault (one-line message)."""
 
 
 @dataclass(frozen=True)
 class GyroBlock:
     """Time-stamped samples from a gyro, with its temperature channel at its own rate.
 
-    Times are on the rig clock, in seconds.
+    Attributes
+    ----------
+    time_s : ndarray, shape (n,)
+        Sample times on the rig clock, s, increasing.
+    rate_deg_s : ndarray, shape (n,)
+        Rate about the sensing axis, deg/s.
+    temp_time_s : ndarray, shape (m,)
+        Times of the temperature readings, s, increasing.
+    temperature_c : ndarray, shape (m,)
+        The readings, degC.
+    flags : ndarray of int16, shape (n,), optional
+        Per-sample flag bits (:mod:`gyrocompass.core.samples`); zeros when absent.
     """
 
     time_s: np.ndarray
     rate_deg_s: np.ndarray
     temp_time_s: np.ndarray
     temperature_c: np.ndarray
+    flags: np.ndarray | None = None
 
     @property
     def n(self) -> int:
+        """Number of rate samples."""
         return int(self.rate_deg_s.size)
 
+    def sample_flags(self) -> np.ndarray:
+        """The flags, zeros when the gyro gave none."""
+        return np.zeros(self.n, dtype=np.int16) if self.flags is None else self.flags.astype(np.int16)
+
     def temperature_at_samples(self, previous_c: float) -> np.ndarray:
-        """The latest temperature reading at or before each rate sample (``previous_c`` before
-        this block's first reading, e.g. the last one of the block before)."""
+        """The latest temperature reading at or before each rate sample.
+
+        Parameters
+        ----------
+        previous_c : float
+            The reading that holds before this block's first one (e.g. the last reading of the
+            block before), degC; NaN if none.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            degC per rate sample.
+        """
         temps = np.full(self.n, float(previous_c))
         if self.temp_time_s.size:
             idx = np.searchsorted(self.temp_time_s, self.time_s, side="right") - 1
@@ -47,44 +78,179 @@ class GyroBlock:
 
     @staticmethod
     def empty() -> GyroBlock:
+        """A block without samples."""
         e = np.empty(0)
         return GyroBlock(e, e, e, e)
 
 
+def saturation_flags(rate_deg_s: np.ndarray, range_deg_s: float) -> np.ndarray:
+    """:data:`~gyrocompass.core.samples.FLAG_SATURATED` where a sample sits at the range limit."""
+    return np.where(np.abs(rate_deg_s) >= range_deg_s, FLAG_SATURATED, 0).astype(np.int16)
+
+
 @runtime_checkable
 class Clock(Protocol):
-    """The rig's time base: a simulated clock advances only when asked to."""
+    """The rig's time base.
 
-    def now_s(self) -> float: ...
+    A real rig's clock is the host's monotonic clock; a simulated clock advances only when asked
+    to, so 8 simulated hours take seconds.
+    """
 
-    def sleep(self, duration_s: float) -> None: ...
+    def now_s(self) -> float:
+        """Seconds since the clock's origin (monotonic, never goes back)."""
+        ...
+
+    def sleep(self, duration_s: float) -> None:
+        """Wait ``duration_s`` seconds (>= 0); the gyro keeps sampling meanwhile.
+
+        Raises
+        ------
+        ValueError
+            For a negative or non-finite duration.
+        """
+        ...
 
 
 @runtime_checkable
 class Gyro(Protocol):
-    """A gyro that streams samples; ``read`` returns those acquired since the last read."""
+    """A gyro that streams samples while the experiment does other things.
+
+    Attributes
+    ----------
+    sample_rate_hz : float
+        Nominal rate of the samples, Hz.
+    """
 
     sample_rate_hz: float
 
-    def read(self) -> GyroBlock: ...
+    def read(self) -> GyroBlock:
+        """All samples acquired since the last call, up to now; never blocks for long.
 
-    def describe(self) -> dict: ...
+        Samples come in time order, each exactly once; a gap in acquisition (an overrun, a lost
+        frame) shows as a gap in ``time_s`` and, where the device knows, in the flags.
+
+        Raises
+        ------
+        DeviceError
+            If the device stopped answering or the stream is broken beyond repair.
+        """
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """What the device is (kind, identity, settings), for the session header."""
+        ...
+
+    def close(self) -> None:
+        """Release the device (port, thread); idempotent."""
+        ...
 
 
 @runtime_checkable
 class Stage(Protocol):
     """A one-axis rotary stage; angles in degrees, clockwise seen from above."""
 
-    def move_to(self, angle_deg: float) -> None: ...
+    def move_to(self, angle_deg: float) -> None:
+        """Start a move to the absolute angle ``angle_deg``; returns without waiting.
 
-    def wait_until_stopped(self, timeout_s: float) -> None: ...
+        The angle is not wrapped: 370 deg is a full turn past 10 deg, so a sequence of moves can
+        keep turning one way.  The stage quantises it to its step.
 
-    def is_moving(self) -> bool: ...
+        Raises
+        ------
+        DeviceError
+            For an angle out of the stage's range, a move while another runs, or no answer.
+        """
+        ...
 
-    def angle_deg(self) -> float: ...
+    def wait_until_stopped(self, timeout_s: float) -> None:
+        """Block until the stage is at rest.
 
-    def home(self, timeout_s: float) -> None: ...
+        Raises
+        ------
+        DeviceError
+            If it still moves after ``timeout_s`` seconds (the stage is then stopped) or stops
+            answering.
+        """
+        ...
 
-    def stop(self) -> None: ...
+    def is_moving(self) -> bool:
+        """Whether a move is under way (a real stage is asked; no blocking beyond its timeout)."""
+        ...
 
-    def describe(self) -> dict: ...
+    def angle_deg(self) -> float:
+        """The angle the controller reports, deg (the read-back; a stepper reports its count)."""
+        ...
+
+    def home(self, timeout_s: float) -> None:
+        """Find the home reference and make it angle 0; blocks up to ``timeout_s``.
+
+        After it, :meth:`angle_deg` reads 0 and the accumulated positioning errors are gone.
+
+        Raises
+        ------
+        DeviceError
+            If homing does not finish in time (the stage is then stopped).
+        """
+        ...
+
+    def stop(self) -> None:
+        """Stop any motion now, where the stage is; safe to call at any time, never raises."""
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """What the device is (kind, identity, settings), for the session header."""
+        ...
+
+    def close(self) -> None:
+        """Release the device (its port); idempotent."""
+        ...
+
+
+@runtime_checkable
+class Rig(Protocol):
+    """Everything an experiment touches: a clock, a gyro and a stage.
+
+    A rig's state is explicit: :meth:`state_dict` gives plain JSON values that
+    :meth:`load_state_dict` continues from, so a session checkpoints without pickling code.
+    A simulated rig saves everything (its random generators included) and continues exactly; a
+    real rig has nothing to save but must find its stage again: :meth:`reacquire`.
+    """
+
+    clock: Clock
+    gyro: Gyro
+    stage: Stage
+
+    def describe(self) -> dict[str, Any]:
+        """The rig and its devices, for the session header."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]:
+        """The rig's state after a step, as plain JSON values (empty for real hardware)."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`.
+
+        Raises
+        ------
+        ValueError
+            If the state is malformed or belongs to another kind of rig.
+        """
+        ...
+
+    def reacquire(self, last_angle_deg: float, *, timeout_s: float) -> None:
+        """Before a resumed session goes on: make the stage's angle mean what it meant.
+
+        A real rig homes and moves back to ``last_angle_deg``, checking the read-back; a simulated
+        rig restored from its state has nothing to do.
+
+        Raises
+        ------
+        DeviceError
+            If the stage cannot be found or does not read back the angle.
+        """
+        ...
+
+    def close(self) -> None:
+        """Close every device; idempotent."""
+        ...

@@ -1,3 +1,5 @@
-"""Experiment protocols over a rig (simulated or real): small state machines that a session
-runner steps and checkpoints (:mod:`.protocols`), built from the shared steps turn, settle and
-dwell (:mod:`.steps`), and the static recording (:mod:`.static`).  They never print."""
+"""Experiments over a rig (simulated or real), each written once: ``earth-rate`` (:mod:`.earth_rate`),
+``sweep`` (:mod:`.sweep`), ``seek`` (:mod:`.seek`) and ``characterize`` (:mod:`.characterize`),
+over a common base (:mod:`.base`) and the shared steps turn, settle and dwell (:mod:`.steps`);
+:mod:`.registry` names them; :mod:`.static` is the plain static recording of ``simulate``.
+They never print and never write files."""

@@ -1,110 +1,141 @@
-"""The steps every protocol is made of: turn, settle, dwell; and the recorder they report to.
+"""The steps every experiment is made of: turn, settle, dwell; and the recorder they report to.
 
 Each step reads the gyro for everything that happened during it, so a session keeps every
-sample: those taken while the stage moved, while it settled (discarded from the means) and while
-it dwelt.  Every move is recorded as commanded and as read back.
+reading: the samples taken while the stage moved, while it settled (kept, left out of the means)
+and while it dwelt, and every temperature reading.  Every move is recorded as commanded and as
+read back.  A dwell's mean comes from :func:`~gyrocompass.core.estimation.measurements.summarize_dwell`
+over the dwell's recorded rows, which a replay reads back to the same bits.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.estimation.measurements import Dwell
-from gyrocompass.devices.interfaces import GyroBlock
-from gyrocompass.sessions.store import PHASE_DWELL, PHASE_MOVING, PHASE_SETTLING
+from gyrocompass.core.estimation.measurements import Dwell, summarize_dwell
+from gyrocompass.core.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE, PHASE_DWELL, PHASE_MOVING, PHASE_SETTLING, STEP_COLUMNS
+from gyrocompass.devices.interfaces import GyroBlock, Rig
+
+#: Longest wait between two reads of the gyro while dwelling or settling, s.
+READ_BLOCK_S = 60.0
 
 
 @dataclass
 class StepRecorder:
-    """Everything one protocol step measured, ready to become a segment and a record."""
+    """Everything one experiment step measured, ready to become a segment and a record.
+
+    Rows are kept block by block in acquisition order: a block's rate samples, then the
+    temperature readings that came with it (:mod:`gyrocompass.core.samples`).
+    """
 
     last_temperature_c: float = math.nan
-    times: list = field(default_factory=list)
-    rates: list = field(default_factory=list)
-    temps: list = field(default_factory=list)
-    angles: list = field(default_factory=list)
-    phases: list = field(default_factory=list)
-    moves: list = field(default_factory=list)
-    dwells: list = field(default_factory=list)
-    temp_readings: int = 0
+    _parts: list[dict[str, np.ndarray]] = field(default_factory=list)
+    moves: list[dict[str, Any]] = field(default_factory=list)
+    dwells: list[dict[str, Any]] = field(default_factory=list)
 
-    def add_samples(self, block: GyroBlock, stage_angle_deg: float, phase: int) -> None:
-        if block.n == 0:
+    def add_block(self, block: GyroBlock, stage_angle_deg: float, phase: int) -> None:
+        """Record a block read while the stage was in ``phase`` at ``stage_angle_deg``."""
+        n, m = block.n, int(block.temp_time_s.size)
+        if n == 0 and m == 0:
             return
         temps = block.temperature_at_samples(self.last_temperature_c)
-        if block.temp_time_s.size:
+        if m:
             self.last_temperature_c = float(block.temperature_c[-1])
-            self.temp_readings += int(block.temp_time_s.size)
-        self.times.append(block.time_s)
-        self.rates.append(block.rate_deg_s)
-        self.temps.append(temps)
-        self.angles.append(np.full(block.n, float(stage_angle_deg)))
-        self.phases.append(np.full(block.n, phase, dtype=np.int8))
+        self._parts.append({
+            "time_s": np.concatenate((block.time_s, block.temp_time_s)),
+            "rate_deg_s": np.concatenate((block.rate_deg_s, np.full(m, math.nan))),
+            "temperature_c": np.concatenate((temps, block.temperature_c)),
+            "stage_angle_deg": np.full(n + m, float(stage_angle_deg)),
+            "phase": np.full(n + m, phase, dtype=np.int8),
+            "channel": np.concatenate((np.full(n, CHANNEL_RATE, np.int8), np.full(m, CHANNEL_TEMPERATURE, np.int8))),
+            "flags": np.concatenate((block.sample_flags(), np.zeros(m, np.int16))),
+        })
 
-    def columns(self) -> dict:
-        def cat(parts, dtype=float):
-            return np.concatenate(parts).astype(dtype) if parts else np.empty(0, dtype=dtype)
+    def columns(self) -> dict[str, np.ndarray]:
+        """The step's rows as columns (:data:`~gyrocompass.core.samples.STEP_COLUMNS`)."""
+        return {name: (np.concatenate([p[name] for p in self._parts]).astype(dtype) if self._parts
+                       else np.empty(0, dtype=dtype)) for name, dtype in STEP_COLUMNS}
 
-        return {
-            "time_s": cat(self.times),
-            "rate_deg_s": cat(self.rates),
-            "temperature_c": cat(self.temps),
-            "stage_angle_deg": cat(self.angles),
-            "phase": cat(self.phases, np.int8),
-        }
+    def n_parts(self) -> int:
+        """Blocks recorded so far (a mark for :meth:`dwell_since`)."""
+        return len(self._parts)
+
+    def dwell_since(self, mark: int, stage_angle_deg: float) -> Dwell:
+        """The dwell made of the blocks recorded after ``mark``."""
+        parts = self._parts[mark:]
+        return dwell_from_rows({k: np.concatenate([p[k] for p in parts]) if parts else np.empty(0)
+                                for k in ("time_s", "rate_deg_s", "temperature_c", "phase", "channel", "flags")},
+                               stage_angle_deg=stage_angle_deg)
 
 
-def turn_to(rig, rec: StepRecorder, angle_deg: float, *, timeout_s: float = 600.0) -> None:
+def dwell_from_rows(rows: dict[str, np.ndarray], *, stage_angle_deg: float, skip_s: float = 0.0) -> Dwell:
+    """The dwell summary of a step's rows (those in phase dwell), as live and as replayed.
+
+    Parameters
+    ----------
+    rows : dict of str to ndarray
+        Columns ``time_s``, ``rate_deg_s``, ``temperature_c``, ``phase``, ``channel``, ``flags``.
+    stage_angle_deg : float
+        The stage angle during the dwell.
+    skip_s : float
+        Leave out this much more of the dwell's start (a replay's extra settling), s.
+    """
+    dwelling = rows["phase"] == PHASE_DWELL
+    rate = dwelling & (rows["channel"] == CHANNEL_RATE)
+    temp = dwelling & (rows["channel"] == CHANNEL_TEMPERATURE)
+    if skip_s > 0 and np.any(rate):
+        t0 = float(rows["time_s"][rate][0]) + skip_s - 1e-9
+        rate &= rows["time_s"] >= t0
+        temp &= rows["time_s"] >= t0
+    return summarize_dwell(rows["time_s"][rate], rows["rate_deg_s"][rate], rows["flags"][rate],
+                           rows["time_s"][temp], rows["temperature_c"][temp], stage_angle_deg=stage_angle_deg)
+
+
+def turn_to(rig: Rig, rec: StepRecorder, angle_deg: float, *, timeout_s: float = 600.0) -> None:
     """Move the stage to ``angle_deg`` and wait; the samples taken meanwhile are recorded."""
     before = rig.stage.angle_deg()
     t0 = rig.clock.now_s()
     rig.stage.move_to(angle_deg)
     rig.stage.wait_until_stopped(timeout_s)
     after = rig.stage.angle_deg()
-    rec.add_samples(rig.gyro.read(), before, PHASE_MOVING)
-    rec.moves.append(
-        {"t_start_s": t0, "t_end_s": rig.clock.now_s(), "commanded_deg": float(angle_deg),
-         "read_back_before_deg": float(before), "read_back_after_deg": float(after)}
-    )
+    rec.add_block(rig.gyro.read(), before, PHASE_MOVING)
+    rec.moves.append({"t_start_s": t0, "t_end_s": rig.clock.now_s(), "commanded_deg": float(angle_deg),
+                      "read_back_before_deg": float(before), "read_back_after_deg": float(after)})
 
 
-def settle(rig, rec: StepRecorder, settle_s: float) -> None:
+def settle(rig: Rig, rec: StepRecorder, settle_s: float) -> None:
     """Let the stage settle; these samples are kept but left out of the means."""
     if settle_s > 0:
         rig.clock.sleep(settle_s)
-        rec.add_samples(rig.gyro.read(), rig.stage.angle_deg(), PHASE_SETTLING)
+        rec.add_block(rig.gyro.read(), rig.stage.angle_deg(), PHASE_SETTLING)
 
 
-def dwell(rig, rec: StepRecorder, dwell_s: float, *, block_s: float = 60.0) -> Dwell:
-    """Hold still for ``dwell_s`` and average the gyro and its thermometer."""
+def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_BLOCK_S) -> Dwell:
+    """Hold still for ``dwell_s`` and summarise the gyro and its thermometer over it.
+
+    Raises
+    ------
+    ValueError
+        For a dwell that is not > 0 s, or one that received no usable sample.
+    """
     if not (math.isfinite(dwell_s) and dwell_s > 0):
         raise ValueError(f"dwell_s={dwell_s} must be > 0 s")
     angle = rig.stage.angle_deg()
     t_end = rig.clock.now_s() + dwell_s
-    total = 0.0
-    n = 0
-    t_sum = 0.0
-    n_t = 0
-    t_first = math.nan
-    t_last = math.nan
+    mark = rec.n_parts()
     while rig.clock.now_s() < t_end - 1e-9:
         rig.clock.sleep(min(block_s, t_end - rig.clock.now_s()))
-        blk = rig.gyro.read()
-        rec.add_samples(blk, angle, PHASE_DWELL)
-        if blk.n:
-            if n == 0:
-                t_first = float(blk.time_s[0])
-            t_last = float(blk.time_s[-1])
-            total += float(np.sum(blk.rate_deg_s))
-            n += blk.n
-        if blk.temp_time_s.size:
-            t_sum += float(np.sum(blk.temperature_c))
-            n_t += int(blk.temp_time_s.size)
-    if n == 0:
-        raise ValueError(f"the dwell of {dwell_s:g} s at {angle:g} deg received no gyro samples")
-    d = Dwell(t_first, t_last, float(angle), total / n, (t_sum / n_t) if n_t else math.nan, n, n_t)
+        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL)
+    d = rec.dwell_since(mark, angle)
     rec.dwells.append(d.as_dict())
     return d
+
+
+def measure_at(rig: Rig, rec: StepRecorder, angle_deg: float, *, dwell_s: float, settle_s: float) -> Dwell:
+    """Turn to ``angle_deg``, settle, dwell: one position of any protocol."""
+    turn_to(rig, rec, angle_deg)
+    settle(rig, rec, settle_s)
+    return dwell(rig, rec, dwell_s)

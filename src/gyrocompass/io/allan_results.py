@@ -7,7 +7,7 @@ import json
 from gyrocompass.core.conventions import RATE_UNITS_TO_DEG_S
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.gyro_model import GyroSpec
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 
 
 def noise_model_from_allan_json(path: str, base: GyroSpec) -> NoiseModel:

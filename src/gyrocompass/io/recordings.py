@@ -25,7 +25,7 @@ import numpy as np
 
 from gyrocompass.core.conventions import RATE_UNIT_SUFFIXES, RATE_UNITS_TO_DEG_S
 from gyrocompass.core.sources import ArraySource, RateSource, SegmentedSource
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 
 TIME_COLUMNS = ("time_s", "time", "t", "timestamp_s")
 METADATA_KEY = b"gyrocompass"

@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from gyrocompass.core.gyro_model import GyroSpec
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 
 _FIELDS = {f.name: f for f in fields(GyroSpec)}
 

@@ -32,12 +32,12 @@ def _model_deg_s(taus: np.ndarray, fit: dict) -> np.ndarray:
 
 
 def plot_allan(results: Sequence, path: str, *, latitude_deg: float | None = None, title: str | None = None) -> None:
-    """Write a PNG of the Allan deviations of one or more characterisations.
+    """Write a PNG of the Allan deviations of one or more characterizations.
 
     Parameters
     ----------
-    results : sequence of Characterisation
-        From :func:`gyrocompass.analysis.characterise.characterise_recording`.
+    results : sequence of Characterization
+        From :func:`gyrocompass.analysis.characterize.characterize_recording`.
     path : str or binary file object
         Output file (any format matplotlib knows by the extension), or a file object for PNG.
     latitude_deg : float, optional

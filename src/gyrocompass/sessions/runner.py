@@ -1,39 +1,96 @@
-"""The runner: opens a session, runs a protocol step by step with a checkpoint after each, and
-always closes the session with an exit status.
+"""The runner: steps an experiment on a rig and hands what happens to its sinks, and always
+ends the run with an exit status.
 
-A session header records the protocol, its configuration, the rig's configuration (for a
-simulated rig: everything, seed included), the software versions and the command line.  After
-each step the runner writes the step's raw samples as a segment, saves a simulated rig's state,
-and appends the step record with the protocol's state; only then does the next step begin.  In
-``finally`` it stops the stage and appends an end record ("completed", "interrupted" or
-"failed") -- unless the process was killed outright, which is exactly what :func:`resume_session`
-is for.
+:func:`run_experiment` is the engine: the experiment says what to measure, the runner does the
+doing, emits the documents (:mod:`.documents`) to the sinks (:mod:`.sinks`) and in ``finally``
+stops the stage, emits the stop document and closes the rig.  SIGTERM, SIGHUP and SIGQUIT end a
+run as Ctrl-C does (stage stopped, ``interrupted`` recorded).  :func:`run_session` records a run
+into a new session directory; :func:`resume_session` checks an interrupted one completely,
+before writing anything, and continues it from its last step.  With a :class:`~.sinks.NullSink`
+instead of a session, a run touches no disk (Monte-Carlo campaigns).
 """
 
 from __future__ import annotations
 
-import pickle
+import os
 import platform
+import signal
 import sys
-from collections.abc import Callable
-from dataclasses import dataclass
+import threading
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 from gyrocompass import __version__
-from gyrocompass.experiments.protocols import Protocol, make_protocol
+from gyrocompass.devices.interfaces import Rig
+from gyrocompass.devices.rigs import RigConfig, build_rig, rig_config_from_dict
+from gyrocompass.experiments.base import Experiment
+from gyrocompass.experiments.registry import make_experiment
+from gyrocompass.sessions.documents import Document, Estimate, RunResume, RunStart, RunStop, StepDone
+from gyrocompass.sessions.sinks import Dispatcher, Sink
 from gyrocompass.sessions.store import SessionDamage, SessionError, SessionStore
 
-Progress = Callable[[float, float, str], None]
+#: How long a resumed real rig may take to home and return, s.
+REACQUIRE_TIMEOUT_S = 600.0
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop signal (SIGTERM, SIGHUP, SIGQUIT) ended the run; ``signum`` says which."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def stop_signals_as_interrupts() -> Iterator[None]:
+    """Within the block, a stop signal raises :class:`Interrupted` (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 @dataclass
-class SessionOutcome:
+class RunOutcome:
+    """How a run ended.
+
+    Attributes
+    ----------
+    status : str
+        ``completed``, ``interrupted``, ``failed`` or (a resume of a finished session)
+        ``already completed``.
+    result : dict
+        The experiment's result (its ``as_dict()``), empty unless completed.
+    steps : int
+        Steps recorded in all.
+    notes : list of str
+        What a resume set aside, and any failure of a lossy sink.
+    session : Path or None
+        The session directory, if the run was recorded.
+    """
+
     status: str
-    result: dict
-    store: SessionStore
-    notes: list
+    result: dict[str, Any]
+    steps: int
+    notes: list[str] = field(default_factory=list)
+    session: Path | None = None
 
 
-def _versions() -> dict:
+def software_versions() -> dict[str, str]:
+    """The versions a session header records."""
     import numpy
     import pyarrow
     import scipy
@@ -42,122 +99,253 @@ def _versions() -> dict:
             "scipy": scipy.__version__, "pyarrow": pyarrow.__version__, "platform": platform.platform()}
 
 
-def build_rig(rig_config: dict):
-    if rig_config.get("kind") == "sim":
-        from gyrocompass.devices.sim.rig import sim_rig_from_config
+def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[Sink], *,
+                   header: dict[str, Any] | None = None, state: Any = None, first_step: int = 0,
+                   resume_notes: tuple[str, ...] = ()) -> RunOutcome:
+    """Run ``experiment`` on ``rig`` to its end, emitting its documents to ``sinks``.
 
-        return sim_rig_from_config(rig_config)
-    raise SessionError(f"rig kind {rig_config.get('kind')!r} has no driver in this version; only 'sim' rigs run")
+    Parameters
+    ----------
+    experiment, rig
+        What to run, and on what.
+    sinks : iterable of Sink
+        Who receives the documents.
+    header : dict, optional
+        The start document's header (a new run); the clock at the start is added as ``t0_s``.
+    state : optional
+        The state to continue from (a resumed run; then ``first_step`` is its next step).
+    resume_notes : tuple of str
+        What the resume set aside (for the resume document).
 
-
-def score(result: dict, rig_config: dict) -> dict:
-    """Add the truth and the error to a heading result, when the rig is simulated (its header
-    then holds the truth); results of real rigs are left as they are."""
-    truth = rig_config.get("truth") if rig_config.get("kind") == "sim" else None
-    if truth is not None and "heading_deg" in result:
-        from gyrocompass.core.conventions import wrap_deg_180
-
-        result["true_heading_deg"] = truth["heading_of_zero_deg"]
-        result["error_deg"] = float(wrap_deg_180(result["heading_deg"] - truth["heading_of_zero_deg"]))
-    return result
-
-
-def _finish_result(protocol: Protocol, state: dict, rig_config: dict) -> dict:
-    result = score(protocol.result(state), rig_config)
-    result["protocol"] = protocol.name
-    result["elapsed_s"] = protocol.elapsed_s(state)
-    return result
-
-
-def _loop(protocol: Protocol, rig, store: SessionStore, state: dict, step_index: int, progress: Progress | None,
-          rig_config: dict) -> SessionOutcome:
-    simulated = rig_config.get("kind") == "sim"
-    status = "failed"
-    message = ""
-    result: dict = {}
+    Raises
+    ------
+    KeyboardInterrupt, Interrupted, Exception
+        Whatever stopped the run, after the stage was stopped and the stop document emitted.
+    """
+    out = Dispatcher(sinks)
+    if state is None:
+        state = experiment.initial_state(rig.clock.now_s())
+        out.emit(RunStart({**(header or {}), "t0_s": state.t0_s}))
+    else:
+        out.emit(RunResume(first_step, tuple(resume_notes)))
+    step = first_step
+    status, message = "failed", ""
+    result: dict[str, Any] = {}
     try:
-        while not protocol.done(state):
-            state, rec = protocol.step(rig, state)
-            seg = store.write_segment(step_index, rec.columns())
-            if simulated:
-                store.save_rig_state(step_index, pickle.dumps(rig, protocol=pickle.HIGHEST_PROTOCOL))
-            store.append({"type": "step", "step": step_index, **seg, "moves": rec.moves, "dwells": rec.dwells,
-                          "state": state})
-            step_index += 1
-            if progress is not None:
-                progress(protocol.elapsed_s(state), protocol.config["duration_s"], protocol.status(state))
-        result = _finish_result(protocol, state, rig_config)
-        status = "completed"
+        with stop_signals_as_interrupts():
+            while not experiment.done(state):
+                produced = experiment.step(rig, state)
+                checkpoint = ({"experiment": experiment.state_to_dict(state), "rig": rig.state_dict()}
+                              if out.wants_checkpoints else None)
+                elapsed = experiment.elapsed_s(state)
+                out.emit(StepDone(step, produced.samples, produced.moves, produced.dwells, produced.estimate, checkpoint,
+                                  elapsed, experiment.config.duration_s, experiment.status(state)))
+                if produced.estimate is not None:
+                    out.emit(Estimate(step, elapsed, produced.estimate))
+                step += 1
+            result = experiment.result(state).as_dict()
+            status = "completed"
+    except Interrupted as exc:
+        status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"
+        raise
     except KeyboardInterrupt:
-        status = "interrupted"
-        message = "interrupted by the user"
+        status, message = "interrupted", "interrupted by the user"
         raise
     except Exception as exc:
-        status = "failed"
-        message = f"{type(exc).__name__}: {exc}"
+        status, message = "failed", f"{type(exc).__name__}: {exc}"
         raise
     finally:
         try:
             rig.stage.stop()
+        except Exception:  # a stage that cannot be stopped must not hide why the run ended
+            pass
+        pending = sys.exc_info()[1]
+        try:
+            out.emit(RunStop(status, message, result, step, tuple(out.failures)))
+        except Exception:
+            if pending is None:
+                raise
         finally:
-            store.append({"type": "end", "status": status, "message": message, "result": result,
-                          "steps": step_index})
-            store.close()
-    return SessionOutcome(status, result, store, [])
+            rig.close()
+    return RunOutcome(status, result, step, list(out.failures))
 
 
-def run_session(protocol_name: str, config: dict, rig_config: dict, directory, *, argv=None,
-                progress: Progress | None = None) -> SessionOutcome:
-    """Create a session, run the protocol to its end, and return the outcome."""
-    protocol = make_protocol(protocol_name, config)
+class SessionWriter:
+    """The critical sink: writes a run's documents into a session directory (:mod:`.store`)."""
+
+    critical = True
+    wants_checkpoints = True
+
+    def __init__(self, directory: str | os.PathLike[str], store: SessionStore | None = None) -> None:
+        self.directory = Path(directory)
+        self.store = store
+
+    def __call__(self, doc: Document) -> None:
+        """Write down one document; a failure stops the run."""
+        if isinstance(doc, RunStart):
+            self.store = SessionStore.create(self.directory, doc.header)
+            return
+        store = self.store
+        if store is None:
+            raise SessionError("the session store received a document before the run's start")
+        if isinstance(doc, RunResume):
+            store.append({"type": "resume", "from_step": doc.from_step, "set_aside": list(doc.notes)})
+        elif isinstance(doc, StepDone):
+            assert doc.checkpoint is not None
+            seg = store.write_segment(doc.step, doc.samples)
+            ck = store.write_checkpoint(doc.step, doc.checkpoint)
+            store.append({"type": "step", "step": doc.step, "segment": seg, "checkpoint": ck, "moves": doc.moves,
+                          "dwells": doc.dwells, "estimate": doc.estimate, "elapsed_s": doc.elapsed_s})
+            # the one before stays too: a record torn later still finds its checkpoint
+            store.drop_checkpoints_before(doc.step - 1)
+        elif isinstance(doc, RunStop):
+            try:
+                store.append({"type": "end", "status": doc.status, "message": doc.message, "result": doc.result,
+                              "steps": doc.steps})
+            finally:
+                store.close()
+
+
+def _header(experiment: Experiment[Any, Any], rig_config: RigConfig, rig: Rig, argv: list[str] | None) -> dict[str, Any]:
+    return {"experiment": experiment.name, "config": experiment.config.as_dict(), "rig": rig_config.as_dict(),
+            "versions": software_versions(), "argv": list(argv or []), "rig_description": rig.describe()}
+
+
+def check_new_session(directory: str | os.PathLike[str]) -> None:
+    """Refuse, before anything runs, a session directory that exists and holds anything."""
+    d = Path(directory)
+    if d.is_symlink() or (d.exists() and (not d.is_dir() or any(d.iterdir()))):
+        raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
+
+
+def run_session(experiment: Experiment[Any, Any], rig_config: RigConfig, directory: str | os.PathLike[str], *,
+                argv: list[str] | None = None, sinks: Iterable[Sink] = ()) -> RunOutcome:
+    """Create a session, run the experiment on the rig the configuration describes, to its end."""
+    check_new_session(directory)
     rig = build_rig(rig_config)
-    header = {"protocol": protocol_name, "config": config, "rig": rig_config, "versions": _versions(),
-              "argv": list(argv or []), "rig_description": rig.describe()}
-    store = SessionStore.create(directory, header)
-    state = protocol.initial_state(rig.clock.now_s())
-    return _loop(protocol, rig, store, state, 0, progress, rig_config)
+    outcome = run_experiment(experiment, rig, [SessionWriter(directory), *sinks],
+                             header=_header(experiment, rig_config, rig, argv))
+    outcome.session = Path(directory)
+    return outcome
 
 
-def resume_session(directory, *, set_aside: bool = False, progress: Progress | None = None) -> SessionOutcome:
-    """Continue an interrupted session from its last completed step.
+@dataclass
+class LoadedSession:
+    """A checked session, ready to continue or to analyse."""
 
-    Crash leftovers (unfinished segment or rig-state files) are set aside and reported.  Damage
-    (a torn or invalid manifest line, a missing or short segment) stops with
-    :class:`SessionDamage` and changes nothing, unless ``set_aside`` is given for a torn last line.
+    store: SessionStore
+    experiment: Experiment[Any, Any]
+    rig_config: RigConfig
+    header: dict[str, Any]
+    steps: list[dict[str, Any]]
+    end: dict[str, Any] | None
+
+
+def load_session(directory: str | os.PathLike[str], *, verify_segments: bool = True,
+                 allow_torn: bool = False) -> tuple[LoadedSession, list[str]]:
+    """Check a session completely (reads only) and parse its header; returns it and its notes.
+
+    Raises
+    ------
+    SessionDamage
+        For any damage (a torn last line is allowed with ``allow_torn``).
     """
     store = SessionStore(directory)
-    records, problems, notes = store.check()
-    scan = store.scan_manifest()
-    if problems:
-        only_torn_tail = scan.torn_tail and len(problems) == 1
-        if not (set_aside and only_torn_tail):
-            raise SessionDamage(store.dir, problems)
-    moved = store.set_aside() if (notes or (set_aside and scan.torn_tail)) else []
-    if moved:
-        records = store.scan_manifest().records
-    header = records[0]
-    ends = [r for r in records if r["type"] == "end"]
-    if ends and ends[-1]["status"] == "completed":
-        return SessionOutcome("already completed", ends[-1]["result"], store, moved)
-    protocol = make_protocol(header["protocol"], header["config"])
-    steps = [r for r in records if r["type"] == "step"]
-    simulated = header["rig"].get("kind") == "sim"
-    if steps:
-        last = steps[-1]
-        state = last["state"]
-        if simulated:
-            blob = store.load_rig_state(last["step"])
-            if blob is None:
-                raise SessionDamage(store.dir, [f"rig-state-{last['step']:06d}.pkl, the simulated rig after the last step, is missing"])
-            rig = pickle.loads(blob)
-        else:
-            rig = build_rig(header["rig"])
-        step_index = last["step"] + 1
-    else:
-        rig = build_rig(header["rig"])
-        state = protocol.initial_state(rig.clock.now_s())
-        step_index = 0
-    store.append({"type": "resume", "from_step": step_index, "set_aside": moved})
-    outcome = _loop(protocol, rig, store, state, step_index, progress, header["rig"])
-    outcome.notes = moved
+    recs, problems, notes = store.check(verify_segments=verify_segments)
+    scan_torn = [p for p in problems if " is torn: " in p]
+    if problems and not (allow_torn and problems == scan_torn):
+        raise SessionDamage(store.dir, problems)
+    header = recs.header
+    try:
+        experiment = make_experiment(str(header.get("experiment")), header.get("config"))  # type: ignore[arg-type]
+        rig_config = rig_config_from_dict(header.get("rig"))  # type: ignore[arg-type]
+    except (ValueError, TypeError) as exc:
+        raise SessionDamage(store.dir, [f"its header cannot be used: {exc}"]) from None
+    store._session = header["session"]
+    return LoadedSession(store, experiment, rig_config, header, recs.steps, recs.end), notes
+
+
+def _check_version(loaded: LoadedSession) -> None:
+    recorded = (loaded.header.get("versions") or {}).get("gyrocompass")
+    if recorded != __version__:
+        raise SessionError(f"session {loaded.store.dir} was recorded by gyrocompass {recorded}; this is {__version__}: "
+                           f"resume it with gyrocompass {recorded} (replay and report read it as it is)")
+
+
+def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False,
+                   sinks: Iterable[Sink] = ()) -> RunOutcome:
+    """Continue an interrupted session from its last completed step.
+
+    Everything is checked before anything is written: the manifest's chain, every segment's and
+    the last checkpoint's digest, the header, the recorded software version, the states.  Crash
+    leftovers (unfinished files) are then set aside (kept) and reported; a torn last line only
+    with ``set_aside``.
+
+    Raises
+    ------
+    SessionBusy
+        When another process runs or resumes the session.
+    SessionDamage, SessionError
+        For damage, or a session this version cannot continue; nothing is changed.
+    """
+    store = SessionStore(directory)
+    if not store.dir.is_dir():
+        raise SessionError(f"session {store.dir}: no such directory")
+    store.acquire_lock()
+    try:
+        first_scan = store.scan_manifest()
+        if not first_scan.records and first_scan.torn_tail:
+            if not set_aside:
+                raise SessionDamage(store.dir, [f"{first_scan.torn_problem} (the header was never written whole); "
+                                                "resume --set-aside moves it aside (kept)"])
+            moved = store.set_aside(first_scan, torn=True)
+            raise SessionError(f"session {store.dir} held only a torn header ({moved[0]}): nothing was recorded; "
+                               "run the experiment again into a new session directory")
+        try:
+            loaded, notes = load_session(directory, allow_torn=set_aside)
+        except SessionDamage as exc:
+            torn = [p for p in exc.problems if " is torn: " in p]
+            if torn and len(torn) == len(exc.problems) and not set_aside:
+                raise SessionDamage(store.dir, [exc.problems[0] + "; resume --set-aside moves it aside (kept) and "
+                                                "continues"]) from None
+            raise
+        loaded.store = store
+        store._session = loaded.header["session"]
+        _check_version(loaded)
+        if loaded.end is not None and loaded.end.get("status") == "completed":
+            return RunOutcome("already completed", loaded.end.get("result") or {}, len(loaded.steps), [], store.dir)
+        experiment = loaded.experiment
+        rig = build_rig(loaded.rig_config)
+        try:
+            if loaded.steps:
+                last = loaded.steps[-1]
+                ckpt = store.load_checkpoint(last)
+                try:
+                    state = experiment.state_from_dict(ckpt["experiment"])
+                    rig.load_state_dict(ckpt["rig"])
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
+                first = last["step"] + 1
+                moves = [m for s in loaded.steps for m in s["moves"]]
+                if moves:
+                    rig.reacquire(float(moves[-1]["read_back_after_deg"]), timeout_s=REACQUIRE_TIMEOUT_S)
+            else:
+                state = experiment.initial_state(float(loaded.header.get("t0_s", rig.clock.now_s())))
+                first = 0
+        except BaseException:
+            rig.close()
+            raise
+        # everything checked: now the writes, under the lock
+        scan = store.scan_manifest()
+        moved = store.set_aside(scan, torn=set_aside) if (notes or (set_aside and scan.torn_tail)) else []
+        store._make_dirs()
+        store.mark_lock_holder()
+        store._open_for_append(store.scan_manifest())
+    except BaseException:
+        store.release_lock()
+        raise
+    writer = SessionWriter(store.dir, store)
+    outcome = run_experiment(experiment, rig, [writer, *sinks], state=state, first_step=first, resume_notes=tuple(moved))
+    outcome.notes = moved + outcome.notes
+    outcome.session = store.dir
     return outcome

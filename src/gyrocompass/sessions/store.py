@@ -1,45 +1,58 @@
-"""A session on disk: an append-only manifest and raw samples in Parquet segments.
+"""A session on disk: an append-only, hash-chained manifest, raw rows in Parquet segments, and
+explicit checkpoints.
 
 Layout of a session directory::
 
-    manifest.jsonl        one JSON record a line, each flushed and fsync'd before going on
-    segments/NNNNNN.parquet   raw samples of one protocol step, written to a .partial name and
-                          renamed into place before the step's record is appended
-    rig-state-NNNNNN.pkl  (simulated rigs) the rig's full state after step NNNNNN, written
-                          before that step's record; the last two are kept
+    manifest.jsonl            one JSON record a line, each written whole and fsync'd before going on
+    session.lock              the writer's lock (an OS file lock) and its process id
+    segments/NNNNNN.parquet   the raw rows of step NNNNNN (every sample and temperature reading)
+    checkpoints/NNNNNN.json   the experiment's and the rig's states after step NNNNNN (plain JSON)
 
-Nothing recorded is rewritten.  Opening a session checks it: a torn last manifest line, a
-segment that is missing, shorter than its record says, or unreadable, and leftovers of a
-crash (``.partial`` files) are reported precisely (:class:`SessionDamage`); only an explicit
-``set_aside`` moves damaged bytes to a ``*.set-aside`` file, which keeps them.
+Every record carries the session's id, its sequence number and the SHA-256 of the line before
+it, so a record that is duplicated, reordered, foreign or altered breaks the chain where it
+stands.  A step record names its segment and its checkpoint with their SHA-256 digests, so a
+segment or checkpoint copied from elsewhere, or with a flipped byte, is found.  Names are plain
+file names inside the session; nothing outside it is read or written, no symbolic link is
+followed, and nothing in it is ever executed or unpickled.
+
+Order of the writes of a step: the segment, then the checkpoint (each to a ``.partial`` name,
+fsync'd, renamed), then the step record; only once the record is durable is the previous
+checkpoint removed.  Every write is checked; a short write or a failed fsync stops the run with
+one line naming the file, and the manifest is cut back to its last whole record.  After any
+failure at any byte, :meth:`SessionStore.check` either finds a session that resumes exactly
+or says in one line what is wrong.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
+import hashlib
 import json
 import os
+import re
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from gyrocompass.errors import GyrocompassError
+from gyrocompass.core.errors import GyrocompassError
+from gyrocompass.core.samples import STEP_COLUMNS
 
+SCHEMA_VERSION = 2
 MANIFEST = "manifest.jsonl"
+LOCK = "session.lock"
 SEGMENTS = "segments"
-SEGMENT_SCHEMA = pa.schema(
-    [
-        ("time_s", pa.float64()),
-        ("rate_deg_s", pa.float64()),
-        ("temperature_c", pa.float64()),
-        ("stage_angle_deg", pa.float64()),
-        ("phase", pa.int8()),  # 0 moving, 1 settling (discarded), 2 dwell (averaged)
-    ]
-)
-PHASE_MOVING, PHASE_SETTLING, PHASE_DWELL = 0, 1, 2
+CHECKPOINTS = "checkpoints"
+SEGMENT_SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in STEP_COLUMNS])
+RECORD_TYPES = ("header", "step", "resume", "end")
+_SEGMENT_NAME = re.compile(r"^[0-9]{6}\.parquet$")
+_CHECKPOINT_NAME = re.compile(r"^[0-9]{6}\.json$")
 
 
 class SessionError(GyrocompassError):
@@ -55,195 +68,505 @@ class SessionDamage(SessionError):
         super().__init__(f"session {directory} is damaged: {problems[0]}{more}")
 
 
+class SessionBusy(SessionError):
+    """Another process holds the session's lock."""
+
+
+def sha256_bytes(data: bytes) -> str:
+    """Hex SHA-256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file, read in 1 MiB pieces, without following a symbolic link."""
+    h = hashlib.sha256()
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    with os.fdopen(fd, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError):
+        return exc.strerror or str(exc)
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
 def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
+    fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
-    except OSError:
-        pass
     finally:
         os.close(fd)
 
 
+def _write_all(fd: int, data: bytes) -> None:
+    """Write every byte or raise: ``os.write`` may write less than asked (a full disk, a quota)."""
+    view = memoryview(data)
+    done = 0
+    while done < len(data):
+        n = os.write(fd, view[done:])
+        if n <= 0:
+            raise OSError(errno.ENOSPC, "no byte could be written")
+        done += n
+
+
+def _write_file_atomically(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".partial")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    try:
+        _write_all(fd, data)
+        os.fsync(fd)
+    except BaseException:
+        os.close(fd)
+        tmp.unlink(missing_ok=True)
+        raise
+    os.close(fd)
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
 @dataclass
 class ManifestScan:
-    records: list[dict]
+    """What the manifest holds: its whole records (with their line bytes), a torn tail, problems."""
+
+    records: list[dict[str, Any]]
+    lines: list[bytes]
     torn_tail: bytes = b""
     torn_line: int = 0
     problems: list[str] = field(default_factory=list)
 
+    @property
+    def torn_problem(self) -> str | None:
+        """The torn last line, said in one line (None when the manifest ends cleanly)."""
+        if not self.torn_tail:
+            return None
+        return f"{MANIFEST} line {self.torn_line} is torn: {len(self.torn_tail)} bytes without an end of line"
+
+    @property
+    def header(self) -> dict[str, Any] | None:
+        """The header record, if the manifest begins with one."""
+        return self.records[0] if self.records and self.records[0].get("type") == "header" else None
+
+
+@dataclass
+class SessionRecords:
+    """A checked session's records: the header, the steps in order, the last end record."""
+
+    header: dict[str, Any]
+    steps: list[dict[str, Any]]
+    end: dict[str, Any] | None
+    records: list[dict[str, Any]]
+
 
 class SessionStore:
-    """Read and append to one session directory."""
+    """Read, check and append to one session directory (see the module notes)."""
 
-    def __init__(self, directory: str | os.PathLike) -> None:
+    def __init__(self, directory: str | os.PathLike[str]) -> None:
         self.dir = Path(directory)
         self.manifest_path = self.dir / MANIFEST
         self.segments_dir = self.dir / SEGMENTS
-        self._fh = None
+        self.checkpoints_dir = self.dir / CHECKPOINTS
+        self._fd: int | None = None
+        self._lock_fd: int | None = None
+        self._session: str | None = None
+        self._seq = 0
+        self._prev: str | None = None
+        self._size = 0
+
+    # ------------------------------------------------------------------ locking
+    def acquire_lock(self) -> None:
+        """Take the session's exclusive lock for the whole run or resume.
+
+        Raises
+        ------
+        SessionBusy
+            When another process holds it (the message names its process id).
+        """
+        path = self.dir / LOCK
+        if path.is_symlink():
+            raise SessionError(f"session {self.dir}: {LOCK} is a symbolic link; refusing to follow it")
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
+            os.close(fd)
+            raise SessionBusy(f"session {self.dir} is in use by process {holder}; wait for it to end") from None
+        self._lock_fd = fd
+
+    def mark_lock_holder(self) -> None:
+        """Write this process's id into the lock file (after the session was found usable)."""
+        if self._lock_fd is not None:
+            os.ftruncate(self._lock_fd, 0)
+            os.pwrite(self._lock_fd, f"{os.getpid()}\n".encode(), 0)
+
+    def running_pid(self) -> str | None:
+        """The process id of a writer holding the lock now, or None (readers never lock)."""
+        path = self.dir / LOCK
+        if not path.is_file() or path.is_symlink():
+            return None
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(fd)
+
+    def release_lock(self) -> None:
+        """Give the lock back (closing releases it)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
 
     # ------------------------------------------------------------------ creating
     @classmethod
-    def create(cls, directory: str | os.PathLike, header: dict) -> SessionStore:
+    def create(cls, directory: str | os.PathLike[str], header: dict[str, Any]) -> SessionStore:
+        """A new session with its header written; the lock is held until :meth:`close`.
+
+        Raises
+        ------
+        SessionError
+            If the directory exists and holds anything, or cannot be created.
+        """
         d = Path(directory)
-        if d.exists() and any(d.iterdir()):
+        if d.is_symlink():
+            raise SessionError(f"session {d} is a symbolic link; give a real directory")
+        if d.exists() and (not d.is_dir() or any(d.iterdir())):
             raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
         try:
             d.mkdir(parents=True, exist_ok=True)
             store = cls(d)
-            # the header first: a run killed before it leaves an empty directory, which a new run accepts
-            store.append({"type": "header", **header})
-            (d / SEGMENTS).mkdir(exist_ok=True)
+            store.acquire_lock()
+            store.mark_lock_holder()
+            store._session = uuid.uuid4().hex
+            store.append({"type": "header", "schema_version": SCHEMA_VERSION, **header})
+            store._make_dirs()
+            _fsync_dir(d)
         except OSError as exc:
-            raise SessionError(f"session {d} cannot be created ({exc.strerror})") from None
-        _fsync_dir(d)
+            raise SessionError(f"session {d} cannot be created ({_reason(exc)})") from None
         return store
 
+    def _make_dirs(self) -> None:
+        for sub in (self.segments_dir, self.checkpoints_dir):
+            if sub.is_symlink():
+                raise SessionError(f"session {self.dir}: {sub.name}/ is a symbolic link; refusing to write through it")
+            sub.mkdir(exist_ok=True)
+
     # ------------------------------------------------------------------ appending
-    def append(self, record: dict) -> None:
-        """Append one record and make it durable before returning."""
-        line = json.dumps({**record, "wall_time": time.time()}, allow_nan=True, separators=(",", ":")) + "\n"
-        if self._fh is None:
-            self._fh = open(self.manifest_path, "ab", buffering=0)
-        self._fh.write(line.encode())
-        os.fsync(self._fh.fileno())
+    def _open_for_append(self, scan: ManifestScan) -> None:
+        header = scan.header
+        assert header is not None
+        self._session = header["session"]
+        self._seq = len(scan.records)
+        self._prev = sha256_bytes(scan.lines[-1])
+        self._size = self.manifest_path.stat().st_size
+
+    def append(self, record: dict[str, Any]) -> None:
+        """Append one record, chained to the one before, and make it durable before returning.
+
+        Raises
+        ------
+        SessionError
+            If it cannot be written whole (the manifest is then cut back to its last record).
+        """
+        full = {**record, "session": self._session, "seq": self._seq, "prev": self._prev, "wall_time": time.time()}
+        line = json.dumps(full, allow_nan=True, separators=(",", ":")).encode()
+        if self._fd is None:
+            self._fd = os.open(self.manifest_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+            self._size = os.fstat(self._fd).st_size
+        try:
+            _write_all(self._fd, line + b"\n")
+            os.fsync(self._fd)
+        except OSError as exc:
+            try:  # leave no torn line behind: the last whole record stays the last line
+                os.ftruncate(self._fd, self._size)
+                os.fsync(self._fd)
+            except OSError:
+                pass
+            raise SessionError(f"cannot write {self.manifest_path} ({_reason(exc)}); the run stops, everything "
+                               "recorded before is kept: fix the cause and resume the session") from None
+        self._size += len(line) + 1
+        self._seq += 1
+        self._prev = sha256_bytes(line)
 
     def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+        """Close the manifest and release the lock."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        self.release_lock()
 
-    def segment_path(self, index: int) -> Path:
-        return self.segments_dir / f"{index:06d}.parquet"
+    def segment_path(self, name: str) -> Path:
+        """The path of a segment named in a record (a plain name; see :meth:`check`)."""
+        return self.segments_dir / name
 
-    def write_segment(self, index: int, columns: dict[str, np.ndarray]) -> dict:
-        """Write a segment under a temporary name, fsync, rename; returns its description."""
-        path = self.segment_path(index)
-        if path.exists():
-            raise SessionError(f"segment {path} exists already; nothing recorded is rewritten")
-        tmp = path.with_name(path.name + ".partial")
-        table = pa.table({k: columns[k] for k in SEGMENT_SCHEMA.names}, schema=SEGMENT_SCHEMA)
-        pq.write_table(table, tmp, compression="zstd")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        _fsync_dir(self.segments_dir)
-        return {"segment": path.name, "rows": int(table.num_rows)}
+    def write_segment(self, step: int, columns: dict[str, np.ndarray]) -> dict[str, Any]:
+        """Write a step's rows under a temporary name, fsync, rename; returns its description
+        (name, rows, SHA-256) for the step record.
 
-    def _rig_state_path(self, step: int) -> Path:
-        return self.dir / f"rig-state-{step:06d}.pkl"
-
-    def save_rig_state(self, step: int, blob: bytes) -> None:
-        """The rig's state after ``step``, saved before that step's record is appended.
-
-        The state of the step before is kept until this one is safely down, so a crash between
-        the two writes still leaves the state that matches the last record.
+        Raises
+        ------
+        SessionError
+            If the segment exists already or cannot be written whole.
         """
-        path = self._rig_state_path(step)
-        tmp = path.with_name(path.name + ".partial")
-        with open(tmp, "wb") as fh:
-            fh.write(blob)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        _fsync_dir(self.dir)
-        for old in self.dir.glob("rig-state-*.pkl"):
-            try:
-                k = int(old.stem.split("-")[-1])
-            except ValueError:
-                continue
-            if k < step - 1:
-                old.unlink(missing_ok=True)
+        name = f"{step:06d}.parquet"
+        path = self.segments_dir / name
+        if path.exists() or path.is_symlink():
+            raise SessionError(f"segment {path} exists already; nothing recorded is rewritten")
+        table = pa.table({k: columns[k] for k in SEGMENT_SCHEMA.names}, schema=SEGMENT_SCHEMA)
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, compression="zstd")
+        data = sink.getvalue().to_pybytes()
+        try:
+            _write_file_atomically(path, data)
+        except OSError as exc:
+            raise SessionError(f"cannot write segment {path} ({_reason(exc)}); the run stops, everything recorded "
+                               "before is kept: fix the cause and resume the session") from None
+        return {"name": name, "rows": int(table.num_rows), "sha256": sha256_bytes(data)}
 
-    def load_rig_state(self, step: int) -> bytes | None:
-        path = self._rig_state_path(step)
-        return path.read_bytes() if path.exists() else None
+    def write_checkpoint(self, step: int, state: dict[str, Any]) -> dict[str, Any]:
+        """Write the states after a step (plain JSON); returns its name and SHA-256.
+
+        Raises
+        ------
+        SessionError
+            If it cannot be written whole.
+        """
+        name = f"{step:06d}.json"
+        path = self.checkpoints_dir / name
+        doc = {"schema_version": SCHEMA_VERSION, "session": self._session, "step": step, **state}
+        data = json.dumps(doc, allow_nan=True, separators=(",", ":")).encode()
+        try:
+            if path.exists() and not path.is_symlink():
+                path.unlink()  # left by a step whose record never got written: not part of the session
+            _write_file_atomically(path, data)
+        except OSError as exc:
+            raise SessionError(f"cannot write checkpoint {path} ({_reason(exc)}); the run stops, everything recorded "
+                               "before is kept: fix the cause and resume the session") from None
+        return {"name": name, "sha256": sha256_bytes(data)}
+
+    def drop_checkpoints_before(self, step: int) -> None:
+        """Remove the checkpoints of steps before ``step`` (once ``step``'s record is durable)."""
+        for p in self.checkpoints_dir.glob("*.json"):
+            if _CHECKPOINT_NAME.match(p.name) and int(p.name[:6]) < step and not p.is_symlink():
+                try:
+                    p.unlink()
+                except OSError:
+                    pass  # an old checkpoint left behind harms nothing
 
     # ------------------------------------------------------------------ reading and checking
     def scan_manifest(self) -> ManifestScan:
+        """The manifest's records and every problem of its lines and of their chain (reads only).
+
+        Raises
+        ------
+        SessionError
+            If the directory or its manifest does not exist.
+        """
         if not self.dir.is_dir():
             raise SessionError(f"session {self.dir}: no such directory")
+        if self.manifest_path.is_symlink():
+            raise SessionError(f"session {self.dir}: {MANIFEST} is a symbolic link; refusing to follow it")
         if not self.manifest_path.exists():
             raise SessionError(f"session {self.dir}: {MANIFEST} is missing; this is not a session (or it was deleted)")
         data = self.manifest_path.read_bytes()
-        records: list[dict] = []
-        problems: list[str] = []
         lines = data.split(b"\n")
         tail = lines.pop()  # after the last newline: empty when the file ends cleanly
-        torn = b""
-        torn_line = 0
+        scan = ManifestScan([], [])
+        if tail:
+            scan.torn_tail, scan.torn_line = tail, len(lines) + 1
         for i, raw in enumerate(lines, start=1):
             try:
                 rec = json.loads(raw)
-                if not isinstance(rec, dict) or "type" not in rec:
+                if not isinstance(rec, dict) or rec.get("type") not in RECORD_TYPES:
                     raise ValueError("not a record")
-                records.append(rec)
-            except ValueError:
-                problems.append(f"{MANIFEST} line {i} is not a valid record ({len(raw)} bytes)")
-        if tail:
-            torn = tail
-            torn_line = len(lines) + 1
-            problems.append(f"{MANIFEST} line {torn_line} is torn: {len(tail)} bytes without an end of line")
-        if not records or records[0].get("type") != "header":
-            problems.append(f"{MANIFEST} does not begin with a header record")
-        return ManifestScan(records, torn, torn_line, problems)
+            except (ValueError, RecursionError):
+                scan.problems.append(f"{MANIFEST} line {i} is not a valid record ({len(raw)} bytes)")
+                return scan
+            scan.records.append(rec)
+            scan.lines.append(raw)
+        if not scan.records:
+            if not scan.torn_tail:
+                scan.problems.append(f"{MANIFEST} is empty: the session has no header")
+            return scan
+        self._check_chain(scan)
+        return scan
 
-    def check(self) -> tuple[list[dict], list[str], list[str]]:
-        """Records, problems (damage) and notes (crash leftovers that harm nothing)."""
+    @staticmethod
+    def _check_chain(scan: ManifestScan) -> None:
+        header = scan.records[0]
+        if header.get("type") != "header":
+            scan.problems.append(f"{MANIFEST} does not begin with a header record")
+            return
+        if header.get("schema_version") != SCHEMA_VERSION:
+            scan.problems.append(f"{MANIFEST} has schema_version {header.get('schema_version')!r}; this version of "
+                                 f"gyrocompass reads sessions of schema {SCHEMA_VERSION}")
+            return
+        sid = header.get("session")
+        if not isinstance(sid, str) or not re.fullmatch(r"[0-9a-f]{32}", sid):
+            scan.problems.append(f"{MANIFEST} line 1: the header has no valid session id")
+            return
+        next_step = 0
+        ended: str | None = None
+        for i, rec in enumerate(scan.records, start=1):
+            where = f"{MANIFEST} line {i}"
+            if rec.get("session") != sid:
+                scan.problems.append(f"{where} belongs to session {str(rec.get('session'))[:12]}..., not to this one "
+                                     f"({sid[:12]}...)")
+                return
+            if rec.get("seq") != i - 1:
+                scan.problems.append(f"{where} is record {rec.get('seq')!r} where record {i - 1} belongs: a record "
+                                     "is missing, duplicated or out of order")
+                return
+            prev = None if i == 1 else sha256_bytes(scan.lines[i - 2])
+            if rec.get("prev") != prev:
+                scan.problems.append(f"{where} does not follow line {i - 1} (the digest chain breaks: a line before "
+                                     "it was altered, removed or inserted)")
+                return
+            kind = rec["type"]
+            if i > 1 and kind == "header":
+                scan.problems.append(f"{where} is a second header")
+                return
+            if ended == "completed":
+                scan.problems.append(f"{where} follows the end record of a completed session")
+                return
+            if kind == "step":
+                if ended is not None:
+                    scan.problems.append(f"{where} is a step after an end record without a resume record")
+                    return
+                if rec.get("step") != next_step or isinstance(rec.get("step"), bool):
+                    scan.problems.append(f"{where} records step {rec.get('step')!r} where step {next_step} belongs")
+                    return
+                problem = _check_step_fields(rec)
+                if problem:
+                    scan.problems.append(f"{where} (step {next_step}): {problem}")
+                    return
+                next_step += 1
+            elif kind == "end":
+                ended = rec.get("status") if isinstance(rec.get("status"), str) else "failed"
+            elif kind == "resume":
+                if rec.get("from_step") != next_step:
+                    scan.problems.append(f"{where}: a resume from step {rec.get('from_step')!r} after step "
+                                         f"{next_step - 1}")
+                    return
+                ended = None
+
+    def check(self, *, verify_segments: bool = True) -> tuple[SessionRecords, list[str], list[str]]:
+        """The session's records, its problems (damage) and its notes (crash leftovers that harm
+        nothing and that a resume sets aside).  Reads only.
+
+        Parameters
+        ----------
+        verify_segments : bool
+            Check every segment's size and SHA-256 against its record (reads every segment).
+        """
         scan = self.scan_manifest()
         problems = list(scan.problems)
+        if scan.torn_problem:
+            problems.append(scan.torn_problem)
         notes: list[str] = []
-        for rec in scan.records:
-            seg = rec.get("segment")
-            if not seg:
-                continue
-            path = self.segments_dir / seg
-            if not path.exists():
-                problems.append(f"segment {SEGMENTS}/{seg} of step {rec.get('step')} is missing")
-                continue
-            try:
-                rows = pq.ParquetFile(path).metadata.num_rows
-            except (pa.ArrowInvalid, OSError) as exc:
-                problems.append(f"segment {SEGMENTS}/{seg} of step {rec.get('step')} is unreadable ({str(exc).splitlines()[0]})")
-                continue
-            if rows != rec.get("rows"):
-                problems.append(f"segment {SEGMENTS}/{seg} holds {rows} rows; its record says {rec.get('rows')}")
-        referenced = {rec.get("segment") for rec in scan.records if rec.get("segment")}
-        if self.segments_dir.exists():
-            for p in sorted(self.segments_dir.glob("*.partial")):
-                notes.append(f"{SEGMENTS}/{p.name} is an unfinished segment of an interrupted step")
-            for p in sorted(self.segments_dir.glob("*.parquet")):
-                if p.name not in referenced:
-                    notes.append(f"{SEGMENTS}/{p.name} has no step record: its step was interrupted before the record")
-        for p in sorted(self.dir.glob("*.partial")):
-            notes.append(f"{p.name} is an unfinished file of an interrupted checkpoint")
-        return scan.records, problems, notes
+        records = scan.records
+        header = scan.header or {}
+        steps = [r for r in records if r.get("type") == "step"] if not scan.problems else []
+        if not scan.problems:
+            for sub in (self.segments_dir, self.checkpoints_dir):
+                if sub.is_symlink():
+                    problems.append(f"{sub.name}/ is a symbolic link: a session's files never lie outside it")
+            if verify_segments:
+                for rec in steps:
+                    seg = rec["segment"]
+                    problem = self._check_file(self.segments_dir / seg["name"], seg["sha256"],
+                                               f"segment {SEGMENTS}/{seg['name']}")
+                    if problem:
+                        problems.append(f"{problem} (step {rec['step']})")
+            notes = self._leftovers(steps)
+        ends = [r for r in records if r.get("type") == "end"]
+        # an end record counts only when nothing but steps of a later resume follows it
+        last_end = ends[-1] if ends and records[-1] is ends[-1] else None
+        return SessionRecords(header, steps, last_end, records), problems, notes
 
-    def set_aside(self) -> list[str]:
-        """Move a torn manifest tail and unfinished segments to ``*.set-aside`` files."""
+    def _leftover_paths(self, steps: list[dict[str, Any]]) -> list[Path]:
+        referenced = {r["segment"]["name"] for r in steps}
+        last = int(steps[-1]["checkpoint"]["name"][:6]) if steps else -1
+        out: list[Path] = []
+        if self.segments_dir.is_dir() and not self.segments_dir.is_symlink():
+            out += [p for p in sorted(self.segments_dir.iterdir())
+                    if p.name.endswith(".partial") or (_SEGMENT_NAME.match(p.name) and p.name not in referenced)]
+        if self.checkpoints_dir.is_dir() and not self.checkpoints_dir.is_symlink():
+            out += [p for p in sorted(self.checkpoints_dir.iterdir())
+                    if p.name.endswith(".partial") or (_CHECKPOINT_NAME.match(p.name) and int(p.name[:6]) > last)]
+        return out
+
+    def _leftovers(self, steps: list[dict[str, Any]]) -> list[str]:
+        notes = []
+        for p in self._leftover_paths(steps):
+            rel = p.relative_to(self.dir)
+            if p.name.endswith(".partial"):
+                notes.append(f"{rel} is an unfinished file of an interrupted step")
+            else:
+                notes.append(f"{rel} has no step record: its step was interrupted before the record")
+        return notes
+
+    def _check_file(self, path: Path, digest: str, what: str) -> str | None:
+        if path.is_symlink():
+            return f"{what} is a symbolic link"
+        if not path.exists():
+            return f"{what} is missing"
+        try:
+            actual = sha256_file(path)
+        except OSError as exc:
+            return f"{what} cannot be read ({_reason(exc)})"
+        if actual != digest:
+            return (f"{what} is not the one its record names (SHA-256 {actual[:12]}..., recorded {digest[:12]}...): "
+                    "altered, truncated or copied from elsewhere")
+        return None
+
+    def load_checkpoint(self, record: dict[str, Any]) -> dict[str, Any]:
+        """The checkpoint a step record names, checked against its digest, session and step.
+
+        Raises
+        ------
+        SessionDamage
+            If it is missing, altered, foreign or not a checkpoint.
+        """
+        ck = record["checkpoint"]
+        path = self.checkpoints_dir / ck["name"]
+        what = f"checkpoint {CHECKPOINTS}/{ck['name']}"
+        problem = self._check_file(path, ck["sha256"], what)
+        if problem:
+            raise SessionDamage(self.dir, [problem + " (the last step's state; the session cannot continue without it)"])
+        try:
+            doc = json.loads(path.read_bytes())
+        except (ValueError, RecursionError):
+            raise SessionDamage(self.dir, [f"{what} is not a JSON checkpoint"]) from None
+        header_sid = self._session
+        if (not isinstance(doc, dict) or doc.get("schema_version") != SCHEMA_VERSION or doc.get("step") != record["step"]
+                or (header_sid is not None and doc.get("session") != header_sid)):
+            raise SessionDamage(self.dir, [f"{what} does not belong to step {record['step']} of this session"])
+        return doc
+
+    def set_aside(self, scan: ManifestScan, *, torn: bool) -> list[str]:
+        """Move crash leftovers (and, with ``torn``, a torn last manifest line) to ``*.set-aside``
+        files, which keeps them; returns what was moved."""
         done: list[str] = []
-        scan = self.scan_manifest()
-        if scan.torn_tail:
+        if torn and scan.torn_tail:
             k = 1
             while (self.dir / f"manifest.torn-{k}.set-aside").exists():
                 k += 1
             aside = self.dir / f"manifest.torn-{k}.set-aside"
-            with open(aside, "wb") as fh:
-                fh.write(scan.torn_tail)
-                fh.flush()
-                os.fsync(fh.fileno())
+            _write_file_atomically(aside, scan.torn_tail)
             size = self.manifest_path.stat().st_size
             with open(self.manifest_path, "r+b") as fh:
                 fh.truncate(size - len(scan.torn_tail))
                 os.fsync(fh.fileno())
             done.append(f"torn line {scan.torn_line} ({len(scan.torn_tail)} bytes) moved to {aside.name}")
-        referenced = {rec.get("segment") for rec in scan.records if rec.get("segment")}
-        leftovers = sorted(self.segments_dir.glob("*.partial")) if self.segments_dir.exists() else []
-        leftovers += [p for p in sorted(self.segments_dir.glob("*.parquet")) if p.name not in referenced]
-        leftovers += sorted(self.dir.glob("*.partial"))
+        leftovers = self._leftover_paths([r for r in scan.records if r.get("type") == "step"])
         for p in leftovers:
             target = p.with_name(p.name + ".set-aside")
             k = 1
@@ -252,8 +575,36 @@ class SessionStore:
                 k += 1
             os.replace(p, target)
             done.append(f"unfinished file {p.relative_to(self.dir)} moved to {target.name}")
-        _fsync_dir(self.dir)
+        if done:
+            _fsync_dir(self.dir)
         return done
 
-    def read_segment(self, name: str) -> pa.Table:
-        return pq.read_table(self.segments_dir / name)
+    def read_segment(self, name: str, columns: list[str] | None = None) -> pa.Table:
+        """A segment's rows (only plain names that :meth:`check` accepted)."""
+        if not _SEGMENT_NAME.match(name):
+            raise SessionError(f"segment name {name!r} is not a plain segment name")
+        return pq.read_table(self.segments_dir / name, columns=columns)
+
+
+def _check_step_fields(rec: dict[str, Any]) -> str | None:
+    seg, ck = rec.get("segment"), rec.get("checkpoint")
+    if not isinstance(seg, dict) or not isinstance(seg.get("name"), str) or not _SEGMENT_NAME.match(seg["name"]):
+        return "its segment is not a plain segment name inside the session"
+    if seg["name"] != f"{rec['step']:06d}.parquet":
+        return f"its segment {seg['name']!r} is not the step's own"
+    if not isinstance(seg.get("rows"), int) or isinstance(seg.get("rows"), bool) or seg["rows"] < 0:
+        return "its segment's row count is not a whole number"
+    if not isinstance(seg.get("sha256"), str) or not re.fullmatch(r"[0-9a-f]{64}", seg["sha256"]):
+        return "its segment has no SHA-256"
+    if not isinstance(ck, dict) or not isinstance(ck.get("name"), str) or ck["name"] != f"{rec['step']:06d}.json":
+        return "its checkpoint is not the step's own plain name"
+    if not isinstance(ck.get("sha256"), str) or not re.fullmatch(r"[0-9a-f]{64}", ck["sha256"]):
+        return "its checkpoint has no SHA-256"
+    for key in ("moves", "dwells"):
+        if not isinstance(rec.get(key), list) or not all(isinstance(x, dict) for x in rec[key]):
+            return f"its {key} are not a list of records"
+    if len(rec["dwells"]) > 1:
+        return "it holds more than one dwell"
+    if rec.get("estimate") is not None and not isinstance(rec["estimate"], dict):
+        return "its estimate is not a record"
+    return None

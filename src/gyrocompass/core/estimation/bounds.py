@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
+from gyrocompass.core.estimation.kalman import kalman_update
 from gyrocompass.core.estimation.noise_model import NoiseModel
 
 
@@ -56,14 +57,13 @@ def ekf_covariance_sequence(P0: np.ndarray, H: np.ndarray, Q: np.ndarray, R: np.
     The first step updates ``P0`` directly (no prediction before the first measurement).
     """
     P = np.asarray(P0, dtype=float).copy()
+    x = np.zeros(P.shape[0])
+    zero = np.zeros(np.atleast_2d(H).shape[0])
     out = np.empty((n,) + P.shape)
     for k in range(n):
         if k:
             P = P + Q
-        S = H @ P @ H.T + R
-        K = P @ H.T @ np.linalg.inv(S)
-        I_KH = np.eye(P.shape[0]) - K @ H
-        P = I_KH @ P @ I_KH.T + K @ R @ K.T
+        P = kalman_update(x, P, zero, zero, H, R).P  # the covariance does not depend on the data
         out[k] = P
     return out
 

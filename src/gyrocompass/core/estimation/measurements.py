@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from gyrocompass.core.conventions import RAD_PER_DEG
 from gyrocompass.core.earth import differenced_rate_rad_s
 
@@ -28,9 +30,55 @@ class Dwell:
     temperature_c: float
     n: int
     n_temperature: int
+    n_flagged: int = 0
 
     def as_dict(self) -> dict:
+        """The fields as a plain dict."""
         return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> Dwell:
+        """The dwell :meth:`as_dict` wrote (extra keys ignored); ValueError when malformed."""
+        try:
+            return Dwell(float(d["t_start_s"]), float(d["t_end_s"]), float(d["stage_angle_deg"]), float(d["rate_deg_s"]),
+                         float(d["temperature_c"]), int(d["n"]), int(d["n_temperature"]), int(d.get("n_flagged", 0)))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"malformed dwell ({exc})") from None
+
+
+def summarize_dwell(time_s, rate_deg_s, flags, temp_time_s, temperature_c, *, stage_angle_deg: float) -> Dwell:
+    """The dwell summary of its samples: the one place a dwell mean is computed.
+
+    The live experiment and the replay of a session both call it on the same arrays (the
+    samples of the dwell as recorded), so both get the same means to the last bit.
+
+    Parameters
+    ----------
+    time_s, rate_deg_s : array, shape (n,)
+        The dwell's rate samples (s, deg/s), in time order.
+    flags : array of int, shape (n,)
+        Their flags; flagged samples (a sensor fault, saturation) are counted and left out.
+    temp_time_s, temperature_c : array, shape (m,)
+        The temperature readings taken during the dwell (s, degC).
+    stage_angle_deg : float
+        The stage angle (read back) during the dwell.
+
+    Raises
+    ------
+    ValueError
+        If the dwell has no unflagged sample.
+    """
+    t = np.asarray(time_s, dtype=float)
+    y = np.asarray(rate_deg_s, dtype=float)
+    good = np.asarray(flags) == 0
+    n_good = int(np.count_nonzero(good))
+    if n_good == 0:
+        why = "every sample is flagged (saturated or faulty)" if y.size else "it received no gyro samples"
+        raise ValueError(f"the dwell at {stage_angle_deg:g} deg has no usable sample: {why}")
+    mean = float(np.mean(y if n_good == y.size else y[good]))
+    temps = np.asarray(temperature_c, dtype=float)
+    return Dwell(float(t[0]), float(t[-1]), float(stage_angle_deg), mean,
+                 float(np.mean(temps)) if temps.size else math.nan, n_good, int(temps.size), int(y.size - n_good))
 
 
 @dataclass(frozen=True)

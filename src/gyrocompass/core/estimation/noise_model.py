@@ -135,7 +135,6 @@ def paper_ekf_tuning(
     *,
     latitude_rad: float,
     dwell_s: float,
-    dead_time_s: float,
     stage_position_sd_deg: float,
     moves_per_cycle: int = 2,
 ) -> FilterTuning:
@@ -150,8 +149,6 @@ def paper_ekf_tuning(
     spec = model.spec
     if not (dwell_s > 0 and math.isfinite(dwell_s)):
         raise ValueError(f"dwell_s={dwell_s} must be > 0 s")
-    if not (dead_time_s >= 0 and math.isfinite(dead_time_s)):
-        raise ValueError(f"dead_time_s={dead_time_s} must be >= 0 s")
     from gyrocompass.core.earth import horizontal_earth_rate_rad_s
 
     n_t = max(1.0, dwell_s * spec.temperature_rate_hz)

@@ -28,54 +28,63 @@ Riccati steady state (:mod:`.bounds`) reports that no solution exists.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from gyrocompass.core.conventions import wrap_rad_pi
+from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
+from gyrocompass.core.estimation.kalman import kalman_update
+from gyrocompass.core.estimation.measurements import DifferencedRate
 from gyrocompass.core.estimation.noise_model import FilterTuning
 
 
-@dataclass
+@dataclass(frozen=True)
 class EKFStep:
-    """One filter step's record (for sessions, replay and reports)."""
+    """What one update did: the state after it, the rate innovation and the NIS."""
 
-    t_s: float
     psi_rad: float
     delta_b_rad_s: float
-    cov: list
     innovation_rad_s: float
     nis: float
 
 
-@dataclass
 class PaperEKF:
-    """The filter; see the module notes.  All quantities in radians and rad/s."""
+    """The filter of eqs. (4)-(6); see the module notes.  All quantities in radians and rad/s.
 
-    tuning: FilterTuning
-    psi_rad: float
-    psi_var_rad2: float
-    delta_b_var_rad2_s2: float | None = None
-    delta_b_rad_s: float = 0.0
-    history: list = field(default_factory=list)
+    Parameters
+    ----------
+    tuning : FilterTuning
+        Q, R, the temperature coefficient and the observable Earth rate.
+    psi_rad : float
+        Initial heading of the sensing axis, rad.
+    psi_var_rad2 : float
+        Its variance, rad^2 (> 0).
+    delta_b_var_rad2_s2 : float, optional
+        Initial variance of ``delta_b``; by default
+        :attr:`~.noise_model.FilterTuning.delta_b_prior_var_rad2_s2`.
+    delta_b_rad_s : float
+        Initial ``delta_b``.
+    """
 
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.psi_rad) and self.psi_var_rad2 > 0):
-            raise ValueError(f"initial heading {self.psi_rad} rad with variance {self.psi_var_rad2} is not usable")
-        db_var = self.delta_b_var_rad2_s2
-        if db_var is None:
-            db_var = self.tuning.delta_b_prior_var_rad2_s2
-        self.x = np.array([self.psi_rad, self.delta_b_rad_s], dtype=float)
-        self.P = np.diag([self.psi_var_rad2, db_var]).astype(float)
+    def __init__(self, tuning: FilterTuning, *, psi_rad: float, psi_var_rad2: float,
+                 delta_b_var_rad2_s2: float | None = None, delta_b_rad_s: float = 0.0) -> None:
+        if not (math.isfinite(psi_rad) and psi_var_rad2 > 0):
+            raise ValueError(f"initial heading {psi_rad} rad with variance {psi_var_rad2} rad^2 is not usable")
+        self.tuning = tuning
+        db_var = tuning.delta_b_prior_var_rad2_s2 if delta_b_var_rad2_s2 is None else delta_b_var_rad2_s2
+        self.x = np.array([psi_rad, delta_b_rad_s], dtype=float)
+        self.P = np.diag([psi_var_rad2, db_var]).astype(float)
 
     # eq. (5)
     def predict(self, gamma_rad: float) -> None:
-        """Propagate over a known rotation ``gamma_rad`` of the stage."""
+        """Propagate over a known rotation ``gamma_rad`` of the stage (eq. 5)."""
         self.x[0] += gamma_rad
         self.P = self.P + self.tuning.process_noise
 
     def jacobian(self, psi_rad: float | None = None) -> np.ndarray:
-        """Eq. (6) at ``psi`` (the current estimate by default)."""
+        """Eq. (6) at ``psi`` (the current estimate by default); one row without temperature."""
         psi = self.x[0] if psi_rad is None else psi_rad
         a = self.tuning.amplitude_rad_s
         rows = [[-a * math.sin(psi), 1.0]]
@@ -83,47 +92,116 @@ class PaperEKF:
             rows.append([0.0, self.tuning.theta_c_per_rad_s])
         return np.array(rows)
 
-    def update(self, delta_omega_rad_s: float, delta_temp_c: float | None = None, *, t_s: float = math.nan) -> EKFStep:
-        """Fuse one differenced rate (and its temperature difference) into the state."""
+    def uses_temperature(self, delta_temp_c: float | None) -> bool:
+        """Whether an update with this temperature difference uses eq. (6)'s second row."""
+        return (self.tuning.theta_c_per_rad_s is not None and delta_temp_c is not None
+                and math.isfinite(delta_temp_c))
+
+    def update(self, delta_omega_rad_s: float, delta_temp_c: float | None = None) -> EKFStep:
+        """Fuse one differenced rate (eq. 3) and its temperature difference into the state.
+
+        Raises
+        ------
+        ValueError
+            If the differenced rate is not finite.
+        """
         if not math.isfinite(delta_omega_rad_s):
             raise ValueError(f"delta_omega={delta_omega_rad_s} rad/s is not finite")
         tun = self.tuning
-        a = tun.amplitude_rad_s
-        use_temp = tun.theta_c_per_rad_s is not None and delta_temp_c is not None and math.isfinite(delta_temp_c)
+        use_temp = self.uses_temperature(delta_temp_c)
         H = self.jacobian()
         z = [delta_omega_rad_s]
-        h = [a * math.cos(self.x[0]) + self.x[1]]
+        h = [tun.amplitude_rad_s * math.cos(self.x[0]) + self.x[1]]
         if use_temp:
+            assert tun.theta_c_per_rad_s is not None and delta_temp_c is not None
             z.append(delta_temp_c)
             h.append(tun.theta_c_per_rad_s * self.x[1])
         else:
             H = H[:1]
-        R = tun.measurement_noise(use_temp)
-        y = np.array(z) - np.array(h)
-        S = H @ self.P @ H.T + R
-        K = self.P @ H.T @ np.linalg.inv(S)
-        self.x = self.x + K @ y
-        # Joseph form: stays symmetric and positive when H carries no heading information
-        I_KH = np.eye(2) - K @ H
-        self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T
-        nis = float(y @ np.linalg.solve(S, y))
-        step = EKFStep(t_s, float(self.x[0]), float(self.x[1]), self.P.tolist(), float(y[0]), nis)
-        self.history.append(step)
-        return step
+        up = kalman_update(self.x, self.P, z, h, H, tun.measurement_noise(use_temp))
+        self.x, self.P = up.x, up.P
+        return EKFStep(float(self.x[0]), float(self.x[1]), float(up.innovation[0]), up.nis)
 
     @property
     def heading_rad(self) -> float:
-        """Current heading estimate, wrapped to [-pi, pi)."""
+        """Current heading of the sensing axis, wrapped to [-pi, pi)."""
         return float(wrap_rad_pi(self.x[0]))
 
     @property
     def heading_sd_rad(self) -> float:
+        """Standard deviation of the heading, rad."""
         return math.sqrt(max(self.P[0, 0], 0.0))
 
-    def state(self) -> dict:
-        """The filter state as plain numbers (for checkpoints)."""
-        return {"x": self.x.tolist(), "P": self.P.tolist()}
 
-    def restore(self, state: dict) -> None:
-        self.x = np.array(state["x"], dtype=float)
-        self.P = np.array(state["P"], dtype=float)
+class PaperEKFEstimator(HeadingEstimator):
+    """``paper-ekf``: the paper's EKF behind the estimator interface.
+
+    The state's ``psi`` is the heading of the sensing axis at the stage angle of the last
+    rotation; the reported heading is that of the stage zero, ``psi`` minus that angle.
+    """
+
+    name = "paper-ekf"
+
+    def __init__(self, tuning: FilterTuning) -> None:
+        super().__init__(tuning)
+        self.ekf: PaperEKF | None = None
+        self.stage_angle_rad = 0.0
+        self._nis: list[float] = []
+
+    def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_rad: float) -> None:
+        """Start from the prior on the stage zero, the stage at ``stage_angle_rad``."""
+        self.ekf = PaperEKF(self.tuning, psi_rad=heading_of_zero_rad + stage_angle_rad, psi_var_rad2=var_rad2)
+        self.stage_angle_rad = stage_angle_rad
+        self._nis = []
+
+    def _filter(self) -> PaperEKF:
+        if self.ekf is None:
+            raise RuntimeError("paper-ekf: start() was not called")
+        return self.ekf
+
+    def predict(self, rotation_rad: float) -> None:
+        """Eq. (5) over the stage's rotation."""
+        self._filter().predict(rotation_rad)
+        self.stage_angle_rad += rotation_rad
+
+    def update(self, pair: DifferencedRate) -> None:
+        """Eq. (6) update with the pair's differenced rate and temperature difference."""
+        self._nis.append(self._filter().update(pair.delta_omega_rad_s, pair.delta_temp_c).nis)
+
+    def estimate(self) -> HeadingReport | None:
+        """The heading of the stage zero and the filter's variance of it."""
+        ekf = self._filter()
+        return HeadingReport(float(wrap_rad_pi(ekf.x[0] - self.stage_angle_rad)), float(max(ekf.P[0, 0], 0.0)))
+
+    def axis_heading_rad(self, stage_angle_rad: float) -> float:
+        """The filter's own ``psi`` (the axis at its last rotation), moved to ``stage_angle_rad``."""
+        return float(self._filter().x[0]) + (stage_angle_rad - self.stage_angle_rad)
+
+    def nis(self) -> list[float]:
+        """One NIS per update."""
+        return list(self._nis)
+
+    def nis_dof(self) -> int:
+        """2 with the temperature row of eq. (6), else 1."""
+        return 1 if self.tuning.theta_c_per_rad_s is None else 2
+
+    def state_dict(self) -> dict[str, Any]:
+        """``x``, ``P``, the stage angle and the NIS so far."""
+        ekf = self._filter()
+        return {"x": ekf.x.tolist(), "P": ekf.P.tolist(), "stage_angle_rad": self.stage_angle_rad,
+                "nis": list(self._nis)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`."""
+        try:
+            x = np.array(state["x"], dtype=float)
+            P = np.array(state["P"], dtype=float)
+            angle = float(state["stage_angle_rad"])
+            nis = [float(v) for v in state["nis"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"paper-ekf: malformed state ({exc})") from None
+        if x.shape != (2,) or P.shape != (2, 2) or not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            raise ValueError("paper-ekf: malformed state (x must be 2 finite numbers, P 2 x 2)")
+        ekf = PaperEKF(self.tuning, psi_rad=float(x[0]), psi_var_rad2=1.0)
+        ekf.x, ekf.P = x, P
+        self.ekf, self.stage_angle_rad, self._nis = ekf, angle, nis

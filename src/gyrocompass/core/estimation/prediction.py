@@ -4,14 +4,14 @@ For a protocol, a dwell, a dead time (slew plus settling) and a time budget it g
 of every cycle:
 
 - ``heading_two_sigma_deg``: the protocol's own estimator as the paper predicts it (section 2.4):
-  two-position: the ``paper-ekf`` covariance recursion (eqs. 5-6) at the optimum ``psi = 90 deg``
-  with Q and R from the noise model; four-position: the closed form ``AVAR(T) / (2 A^2 K)``
-  for K sets; sweep: eq. (12) with ``sigma^2 = AVAR(T) / 2``;
+  ``seek`` (two positions, once at east): the ``paper-ekf`` covariance recursion (eqs. 5-6) at the optimum ``psi = 90 deg``
+  with Q and R from the noise model; ``earth-rate`` (four positions): the closed form ``AVAR(T) / (2 A^2 K)``
+  for K sets; ``sweep``: eq. (12) with ``sigma^2 = AVAR(T) / 2``;
 - ``cramer_rao_two_sigma_deg``: the Cramer-Rao bound for the same schedule under the full noise
   model (:func:`~.bounds.cramer_rao_sequence`);
 - ``allan_two_sigma_deg``: the two-position Allan form ``sigma_A(T) / (A sqrt(2K))``;
 - the Riccati steady state (eq. 10), the times to reach 5, 2 and 1 deg, the optimal dwell, and
-  for the four-position protocol the Earth-rate filter's 2-sigma (section 4.1).
+  for the the earth-rate experiment the Earth-rate filter's 2-sigma (section 4.1).
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ from gyrocompass.core.estimation.noise_model import NoiseModel, paper_ekf_tuning
 from gyrocompass.core.estimation.paper_ekf import PaperEKF
 from gyrocompass.core.jsonable import json_safe
 
-PROTOCOLS = ("two-position", "four-position", "sweep")
+#: The experiments a prediction is made for (the names of ``gyrocompass run``).
+PROTOCOLS = ("seek", "earth-rate", "sweep")
 TARGETS_DEG = (5.0, 2.0, 1.0)
 
 
@@ -96,10 +97,10 @@ def predict_accuracy(
     a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
     avar = model.avar_rad2_s2(dwell_s)
     sources = {}
-    if protocol == "two-position":
+    if protocol == "seek":
         sched = bounds.two_position_schedule(dwell_s, dead_time_s, duration_s)
         per_cycle = 2
-        tun = paper_ekf_tuning(model, latitude_rad=lat * RAD_PER_DEG, dwell_s=dwell_s, dead_time_s=dead_time_s,
+        tun = paper_ekf_tuning(model, latitude_rad=lat * RAD_PER_DEG, dwell_s=dwell_s,
                                stage_position_sd_deg=stage_position_sd_deg)
         k = sched.starts_s.size // 2
         # the filter the seek runs, held at the optimum psi = 90 deg from a 1-sigma of 90 deg
@@ -118,13 +119,13 @@ def predict_accuracy(
         sources["heading_two_sigma_deg"] = "paper-ekf covariance recursion (eqs. 5-6) at psi = 90 deg, Q and R from the noise model"
         sources["steady_state_two_sigma_deg"] = "discrete algebraic Riccati equation (eq. 10) at psi = 90 deg"
         psi0 = math.pi / 2
-    elif protocol == "four-position":
+    elif protocol == "earth-rate":
         sched = bounds.four_position_schedule(dwell_s, dead_time_s, duration_s)
         per_cycle = 4
         k = sched.starts_s.size // 4
         heading_var = avar / (2.0 * a * a * np.arange(1, k + 1))
         steady = None
-        sources["heading_two_sigma_deg"] = "four-position closed form, AVAR(T) / (2 A^2 K) for K sets of N, E, S, W"
+        sources["heading_two_sigma_deg"] = "earth-rate (four-position) closed form, AVAR(T) / (2 A^2 K) for K sets of N, E, S, W"
         psi0 = 0.0
     else:
         sched = bounds.sweep_schedule(dwell_s, dead_time_s, duration_s)
@@ -146,7 +147,7 @@ def predict_accuracy(
     two_sigma = 2.0 * np.sqrt(heading_var) * DEG_PER_RAD
     crb_2s = 2.0 * np.sqrt(crb) * DEG_PER_RAD
     earth = None
-    if protocol == "four-position":
+    if protocol == "earth-rate":
         # the experiment's own filter at the schedule's headings: its covariance needs no data
         kf = earth_rate_filter(*earth_rate_tuning(model, dwell_s))
         earth = []

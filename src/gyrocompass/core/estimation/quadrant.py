@@ -11,10 +11,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from gyrocompass.core.conventions import wrap_rad_pi
+from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
+from gyrocompass.core.estimation.measurements import DifferencedRate
+from gyrocompass.core.estimation.noise_model import FilterTuning
 
 
 @dataclass(frozen=True)
@@ -108,3 +112,53 @@ def four_position_heading(z_north, z_east, z_south, z_west, *, sigma_rad_s: floa
     d1 = z_north - z_south
     d2 = z_east - z_west
     return float(wrap_rad_pi(math.atan2(-d2, d1))), sigma_rad_s**2 / (2.0 * amplitude_rad_s**2)
+
+
+class SineFitEstimator(HeadingEstimator):
+    """``sine-fit``: the sine of section 2.3 fitted to every pair so far (no offset: eq. 3 has
+    cancelled the bias), each pair of deviation ``sqrt(R)``.  It needs no prior and resolves the
+    quadrant, but needs pairs at two or more distinct angles; it does not steer a seek."""
+
+    name = "sine-fit"
+    steers = False
+
+    def __init__(self, tuning: FilterTuning) -> None:
+        super().__init__(tuning)
+        self.angles_rad: list[float] = []
+        self.values_rad_s: list[float] = []
+
+    def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_rad: float) -> None:
+        """The prior is not used."""
+        self.angles_rad, self.values_rad_s = [], []
+
+    def predict(self, rotation_rad: float) -> None:
+        """Nothing to do: every pair carries its own stage angle."""
+
+    def update(self, pair: DifferencedRate) -> None:
+        """Keep the pair."""
+        self.angles_rad.append(float(pair.stage_angle_rad))
+        self.values_rad_s.append(float(pair.delta_omega_rad_s))
+
+    def estimate(self) -> HeadingReport | None:
+        """The fitted heading of the stage zero, or None with fewer than two distinct angles."""
+        try:
+            fit = fit_sine(self.angles_rad, self.values_rad_s, sigma_rad_s=math.sqrt(self.tuning.r_rate_rad2_s2),
+                           offset=False)
+        except ValueError:
+            return None
+        return HeadingReport(fit.psi0_rad, fit.psi0_var_rad2)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The pairs."""
+        return {"angles_rad": list(self.angles_rad), "values_rad_s": list(self.values_rad_s)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`."""
+        try:
+            angles = [float(v) for v in state["angles_rad"]]
+            values = [float(v) for v in state["values_rad_s"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"sine-fit: malformed state ({exc})") from None
+        if len(angles) != len(values):
+            raise ValueError("sine-fit: malformed state (as many angles as values needed)")
+        self.angles_rad, self.values_rad_s = angles, values

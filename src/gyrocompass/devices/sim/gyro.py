@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from gyrocompass.core.gyro_model import GyroSpec, flicker_components
-from gyrocompass.devices.interfaces import GyroBlock
+from gyrocompass.core.jsonable import decode_array, encode_array, generator_state, set_generator_state
+from gyrocompass.devices.interfaces import GyroBlock, saturation_flags
 from gyrocompass.devices.sim import _kernel
 from gyrocompass.devices.sim.world import SimWorld
 
@@ -76,15 +77,43 @@ class SimGyro:
         self._j_next = 0  # next low-rate index to generate
         self._white = np.empty(_CHUNK * self._osr)
 
-    # scratch space is not state: leave it out of checkpoints
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state.pop("_white", None)
-        return state
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        """Every random generator and every filter and noise state, as plain JSON values.
 
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._white = np.empty(_CHUNK * self._osr)
+        The derived constants come from the spec and are not saved; the scratch buffer is not
+        state.
+        """
+        return {
+            "rng_white": generator_state(self._rng_white), "rng_slow": generator_state(self._rng_slow),
+            "rng_temp": generator_state(self._rng_temp), "t0_s": self._t0, "k": self._k, "kt": self._kt,
+            "lp": None if self._lp is None else encode_array(self._lp), "states": encode_array(self._states),
+            "rrw": self._rrw, "slow": encode_array(self._slow), "j_base": self._j_base, "j_next": self._j_next,
+            "turn_on_bias_deg_s": self.turn_on_bias_deg_s,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from :meth:`state_dict`; ValueError when malformed."""
+        try:
+            for name in ("rng_white", "rng_slow", "rng_temp"):
+                set_generator_state(getattr(self, f"_{name}"), state[name])
+            ints = {k: state[k] for k in ("k", "kt", "j_base", "j_next")}
+            if any(isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in ints.values()):
+                raise ValueError(f"sample counters must be whole numbers >= 0: {ints}")
+            states = decode_array(state["states"])
+            slow = decode_array(state["slow"])
+            lp = None if state["lp"] is None else decode_array(state["lp"])
+            t0, rrw, bias = float(state["t0_s"]), float(state["rrw"]), float(state["turn_on_bias_deg_s"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"simulated gyro: malformed state ({exc})") from None
+        if states.shape != self._states.shape or (lp is not None and lp.shape != (2,)) or slow.ndim != 1:
+            raise ValueError("simulated gyro: the state belongs to another sensor model")
+        self._t0, self._k, self._kt = t0, ints["k"], ints["kt"]
+        self._lp, self._states, self._rrw, self._slow = lp, states.copy(), rrw, slow.copy()
+        self._j_base, self._j_next, self.turn_on_bias_deg_s = ints["j_base"], ints["j_next"], bias
+
+    def close(self) -> None:
+        """Nothing to release."""
 
     # ------------------------------------------------------------------ slow part
     def _ensure_slow(self, j_last: int) -> None:
@@ -160,6 +189,7 @@ class SimGyro:
         return t, temp
 
     def pending_samples(self) -> int:
+        """Samples acquired up to the clock's now and not yet read."""
         now = self.world.clock.now_s()
         return max(0, int(math.floor((now - self._t0) * self.sample_rate_hz + 1e-9)) + 1 - self._k)
 
@@ -178,7 +208,8 @@ class SimGyro:
             done += k
         t = self._t0 + (self._k - n + np.arange(n)) / self.sample_rate_hz
         tt, temp = self._temperatures(float(t[-1]))
-        return GyroBlock(t, rate, tt, temp)
+        return GyroBlock(t, rate, tt, temp, saturation_flags(rate, self.spec.range_deg_s))
 
     def describe(self) -> dict:
+        """Kind, spec and the turn-on bias drawn at power-on."""
         return {"kind": "SimGyro", "spec": self.spec.as_dict(), "turn_on_bias_deg_s": self.turn_on_bias_deg_s}

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from gyrocompass.core.jsonable import generator_state, set_generator_state
 from gyrocompass.core.validation import Limit, check_fields
 from gyrocompass.devices.interfaces import DeviceError
 from gyrocompass.devices.sim.world import SimWorld, _Move
@@ -23,7 +24,7 @@ _STAGE_LIMITS = {
     "step_deg": Limit(0.0, 10.0, "deg", lo_open=True),
     "speed_deg_s": Limit(0.0, 1e3, "deg/s", lo_open=True),
     "accel_deg_s2": Limit(0.0, 1e4, "deg/s^2", lo_open=True),
-    "position_error_sd_deg": Limit(0.0, 10.0, "deg"),
+    "stage_position_sd_deg": Limit(0.0, 10.0, "deg"),
     "backlash_deg": Limit(0.0, 10.0, "deg"),
     "settle_amplitude_deg": Limit(0.0, 10.0, "deg"),
     "settle_time_constant_s": Limit(0.0, 60.0, "s", lo_open=True),
@@ -39,7 +40,7 @@ class StageSpec:
     step_deg: float = 0.01
     speed_deg_s: float = 20.0
     accel_deg_s2: float = 40.0
-    position_error_sd_deg: float = 0.005
+    stage_position_sd_deg: float = 0.005
     backlash_deg: float = 0.0
     settle_amplitude_deg: float = 0.01
     settle_time_constant_s: float = 0.2
@@ -50,6 +51,7 @@ class StageSpec:
         check_fields(self, _STAGE_LIMITS, "stage")
 
     def as_dict(self) -> dict:
+        """The fields as a plain dict."""
         return asdict(self)
 
 
@@ -66,10 +68,31 @@ class SimStage:
         self._last_dir = 0.0
         self.moves = 0
 
+    def state_dict(self) -> dict:
+        """The random generator, the commanded and actual angles and the last direction."""
+        return {"rng": generator_state(self._rng), "motor_deg": self._motor_deg, "actual_deg": self._actual_deg,
+                "last_dir": self._last_dir, "moves": self.moves}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from :meth:`state_dict`; ValueError when malformed."""
+        try:
+            set_generator_state(self._rng, state["rng"])
+            motor, actual, last = float(state["motor_deg"]), float(state["actual_deg"]), float(state["last_dir"])
+            moves = state["moves"]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"simulated stage: malformed state ({exc})") from None
+        if isinstance(moves, bool) or not isinstance(moves, int) or moves < 0:
+            raise ValueError(f"simulated stage: moves={moves!r} must be a whole number >= 0")
+        self._motor_deg, self._actual_deg, self._last_dir, self.moves = motor, actual, last, moves
+
+    def close(self) -> None:
+        """Nothing to release."""
+
     def _quantise(self, angle_deg: float) -> float:
         return round(angle_deg / self.spec.step_deg) * self.spec.step_deg
 
     def move_to(self, angle_deg: float) -> None:
+        """Start a move to ``angle_deg`` (quantised to the step); see the interface."""
         if not math.isfinite(angle_deg) or abs(angle_deg) > self.spec.max_angle_deg:
             raise DeviceError(f"stage: angle_deg={angle_deg} is outside [-{self.spec.max_angle_deg:g}, {self.spec.max_angle_deg:g}]")
         now = self.world.clock.now_s()
@@ -81,7 +104,7 @@ class SimStage:
             return
         direction = math.copysign(1.0, delta)
         start = self.world.actual_angle_deg(now)
-        error = self.spec.position_error_sd_deg * float(self._rng.standard_normal())
+        error = self.spec.stage_position_sd_deg * float(self._rng.standard_normal())
         backlash = 0.0
         if self._last_dir != 0.0 and direction != self._last_dir:
             backlash = -direction * self.spec.backlash_deg
@@ -95,12 +118,15 @@ class SimStage:
         self.moves += 1
 
     def move_by(self, delta_deg: float) -> None:
+        """Start a move by ``delta_deg`` from the commanded angle."""
         self.move_to(self._motor_deg + delta_deg)
 
     def is_moving(self) -> bool:
+        """Whether the shaft is still moving or settling."""
         return self.world.clock.now_s() < self.world.motion_end_s()
 
     def wait_until_stopped(self, timeout_s: float) -> None:
+        """Advance the clock to the end of the move; DeviceError (and a stop) past ``timeout_s``."""
         remaining = self.world.motion_end_s() - self.world.clock.now_s()
         if remaining <= 0:
             return
@@ -111,6 +137,7 @@ class SimStage:
         self.world.clock.sleep(remaining)
 
     def angle_deg(self) -> float:
+        """The commanded motor position (an open-loop stepper has no encoder)."""
         return self._motor_deg
 
     def home(self, timeout_s: float = 600.0) -> None:
@@ -137,4 +164,5 @@ class SimStage:
         return self.world.actual_angle_deg(self.world.clock.now_s())
 
     def describe(self) -> dict:
+        """Kind and spec."""
         return {"kind": "SimStage", "spec": self.spec.as_dict()}

@@ -18,15 +18,18 @@ from gyrocompass.core.gyro_model import EnvironmentSpec
 
 
 class SimClock:
-    """A clock advanced only by :meth:`sleep`."""
+    """A clock advanced only by :meth:`sleep` (the :class:`~gyrocompass.devices.interfaces.Clock`
+    of a simulated rig)."""
 
     def __init__(self, start_s: float = 0.0) -> None:
         self._t = float(start_s)
 
     def now_s(self) -> float:
+        """Simulated seconds since the start."""
         return self._t
 
     def sleep(self, duration_s: float) -> None:
+        """Advance the clock by ``duration_s`` (>= 0) at once."""
         if not (math.isfinite(duration_s) and duration_s >= 0):
             raise ValueError(f"duration_s={duration_s} must be finite and >= 0")
         self._t += float(duration_s)
@@ -58,6 +61,7 @@ class Truth:
             raise ValueError("stage_tilt_deg and mount_elevation_deg must lie within [-10, 10] deg of level")
 
     def as_dict(self) -> dict:
+        """The fields as a plain dict."""
         return asdict(self)
 
 
@@ -153,6 +157,26 @@ class SimWorld:
                 ang[sel] = a
                 rate[sel] = r
         return ang, rate
+
+    def state_dict(self) -> dict:
+        """The clock, the moves that can still be asked about and the rest angle."""
+        return {"clock_s": self.clock.now_s(), "rest_deg": self._rest_deg,
+                "moves": [[mv.t0, mv.start_deg, mv.end_deg, mv.accel_deg_s2, mv.speed_deg_s, mv.settle_amp_deg,
+                           mv.settle_tau_s, mv.settle_hz] for mv in self._moves]}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from :meth:`state_dict`; ValueError when malformed."""
+        try:
+            clock_s = float(state["clock_s"])
+            rest = float(state["rest_deg"])
+            moves = [_Move(*(float(v) for v in m)) for m in state["moves"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"simulated world: malformed state ({exc})") from None
+        if not math.isfinite(clock_s) or clock_s < 0:
+            raise ValueError(f"simulated world: clock_s={clock_s} must be finite and >= 0")
+        self.clock._t = clock_s
+        self._rest_deg = rest
+        self._moves = moves
 
     def is_static(self, t0: float, t1: float) -> bool:
         return not self._moves or self._moves[-1].t_end <= t0

@@ -1,4 +1,4 @@
-"""Characterise a gyro from a static recording (paper sections 2.1 and 3.1, fig. 1).
+"""Characterize a gyro from a static recording (paper sections 2.1 and 3.1, fig. 1).
 
 Opens the recording, screens it for spikes, computes the requested Allan-family deviations (the
 overlapping ADEV always, since the noise terms and the verdict are read from it), estimates the
@@ -17,12 +17,12 @@ from gyrocompass.core.allan.verdict import gyrocompass_verdict
 from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.jsonable import json_safe
 from gyrocompass.core.screening import OutlierReport, screen_outliers
-from gyrocompass.errors import InputError
+from gyrocompass.core.errors import InputError
 from gyrocompass.io.recordings import Recording, open_recording
 
 
 @dataclass
-class Characterisation:
+class Characterization:
     """Everything ``gyrocompass allan`` reports for one input."""
 
     recording: Recording
@@ -71,7 +71,7 @@ class Characterisation:
         return json_safe(out)
 
 
-def characterise_recording(
+def characterize_recording(
     recording: Recording,
     *,
     kinds: Sequence[str] = ("oadev",),
@@ -79,8 +79,8 @@ def characterise_recording(
     latitude_deg: float | None = None,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: Callable[[int], None] | None = None,
-) -> Characterisation:
-    """Characterise an opened recording (see the module notes).
+) -> Characterization:
+    """Characterize an opened recording (see the module notes).
 
     ``progress`` is called with sample counts; a full analysis reports ``3 N`` in all.
     """
@@ -134,9 +134,9 @@ def characterise_recording(
     if latitude_deg is not None:
         verdict = gyrocompass_verdict(result.taus_s, dev.value * to_deg_s, latitude_deg=latitude_deg)
     ordered = tuple(k for k in dict.fromkeys(k.lower() for k in kinds))
-    return Characterisation(recording, result, ordered, noise, verdict, outliers, notes)
+    return Characterization(recording, result, ordered, noise, verdict, outliers, notes)
 
 
-def characterise_path(path, *, column=None, units=None, rate_hz=None, **kwargs) -> Characterisation:
-    """Open a recording file and characterise it."""
-    return characterise_recording(open_recording(path, column=column, units=units, rate_hz=rate_hz), **kwargs)
+def characterize_path(path, *, column=None, units=None, rate_hz=None, **kwargs) -> Characterization:
+    """Open a recording file and characterize it."""
+    return characterize_recording(open_recording(path, column=column, units=units, rate_hz=rate_hz), **kwargs)

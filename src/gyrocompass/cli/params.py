@@ -1,11 +1,12 @@
-"""Parsing values with units at the user's edge (command line, rig files): durations, latitudes."""
+"""Parsing values with units at the command line: durations and latitudes."""
 
 from __future__ import annotations
 
 import math
 import re
 
-from gyrocompass.errors import InputError
+from gyrocompass.core.earth import check_latitude_deg
+from gyrocompass.core.errors import InputError
 
 _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|sec|min|m|h|hr|d)?\s*$")
 _FACTORS = {None: 1.0, "s": 1.0, "sec": 1.0, "min": 60.0, "m": 60.0, "h": 3600.0, "hr": 3600.0, "d": 86400.0}
@@ -13,7 +14,13 @@ _FACTORS = {None: 1.0, "s": 1.0, "sec": 1.0, "min": 60.0, "m": 60.0, "h": 3600.0
 
 def parse_duration_s(text: str, name: str = "--duration", *, allow_zero: bool = False) -> float:
     """``90s``, ``5min``, ``8h``, ``1.5d`` or plain seconds, to seconds (> 0, or >= 0 with
-    ``allow_zero`` for waits such as a settling or dead time)."""
+    ``allow_zero`` for waits such as a settling or dead time).
+
+    Raises
+    ------
+    InputError
+        One line naming the flag ``name``.
+    """
     match = _DURATION.match(str(text))
     if not match:
         raise InputError(f"{name} {text!r} is not a duration; use e.g. 90s, 5min, 8h")
@@ -24,8 +31,12 @@ def parse_duration_s(text: str, name: str = "--duration", *, allow_zero: bool = 
 
 
 def check_latitude(latitude_deg: float, name: str = "--latitude") -> float:
-    if not (math.isfinite(latitude_deg) and -90.0 < latitude_deg < 90.0):
-        if abs(latitude_deg) == 90.0:
-            raise InputError(f"{name} {latitude_deg} deg is a pole: no north direction exists there")
-        raise InputError(f"{name} {latitude_deg} deg is outside [-90, 90]")
-    return latitude_deg
+    """The latitude given with flag ``name``, checked by the Earth model (one line naming the flag).
+
+    Warnings (a near-polar latitude) pass through.
+    """
+    try:
+        return check_latitude_deg(latitude_deg)
+    except ValueError as exc:
+        text = str(exc)
+        raise InputError(f"{name} {text.split('=', 1)[1] if text.startswith('latitude_deg=') else text}") from None

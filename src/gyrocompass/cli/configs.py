@@ -1,0 +1,123 @@
+"""From the options of ``gyrocompass run`` (and a rig file) to typed configurations.
+
+This is the one place that knows the flags: it parses their strings, builds the experiment's
+and the rig's configurations from Python values, and turns a configuration's error on a field
+into one line naming the flag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from typing import Any
+
+from gyrocompass.cli.params import parse_duration_s
+from gyrocompass.core.errors import InputError
+from gyrocompass.devices.rigs import RigConfig
+from gyrocompass.devices.sim.rig import SimRigConfig, SimRigFile
+from gyrocompass.experiments.base import ConfigError, ExperimentConfig
+from gyrocompass.experiments.registry import experiment_class
+from gyrocompass.io.rig_files import read_rig_file
+from gyrocompass.io.sensor_files import load_sensor
+
+#: Configuration fields and the flags that set them.
+FLAGS = {
+    "latitude_deg": "--latitude", "dwell_s": "--dwell", "settle_s": "--settle", "duration_s": "--duration",
+    "stage_position_sd_deg": "--stage-position-sd", "prior": "--prior", "prior_heading_deg": "--prior-heading",
+    "prior_sd_deg": "--prior-sd", "estimator": "--estimator", "target_two_sigma_deg": "--target-two-sigma",
+    "known_heading_deg": "--known-heading", "sensor": "--filter-sensor", "seed": "--seed",
+}
+DEFAULT_SENSOR = "scc1300-d02"
+DEFAULT_LATITUDE_DEG = 61.449
+
+
+def flag_error(exc: ConfigError, shown: dict[str, str]) -> InputError:
+    """A configuration error as one line about the flag that set the field."""
+    flag = FLAGS.get(exc.field, exc.field)
+    value = shown.get(exc.field, str(exc.value))
+    return InputError(f"{flag} {value} {exc.requirement}")
+
+
+def check_finite_deg(value: float | None, flag: str) -> None:
+    """Refuse a NaN or infinite angle given on the command line."""
+    if value is not None and not math.isfinite(value):
+        raise InputError(f"{flag} {value} must be a finite angle (deg)")
+
+
+def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latitude_deg: float | None, seed: int | None,
+                   heading_of_zero_deg: float | None, default_heading_of_zero_deg: float = 0.0) -> SimRigConfig:
+    """The simulated rig: ``--rig sim`` or a rig file, with the command line's explicit choices.
+
+    ``rate_hz`` replaces the sensor's sample rate, and lowers its bandwidth to the new Nyquist
+    frequency where it would alias.
+    """
+    if rig == "sim":
+        rig_file = SimRigFile.from_tables({}, "sim")
+    else:
+        _kind, tables = read_rig_file(rig)
+        try:
+            rig_file = SimRigFile.from_tables(tables, f"--rig {rig}")
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+    spec = load_sensor(sensor or rig_file.rig.sensor)
+    if rate_hz is not None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise InputError(f"--rate {rate_hz} Hz must be > 0")
+        try:
+            spec = spec.with_changes(sample_rate_hz=rate_hz, bandwidth_hz=min(spec.bandwidth_hz, rate_hz / 2))
+        except ValueError as exc:
+            raise InputError(f"--rate {rate_hz:g} Hz: {exc}") from None
+    if latitude_deg is not None:
+        check_finite_deg(latitude_deg, "--latitude")
+    try:
+        return rig_file.config(spec, seed=seed, latitude_deg=latitude_deg, heading_of_zero_deg=heading_of_zero_deg,
+                               default_heading_of_zero_deg=default_heading_of_zero_deg)
+    except ValueError as exc:
+        text = str(exc)
+        if text.startswith("latitude_deg="):
+            raise InputError(f"--latitude {text.split('=', 1)[1]}") from None
+        raise InputError(f"rig: {text}") from None
+
+
+def experiment_config(name: str, rig_config: RigConfig, values: dict[str, Any], shown: dict[str, str]) -> ExperimentConfig:
+    """The experiment's configuration from the given values (None: the default).
+
+    The latitude and the stage's positioning error default to the rig's; the filter's sensor
+    to the rig's simulated one.
+
+    Raises
+    ------
+    InputError
+        One line naming the flag, for a value the configuration refuses or a flag it has no use for.
+    """
+    cls = experiment_class(name).config_type
+    names = {f.name for f in fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        if value is None:
+            continue
+        if key not in names:
+            raise InputError(f"{FLAGS.get(key, key)} does not apply to {name}; leave it out")
+        kwargs[key] = value
+    kwargs.setdefault("latitude_deg", rig_config.latitude_deg)
+    kwargs.setdefault("stage_position_sd_deg", rig_config.stage_position_sd_deg)
+    if "sensor" not in kwargs:
+        kwargs["sensor"] = getattr(rig_config, "sensor")
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise flag_error(exc, shown) from None
+
+
+def durations(dwell: str | None, settle: str | None, duration: str | None) -> tuple[dict[str, Any], dict[str, str]]:
+    """The duration flags in seconds (None where not given), and the text given for each."""
+    out: dict[str, Any] = {}
+    shown: dict[str, str] = {}
+    for key, text, flag, zero in (("dwell_s", dwell, "--dwell", False), ("settle_s", settle, "--settle", True),
+                                  ("duration_s", duration, "--duration", False)):
+        if text is None:
+            out[key] = None
+            continue
+        out[key] = parse_duration_s(text, flag, allow_zero=zero)
+        shown[key] = f"{out[key]:g} s" if key == "duration_s" else text
+    return out, shown

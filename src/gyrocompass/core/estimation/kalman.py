@@ -1,0 +1,77 @@
+"""One Kalman measurement update, used by every filter in the project and by the covariance
+recursions of the predictions.
+
+The update is written once, in Joseph form, which stays symmetric and positive semi-definite
+even when a measurement carries no information on a state (the paper's EKF at psi = 0, where
+eq. (6) is singular, section 4.2).  It returns the innovation and its covariance with the new
+state, so consistency tests (NIS) need no hooks into the filters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class KalmanUpdate:
+    """Result of :func:`kalman_update`.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n,)
+        Updated state.
+    P : ndarray, shape (n, n)
+        Updated covariance.
+    innovation : ndarray, shape (m,)
+        ``z - h``, the measurement minus its prediction.
+    S : ndarray, shape (m, m)
+        Innovation covariance ``H P H^T + R``.
+    nis : float
+        Normalised innovation squared ``y^T S^-1 y``; chi-square with ``m`` degrees of freedom
+        for a consistent filter.
+    """
+
+    x: np.ndarray
+    P: np.ndarray
+    innovation: np.ndarray
+    S: np.ndarray
+    nis: float
+
+
+def kalman_update(x, P, z, h, H, R) -> KalmanUpdate:
+    """Fuse measurement ``z`` (predicted ``h``, Jacobian ``H``, noise ``R``) into ``(x, P)``.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        State before the update.
+    P : array_like, shape (n, n)
+        Its covariance.
+    z : array_like, shape (m,)
+        Measurement.
+    h : array_like, shape (m,)
+        The measurement predicted from ``x`` (for an EKF, the nonlinear model at ``x``).
+    H : array_like, shape (m, n)
+        Jacobian of the measurement model at ``x``.
+    R : array_like, shape (m, m)
+        Measurement noise covariance.
+
+    Returns
+    -------
+    KalmanUpdate
+        ``K = P H^T S^-1``, ``x + K y`` and the Joseph form
+        ``(I - K H) P (I - K H)^T + K R K^T``.
+    """
+    x = np.asarray(x, dtype=float)
+    P = np.asarray(P, dtype=float)
+    H = np.atleast_2d(np.asarray(H, dtype=float))
+    R = np.atleast_2d(np.asarray(R, dtype=float))
+    y = np.atleast_1d(np.asarray(z, dtype=float) - np.asarray(h, dtype=float))
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    I_KH = np.eye(P.shape[0]) - K @ H
+    P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
+    nis = float(y @ np.linalg.solve(S, y))
+    return KalmanUpdate(x + K @ y, P_new, y, S, nis)

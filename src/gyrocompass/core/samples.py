@@ -1,0 +1,40 @@
+"""What one row of a recorded step is: the column names, their types and the phase codes.
+
+A step of an experiment records every reading it took, in time order, one row per reading:
+gyro rate samples (``channel`` :data:`CHANNEL_RATE`) and temperature readings (``channel``
+:data:`CHANNEL_TEMPERATURE`, which come at their own rate, 2 Hz on the SCC1300-D02, section 3.2
+of Iozan et al. 2012).  ``phase`` says what the stage was doing: moving, settling (kept, but left
+out of the means) or dwelling (averaged).  Rate rows carry the latest temperature reading at
+or before them in ``temperature_c``; temperature rows carry NaN as their rate.
+
+Both the session store and the recording writer use these names; this module is below both.
+"""
+
+from __future__ import annotations
+
+PHASE_MOVING = 0
+PHASE_SETTLING = 1
+PHASE_DWELL = 2
+PHASE_NAMES = {PHASE_MOVING: "moving", PHASE_SETTLING: "settling", PHASE_DWELL: "dwell"}
+
+CHANNEL_RATE = 0
+CHANNEL_TEMPERATURE = 1
+
+#: Columns of a step's rows, with their numpy dtypes, in order.
+STEP_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("time_s", "float64"),
+    ("rate_deg_s", "float64"),
+    ("temperature_c", "float64"),
+    ("stage_angle_deg", "float64"),
+    ("phase", "int8"),
+    ("channel", "int8"),
+    ("flags", "int16"),
+)
+
+#: Columns of a static recording (``gyrocompass simulate``): rate samples only.
+RECORDING_COLUMNS: tuple[tuple[str, str], ...] = STEP_COLUMNS[:4]
+
+#: Bits of ``flags``: a sample the sensor itself marked as bad (parity, self-test), or that sat at
+#: the range limit.  Flagged samples are kept in the record and left out of dwell means.
+FLAG_SENSOR_FAULT = 1
+FLAG_SATURATED = 2

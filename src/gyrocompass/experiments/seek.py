@@ -1,0 +1,361 @@
+"""``seek`` (section 4.2, fig. 7 of Iozan et al. 2012): the closed loop that turns the axis east.
+
+Each cycle: turn the omega+ position to the estimated east, dwell, turn 180 deg, dwell,
+difference (eq. 3); every estimator then predicts with the rotation the stage made (eq. 5, as
+read back) and updates with the pair (eq. 6 for the paper's EKF), through the one loop
+:class:`~gyrocompass.core.estimation.heading.SeekTracker`.  The stage turns by the chosen
+estimator's heading when it can steer, else by the paper's EKF (the paper's control loop).  The
+initial heading is a stated prior on the stage zero or a coarse sweep of reversal pairs
+(section 2.3, :class:`~.sweep.PairSweep`).
+
+The reported heading is that of the stage zero.  Every result also carries the paper EKF's
+heading and the batch refit of all pairs (eqs. 11-12), and the EKF's innovation test, which
+put a one-line warning in the result when they doubt the reported 2-sigma.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, wrap_deg_180, wrap_deg_360
+from gyrocompass.core.estimation.consistency import nis_test
+from gyrocompass.core.estimation.heading import HeadingReport, SeekTracker
+from gyrocompass.core.estimation.measurements import Dwell, difference_pair
+from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
+from gyrocompass.core.estimation.registry import ESTIMATORS, make_estimator
+from gyrocompass.devices.interfaces import Rig
+from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.steps import StepRecorder, measure_at
+from gyrocompass.experiments.sweep import PairSweep, sweep_positions
+
+#: The estimators every seek runs beside the chosen one, for its result and its checks.
+BASELINES = ("paper-ekf", "batch-gn")
+PRIORS = ("stated", "sweep")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SeekConfig(ExperimentConfig):
+    """The closed-loop seek.
+
+    Attributes
+    ----------
+    prior : str
+        ``stated`` (``prior_heading_deg`` +- ``prior_sd_deg``) or ``sweep`` (a 360 deg sweep of
+        reversal pairs, ``sweep_step_deg`` apart, ``sweep_dwell_s`` each, fitted by a sine).
+    prior_heading_deg, prior_sd_deg : float
+        The stated prior on the heading of the stage zero and its 1-sigma, deg (0 < sd <= 180).
+    estimator : str
+        The reported estimator (:mod:`gyrocompass.core.estimation.registry`).
+    target_two_sigma_deg : float or None
+        End once the reported 2-sigma is down to this and no check doubts it, deg.
+    sweep_dwell_s, sweep_step_deg : float
+        The sweep prior's dwell (s) and step (deg).
+    """
+
+    min_dwells = 2  # one reversal pair
+    experiment = "seek"
+
+    prior: str = "stated"
+    prior_heading_deg: float = 90.0
+    prior_sd_deg: float = 45.0
+    estimator: str = "paper-ekf"
+    target_two_sigma_deg: float | None = None
+    sweep_dwell_s: float = 60.0
+    sweep_step_deg: float = 30.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.prior not in PRIORS:
+            raise ConfigError("prior", self.prior, f"must be one of {', '.join(PRIORS)}")
+        _finite("prior_heading_deg", self.prior_heading_deg, unit="deg")
+        sd = _finite("prior_sd_deg", self.prior_sd_deg, low=0.0, low_open=True, unit="deg")
+        if sd > 180.0:
+            raise ConfigError("prior_sd_deg", self.prior_sd_deg, "must lie in (0, 180] deg")
+        if self.estimator not in ESTIMATORS:
+            raise ConfigError("estimator", self.estimator, f"is unknown; use {', '.join(ESTIMATORS)}")
+        if self.target_two_sigma_deg is not None:
+            _finite("target_two_sigma_deg", self.target_two_sigma_deg, low=0.0, low_open=True, unit="deg")
+        _finite("sweep_dwell_s", self.sweep_dwell_s, low=0.0, low_open=True, unit="s")
+        _finite("sweep_step_deg", self.sweep_step_deg, low=0.0, low_open=True, unit="deg")
+
+
+@dataclass
+class SeekState(RunState):
+    """What a seek needs to continue: the phase, the pair in progress, the next omega+ angle and
+    the estimators' states (not their history)."""
+
+    phase: str = "plus"
+    plus: Dwell | None = None
+    stage_plus_deg: float = 0.0
+    tracker: dict[str, Any] | None = None
+    sweep: PairSweep | None = None
+    sweep_fit: dict[str, float] | None = None
+    pairs: int = 0
+    target_held: bool = False
+
+
+@dataclass(frozen=True)
+class SeekResult:
+    """The seek's result: the reported estimator's heading of the stage zero with its 2-sigma,
+    beside the paper EKF's and the batch refit's, and the checks' warning (one line) if any."""
+
+    pairs: int
+    elapsed_s: float
+    heading_deg: float | None = None
+    heading_two_sigma_deg: float | None = None
+    estimator: str | None = None
+    ekf_heading_deg: float | None = None
+    ekf_heading_two_sigma_deg: float | None = None
+    batch_gn_heading_deg: float | None = None
+    batch_gn_two_sigma_deg: float | None = None
+    ekf_mean_nis: float | None = None
+    ekf_nis_bound: float | None = None
+    warning: str | None = None
+    note: str | None = None
+    sweep_prior: dict[str, float] | None = None
+    protocol: str = "seek"
+
+    def as_dict(self) -> dict[str, Any]:
+        """The result's JSON object (absent values left out)."""
+        return {k: v for k, v in self.__dict__.items() if v is not None}
+
+
+def _deg(report: HeadingReport) -> tuple[float, float]:
+    return float(wrap_deg_180(report.heading_rad * DEG_PER_RAD)), math.sqrt(report.var_rad2) * DEG_PER_RAD
+
+
+class Seek(Experiment[SeekConfig, SeekState]):
+    """Fig. 7: the loop turns the sensing axis toward east (see the module notes)."""
+
+    name = "seek"
+    config_type = SeekConfig
+
+    def __init__(self, config: SeekConfig) -> None:
+        super().__init__(config)
+        c = config
+        self.tuning: FilterTuning = paper_ekf_tuning(c.noise_model, latitude_rad=c.latitude_deg * RAD_PER_DEG,
+                                                     dwell_s=c.dwell_s, stage_position_sd_deg=c.stage_position_sd_deg)
+        names = list(BASELINES) + ([c.estimator] if c.estimator not in BASELINES else [])
+        self.estimator_names = names
+        self.steering = c.estimator if ESTIMATORS[c.estimator].steers else "paper-ekf"
+
+    # ---------------------------------------------------------------- the tracker
+    def _tracker(self, state: SeekState) -> SeekTracker:
+        tracker = SeekTracker({n: make_estimator(n, self.tuning) for n in self.estimator_names})
+        if state.tracker is not None:
+            tracker.load_state_dict(state.tracker)
+        return tracker
+
+    def _start(self, state: SeekState, heading_of_zero_rad: float, var_rad2: float, stage_angle_deg: float) -> None:
+        tracker = self._tracker(state)
+        tracker.start(heading_of_zero_rad, var_rad2, stage_angle_deg)
+        state.tracker = tracker.state_dict()
+        self._aim_east(state, tracker)
+
+    def _aim_east(self, state: SeekState, tracker: SeekTracker) -> None:
+        """Plan the next omega+ position at the estimated east (the move happens in the next step)."""
+        axis_deg = tracker.estimators[self.steering].axis_heading_rad(tracker.reference_deg * RAD_PER_DEG) * DEG_PER_RAD
+        gamma_deg = float(wrap_deg_180(90.0 - axis_deg))
+        state.stage_plus_deg = float(wrap_deg_360(tracker.reference_deg + gamma_deg))
+
+    # ---------------------------------------------------------------- state
+    def _sweep_plan(self) -> PairSweep:
+        return PairSweep(sweep_positions(self.config.sweep_step_deg, 360.0, include_end=False), wrap_minus=True)
+
+    def initial_state(self, t0_s: float) -> SeekState:
+        """Before the first dwell: the stated prior started, or the sweep ahead."""
+        c = self.config
+        st = SeekState(t0_s=t0_s, now_s=t0_s)
+        if c.prior == "sweep":
+            st.phase, st.sweep = "sweep", self._sweep_plan()
+        else:
+            # psi refers to stage angle 0, where the prior's stage zero is
+            self._start(st, c.prior_heading_deg * RAD_PER_DEG, (c.prior_sd_deg * RAD_PER_DEG) ** 2, 0.0)
+        return st
+
+    def state_to_dict(self, state: SeekState) -> dict[str, Any]:
+        """Plain values."""
+        return {**state.run_dict(), "phase": state.phase, "plus": None if state.plus is None else state.plus.as_dict(),
+                "stage_plus_deg": state.stage_plus_deg, "tracker": state.tracker,
+                "sweep": None if state.sweep is None else state.sweep.to_dict(), "sweep_fit": state.sweep_fit,
+                "pairs": state.pairs, "target_held": state.target_held}
+
+    def state_from_dict(self, d: dict[str, Any]) -> SeekState:
+        """Read back, checked (the estimators load their own states)."""
+        st = SeekState(**RunState.run_fields(d))
+        try:
+            st.phase = d["phase"]
+            st.plus = None if d["plus"] is None else Dwell.from_dict(d["plus"])
+            st.stage_plus_deg = float(d["stage_plus_deg"])
+            st.tracker = d["tracker"]
+            st.sweep_fit = d["sweep_fit"]
+            st.pairs, st.target_held = d["pairs"], d["target_held"]
+            if d["sweep"] is not None:
+                st.sweep = self._sweep_plan()
+                st.sweep.load(d["sweep"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"malformed seek state ({exc})") from None
+        if st.phase not in ("sweep", "plus", "minus") or (st.phase == "sweep") != (st.tracker is None):
+            raise ValueError(f"malformed seek state (phase {st.phase!r})")
+        if isinstance(st.pairs, bool) or not isinstance(st.pairs, int) or st.pairs < 0 or not isinstance(st.target_held, bool):
+            raise ValueError("malformed seek state (pairs, target_held)")
+        if st.tracker is not None:
+            self._tracker(st)  # the estimators check their states
+        return st
+
+    # ---------------------------------------------------------------- running
+    def _next(self, state: SeekState) -> tuple[float, float, str]:
+        c = self.config
+        if state.phase == "sweep":
+            assert state.sweep is not None
+            return state.sweep.next_angle_deg(), c.sweep_dwell_s, "sweep-" + state.sweep.next_role()
+        if state.phase == "plus":
+            return state.stage_plus_deg, c.dwell_s, "plus"
+        return float(wrap_deg_360(state.stage_plus_deg + 180.0)), c.dwell_s, "minus"
+
+    def step(self, rig: Rig, state: SeekState) -> StepOutput:
+        """One dwell: of the sweep prior, or omega+ at the planned east, or omega- 180 deg away."""
+        angle, dwell_s, role = self._next(state)
+        rec = StepRecorder(last_temperature_c=state.last_temperature_c)
+        d = measure_at(rig, rec, angle, dwell_s=dwell_s, settle_s=self.config.settle_s)
+        rec.dwells[-1]["role"] = role
+        estimate = self.consume(state, d, role)
+        state.last_temperature_c = rec.last_temperature_c
+        if role == "plus":  # the end condition is checked after whole pairs only
+            state.now_s = rig.clock.now_s()
+            state.step += 1
+        else:
+            self.tick(state, rig.clock.now_s())
+        return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)
+
+    def consume(self, state: SeekState, dwell: Dwell, role: str) -> dict[str, Any] | None:
+        """Take one dwell in its role; a completed pair updates every estimator."""
+        if role.startswith("sweep-"):
+            assert state.sweep is not None
+            state.sweep.consume(dwell, state.t0_s)
+            if not state.sweep.finished:
+                return None
+            fit = state.sweep.fit()
+            state.sweep_fit = {"heading_deg": fit.psi0_rad * DEG_PER_RAD, "sd_deg": math.sqrt(fit.psi0_var_rad2) * DEG_PER_RAD,
+                               "amplitude_deg_s": fit.amplitude_rad_s * DEG_PER_RAD}
+            state.phase = "plus"
+            self._start(state, fit.psi0_rad, fit.psi0_var_rad2, dwell.stage_angle_deg)
+            return {"t_s": dwell.t_end_s - state.t0_s, "sweep_prior": state.sweep_fit}
+        if role == "plus":
+            state.plus, state.phase = dwell, "minus"
+            return None
+        if role != "minus" or state.plus is None:
+            raise ValueError(f"seek: a {role!r} dwell cannot follow phase {state.phase!r}")
+        pair = difference_pair(state.plus, dwell)
+        tracker = self._tracker(state)
+        reports = tracker.add_pair(pair, state.plus.stage_angle_deg)
+        state.tracker = tracker.state_dict()
+        state.pairs += 1
+        state.plus, state.phase = None, "plus"
+        self._aim_east(state, tracker)
+        shown = self._reported(reports)
+        nis = tracker.estimators["paper-ekf"].nis()
+        delta: dict[str, Any] = {
+            "t_s": pair.t_s - state.t0_s, "stage_plus_deg": tracker.reference_deg,
+            "delta_omega_deg_s": pair.delta_omega_rad_s * DEG_PER_RAD, "delta_temp_c": pair.delta_temp_c,
+            "nis": nis[-1] if nis else None,
+            "estimates": {n: (None if r is None else list(_deg(r))) for n, r in reports.items()},
+        }
+        if shown is not None:
+            delta["heading_deg"], delta["heading_sd_deg"] = _deg(shown[1])
+        target = self.config.target_two_sigma_deg
+        if target is not None:
+            # the target counts only for a 2-sigma that neither check doubts
+            summary = self._summary(state, tracker)
+            below = summary.heading_two_sigma_deg is not None and summary.heading_two_sigma_deg <= target
+            if below and summary.warning is None:
+                state.done = True
+            state.target_held = below and summary.warning is not None
+        return delta
+
+    def _reported(self, reports: dict[str, HeadingReport | None]) -> tuple[str, HeadingReport] | None:
+        """The chosen estimator's estimate, or the paper EKF's while the chosen one has none."""
+        for name in (self.config.estimator, "paper-ekf"):
+            r = reports.get(name)
+            if r is not None:
+                return name, r
+        return None
+
+    def _summary(self, state: SeekState, tracker: SeekTracker) -> SeekResult:
+        """The result of the pairs so far (see the module notes)."""
+        reports = {n: e.estimate() for n, e in tracker.estimators.items()}
+        ekf = tracker.estimators["paper-ekf"]
+        fields = seek_summary(self._reported(reports), reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
+        return SeekResult(pairs=state.pairs, elapsed_s=self.elapsed_s(state), sweep_prior=state.sweep_fit, **fields)
+
+    def status(self, state: SeekState) -> str:
+        """The heading so far, and whether a target is held."""
+        if state.pairs == 0:
+            return "resolving the quadrant" if state.phase == "sweep" else ""
+        tracker = self._tracker(state)
+        shown = self._reported({n: tracker.estimators[n].estimate() for n in (self.config.estimator, "paper-ekf")})
+        if shown is None:
+            return ""
+        h, sd = _deg(shown[1])
+        line = f"heading {h:.2f} +- {2 * sd:.2f} deg"
+        if state.target_held:
+            line += " (target held: the estimate fails a consistency check)"
+        return line
+
+    def result(self, state: SeekState) -> SeekResult:
+        """The summary of every pair, or a note when none completed."""
+        if state.pairs == 0 or state.tracker is None:
+            return SeekResult(0, self.elapsed_s(state), note="no reversal pair completed", sweep_prior=state.sweep_fit)
+        return self._summary(state, self._tracker(state))
+
+
+def seek_summary(reported: tuple[str, HeadingReport] | None, ekf: HeadingReport | None, refit: HeadingReport | None,
+                 nis: list[float], nis_dof: int) -> dict[str, Any]:
+    """A seek's figures and its checks' warning, from the estimates after its last pair.
+
+    Two checks put a one-line ``warning`` in the result, and hold a 2-sigma target:
+
+    - the paper EKF's innovations (``nis``, one per pair) over the later half of the run lie above
+      their chi-square band (:func:`~gyrocompass.core.estimation.consistency.nis_test`): the
+      filter contradicts its own covariance, typically because a stated prior took west for
+      east;
+    - reporting the EKF, it lies more than its own 1-sigma from the batch refit of the same
+      pairs: it still carries the bias of its first pairs (linearised far from the truth) and
+      its 2-sigma is optimistic.
+
+    Parameters
+    ----------
+    reported : (str, HeadingReport) or None
+        The reported estimator's name and estimate.
+    ekf, refit : HeadingReport or None
+        The paper EKF's and the batch refit's estimates.
+    nis : list of float
+        The paper EKF's NIS, one per pair; ``nis_dof`` its degrees of freedom.
+    """
+    out: dict[str, Any] = {}
+    if reported is not None:
+        h, sd = _deg(reported[1])
+        out.update(estimator=reported[0], heading_deg=h, heading_two_sigma_deg=2 * sd)
+    test = nis_test(nis, nis_dof)
+    warning = None
+    if test is not None:
+        out["ekf_mean_nis"], out["ekf_nis_bound"] = test.mean_nis, test.bound
+        if not test.consistent:
+            warning = (f"the EKF's innovations contradict its covariance (mean NIS {test.mean_nis:.1f} over the "
+                       f"last {test.n_updates} pairs, above the 99.9 % bound {test.bound:.2f}): its heading and "
+                       "2-sigma, and the batch refit from it, are not to be trusted; the stated prior may be in "
+                       "the wrong quadrant: start from a sweep (--prior sweep)")
+    if refit is not None and ekf is not None:
+        eh, esd = _deg(ekf)
+        bh, bsd = _deg(refit)
+        out.update(ekf_heading_deg=eh, ekf_heading_two_sigma_deg=2 * esd, batch_gn_heading_deg=bh,
+                   batch_gn_two_sigma_deg=2 * bsd)
+        gap = float(wrap_deg_180(eh - bh))
+        if reported is not None and reported[0] == "paper-ekf" and abs(gap) > esd and warning is None:
+            warning = (f"the EKF's heading lies {gap:+.2f} deg from the batch fit of the same pairs, more than its "
+                       f"1-sigma of {esd:.2f} deg: it still carries the bias of its first pairs and its "
+                       "2-sigma is optimistic; prefer --estimator batch-gn, a sweep prior or a longer run")
+    out["warning"] = warning
+    return out

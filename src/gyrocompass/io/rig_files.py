@@ -1,0 +1,39 @@
+"""Rig files: TOML that says what a rig is made of, one table per part.
+
+A simulated rig's file has ``[rig]`` (``kind = "sim"``, ``seed``, ``sensor``, ``latitude_deg``),
+``[truth]``, ``[stage]`` and ``[environment]``, every key checked
+(:class:`~gyrocompass.devices.sim.rig.SimRigFile`).  Errors are one line naming the file.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from gyrocompass.core.errors import InputError
+from gyrocompass.devices.rigs import RIG_KINDS
+
+
+def read_rig_file(path: str) -> tuple[str, dict[str, Any]]:
+    """The rig kind and the tables of a rig file.
+
+    Raises
+    ------
+    InputError
+        For a missing, unreadable or invalid file, or an unknown kind.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--rig {path}: no such file (use 'sim' or a rig TOML file)")
+    try:
+        tables = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
+        raise InputError(f"--rig {path}: not a readable TOML file ({str(exc).splitlines()[0]})") from None
+    for name, table in tables.items():
+        if not isinstance(table, dict):
+            raise InputError(f"--rig {path}: {name} = ... lies outside a table; every key belongs in [rig], [truth], ...")
+    kind = tables.get("rig", {}).get("kind", "sim")
+    if not isinstance(kind, str) or kind not in RIG_KINDS:
+        raise InputError(f"--rig {path}: [rig] kind={kind!r} has no driver in this version; kinds: {', '.join(RIG_KINDS)}")
+    return kind, tables
