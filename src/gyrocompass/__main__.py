@@ -1,3 +1,4 @@
+"""``python -m gyrocompass``: the command line."""
 import sys
 
 from gyrocompass.cli.main import main

@@ -17,6 +17,7 @@ LATITUDE_DEG = 61.449  # Tampere, as in the paper
 
 
 def run(out_dir: Path) -> int:
+    """Run the demo into ``out_dir``; returns the exit code."""
     out_dir.mkdir(parents=True, exist_ok=True)
     session = out_dir / "demo-seek-session"
     if session.exists():

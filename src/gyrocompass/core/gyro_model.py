@@ -122,18 +122,22 @@ class GyroSpec:
     # derived quantities, in deg and seconds
     @property
     def arw_deg_rts(self) -> float:
+        """Angle random walk, deg/sqrt(s)."""
         return deg_rth_to_deg_rts(self.arw_deg_rth)
 
     @property
     def flicker_floor_deg_s(self) -> float:
+        """The flicker floor of the Allan deviation, ``0.664 B``, deg/s."""
         return FLICKER_FLOOR_FACTOR * deg_h_to_deg_s(self.bias_instability_deg_h)
 
     @property
     def rrw_deg_s_rts(self) -> float:
+        """Rate random walk, deg/s/sqrt(s)."""
         return deg_h_rth_to_deg_s_rts(self.rrw_deg_h_rth)
 
     @property
     def rate_ramp_deg_s2(self) -> float:
+        """Rate ramp, deg/s^2."""
         return self.rate_ramp_deg_h2 / SECONDS_PER_HOUR**2
 
     @property
@@ -165,11 +169,13 @@ class GyroSpec:
         return max(tau_cross / 100.0, 20.0 / self.sample_rate_hz, 1e-3)
 
     def with_changes(self, **changes) -> GyroSpec:
+        """A copy with some fields changed, checked again."""
         data = asdict(self)
         data.update(changes)
         return GyroSpec(**data)
 
     def as_dict(self) -> dict:
+        """The fields as plain JSON values."""
         d = asdict(self)
         d["sources"] = list(self.sources)
         return d

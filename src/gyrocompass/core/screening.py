@@ -41,13 +41,16 @@ class OutlierReport:
 
     @property
     def fraction(self) -> float:
+        """Flagged samples as a fraction of all."""
         return self.count / self.n_samples if self.n_samples else 0.0
 
     @property
     def flagged(self) -> bool:
+        """Whether any sample was flagged."""
         return self.count > 0
 
     def as_dict(self) -> dict:
+        """The report as plain JSON values."""
         return {
             "flagged": self.flagged,
             "count": self.count,

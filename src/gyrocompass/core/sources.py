@@ -22,7 +22,9 @@ class RateSource(Protocol):
 
     n_samples: int
 
-    def read(self, start: int, stop: int) -> np.ndarray: ...
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """Samples ``start`` to ``stop`` (a slice of the whole record), deg/s."""
+        ...
 
 
 class ArraySource:
@@ -36,6 +38,7 @@ class ArraySource:
         self.n_samples = int(arr.size)
 
     def read(self, start: int, stop: int) -> np.ndarray:
+        """Samples ``start`` to ``stop`` of the array."""
         return self._rate[start:stop]
 
 
@@ -58,6 +61,7 @@ class SegmentedSource:
         return self._cache[1]
 
     def read(self, start: int, stop: int) -> np.ndarray:
+        """Samples ``start`` to ``stop``, gathered across segments."""
         start, stop = max(0, start), min(stop, self.n_samples)
         if stop <= start:
             return np.empty(0)
@@ -81,6 +85,7 @@ class PhaseToRateSource:
         self.n_samples = max(0, int(phase.n_samples) - 1)
 
     def read(self, start: int, stop: int) -> np.ndarray:
+        """Rates ``start`` to ``stop``, differenced from the phase samples."""
         start, stop = max(0, start), min(stop, self.n_samples)
         if stop <= start:
             return np.empty(0)

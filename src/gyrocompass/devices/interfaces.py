@@ -52,7 +52,13 @@ class GyroBlock:
         return int(self.rate_deg_s.size)
 
     def sample_flags(self) -> np.ndarray:
-        """The flags, zeros when the gyro gave none."""
+        """The flags, zeros when the gyro gave none.
+
+        Returns
+        -------
+        ndarray of int16, shape (n,)
+            Flag bits per rate sample.
+        """
         return np.zeros(self.n, dtype=np.int16) if self.flags is None else self.flags.astype(np.int16)
 
     def temperature_at_samples(self, previous_c: float) -> np.ndarray:
@@ -67,7 +73,7 @@ class GyroBlock:
         Returns
         -------
         ndarray, shape (n,)
-            degC per rate sample.
+            The temperature at each rate sample, degC.
         """
         temps = np.full(self.n, float(previous_c))
         if self.temp_time_s.size:
@@ -78,7 +84,13 @@ class GyroBlock:
 
     @staticmethod
     def empty() -> GyroBlock:
-        """A block without samples."""
+        """A block without samples.
+
+        Returns
+        -------
+        GyroBlock
+            Empty arrays throughout.
+        """
         e = np.empty(0)
         return GyroBlock(e, e, e, e)
 
@@ -97,11 +109,16 @@ class Clock(Protocol):
     """
 
     def now_s(self) -> float:
-        """Seconds since the clock's origin (monotonic, never goes back)."""
+        """Read the clock: seconds since its origin (monotonic, never goes back)."""
         ...
 
     def sleep(self, duration_s: float) -> None:
-        """Wait ``duration_s`` seconds (>= 0); the gyro keeps sampling meanwhile.
+        """Wait ``duration_s`` seconds; the gyro keeps sampling meanwhile.
+
+        Parameters
+        ----------
+        duration_s : float
+            How long, s (>= 0).
 
         Raises
         ------
@@ -115,13 +132,12 @@ class Clock(Protocol):
 class Gyro(Protocol):
     """A gyro that streams samples while the experiment does other things.
 
-    Attributes
-    ----------
-    sample_rate_hz : float
-        Nominal rate of the samples, Hz.
     """
 
-    sample_rate_hz: float
+    @property
+    def sample_rate_hz(self) -> float:
+        """Nominal rate of the samples, Hz."""
+        ...
 
     def read(self) -> GyroBlock:
         """All samples acquired since the last call, up to now; never blocks for long.
@@ -150,10 +166,14 @@ class Stage(Protocol):
     """A one-axis rotary stage; angles in degrees, clockwise seen from above."""
 
     def move_to(self, angle_deg: float) -> None:
-        """Start a move to the absolute angle ``angle_deg``; returns without waiting.
+        """Start a move to an absolute angle; returns without waiting.
 
-        The angle is not wrapped: 370 deg is a full turn past 10 deg, so a sequence of moves can
-        keep turning one way.  The stage quantises it to its step.
+        Parameters
+        ----------
+        angle_deg : float
+            The target, deg, clockwise seen from above.  The angle is not wrapped: 370 deg
+            is a full turn past 10 deg, so a sequence of moves can keep turning one way.  The
+            stage quantises it to its step.
 
         Raises
         ------
@@ -164,6 +184,11 @@ class Stage(Protocol):
 
     def wait_until_stopped(self, timeout_s: float) -> None:
         """Block until the stage is at rest.
+
+        Parameters
+        ----------
+        timeout_s : float
+            The longest wait, s.
 
         Raises
         ------
@@ -182,9 +207,14 @@ class Stage(Protocol):
         ...
 
     def home(self, timeout_s: float) -> None:
-        """Find the home reference and make it angle 0; blocks up to ``timeout_s``.
+        """Find the home reference and make it angle 0; blocks until done.
 
         After it, :meth:`angle_deg` reads 0 and the accumulated positioning errors are gone.
+
+        Parameters
+        ----------
+        timeout_s : float
+            The longest wait, s.
 
         Raises
         ------
@@ -216,9 +246,20 @@ class Rig(Protocol):
     real rig has nothing to save but must find its stage again: :meth:`reacquire`.
     """
 
-    clock: Clock
-    gyro: Gyro
-    stage: Stage
+    @property
+    def clock(self) -> Clock:
+        """The rig's time base."""
+        ...
+
+    @property
+    def gyro(self) -> Gyro:
+        """The gyro (with its thermometer)."""
+        ...
+
+    @property
+    def stage(self) -> Stage:
+        """The rotary stage."""
+        ...
 
     def describe(self) -> dict[str, Any]:
         """The rig and its devices, for the session header."""
@@ -230,6 +271,11 @@ class Rig(Protocol):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state_dict`.
+
+        Parameters
+        ----------
+        state : dict
+            What :meth:`state_dict` gave after the step to continue from.
 
         Raises
         ------
@@ -243,6 +289,13 @@ class Rig(Protocol):
 
         A real rig homes and moves back to ``last_angle_deg``, checking the read-back; a simulated
         rig restored from its state has nothing to do.
+
+        Parameters
+        ----------
+        last_angle_deg : float
+            The stage angle read back after the last recorded move, deg.
+        timeout_s : float
+            The longest the homing and the move may take, s.
 
         Raises
         ------

@@ -53,7 +53,7 @@ class RigKind:
     """
 
     name: str
-    config_from_dict: Callable[[dict[str, Any]], RigConfig]
+    config_from_dict: Callable[[dict[str, Any]], Any]
     build: Callable[[Any], Rig]
     truth: Callable[[Any], Truth | None]
 

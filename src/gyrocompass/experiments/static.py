@@ -7,15 +7,18 @@ import math
 from collections.abc import Callable
 from typing import Protocol
 
-from gyrocompass.devices.interfaces import GyroBlock
+from gyrocompass.devices.interfaces import GyroBlock, Rig
 
 
 class BlockSink(Protocol):
-    def write(self, block: GyroBlock, stage_angle_deg: float) -> None: ...
+    """Where a static recording's blocks go (a recording writer)."""
+    def write(self, block: GyroBlock, stage_angle_deg: float) -> None:
+        """Take one block read at the stage angle."""
+        ...
 
 
 def record_static(
-    rig,
+    rig: Rig,
     duration_s: float,
     sink: BlockSink,
     *,

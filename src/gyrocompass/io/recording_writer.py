@@ -40,6 +40,7 @@ class RecordingWriter:
         self.n = 0
 
     def write(self, block: GyroBlock, stage_angle_deg: float) -> None:
+        """Append one block of samples read at ``stage_angle_deg``."""
         if block.n == 0:
             return
         temps = block.temperature_at_samples(self._last_temp)
@@ -58,10 +59,12 @@ class RecordingWriter:
         self.n += block.n
 
     def close(self) -> None:
+        """Finish the file and rename it into place."""
         self._writer.close()
         os.replace(self.tmp, self.path)
 
     def abort(self) -> None:
+        """Close and remove the unfinished file."""
         try:
             self._writer.close()
         finally:

@@ -49,6 +49,7 @@ class TimeReport:
     declared_rate_hz: float | None = None
 
     def as_dict(self) -> dict:
+        """The report as plain JSON values."""
         return {
             "source": self.source,
             "rate_hz": self.rate_hz,
@@ -60,6 +61,7 @@ class TimeReport:
         }
 
     def warnings(self) -> list[str]:
+        """One line for every irregularity of the time column (gaps, jitter)."""
         out = []
         if self.n_gaps:
             out.append(
@@ -93,6 +95,7 @@ class Recording:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples."""
         return int(self.source.n_samples)
 
     @property
@@ -189,14 +192,14 @@ class _TimeChecker:
             self.first_t = float(t[0])
         full = t if self.last is None else np.concatenate(([self.last], t))
         dt = np.diff(full)
-        bad = np.flatnonzero(dt <= 0)
-        if bad.size:
-            i = int(bad[0]) + (self.index - (0 if self.last is None else 1))
-            kind = "duplicated" if dt[bad[0]] == 0 else "backward"
+        back = np.flatnonzero(dt <= 0)
+        if back.size:
+            i = int(back[0]) + (self.index - (0 if self.last is None else 1))
+            kind = "duplicated" if dt[back[0]] == 0 else "backward"
             raise _fail(
                 self.path,
                 f"{kind} time stamp in column {self.name!r} at row {i + 1} "
-                f"({full[bad[0]]:g} s then {full[bad[0] + 1]:g} s)",
+                f"({full[back[0]]:g} s then {full[back[0] + 1]:g} s)",
             )
         self.dts.append(dt)
         self.last = float(t[-1])
@@ -279,7 +282,7 @@ class NpySource:
         if self._raw is None or self._raw.size < nbytes:
             self._raw = np.empty(max(nbytes, 1 << 21), dtype=np.uint8)
         view = self._raw[:nbytes]
-        got = os.preadv(self._fd, [view], self.offset + start * item)
+        got = os.preadv(self._fd, [view.data], self.offset + start * item)
         if got != nbytes:
             raise InputError(f"{self.path}: file ends early (read {got} of {nbytes} bytes at sample {start})")
         arr = view.view(self.dtype)
@@ -422,7 +425,7 @@ def _open_npy(path, column, units, rate_hz) -> Recording:
 
 def _open_npz(path, column, units, rate_hz) -> Recording:
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        with np.load(path) as npz:
             arrays = {k: npz[k] for k in npz.files}
     except (ValueError, OSError, EOFError) as exc:
         raise _fail(path, f"is not a valid .npz file ({exc})") from None

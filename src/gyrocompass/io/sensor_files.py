@@ -23,6 +23,7 @@ def _preset_dir():
 
 
 def preset_names() -> list[str]:
+    """The names of the shipped sensor presets."""
     return sorted(p.name[:-5] for p in _preset_dir().iterdir() if p.name.endswith(".toml"))
 
 
@@ -73,6 +74,7 @@ def load_sensor(name_or_path: str) -> GyroSpec:
 
 
 def preset_text(name: str) -> str:
+    """A preset's TOML text, with its sources and assumptions."""
     if name not in preset_names():
         raise InputError(f"sensor {name!r} is not a preset; presets: {', '.join(preset_names())}")
     return (_preset_dir() / f"{name}.toml").read_text(encoding="utf-8")

@@ -8,6 +8,7 @@ of section 3.1.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import IO
 
 import numpy as np
 
@@ -31,7 +32,7 @@ def _model_deg_s(taus: np.ndarray, fit: dict) -> np.ndarray:
     return np.sqrt(avar)
 
 
-def plot_allan(results: Sequence, path: str, *, latitude_deg: float | None = None, title: str | None = None) -> None:
+def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float | None = None, title: str | None = None) -> None:
     """Write a PNG of the Allan deviations of one or more characterizations.
 
     Parameters
@@ -81,5 +82,8 @@ def plot_allan(results: Sequence, path: str, *, latitude_deg: float | None = Non
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     # a path (format from its extension) or a binary file object (PNG)
-    fig.savefig(path, **({} if isinstance(path, str) else {"format": "png"}))
+    if isinstance(path, str):
+        fig.savefig(path)
+    else:
+        fig.savefig(path, format="png")
     plt.close(fig)

@@ -6,6 +6,7 @@ import numpy as np
 
 
 def plot_prediction(pred, path: str, *, title: str = "") -> None:
+    """Write a PNG of a prediction's 2-sigma curves over time."""
     import matplotlib
 
     matplotlib.use("Agg")

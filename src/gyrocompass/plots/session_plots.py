@@ -29,6 +29,7 @@ def _finish(fig, ax, *, xlabel: str, title: str, ylabel: str | None = None) -> b
 
 
 def png_bytes(fig) -> bytes:
+    """A figure as PNG bytes (the figure is closed)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     import matplotlib.pyplot as plt
@@ -86,6 +87,7 @@ def sweep_figure(positions_deg, delta_deg_s, heading_deg, amplitude_deg_s) -> by
 
 
 def environment_figure(time_s, temperature_c, stage_angle_deg) -> bytes:
+    """Temperature and stage angle over time (PNG bytes)."""
     plt = _fig()
     t = np.asarray(time_s) / 3600.0
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 4.8), dpi=110, sharex=True)

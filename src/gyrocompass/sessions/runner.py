@@ -73,13 +73,15 @@ class RunOutcome:
         ``completed``, ``interrupted``, ``failed`` or (a resume of a finished session)
         ``already completed``.
     result : dict
-        The experiment's result (its ``as_dict()``), empty unless completed.
+        The experiment's result as plain values (its ``as_dict()``), empty unless completed.
     steps : int
         Steps recorded in all.
     notes : list of str
         What a resume set aside, and any failure of a lossy sink.
     session : Path or None
         The session directory, if the run was recorded.
+    typed : object or None
+        The experiment's typed result (a ``SeekResult``, ...) when this process computed it.
     """
 
     status: str
@@ -87,6 +89,7 @@ class RunOutcome:
     steps: int
     notes: list[str] = field(default_factory=list)
     session: Path | None = None
+    typed: Any = None
 
 
 def software_versions() -> dict[str, str]:
@@ -131,6 +134,7 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
     step = first_step
     status, message = "failed", ""
     result: dict[str, Any] = {}
+    typed = None
     try:
         with stop_signals_as_interrupts():
             while not experiment.done(state):
@@ -143,7 +147,8 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                 if produced.estimate is not None:
                     out.emit(Estimate(step, elapsed, produced.estimate))
                 step += 1
-            result = experiment.result(state).as_dict()
+            typed = experiment.result(state)
+            result = typed.as_dict()
             status = "completed"
     except Interrupted as exc:
         status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"
@@ -167,7 +172,7 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                 raise
         finally:
             rig.close()
-    return RunOutcome(status, result, step, list(out.failures))
+    return RunOutcome(status, result, step, list(out.failures), typed=typed)
 
 
 class SessionWriter:

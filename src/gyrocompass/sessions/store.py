@@ -13,7 +13,7 @@ it, so a record that is duplicated, reordered, foreign or altered breaks the cha
 stands.  A step record names its segment and its checkpoint with their SHA-256 digests, so a
 segment or checkpoint copied from elsewhere, or with a flipped byte, is found.  Names are plain
 file names inside the session; nothing outside it is read or written, no symbolic link is
-followed, and nothing in it is ever executed or unpickled.
+followed, and nothing in it is ever executed: checkpoints are plain JSON.
 
 Order of the writes of a step: the segment, then the checkpoint (each to a ``.partial`` name,
 fsync'd, renamed), then the step record; only once the record is durable is the previous
@@ -486,6 +486,11 @@ class SessionStore:
                     if problem:
                         problems.append(f"{problem} (step {rec['step']})")
             notes = self._leftovers(steps)
+            if steps and not problems:
+                try:
+                    self.load_checkpoint(steps[-1], session=header.get("session"))
+                except SessionDamage as exc:
+                    problems += exc.problems
         ends = [r for r in records if r.get("type") == "end"]
         # an end record counts only when nothing but steps of a later resume follows it
         last_end = ends[-1] if ends and records[-1] is ends[-1] else None
@@ -527,8 +532,9 @@ class SessionStore:
                     "altered, truncated or copied from elsewhere")
         return None
 
-    def load_checkpoint(self, record: dict[str, Any]) -> dict[str, Any]:
-        """The checkpoint a step record names, checked against its digest, session and step.
+    def load_checkpoint(self, record: dict[str, Any], *, session: str | None = None) -> dict[str, Any]:
+        """The checkpoint a step record names, checked against its digest, session and step
+        (a plain JSON document: nothing in it is executed).
 
         Raises
         ------
@@ -545,7 +551,7 @@ class SessionStore:
             doc = json.loads(path.read_bytes())
         except (ValueError, RecursionError):
             raise SessionDamage(self.dir, [f"{what} is not a JSON checkpoint"]) from None
-        header_sid = self._session
+        header_sid = session or self._session
         if (not isinstance(doc, dict) or doc.get("schema_version") != SCHEMA_VERSION or doc.get("step") != record["step"]
                 or (header_sid is not None and doc.get("session") != header_sid)):
             raise SessionDamage(self.dir, [f"{what} does not belong to step {record['step']} of this session"])

@@ -137,7 +137,7 @@ def _sz(t, F: float, alpha: int, d: int):
     return total
 
 
-def _basic_sum(J: int, M: float, S: float, F: float, alpha: int, d: int) -> float:
+def _basic_sum(J: float, M: float, S: float, F: float, alpha: int, d: int) -> float:
     """Eq. (10)."""
     j = np.arange(1, int(J), dtype=float)
     first = float(_sz(0.0, F, alpha, d)) ** 2

@@ -444,9 +444,10 @@ def analyse_source(
         edfs = np.full(len(ms), np.nan)
         counts = np.zeros(len(ms), dtype=np.int64)
         for idx, m in enumerate(ms):
-            job = by_key.get((m, fam))
-            if job is None:
+            found = by_key.get((m, fam))
+            if found is None:
                 continue
+            job = found
             strided = kind in ("adev", "hdev")
             count = _n_terms(kind, n, m)
             total = job.sum_strided if strided else job.sum_all

@@ -73,6 +73,7 @@ class NoiseTerm:
     note: str = ""
 
     def as_dict(self) -> dict:
+        """The term as plain JSON values."""
         return {"value": self.value, "low": self.low, "high": self.high, "tau_s": self.tau_s, "note": self.note}
 
 

@@ -65,12 +65,12 @@ def averaging_factors(
         if s == "octave":
             ms = 2 ** np.arange(0, int(math.floor(math.log2(m_max))) + 1)
         elif s == "decade":
-            ms = []
+            decade: list[int] = []
             k = 1
             while k <= m_max:
-                ms.extend(v for v in (k, 2 * k, 4 * k) if v <= m_max)
+                decade.extend(v for v in (k, 2 * k, 4 * k) if v <= m_max)
                 k *= 10
-            ms = np.array(ms)
+            ms = np.array(decade)
         elif (match := _PER_DECADE.match(s)) is not None:
             per = int(match.group(1))
             if per < 1:

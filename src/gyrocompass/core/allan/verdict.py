@@ -45,6 +45,7 @@ class Verdict:
     reason: str
 
     def as_dict(self) -> dict:
+        """The verdict as plain JSON values."""
         return asdict(self)
 
 

@@ -116,6 +116,7 @@ class Schedule:
 
     @property
     def ends_s(self) -> np.ndarray:
+        """End times of the dwells, s."""
         return self.starts_s + self.durations_s
 
 

@@ -18,6 +18,7 @@ from scipy import stats
 
 @dataclass(frozen=True)
 class NisTest:
+    """Result of :func:`nis_test`: the mean NIS over the window, its chi-square bound, the updates used and whether the mean lies within the bound."""
     mean_nis: float
     bound: float
     n_updates: int

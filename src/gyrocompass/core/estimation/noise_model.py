@@ -36,6 +36,7 @@ class NoiseModel:
         return float(analytic_avar(self.spec, tau_s))
 
     def avar_rad2_s2(self, tau_s: float) -> float:
+        """Allan variance at ``tau_s``, (rad/s)^2."""
         return self.avar_deg2_s2(tau_s) * RAD_PER_DEG**2
 
     def white_mean_var_deg2_s2(self, dwell_s):

@@ -36,6 +36,7 @@ TARGETS_DEG = (5.0, 2.0, 1.0)
 
 @dataclass
 class Prediction:
+    """What :func:`predict_accuracy` gives: the 2-sigma curves over time (the estimator's, the Cramer-Rao bound's, the Allan form's), the times to reach the targets, the optimal dwells and the steady state, with the source of every figure."""
     protocol: str
     latitude_deg: float
     dwell_s: float
@@ -54,6 +55,7 @@ class Prediction:
     sources: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
+        """The prediction as plain JSON values (non-finite numbers as null)."""
         d = json_safe(self.__dict__)
         if d["earth_rate_two_sigma_deg_s"] is None:
             d.pop("earth_rate_two_sigma_deg_s")

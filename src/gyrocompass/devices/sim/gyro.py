@@ -48,7 +48,7 @@ class SimGyro:
         self._t0 = world.clock.now_s()  # power-on time: sample k is at t0 + k / fs
         self._k = 0
         self._kt = 0  # next temperature sample
-        self._lp = None  # low-pass state, set at the first sample
+        self._lp: np.ndarray | None = None  # low-pass state, set at the first sample
         self._osr = spec.oversampling
         self._alpha = math.exp(-2.0 * math.pi * spec.bandwidth_hz / (fs * self._osr))
         self._sigma_w = spec.arw_deg_rts * math.sqrt(fs * self._osr)

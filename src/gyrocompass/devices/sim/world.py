@@ -138,15 +138,18 @@ class SimWorld:
     # --- motion
     def add_move(self, move: _Move) -> None:
         # drop moves long finished: nothing will be asked about them again except the last
+        """Start a move of the shaft (moves long finished are forgotten)."""
         now = self.clock.now_s()
         while len(self._moves) > 1 and self._moves[1].t_end < now - 3600.0:
             self._moves.pop(0)
         self._moves.append(move)
 
     def motion_end_s(self) -> float:
+        """When the last move (with its settling) ends, s."""
         return self._moves[-1].t_end if self._moves else -math.inf
 
     def actual_angle_and_rate(self, t: np.ndarray):
+        """The shaft's true angle (deg) and rate (deg/s) at times ``t`` (s)."""
         t = np.asarray(t, dtype=float)
         ang = np.full(t.shape, self._rest_deg)
         rate = np.zeros(t.shape)
@@ -179,13 +182,16 @@ class SimWorld:
         self._moves = moves
 
     def is_static(self, t0: float, t1: float) -> bool:
+        """Whether the shaft is at rest from ``t0`` to ``t1``."""
         return not self._moves or self._moves[-1].t_end <= t0
 
     def actual_angle_deg(self, t: float) -> float:
+        """The shaft's true angle at time ``t``, deg."""
         return float(self.actual_angle_and_rate(np.array([t]))[0][0])
 
     # --- physics of the sensing axis
     def elevation_deg(self, stage_angle_deg):
+        """Elevation of the sensing axis above the horizontal at a stage angle (the stage's tilt and the mount's), deg."""
         tr = self.truth
         heading = tr.heading_of_zero_deg + np.asarray(stage_angle_deg)
         return tr.mount_elevation_deg + tr.stage_tilt_deg * np.cos((heading - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG)
