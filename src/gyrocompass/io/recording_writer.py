@@ -15,17 +15,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from gyrocompass.core.samples import RECORDING_COLUMNS
 from gyrocompass.devices.interfaces import GyroBlock
 from gyrocompass.io.recordings import METADATA_KEY
 
-SCHEMA = pa.schema(
-    [
-        ("time_s", pa.float64()),
-        ("rate_deg_s", pa.float64()),
-        ("temperature_c", pa.float64()),
-        ("stage_angle_deg", pa.float64()),
-    ]
-)
+SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in RECORDING_COLUMNS])
 
 
 class RecordingWriter:

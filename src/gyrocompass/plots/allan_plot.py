@@ -12,7 +12,7 @@ from typing import IO
 
 import numpy as np
 
-from gyrocompass.core.allan.noise_terms import FLICKER_FLOOR_FACTOR
+from gyrocompass.core.allan.noise_terms import five_term_avar
 from gyrocompass.core.conventions import (
     deg_h_rth_to_deg_s_rts,
     deg_h_to_deg_s,
@@ -23,13 +23,11 @@ from gyrocompass.core.earth import horizontal_earth_rate_deg_s
 
 
 def _model_deg_s(taus: np.ndarray, fit: dict) -> np.ndarray:
-    q = fit["quantization_deg"].value
-    n = deg_rth_to_deg_rts(fit["arw_deg_rth"].value)
-    b = deg_h_to_deg_s(fit["bias_instability_deg_h"].value)
-    k = deg_h_rth_to_deg_s_rts(fit["rrw_deg_h_rth"].value)
-    r = fit["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2
-    avar = 3 * q**2 / taus**2 + n**2 / taus + (FLICKER_FLOOR_FACTOR * b) ** 2 + k**2 * taus / 3 + r**2 * taus**2 / 2
-    return np.sqrt(avar)
+    return np.sqrt(five_term_avar(
+        taus, quantization_deg=fit["quantization_deg"].value, arw_deg_rts=deg_rth_to_deg_rts(fit["arw_deg_rth"].value),
+        bias_instability_deg_s=deg_h_to_deg_s(fit["bias_instability_deg_h"].value),
+        rrw_deg_s_rts=deg_h_rth_to_deg_s_rts(fit["rrw_deg_h_rth"].value),
+        rate_ramp_deg_s2=fit["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2))
 
 
 def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float | None = None, title: str | None = None) -> None:

@@ -302,10 +302,6 @@ class SessionStore:
             self._fd = None
         self.release_lock()
 
-    def segment_path(self, name: str) -> Path:
-        """The path of a segment named in a record (a plain name; see :meth:`check`)."""
-        return self.segments_dir / name
-
     def write_segment(self, step: int, columns: dict[str, np.ndarray]) -> dict[str, Any]:
         """Write a step's rows under a temporary name, fsync, rename; returns its description
         (name, rows, SHA-256) for the step record.

@@ -125,9 +125,18 @@ def _readoff(name: str, taus: np.ndarray, dev: np.ndarray, lo: np.ndarray, hi: n
 
 
 def _design(taus: np.ndarray) -> np.ndarray:
+    """The five terms' Allan variances per unit squared coefficient: the model in one place."""
     return np.column_stack(
         [3.0 / taus**2, 1.0 / taus, np.full(taus.size, FLICKER_FLOOR_FACTOR**2), taus / 3.0, taus**2 / 2.0]
     )
+
+
+def five_term_avar(taus_s, *, quantization_deg: float, arw_deg_rts: float, bias_instability_deg_s: float,
+                   rrw_deg_s_rts: float, rate_ramp_deg_s2: float) -> np.ndarray:
+    """The five-term model (module notes) at ``taus_s``: Allan variance, (deg/s)^2."""
+    taus = np.atleast_1d(np.asarray(taus_s, dtype=float))
+    coef = np.array([quantization_deg, arw_deg_rts, bias_instability_deg_s, rrw_deg_s_rts, rate_ramp_deg_s2]) ** 2
+    return _design(taus) @ coef
 
 
 def _fit(taus, avar, edf, confidence) -> dict[str, NoiseTerm]:

@@ -122,16 +122,6 @@ class PaperEKF:
         self.x, self.P = up.x, up.P
         return EKFStep(float(self.x[0]), float(self.x[1]), float(up.innovation[0]), up.nis)
 
-    @property
-    def heading_rad(self) -> float:
-        """Current heading of the sensing axis, wrapped to [-pi, pi)."""
-        return float(wrap_rad_pi(self.x[0]))
-
-    @property
-    def heading_sd_rad(self) -> float:
-        """Standard deviation of the heading, rad."""
-        return math.sqrt(max(self.P[0, 0], 0.0))
-
 
 class PaperEKFEstimator(HeadingEstimator):
     """``paper-ekf``: the paper's EKF behind the estimator interface.

@@ -73,8 +73,3 @@ def slow_bias(draws, a, innov_sd, states, rrw_step_sd, rrw_state, out):
         rrw_state += rrw_step_sd * draws[r, n_comp]
         out[r] = s + rrw_state
     return rrw_state
-
-
-def stationary_start(sd: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Initial Gauss-Markov states drawn from their stationary distribution."""
-    return rng.standard_normal(sd.size) * sd

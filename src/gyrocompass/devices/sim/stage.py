@@ -117,10 +117,6 @@ class SimStage:
         )
         self.moves += 1
 
-    def move_by(self, delta_deg: float) -> None:
-        """Start a move by ``delta_deg`` from the commanded angle."""
-        self.move_to(self._motor_deg + delta_deg)
-
     def is_moving(self) -> bool:
         """Whether the shaft is still moving or settling."""
         return self.world.clock.now_s() < self.world.motion_end_s()

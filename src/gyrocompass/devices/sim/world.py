@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import RAD_PER_DEG
-from gyrocompass.core.earth import EARTH_RATE_DEG_S, check_latitude_deg
+from gyrocompass.core.earth import check_latitude_deg, observable_rate_deg_s
 from gyrocompass.core.gyro_model import EnvironmentSpec
 
 
@@ -203,10 +203,10 @@ class SimWorld:
         rotation seen through the axis' elevation and the gyro's cross-axis sensitivity, and
         ``g_sens`` times the gravity along the axis (``-g sin(e)``: gravity points down).
         """
-        lat = self.truth.latitude_deg * RAD_PER_DEG
-        psi = (self.truth.heading_of_zero_deg + np.asarray(stage_angle_deg)) * RAD_PER_DEG
-        e = self.elevation_deg(stage_angle_deg) * RAD_PER_DEG
-        earth = EARTH_RATE_DEG_S * (math.cos(lat) * np.cos(e) * np.cos(psi) + math.sin(lat) * np.sin(e))
+        elevation_deg = self.elevation_deg(stage_angle_deg)
+        earth = observable_rate_deg_s(self.truth.heading_of_zero_deg + np.asarray(stage_angle_deg), self.truth.latitude_deg,
+                                      elevation_deg=elevation_deg)
+        e = elevation_deg * RAD_PER_DEG
         slew = np.asarray(stage_rate_deg_s) * (np.sin(e) + cross_axis)
         gterm = -g_sens * self.environment.gravity_g * np.sin(e)
         return earth + slew + gterm
