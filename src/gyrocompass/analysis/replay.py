@@ -97,7 +97,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     n = 0
     try:
         for role, dwell in recorded_dwells(data, skip_s=extra_settle_s, from_samples=not stored_means):
-            experiment.consume(state, dwell, role)
+            experiment.take(state, dwell, role)
             n += 1
     except ValueError as exc:
         raise InputError(f"session {data.store.dir}: {exc}") from None
@@ -105,7 +105,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
         raise InputError(f"session {data.store.dir}: no dwell recorded")
     if data.steps:
         state.now_s = state.t0_s + float(data.steps[-1]["elapsed_s"])
-    res = experiment.result(state).as_dict()
+    res = experiment.finish(state)[1]
     if name == "sweep" and estimator not in (None, "sine-fit") and "heading_deg" in res:
         res.update(_sweep_with(data, state, estimator))
     res["complete"] = data.complete

@@ -24,7 +24,6 @@ from gyrocompass.analysis.sessions import SessionData, open_session, step_rows
 from gyrocompass.core.errors import InputError
 from gyrocompass.core.samples import CHANNEL_RATE
 from gyrocompass.plots import session_plots
-from gyrocompass.sessions.store import MANIFEST
 
 GENERATOR = "gyrocompass report"
 
@@ -60,8 +59,14 @@ def _check_outputs(session_dir: Path, out: Path) -> Path:
         raise InputError(f"--out {out}: a report is never written into the session directory it reads")
     if out.exists() and (out.is_dir() or GENERATOR not in out.read_text(encoding="utf-8", errors="replace")[:2000]):
         raise InputError(f"--out {out} exists and is not a gyrocompass report; remove it or choose another name")
-    if summary.exists() and summary.name == MANIFEST:
-        raise InputError(f"--out {out}: its summary {summary} would overwrite a manifest")
+    if summary.exists():
+        try:
+            ours = summary.is_file() and {"session", "protocol"} <= set(json.loads(summary.read_text(encoding="utf-8")))
+        except (ValueError, UnicodeDecodeError, TypeError):
+            ours = False
+        if not ours:
+            raise InputError(f"--out {out}: its summary {summary} exists and is not a gyrocompass report's; "
+                             "remove it or choose another name")
     return summary
 
 

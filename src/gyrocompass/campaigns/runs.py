@@ -71,9 +71,9 @@ def run_one(spec: RunSpec) -> dict[str, dict[str, Any]]:
         other = cls(spec.config.replace(estimator=name))
         state = other.initial_state(0.0)
         for role, d in keeper.dwells:
-            other.consume(state, d, role)
+            other.take(state, d, role)
         state.now_s = state.t0_s + outcome.result.get("elapsed_s", 0.0)
-        out[name] = score(other.result(state).as_dict(), spec.rig.truth)
+        out[name] = score(other.finish(state)[1], spec.rig.truth)
     return out
 
 

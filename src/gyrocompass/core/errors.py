@@ -12,3 +12,7 @@ class GyrocompassError(ValueError):
 
 class InputError(GyrocompassError):
     """A recording or parameter that cannot be used as given."""
+
+
+class MeasurementError(GyrocompassError):
+    """A measurement that cannot give a value (a dwell without a usable sample)."""

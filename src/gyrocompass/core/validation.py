@@ -50,7 +50,7 @@ def _type_error(owner: str, key: str, value: Any, wanted: str) -> ValueError:
     return ValueError(f"{owner}: {key}={shown} must be {wanted}")
 
 
-def check_table(table: dict, cls: type, owner: str, *, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+def check_table(table: dict, cls: type, owner: str, *, exclude: tuple[str, ...] = (), word: str = "key") -> dict[str, Any]:
     """Keyword arguments for the dataclass ``cls`` from a table of a user's file (TOML), checked.
 
     Every key must be a field of ``cls`` (a near miss is named: ``sede`` -> ``seed``), and every
@@ -69,6 +69,8 @@ def check_table(table: dict, cls: type, owner: str, *, exclude: tuple[str, ...] 
         Where the table comes from, for the messages (``rig.toml [stage]``).
     exclude : tuple of str
         Fields that may not be given in this table.
+    word : str
+        What the messages call an entry (``key``, ``field``).
 
     Raises
     ------
@@ -82,8 +84,8 @@ def check_table(table: dict, cls: type, owner: str, *, exclude: tuple[str, ...] 
     for key, value in table.items():
         if key not in fields:
             near = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else f"; keys: {', '.join(sorted(fields))}"
-            raise ValueError(f"{owner}: unknown key {key!r}{hint}")
+            hint = f" (did you mean {near[0]!r}?)" if near else f"; {word}s: {', '.join(sorted(fields))}"
+            raise ValueError(f"{owner}: unknown {word} {key!r}{hint}")
         kind = str(fields[key].type).replace(" ", "")
         if kind in ("float", "float|None"):
             if isinstance(value, bool) or not isinstance(value, (int, float)):

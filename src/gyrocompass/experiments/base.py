@@ -148,20 +148,27 @@ class RunState:
     step: int = 0
     done: bool = False
     last_temperature_c: float = math.nan
+    flagged_samples: int = 0
+    flagged_dwells: int = 0
 
     def run_dict(self) -> dict[str, Any]:
         """These fields as plain values."""
         return {"t0_s": self.t0_s, "now_s": self.now_s, "step": self.step, "done": self.done,
-                "last_temperature_c": self.last_temperature_c}
+                "last_temperature_c": self.last_temperature_c, "flagged_samples": self.flagged_samples,
+                "flagged_dwells": self.flagged_dwells}
 
     @staticmethod
     def run_fields(d: dict[str, Any]) -> dict[str, Any]:
         """These fields read back from :meth:`run_dict`; ValueError when malformed."""
         try:
             out = {"t0_s": float(d["t0_s"]), "now_s": float(d["now_s"]), "step": d["step"], "done": d["done"],
-                   "last_temperature_c": float(d["last_temperature_c"])}
+                   "last_temperature_c": float(d["last_temperature_c"]), "flagged_samples": d["flagged_samples"],
+                   "flagged_dwells": d["flagged_dwells"]}
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"malformed state ({exc})") from None
+        for key in ("flagged_samples", "flagged_dwells"):
+            if isinstance(out[key], bool) or not isinstance(out[key], int) or out[key] < 0:
+                raise ValueError(f"malformed state ({key}={out[key]!r})")
         if not (math.isfinite(out["t0_s"]) and math.isfinite(out["now_s"]) and out["now_s"] >= out["t0_s"]):
             raise ValueError(f"malformed state (times t0_s={out['t0_s']}, now_s={out['now_s']})")
         if isinstance(out["step"], bool) or not isinstance(out["step"], int) or out["step"] < 0:
@@ -237,6 +244,26 @@ class Experiment(ABC, Generic[C, S]):
     @abstractmethod
     def consume(self, state: S, dwell: Dwell, role: str) -> dict[str, Any] | None:
         """The estimation: take one dwell in its role; returns what it added to the estimate."""
+
+    def take(self, state: S, dwell: Dwell, role: str) -> dict[str, Any] | None:
+        """Count the dwell's flagged samples, then :meth:`consume` it (live and in a replay)."""
+        if dwell.n_flagged:
+            state.flagged_samples += dwell.n_flagged
+            state.flagged_dwells += 1
+        return self.consume(state, dwell, role)
+
+    def finish(self, state: S) -> tuple[Any, dict[str, Any]]:
+        """The typed result and its JSON object, which also says how many samples were flagged
+        (saturated or faulty, left out of the means) and warns in one line when any were."""
+        typed = self.result(state)
+        out = typed.as_dict()
+        if state.flagged_samples:
+            out["flagged_samples"] = state.flagged_samples
+            out["flagged_dwells"] = state.flagged_dwells
+            note = (f"{state.flagged_samples} samples in {state.flagged_dwells} dwells were flagged (saturated or "
+                    "faulty) and left out of the means: check the sensor's range and its connection")
+            out["warning"] = f"{out['warning']}; {note}" if out.get("warning") else note
+        return typed, out
 
     def done(self, state: S) -> bool:
         """Whether the experiment has finished."""

@@ -101,7 +101,7 @@ class Characterize(Experiment[CharacterizeConfig, CharacterizeState]):
         left = c.duration_s - self.elapsed_s(state)
         d = dwell(rig, rec, min(c.block_s, max(left, 1e-3)))
         rec.dwells[-1]["role"] = "static"
-        self.consume(state, d, "static")
+        self.take(state, d, "static")
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         return StepOutput(rec.columns(), rec.moves, rec.dwells, None)

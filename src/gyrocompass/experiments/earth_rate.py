@@ -120,7 +120,7 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
         rec = StepRecorder(last_temperature_c=state.last_temperature_c)
         d = measure_at(rig, rec, self._angle(state.k), dwell_s=c.dwell_s, settle_s=c.settle_s)
         rec.dwells[-1].update(role="earth-rate", heading_deg=heading_of_dwell_deg(state.k))
-        estimate = self.consume(state, d, "earth-rate")
+        estimate = self.take(state, d, "earth-rate")
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)

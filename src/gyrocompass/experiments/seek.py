@@ -221,7 +221,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         rec = StepRecorder(last_temperature_c=state.last_temperature_c)
         d = measure_at(rig, rec, angle, dwell_s=dwell_s, settle_s=self.config.settle_s)
         rec.dwells[-1]["role"] = role
-        estimate = self.consume(state, d, role)
+        estimate = self.take(state, d, role)
         state.last_temperature_c = rec.last_temperature_c
         if role == "plus":  # the end condition is checked after whole pairs only
             state.now_s = rig.clock.now_s()

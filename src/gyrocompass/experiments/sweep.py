@@ -187,7 +187,7 @@ class Sweep(Experiment[SweepConfig, SweepState]):
         role = state.sweep.next_role()
         d = measure_at(rig, rec, state.sweep.next_angle_deg(), dwell_s=c.dwell_s, settle_s=c.settle_s)
         rec.dwells[-1].update(role=role, position_deg=state.sweep.positions[state.sweep.i])
-        estimate = self.consume(state, d, role)
+        estimate = self.take(state, d, role)
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         if state.sweep.finished:

@@ -8,15 +8,12 @@ file, the field, its unit and the allowed range.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import fields
 from importlib import resources
 from pathlib import Path
 
 from gyrocompass.core.gyro_model import GyroSpec
+from gyrocompass.core.validation import check_table
 from gyrocompass.core.errors import InputError
-
-_FIELDS = {f.name: f for f in fields(GyroSpec)}
-
 
 def _preset_dir():
     return resources.files("gyrocompass") / "data" / "sensors"
@@ -32,24 +29,13 @@ def _parse(text: str, origin: str) -> GyroSpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{origin}: not valid TOML ({exc})") from None
-    unknown = sorted(set(data) - set(_FIELDS))
-    if unknown:
-        raise InputError(f"{origin}: unknown field {unknown[0]!r}; fields: {', '.join(sorted(_FIELDS))}")
     for required in ("name", "arw_deg_rth", "bias_instability_deg_h"):
         if required not in data:
             raise InputError(f"{origin}: field {required!r} is missing")
-    if "sources" in data:
-        if not isinstance(data["sources"], list) or not all(isinstance(s, str) for s in data["sources"]):
-            raise InputError(f"{origin}: field 'sources' must be a list of strings")
-        data["sources"] = tuple(data["sources"])
-    for key in ("name", "description"):
-        if key in data and not isinstance(data[key], str):
-            raise InputError(f"{origin}: field {key!r} must be a string")
-    for key, value in data.items():
-        if key in ("name", "description", "sources"):
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"{origin}: field {key!r} must be a number, got {value!r}")
+    try:
+        data = check_table(data, GyroSpec, origin, word="field")
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     try:
         return GyroSpec(**data)
     except ValueError as exc:

@@ -147,8 +147,7 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                 if produced.estimate is not None:
                     out.emit(Estimate(step, elapsed, produced.estimate))
                 step += 1
-            typed = experiment.result(state)
-            result = typed.as_dict()
+            typed, result = experiment.finish(state)
             status = "completed"
     except Interrupted as exc:
         status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"

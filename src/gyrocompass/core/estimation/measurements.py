@@ -13,6 +13,7 @@ import numpy as np
 
 from gyrocompass.core.conventions import RAD_PER_DEG
 from gyrocompass.core.earth import differenced_rate_rad_s
+from gyrocompass.core.errors import MeasurementError
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ def summarize_dwell(time_s, rate_deg_s, flags, temp_time_s, temperature_c, *, st
 
     Raises
     ------
-    ValueError
+    MeasurementError
         If the dwell has no unflagged sample.
     """
     t = np.asarray(time_s, dtype=float)
@@ -74,7 +75,7 @@ def summarize_dwell(time_s, rate_deg_s, flags, temp_time_s, temperature_c, *, st
     n_good = int(np.count_nonzero(good))
     if n_good == 0:
         why = "every sample is flagged (saturated or faulty)" if y.size else "it received no gyro samples"
-        raise ValueError(f"the dwell at {stage_angle_deg:g} deg has no usable sample: {why}")
+        raise MeasurementError(f"the dwell at {stage_angle_deg:g} deg has no usable sample: {why}")
     mean = float(np.mean(y if n_good == y.size else y[good]))
     temps = np.asarray(temperature_c, dtype=float)
     return Dwell(float(t[0]), float(t[-1]), float(stage_angle_deg), mean,
