@@ -118,7 +118,7 @@ def _write_file_atomically(path: Path, data: bytes) -> None:
     try:
         _write_all(fd, data)
         os.fsync(fd)
-    except BaseException:
+    except Exception:  # an error frees the space; a kill leaves the .partial, which a resume sets aside
         os.close(fd)
         tmp.unlink(missing_ok=True)
         raise
@@ -239,16 +239,28 @@ class SessionStore:
             raise SessionError(f"session {d} is a symbolic link; give a real directory")
         if d.exists() and (not d.is_dir() or any(d.iterdir())):
             raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
+        made = not d.exists()
+        store = cls(d)
         try:
             d.mkdir(parents=True, exist_ok=True)
-            store = cls(d)
             store.acquire_lock()
             store.mark_lock_holder()
             store._session = uuid.uuid4().hex
             store.append({"type": "header", "schema_version": SCHEMA_VERSION, **header})
             store._make_dirs()
             _fsync_dir(d)
-        except OSError as exc:
+        except (OSError, SessionError) as exc:
+            # nothing was recorded: leave the directory as it was, so the same run can start again
+            store.close()
+            for name in (MANIFEST, LOCK):
+                (d / name).unlink(missing_ok=True)
+            for sub in (SEGMENTS, CHECKPOINTS):
+                if (d / sub).is_dir() and not (d / sub).is_symlink():
+                    (d / sub).rmdir()
+            if made:
+                d.rmdir()
+            if isinstance(exc, SessionError):
+                raise
             raise SessionError(f"session {d} cannot be created ({_reason(exc)})") from None
         return store
 
