@@ -59,8 +59,12 @@ def main(argv: list[str] | None = None) -> int:
         where = f" ({ctx.command_path} -h for help)" if ctx is not None else ""
         click.echo(f"gyrocompass: error: {exc.format_message()}{where}", err=True)
         return 2
-    except click.exceptions.Abort:
-        click.echo("gyrocompass: aborted", err=True)
+    except click.exceptions.Abort as exc:  # click turns an interrupt into Abort
+        signum = getattr(exc.__context__, "signum", None)
+        if signum is not None:  # SIGTERM, SIGHUP, SIGQUIT: the run stopped the stage and recorded it
+            click.echo(f"gyrocompass: stopped by signal {signum}", err=True)
+            return 128 + int(signum)
+        click.echo("gyrocompass: interrupted", err=True)
         return 130
     except KeyboardInterrupt as exc:
         signum = getattr(exc, "signum", None)

@@ -266,6 +266,14 @@ def load_session(directory: str | os.PathLike[str], *, verify_segments: bool = T
     except (ValueError, TypeError) as exc:
         raise SessionDamage(store.dir, [f"its header cannot be used: {exc}"]) from None
     store._session = header["session"]
+    if recs.steps:  # the state a resume would continue from must be one this experiment can use
+        last = recs.steps[-1]
+        try:
+            experiment.state_from_dict(store.load_checkpoint(last)["experiment"])
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, SessionDamage):
+                raise
+            raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
     return LoadedSession(store, experiment, rig_config, header, recs.steps, recs.end), notes
 
 

@@ -1,0 +1,98 @@
+"""One writer at a time, readers that say "running", and stop signals handled as Ctrl-C is."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from gyrocompass.cli.main import main
+from gyrocompass.sessions.store import SessionStore
+from tamper import records
+
+RUN = ["run", "seek", "--rate", "1000", "--duration", "2h", "--dwell", "3min", "--settle", "5s", "--seed", "3"]
+
+
+def _gc(*args):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "gyrocompass", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    """A session killed (SIGKILL) a few steps in: most of its work is left for a resume."""
+    d = tmp_path_factory.mktemp("lock") / "s"
+    proc = _gc(*RUN, "--session", str(d))
+    deadline = time.time() + 60
+    while time.time() < deadline and not (d / "segments" / "000002.parquet").exists():
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert records(d)[-1]["type"] == "step"
+    return d
+
+
+def _interrupted_copy(src: Path, dst: Path) -> None:
+    import shutil
+
+    shutil.copytree(src, dst)
+
+
+@pytest.mark.slow
+def test_two_resumes_started_together_one_runs_the_other_names_the_holder(killed, tmp_path):
+    for trial in range(3):
+        d = tmp_path / f"t{trial}"
+        _interrupted_copy(killed, d)
+        procs = [_gc("resume", str(d), "--json") for _ in range(2)]
+        outs = [p.communicate(timeout=300) for p in procs]
+        codes = sorted(p.returncode for p in procs)
+        assert codes == [0, 2], (codes, [o[1] for o in outs])
+        loser = next(i for i, p in enumerate(procs) if p.returncode == 2)
+        winner = 1 - loser
+        err = outs[loser][1].strip()
+        assert len(err.splitlines()) == 1 and f"in use by process {procs[winner].pid}" in err, err
+        assert json.loads(outs[winner][0].strip().splitlines()[-1])["status"] == "completed"
+        ends = [r for r in records(d) if r["type"] == "end"]
+        assert [e["status"] for e in ends] == ["completed"]  # the loser wrote nothing
+
+
+@pytest.mark.slow
+def test_readers_call_a_session_with_a_writer_running(killed, tmp_path, capsys):
+    d = tmp_path / "r"
+    _interrupted_copy(killed, d)
+    proc = _gc("resume", str(d), "--json")
+    deadline = time.time() + 60
+    while time.time() < deadline and SessionStore(d).running_pid() != str(proc.pid):
+        time.sleep(0.005)
+    assert main(["report", str(d), "--out", str(tmp_path / "r.html")]) == 0
+    status = json.loads((tmp_path / "r.json").read_text())["status"]
+    proc.communicate(timeout=300)
+    assert proc.returncode == 0
+    assert status == f"running (process {proc.pid})"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP", "SIGQUIT"])
+def test_stop_signals_stop_the_run_record_it_and_it_resumes(tmp_path, signame):
+    d = tmp_path / "s"
+    proc = _gc(*RUN, "--session", str(d), "--json")
+    deadline = time.time() + 60
+    while time.time() < deadline and not (d / "segments" / "000003.parquet").exists():
+        time.sleep(0.02)
+    signum = getattr(signal, signame)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, err
+    assert len(err.strip().splitlines()) == 1 and f"signal {signum}" in err
+    end = records(d)[-1]
+    assert end["type"] == "end" and end["status"] == "interrupted" and signame in end["message"]
+    res = _gc("resume", str(d), "--json")
+    out, err = res.communicate(timeout=300)
+    assert res.returncode == 0 and json.loads(out.strip().splitlines()[-1])["status"] == "completed", err
