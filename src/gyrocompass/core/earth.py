@@ -46,8 +46,9 @@ def check_latitude_deg(latitude_deg: float) -> float:
     """
     try:
         lat = float(latitude_deg)
-    except (TypeError, ValueError):
-        raise ValueError(f"latitude_deg={latitude_deg!r} is not a number") from None
+    except (TypeError, ValueError, OverflowError):
+        shown = repr(latitude_deg) if len(repr(latitude_deg)) < 40 else repr(latitude_deg)[:37] + "..."
+        raise ValueError(f"latitude_deg={shown} is not a number") from None
     if not math.isfinite(lat) or abs(lat) > 90.0:
         raise ValueError(f"latitude_deg={latitude_deg} is outside [-90, 90]")
     if abs(lat) == 90.0:

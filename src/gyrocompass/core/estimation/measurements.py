@@ -47,6 +47,11 @@ class Dwell:
             raise ValueError(f"malformed dwell ({exc})") from None
 
 
+#: A dwell with more of its samples flagged than this is refused: the rest would not be the
+#: gyro's mean (a clipped stream keeps only its middle).
+MAX_FLAGGED_FRACTION = 0.01
+
+
 def summarize_dwell(time_s, rate_deg_s, flags, temp_time_s, temperature_c, *, stage_angle_deg: float) -> Dwell:
     """The dwell summary of its samples: the one place a dwell mean is computed.
 
@@ -67,7 +72,7 @@ def summarize_dwell(time_s, rate_deg_s, flags, temp_time_s, temperature_c, *, st
     Raises
     ------
     MeasurementError
-        If the dwell has no unflagged sample.
+        If the dwell has no unflagged sample, or more than :data:`MAX_FLAGGED_FRACTION` flagged.
     """
     t = np.asarray(time_s, dtype=float)
     y = np.asarray(rate_deg_s, dtype=float)
@@ -76,6 +81,11 @@ def summarize_dwell(time_s, rate_deg_s, flags, temp_time_s, temperature_c, *, st
     if n_good == 0:
         why = "every sample is flagged (saturated or faulty)" if y.size else "it received no gyro samples"
         raise MeasurementError(f"the dwell at {stage_angle_deg:g} deg has no usable sample: {why}")
+    if y.size - n_good > MAX_FLAGGED_FRACTION * y.size:
+        # what survives a clipped or failing stream is not the gyro's mean
+        raise MeasurementError(f"the dwell at {stage_angle_deg:g} deg has {y.size - n_good} of {y.size} samples flagged "
+                               f"(saturated or faulty), more than {100 * MAX_FLAGGED_FRACTION:g} %: check the sensor's "
+                               "range and its connection")
     mean = float(np.mean(y if n_good == y.size else y[good]))
     temps = np.asarray(temperature_c, dtype=float)
     return Dwell(float(t[0]), float(t[-1]), float(stage_angle_deg), mean,
