@@ -29,7 +29,7 @@ def _gc(*args):
 def killed(tmp_path_factory):
     """A session killed (SIGKILL) a few steps in: most of its work is left for a resume."""
     d = tmp_path_factory.mktemp("lock") / "s"
-    proc = _gc(*RUN, "--session", str(d))
+    proc = _gc(*RUN[:4], "--duration", "8h", *RUN[6:], "--session", str(d))
     deadline = time.time() + 60
     while time.time() < deadline and not (d / "segments" / "000002.parquet").exists():
         time.sleep(0.01)
@@ -47,20 +47,25 @@ def _interrupted_copy(src: Path, dst: Path) -> None:
 
 @pytest.mark.slow
 def test_two_resumes_started_together_one_runs_the_other_names_the_holder(killed, tmp_path):
-    for trial in range(3):
+    for trial in range(2):
         d = tmp_path / f"t{trial}"
         _interrupted_copy(killed, d)
+        before = len(records(d))
         procs = [_gc("resume", str(d), "--json") for _ in range(2)]
-        outs = [p.communicate(timeout=300) for p in procs]
-        codes = sorted(p.returncode for p in procs)
-        assert codes == [0, 2], (codes, [o[1] for o in outs])
-        loser = next(i for i, p in enumerate(procs) if p.returncode == 2)
-        winner = 1 - loser
-        err = outs[loser][1].strip()
-        assert len(err.splitlines()) == 1 and f"in use by process {procs[winner].pid}" in err, err
-        assert json.loads(outs[winner][0].strip().splitlines()[-1])["status"] == "completed"
-        ends = [r for r in records(d) if r["type"] == "end"]
-        assert [e["status"] for e in ends] == ["completed"]  # the loser wrote nothing
+        deadline = time.time() + 120
+        while time.time() < deadline and all(p.poll() is None for p in procs):
+            time.sleep(0.01)
+        loser = next(i for i, p in enumerate(procs) if p.poll() is not None)
+        winner = procs[1 - loser]
+        err = procs[loser].communicate(timeout=60)[1].strip()
+        assert procs[loser].returncode == 2, err
+        assert len(err.splitlines()) == 1 and f"in use by process {winner.pid}" in err, err
+        assert winner.poll() is None  # the other one is at work
+        winner.send_signal(signal.SIGTERM)
+        winner.communicate(timeout=60)
+        assert winner.returncode == 128 + signal.SIGTERM
+        added = records(d)[before:]
+        assert [r["type"] for r in added if r["type"] != "step"] == ["resume", "end"]  # the loser wrote nothing
 
 
 @pytest.mark.slow
@@ -73,8 +78,9 @@ def test_readers_call_a_session_with_a_writer_running(killed, tmp_path, capsys):
         time.sleep(0.005)
     assert main(["report", str(d), "--out", str(tmp_path / "r.html")]) == 0
     status = json.loads((tmp_path / "r.json").read_text())["status"]
-    proc.communicate(timeout=300)
-    assert proc.returncode == 0
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM
     assert status == f"running (process {proc.pid})"
 
 

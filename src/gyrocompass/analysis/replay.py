@@ -75,7 +75,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     """
     if stored_means and extra_settle_s > 0:
         raise InputError("--settle needs the samples: it cannot be combined with --stored-means")
-    data = open_session(directory, verify_segments=not stored_means)
+    data = open_session(directory, segments="size" if stored_means else "digest")
     name = data.name
     if name == "characterize":
         if estimator is not None:

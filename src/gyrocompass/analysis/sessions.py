@@ -88,12 +88,13 @@ class SessionData:
         return [s["estimate"] for s in self.steps if s.get("estimate")]
 
 
-def open_session(directory: str | os.PathLike[str], *, verify_segments: bool = True) -> SessionData:
-    """Check a session (reads only) and return it; damage raises
+def open_session(directory: str | os.PathLike[str], *, segments: str = "digest") -> SessionData:
+    """Check a session (reads only; ``segments`` as in
+    :meth:`~gyrocompass.sessions.store.SessionStore.check`) and return it; damage raises
     :class:`~gyrocompass.sessions.store.SessionDamage` (a running session's last line may be
     mid-write and is then left out)."""
     pid = SessionStore(directory).running_pid()
-    loaded, _notes = load_session(directory, verify_segments=verify_segments, allow_torn=pid is not None)
+    loaded, _notes = load_session(directory, segments=segments, allow_torn=pid is not None)
     return SessionData(loaded, pid)
 
 

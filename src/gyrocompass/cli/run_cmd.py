@@ -68,7 +68,7 @@ def _scored(outcome: Any) -> dict[str, Any]:
 
     res = dict(outcome.result)
     if outcome.session is not None and res:
-        data = open_session(outcome.session, verify_segments=False)
+        data = open_session(outcome.session, segments="none")
         res = score(res, data.truth)
         if data.name == "characterize" and outcome.status in ("completed", "already completed"):
             from gyrocompass.analysis.replay import characterization_summary, characterize_session

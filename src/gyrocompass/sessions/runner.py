@@ -245,7 +245,7 @@ class LoadedSession:
     end: dict[str, Any] | None
 
 
-def load_session(directory: str | os.PathLike[str], *, verify_segments: bool = True,
+def load_session(directory: str | os.PathLike[str], *, segments: str = "digest",
                  allow_torn: bool = False) -> tuple[LoadedSession, list[str]]:
     """Check a session completely (reads only) and parse its header; returns it and its notes.
 
@@ -255,7 +255,7 @@ def load_session(directory: str | os.PathLike[str], *, verify_segments: bool = T
         For any damage (a torn last line is allowed with ``allow_torn``).
     """
     store = SessionStore(directory)
-    recs, problems, notes = store.check(verify_segments=verify_segments)
+    recs, problems, notes = store.check(segments=segments)
     scan_torn = [p for p in problems if " is torn: " in p]
     if problems and not (allow_torn and problems == scan_torn):
         raise SessionDamage(store.dir, problems)
@@ -313,6 +313,10 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
             moved = store.set_aside(first_scan, torn=True)
             raise SessionError(f"session {store.dir} held only a torn header ({moved[0]}): nothing was recorded; "
                                "run the experiment again into a new session directory")
+        # a finished session: its records and the sizes of its files say so, no sample is read
+        done, done_problems, _ = store.check(segments="size")
+        if not done_problems and done.end is not None and done.end.get("status") == "completed":
+            return RunOutcome("already completed", done.end.get("result") or {}, len(done.steps), [], store.dir)
         try:
             loaded, notes = load_session(directory, allow_torn=set_aside)
         except SessionDamage as exc:

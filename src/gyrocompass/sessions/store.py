@@ -336,7 +336,7 @@ class SessionStore:
         except OSError as exc:
             raise SessionError(f"cannot write segment {path} ({_reason(exc)}); the run stops, everything recorded "
                                "before is kept: fix the cause and resume the session") from None
-        return {"name": name, "rows": int(table.num_rows), "sha256": sha256_bytes(data)}
+        return {"name": name, "rows": int(table.num_rows), "bytes": len(data), "sha256": sha256_bytes(data)}
 
     def write_checkpoint(self, step: int, state: dict[str, Any]) -> dict[str, Any]:
         """Write the states after a step (plain JSON); returns its name and SHA-256.
@@ -465,14 +465,15 @@ class SessionStore:
                     return
                 ended = None
 
-    def check(self, *, verify_segments: bool = True) -> tuple[SessionRecords, list[str], list[str]]:
+    def check(self, *, segments: str = "digest") -> tuple[SessionRecords, list[str], list[str]]:
         """The session's records, its problems (damage) and its notes (crash leftovers that harm
         nothing and that a resume sets aside).  Reads only.
 
         Parameters
         ----------
-        verify_segments : bool
-            Check every segment's size and SHA-256 against its record (reads every segment).
+        segments : str
+            How the segments are checked against their records: ``digest`` (SHA-256, reads every
+            segment), ``size`` (their byte counts only, for what needs no sample) or ``none``.
         """
         scan = self.scan_manifest()
         problems = list(scan.problems)
@@ -486,11 +487,12 @@ class SessionStore:
             for sub in (self.segments_dir, self.checkpoints_dir):
                 if sub.is_symlink():
                     problems.append(f"{sub.name}/ is a symbolic link: a session's files never lie outside it")
-            if verify_segments:
+            if segments != "none":
                 for rec in steps:
                     seg = rec["segment"]
                     problem = self._check_file(self.segments_dir / seg["name"], seg["sha256"],
-                                               f"segment {SEGMENTS}/{seg['name']}")
+                                               f"segment {SEGMENTS}/{seg['name']}",
+                                               size=seg["bytes"] if segments == "size" else None)
                     if problem:
                         problems.append(f"{problem} (step {rec['step']})")
             notes = self._leftovers(steps)
@@ -526,11 +528,16 @@ class SessionStore:
                 notes.append(f"{rel} has no step record: its step was interrupted before the record")
         return notes
 
-    def _check_file(self, path: Path, digest: str, what: str) -> str | None:
+    def _check_file(self, path: Path, digest: str, what: str, *, size: int | None = None) -> str | None:
         if path.is_symlink():
             return f"{what} is a symbolic link"
         if not path.exists():
             return f"{what} is missing"
+        if size is not None:
+            actual_size = path.stat().st_size
+            if actual_size != size:
+                return f"{what} holds {actual_size} bytes; its record says {size}: truncated or replaced"
+            return None
         try:
             actual = sha256_file(path)
         except OSError as exc:
@@ -606,8 +613,9 @@ def _check_step_fields(rec: dict[str, Any]) -> str | None:
         return "its segment is not a plain segment name inside the session"
     if seg["name"] != f"{rec['step']:06d}.parquet":
         return f"its segment {seg['name']!r} is not the step's own"
-    if not isinstance(seg.get("rows"), int) or isinstance(seg.get("rows"), bool) or seg["rows"] < 0:
-        return "its segment's row count is not a whole number"
+    for key in ("rows", "bytes"):
+        if not isinstance(seg.get(key), int) or isinstance(seg.get(key), bool) or seg[key] < 0:
+            return f"its segment's {key} count is not a whole number"
     if not isinstance(seg.get("sha256"), str) or not re.fullmatch(r"[0-9a-f]{64}", seg["sha256"]):
         return "its segment has no SHA-256"
     if not isinstance(ck, dict) or not isinstance(ck.get("name"), str) or ck["name"] != f"{rec['step']:06d}.json":
