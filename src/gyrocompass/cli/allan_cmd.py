@@ -7,7 +7,7 @@ import math
 
 import click
 
-from gyrocompass.core.allan.deviations import DEFAULT_CONFIDENCE, KINDS
+from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KINDS
 from gyrocompass.core.errors import InputError
 
 

@@ -9,29 +9,25 @@
 - :mod:`.verdict` -- can this gyro find north at this latitude (section 3.1)?
 """
 
-from gyrocompass.core.allan.deviations import (
-    KINDS,
-    AllanResult,
-    ArraySource,
-    RateSource,
-    allan_deviation,
-    analyse_source,
-)
-from gyrocompass.core.allan.noise_terms import NoiseTerm, NoiseTerms, estimate_noise_terms
-from gyrocompass.core.allan.taus import averaging_factors
-from gyrocompass.core.allan.verdict import Verdict, gyrocompass_verdict
+from __future__ import annotations
 
-__all__ = [
-    "KINDS",
-    "AllanResult",
-    "ArraySource",
-    "RateSource",
-    "allan_deviation",
-    "analyse_source",
-    "averaging_factors",
-    "NoiseTerm",
-    "NoiseTerms",
-    "estimate_noise_terms",
-    "Verdict",
-    "gyrocompass_verdict",
-]
+import importlib
+from typing import Any
+
+# names re-exported from the submodules, imported on first use: a command that needs one
+# constant of this package does not pay for numba and scipy.stats at start-up
+_WHERE = {
+    "KINDS": "deviations", "AllanResult": "deviations", "ArraySource": "deviations", "RateSource": "deviations",
+    "allan_deviation": "deviations", "analyse_source": "deviations", "NoiseTerm": "noise_terms",
+    "NoiseTerms": "noise_terms", "estimate_noise_terms": "noise_terms", "averaging_factors": "taus",
+    "Verdict": "verdict", "gyrocompass_verdict": "verdict",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    """The re-exported names, from their submodules."""
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)

@@ -43,14 +43,7 @@ from gyrocompass.core.allan import confidence as _ci
 from gyrocompass.core.allan.taus import averaging_factors, max_averaging_factor
 from gyrocompass.core.sources import ArraySource, RateSource
 
-#: The deviations this module computes.
-KINDS = ("adev", "oadev", "mdev", "hdev", "ohdev")
-
-#: Phase-difference order behind each kind (2: Allan family, 3: Hadamard family).
-KIND_ORDER = {"adev": 2, "oadev": 2, "mdev": 2, "hdev": 3, "ohdev": 3}
-
-#: Default confidence of the reported intervals: 1 sigma, as Stable32 and NIST SP 1065 report.
-DEFAULT_CONFIDENCE = 0.683
+from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KIND_ORDER, KINDS  # noqa: F401 (re-exported)
 
 #: Starts processed per step of the window jobs: small enough to keep the phase in cache.
 _BLOCK = 1 << 15

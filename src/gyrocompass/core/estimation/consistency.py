@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,6 @@ def nis_test(nis, dof: int, *, tail: float = 0.999, window: str = "second-half",
         return None
     if dof < 1:
         raise ValueError(f"dof={dof} must be >= 1")
-    bound = float(stats.chi2.ppf(tail, dof * x.size) / x.size)
+    bound = float(special.chdtri(dof * x.size, 1.0 - tail) / x.size)  # the chi-square quantile at ``tail``
     mean = float(x.mean())
     return NisTest(mean, bound, int(x.size), mean <= bound)

@@ -14,7 +14,6 @@ import numpy as np
 from gyrocompass.core.gyro_model import GyroSpec, flicker_components
 from gyrocompass.core.jsonable import decode_array, encode_array, generator_state, set_generator_state
 from gyrocompass.devices.interfaces import GyroBlock, saturation_flags
-from gyrocompass.devices.sim import _kernel
 from gyrocompass.devices.sim.world import SimWorld
 
 _CHUNK = 1 << 17
@@ -123,6 +122,8 @@ class SimGyro:
         count = max(j_last + 1 - self._j_next, _SLOW_BATCH)
         draws = self._rng_slow.standard_normal((count, self._a.size + 1))
         vals = np.empty(count)
+        from gyrocompass.devices.sim import _kernel  # numba: only a simulation needs it
+
         self._rrw = _kernel.slow_bias(draws, self._a, self._innov, self._states, self._rrw_step, self._rrw, vals)
         j = np.arange(self._j_next, self._j_next + count)
         t = self._t0 + j * self._decim / self.sample_rate_hz
@@ -166,6 +167,8 @@ class SimGyro:
         if self._lp is None:
             # start the low-pass in its steady state for the first input
             self._lp = np.full(2, float(rate_in[0]))
+        from gyrocompass.devices.sim import _kernel
+
         _kernel.gyro_samples(
             white, self._sigma_w, self._osr, rate_in, self._slow, self._j_base, k0, self._decim, self._lp, self.spec.filter_order,
             self._alpha,
