@@ -31,8 +31,12 @@ import hashlib
 import json
 import os
 import re
+import signal
+import threading
 import time
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -99,6 +103,38 @@ def _fsync_dir(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+_DEFERRED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
+
+
+@contextmanager
+def _stop_signals_deferred() -> Iterator[None]:
+    """Hold back stop signals for the block (main thread); they are delivered when it ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _lock_holder(fd: int) -> str:
+    """The process id that holds the lock on ``fd``'s file: from the kernel's lock table where it
+    has one (Linux ``/proc/locks``), else as the holder wrote it into the file."""
+    st = os.fstat(fd)
+    key = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    try:
+        with open("/proc/locks", encoding="ascii", errors="replace") as fh:
+            for line in fh:
+                parts = line.split()
+                if len(parts) >= 6 and parts[1] == "FLOCK" and parts[5] == key:
+                    return parts[4]
+    except OSError:
+        pass
+    return os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
 
 
 def _write_all(fd: int, data: bytes) -> None:
@@ -191,13 +227,14 @@ class SessionStore:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
+            holder = _lock_holder(fd)
             os.close(fd)
             raise SessionBusy(f"session {self.dir} is in use by process {holder}; wait for it to end") from None
         self._lock_fd = fd
 
     def mark_lock_holder(self) -> None:
-        """Write this process's id into the lock file (after the session was found usable)."""
+        """Write this process's id into the lock file, once the session was found usable (before,
+        a refused command leaves the file as it was)."""
         if self._lock_fd is not None:
             os.ftruncate(self._lock_fd, 0)
             os.pwrite(self._lock_fd, f"{os.getpid()}\n".encode(), 0)
@@ -212,7 +249,7 @@ class SessionStore:
             try:
                 fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
             except BlockingIOError:
-                return os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "unknown"
+                return _lock_holder(fd)
             fcntl.flock(fd, fcntl.LOCK_UN)
             return None
         finally:
@@ -292,20 +329,23 @@ class SessionStore:
         if self._fd is None:
             self._fd = os.open(self.manifest_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
             self._size = os.fstat(self._fd).st_size
-        try:
-            _write_all(self._fd, line + b"\n")
-            os.fsync(self._fd)
-        except OSError as exc:
-            try:  # leave no torn line behind: the last whole record stays the last line
-                os.ftruncate(self._fd, self._size)
+        # a stop signal (Ctrl-C, SIGTERM) waits until the line is down and counted: an interrupt
+        # between the write and the bookkeeping would chain the next record to the wrong one
+        with _stop_signals_deferred():
+            try:
+                _write_all(self._fd, line + b"\n")
                 os.fsync(self._fd)
-            except OSError:
-                pass
-            raise SessionError(f"cannot write {self.manifest_path} ({_reason(exc)}); the run stops, everything "
-                               "recorded before is kept: fix the cause and resume the session") from None
-        self._size += len(line) + 1
-        self._seq += 1
-        self._prev = sha256_bytes(line)
+            except OSError as exc:
+                try:  # leave no torn line behind: the last whole record stays the last line
+                    os.ftruncate(self._fd, self._size)
+                    os.fsync(self._fd)
+                except OSError:
+                    pass
+                raise SessionError(f"cannot write {self.manifest_path} ({_reason(exc)}); the run stops, everything "
+                                   "recorded before is kept: fix the cause and resume the session") from None
+            self._size += len(line) + 1
+            self._seq += 1
+            self._prev = sha256_bytes(line)
 
     def close(self) -> None:
         """Close the manifest and release the lock."""
