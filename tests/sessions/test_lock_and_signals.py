@@ -78,9 +78,10 @@ def test_readers_call_a_session_with_a_writer_running(killed, tmp_path, capsys):
         time.sleep(0.005)
     assert main(["report", str(d), "--out", str(tmp_path / "r.html")]) == 0
     status = json.loads((tmp_path / "r.json").read_text())["status"]
-    proc.send_signal(signal.SIGTERM)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGTERM
+    assert proc.returncode in (0, 128 + signal.SIGTERM)  # it may have finished while the report was written
     assert status == f"running (process {proc.pid})"
 
 
