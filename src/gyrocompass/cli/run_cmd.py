@@ -12,6 +12,26 @@ from gyrocompass.cli.params import parse_duration_s
 from gyrocompass.sessions.documents import Document, StepDone
 
 
+class ExperimentName(click.ParamType):
+    """A registered experiment's name (the registry is read when the command runs, not at start-up)."""
+
+    name = "experiment"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> str:
+        """The name, if registered."""
+        from gyrocompass.experiments.registry import EXPERIMENTS
+
+        if value not in EXPERIMENTS:
+            self.fail(f"{value!r} is not one of {', '.join(EXPERIMENTS)}", param, ctx)
+        return str(value)
+
+    def get_metavar(self, param: Any, ctx: Any = None) -> str:
+        """What the help shows."""
+        from gyrocompass.experiments.registry import EXPERIMENTS
+
+        return "{" + ",".join(EXPERIMENTS) + "}"
+
+
 class EstimatorName(click.ParamType):
     """A registered estimator's name, looked up when the command runs (so a registered plugin counts)."""
 
@@ -101,7 +121,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 
 
 @click.command()
-@click.argument("experiment", type=click.Choice(["earth-rate", "sweep", "seek", "characterize"]))
+@click.argument("experiment", type=ExperimentName())
 @click.option("--rig", default="sim", show_default=True, help="'sim' or a rig TOML file ([rig], [truth], [stage], [environment]).")
 @click.option("--sensor", default=None, help="Sensor preset or TOML file of the rig's gyro (default scc1300-d02).")
 @click.option("--filter-sensor", default=None,
