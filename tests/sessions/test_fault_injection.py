@@ -155,3 +155,23 @@ def test_a_fault_at_every_write_point_then_resume(reference, tmp_path, capsys, m
         t, y = _samples(d)
         np.testing.assert_array_equal(t, t_ref, err_msg=where)  # every sample there, once, in order
         np.testing.assert_array_equal(y, y_ref, err_msg=where)
+
+
+def test_a_session_whose_empty_directories_were_lost_in_a_copy_resumes(reference, tmp_path, capsys, monkeypatch):
+    ref_dir, log = reference
+    d = tmp_path / "s"
+    fault = FaultyOS(log.index("replace"), "kill")  # killed as the first segment is renamed into place
+    monkeypatch.setattr(store_module, "os", fault)
+    with pytest.raises(Killed):
+        main(RUN + ["--session", str(d)])
+    fault.die()
+    monkeypatch.setattr(store_module, "os", os)
+    import shutil
+
+    for sub in ("segments", "checkpoints"):  # a copy that keeps only files
+        shutil.rmtree(d / sub)
+    capsys.readouterr()
+    assert main(["resume", str(d), "--json"]) == 0
+    doc = _last_json(capsys.readouterr().out)
+    ref = json.loads((ref_dir / "manifest.jsonl").read_text().splitlines()[-1])["result"]
+    assert doc["status"] == "completed" and doc["heading_deg"] == ref["heading_deg"]
