@@ -29,7 +29,7 @@ def _gc(*args):
 def killed(tmp_path_factory):
     """A session killed (SIGKILL) a few steps in: most of its work is left for a resume."""
     d = tmp_path_factory.mktemp("lock") / "s"
-    proc = _gc(*RUN[:4], "--duration", "8h", *RUN[6:], "--session", str(d))
+    proc = _gc(*RUN[:4], "--duration", "24h", *RUN[6:], "--session", str(d))
     deadline = time.time() + 60
     while time.time() < deadline and not (d / "segments" / "000002.parquet").exists():
         time.sleep(0.01)

@@ -49,6 +49,7 @@ class RunSpec:
 class _DwellKeeper:
     critical = False
     wants_checkpoints = False
+    wants_status = False
 
     def __init__(self) -> None:
         self.dwells: list[tuple[str, Dwell]] = []

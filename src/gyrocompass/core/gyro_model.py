@@ -218,6 +218,16 @@ class EnvironmentSpec:
         """The fields as a plain dict."""
         return asdict(self)
 
+    def mean_temperature_c(self, t1_s: float, t2_s: float) -> float:
+        """The mean of :meth:`temperature_c` over ``[t1_s, t2_s]`` (s, ``t2 > t1``), in closed form, degC."""
+        T = t2_s - t1_s
+        tau = self.warmup_tau_s
+        day = 86400.0
+        warm = self.warmup_rise_c * (1.0 - (tau / T) * (math.exp(-t1_s / tau) - math.exp(-t2_s / tau)))
+        daily = self.daily_amplitude_c * (day / (2.0 * math.pi * T)) * (
+            math.cos(2.0 * math.pi * t1_s / day) - math.cos(2.0 * math.pi * t2_s / day))
+        return self.ambient_c + warm + self.drift_c_per_h * 0.5 * (t1_s + t2_s) / SECONDS_PER_HOUR + daily
+
     def temperature_c(self, t_s):
         """The environment's temperature at times ``t_s`` (s), degC."""
         t = np.asarray(t_s, dtype=float)

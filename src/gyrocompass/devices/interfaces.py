@@ -15,6 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from gyrocompass.core.errors import GyrocompassError
+from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.samples import FLAG_SATURATED
 
 
@@ -89,10 +90,18 @@ class GyroBlock:
         Returns
         -------
         GyroBlock
-            Empty arrays throughout.
+            Empty arrays throughout (one shared block: its arrays are read only).
         """
-        e = np.empty(0)
-        return GyroBlock(e, e, e, e)
+        return _EMPTY_BLOCK
+
+
+def _empty_block() -> GyroBlock:
+    e = np.empty(0)
+    e.flags.writeable = False
+    return GyroBlock(e, e, e, e, np.zeros(0, dtype=np.int16))
+
+
+_EMPTY_BLOCK = _empty_block()
 
 
 def saturation_flags(rate_deg_s: np.ndarray, range_deg_s: float) -> np.ndarray:
@@ -306,4 +315,25 @@ class Rig(Protocol):
 
     def close(self) -> None:
         """Close every device; idempotent."""
+        ...
+
+
+@runtime_checkable
+class DwellSummaries(Protocol):
+    """A rig that gives a dwell's summary directly instead of samples (a statistically exact
+    simulation of the dwell means, for Monte-Carlo campaigns)."""
+
+    def dwell_summary(self, dwell_s: float) -> Dwell:
+        """Hold still for ``dwell_s`` (the clock advances) and return the dwell's summary.
+
+        Parameters
+        ----------
+        dwell_s : float
+            The dwell, s (> 0).
+
+        Returns
+        -------
+        Dwell
+            Its means, times and counts, as a live dwell's.
+        """
         ...

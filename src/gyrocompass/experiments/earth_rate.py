@@ -45,7 +45,7 @@ class EarthRateState(RunState):
     """The dwell index and the filter."""
 
     k: int = 0
-    kf: dict[str, Any] | None = None
+    kf: EarthRateKF | None = None
 
 
 @dataclass(frozen=True)
@@ -82,10 +82,9 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
         self._r, self._q = earth_rate_tuning(config.noise_model, config.dwell_s)
 
     def _filter(self, state: EarthRateState) -> EarthRateKF:
-        kf = earth_rate_filter(self._r, self._q)
-        if state.kf is not None:
-            kf.load_state_dict(state.kf)
-        return kf
+        if state.kf is None:
+            state.kf = earth_rate_filter(self._r, self._q)
+        return state.kf
 
     def initial_state(self, t0_s: float) -> EarthRateState:
         """No dwell yet."""
@@ -93,7 +92,7 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
 
     def state_to_dict(self, state: EarthRateState) -> dict[str, Any]:
         """Plain values."""
-        return {**state.run_dict(), "k": state.k, "kf": state.kf}
+        return {**state.run_dict(), "k": state.k, "kf": None if state.kf is None else state.kf.state_dict()}
 
     def state_from_dict(self, d: dict[str, Any]) -> EarthRateState:
         """Read back, checked."""
@@ -101,9 +100,10 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
         k = d.get("k")
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise ValueError(f"malformed earth-rate state (k={k!r})")
-        st.k, st.kf = k, d.get("kf")
-        if st.kf is not None:
-            self._filter(st)  # checks it
+        st.k = k
+        if d.get("kf") is not None:
+            st.kf = earth_rate_filter(self._r, self._q)
+            st.kf.load_state_dict(d["kf"])  # checks it
         return st
 
     def stage_angle_deg(self, state: EarthRateState) -> float:
@@ -130,7 +130,6 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
         heading = heading_of_dwell_deg(state.k)
         kf = self._filter(state)
         kf.update(dwell.rate_deg_s * RAD_PER_DEG, heading * RAD_PER_DEG)
-        state.kf = kf.state_dict()
         state.k += 1
         return {"t_s": dwell.t_end_s - state.t0_s, "heading_deg": heading,
                 "earth_rate_deg_s": kf.earth_rate_rad_s * DEG_PER_RAD, "earth_rate_sd_deg_s": kf.earth_rate_sd_rad_s * DEG_PER_RAD}

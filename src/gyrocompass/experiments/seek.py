@@ -89,7 +89,7 @@ class SeekState(RunState):
     phase: str = "plus"
     plus: Dwell | None = None
     stage_plus_deg: float = 0.0
-    tracker: dict[str, Any] | None = None
+    tracker: SeekTracker | None = None
     sweep: PairSweep | None = None
     sweep_fit: dict[str, float] | None = None
     pairs: int = 0
@@ -142,16 +142,18 @@ class Seek(Experiment[SeekConfig, SeekState]):
         self.steering = c.estimator if ESTIMATORS[c.estimator].steers else "paper-ekf"
 
     # ---------------------------------------------------------------- the tracker
+    def _new_tracker(self) -> SeekTracker:
+        return SeekTracker({n: make_estimator(n, self.tuning) for n in self.estimator_names})
+
     def _tracker(self, state: SeekState) -> SeekTracker:
-        tracker = SeekTracker({n: make_estimator(n, self.tuning) for n in self.estimator_names})
-        if state.tracker is not None:
-            tracker.load_state_dict(state.tracker)
-        return tracker
+        if state.tracker is None:
+            raise ValueError("seek: no estimator has started yet")
+        return state.tracker
 
     def _start(self, state: SeekState, heading_of_zero_rad: float, var_rad2: float, stage_angle_deg: float) -> None:
-        tracker = self._tracker(state)
+        tracker = self._new_tracker()
         tracker.start(heading_of_zero_rad, var_rad2, stage_angle_deg)
-        state.tracker = tracker.state_dict()
+        state.tracker = tracker
         self._aim_east(state, tracker)
 
     def _aim_east(self, state: SeekState, tracker: SeekTracker) -> None:
@@ -178,7 +180,8 @@ class Seek(Experiment[SeekConfig, SeekState]):
     def state_to_dict(self, state: SeekState) -> dict[str, Any]:
         """Plain values."""
         return {**state.run_dict(), "phase": state.phase, "plus": None if state.plus is None else state.plus.as_dict(),
-                "stage_plus_deg": state.stage_plus_deg, "tracker": state.tracker,
+                "stage_plus_deg": state.stage_plus_deg,
+                "tracker": None if state.tracker is None else state.tracker.state_dict(),
                 "sweep": None if state.sweep is None else state.sweep.to_dict(), "sweep_fit": state.sweep_fit,
                 "pairs": state.pairs, "target_held": state.target_held}
 
@@ -189,7 +192,9 @@ class Seek(Experiment[SeekConfig, SeekState]):
             st.phase = d["phase"]
             st.plus = None if d["plus"] is None else Dwell.from_dict(d["plus"])
             st.stage_plus_deg = float(d["stage_plus_deg"])
-            st.tracker = d["tracker"]
+            if d["tracker"] is not None:  # the estimators check their states
+                st.tracker = self._new_tracker()
+                st.tracker.load_state_dict(d["tracker"])
             st.sweep_fit = d["sweep_fit"]
             st.pairs, st.target_held = d["pairs"], d["target_held"]
             if d["sweep"] is not None:
@@ -201,8 +206,6 @@ class Seek(Experiment[SeekConfig, SeekState]):
             raise ValueError(f"malformed seek state (phase {st.phase!r})")
         if isinstance(st.pairs, bool) or not isinstance(st.pairs, int) or st.pairs < 0 or not isinstance(st.target_held, bool):
             raise ValueError("malformed seek state (pairs, target_held)")
-        if st.tracker is not None:
-            self._tracker(st)  # the estimators check their states
         return st
 
     # ---------------------------------------------------------------- running
@@ -251,7 +254,6 @@ class Seek(Experiment[SeekConfig, SeekState]):
         pair = difference_pair(state.plus, dwell)
         tracker = self._tracker(state)
         reports = tracker.add_pair(pair, state.plus.stage_angle_deg)
-        state.tracker = tracker.state_dict()
         state.pairs += 1
         state.plus, state.phase = None, "plus"
         self._aim_east(state, tracker)

@@ -21,6 +21,7 @@ from gyrocompass.devices.interfaces import GyroBlock, Rig
 
 #: Longest wait between two reads of the gyro while dwelling or settling, s.
 READ_BLOCK_S = 60.0
+_NO_ROWS = {name: np.empty(0, dtype=dtype) for name, dtype in STEP_COLUMNS}
 
 
 @dataclass
@@ -56,8 +57,9 @@ class StepRecorder:
 
     def columns(self) -> dict[str, np.ndarray]:
         """The step's rows as columns (:data:`~gyrocompass.core.samples.STEP_COLUMNS`)."""
-        return {name: (np.concatenate([p[name] for p in self._parts]).astype(dtype) if self._parts
-                       else np.empty(0, dtype=dtype)) for name, dtype in STEP_COLUMNS}
+        if not self._parts:
+            return dict(_NO_ROWS)
+        return {name: np.concatenate([p[name] for p in self._parts]).astype(dtype) for name, dtype in STEP_COLUMNS}
 
     def n_parts(self) -> int:
         """Blocks recorded so far (a mark for :meth:`dwell_since`)."""
@@ -123,6 +125,11 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
     """
     if not (math.isfinite(dwell_s) and dwell_s > 0):
         raise ValueError(f"dwell_s={dwell_s} must be > 0 s")
+    summarize = getattr(rig, "dwell_summary", None)  # a DwellSummaries rig: no samples to average
+    if summarize is not None:
+        d = summarize(dwell_s)
+        rec.dwells.append(d.as_dict())
+        return d
     angle = rig.stage.angle_deg()
     t_end = rig.clock.now_s() + dwell_s
     mark = rec.n_parts()

@@ -143,7 +143,8 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                               if out.wants_checkpoints else None)
                 elapsed = experiment.elapsed_s(state)
                 out.emit(StepDone(step, produced.samples, produced.moves, produced.dwells, produced.estimate, checkpoint,
-                                  elapsed, experiment.config.duration_s, experiment.status(state)))
+                                  elapsed, experiment.config.duration_s,
+                                  experiment.status(state) if out.wants_status else ""))
                 if produced.estimate is not None:
                     out.emit(Estimate(step, elapsed, produced.estimate))
                 step += 1
@@ -179,6 +180,7 @@ class SessionWriter:
 
     critical = True
     wants_checkpoints = True
+    wants_status = False
 
     def __init__(self, directory: str | os.PathLike[str], store: SessionStore | None = None) -> None:
         self.directory = Path(directory)

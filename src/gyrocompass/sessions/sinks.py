@@ -33,11 +33,17 @@ class Sink(Protocol):
         ...
 
 
+def wants_status(sink: Sink) -> bool:
+    """Whether a sink shows the progress line (a sink says no with ``wants_status = False``)."""
+    return bool(getattr(sink, "wants_status", True))
+
+
 class NullSink:
     """Drops everything: a run that leaves nothing on disk (Monte-Carlo campaigns)."""
 
     critical = False
     wants_checkpoints = False
+    wants_status = False
 
     def __call__(self, doc: Document) -> None:
         """Ignore the document."""
@@ -66,6 +72,7 @@ class Dispatcher:
         self.critical = [s for s in sinks if s.critical]
         self.lossy = [s for s in sinks if not s.critical]
         self.wants_checkpoints = any(s.wants_checkpoints for s in sinks)
+        self.wants_status = any(wants_status(s) for s in sinks)
         self.failures: list[str] = []
 
     def emit(self, doc: Document) -> None:

@@ -68,47 +68,134 @@ def gauss_newton_heading(
     )
 
 
-#: Starting points of the global search of :func:`global_heading_fit`, one a degree.
-_GRID = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+#: Starting points of the global search, 10 deg apart: the cost is a trigonometric polynomial of
+#: degree 2 (see :class:`HeadingSums`), with at most two minima, never closer than its grid.
+_GRID = np.linspace(-math.pi, math.pi, 36, endpoint=False)
+_BEFORE = np.roll(np.arange(_GRID.size), 1)
+_AFTER = np.roll(np.arange(_GRID.size), -1)
+
+
+@dataclass
+class HeadingSums:
+    """The sufficient statistics of eq. (11)'s least squares: the cost of every heading from six sums.
+
+    With ``cos(t + psi) = cos t cos psi - sin t sin psi``, the cost
+    ``f(psi) = sum (z_i - A cos(t_i + psi))^2`` is
+    ``Szz - 2A (C cos psi - S sin psi) + A^2 (n + C2 cos 2psi - S2 sin 2psi) / 2`` with
+    ``C = sum z cos t``, ``S = sum z sin t``, ``C2 = sum cos 2t``, ``S2 = sum sin 2t``, so adding a
+    pair costs six additions and the fit over all pairs costs nothing more as the run grows.
+    """
+
+    n: int = 0
+    szz: float = 0.0
+    c: float = 0.0
+    s: float = 0.0
+    c2: float = 0.0
+    s2: float = 0.0
+
+    def add(self, angle_rad: float, value_rad_s: float) -> None:
+        """Take one measurement at a stage angle."""
+        self.n += 1
+        self.szz += value_rad_s * value_rad_s
+        self.c += value_rad_s * math.cos(angle_rad)
+        self.s += value_rad_s * math.sin(angle_rad)
+        self.c2 += math.cos(2.0 * angle_rad)
+        self.s2 += math.sin(2.0 * angle_rad)
+
+    def cost(self, psi, a: float):
+        """``f(psi)`` (array or float)."""
+        return (self.szz - 2.0 * a * (self.c * np.cos(psi) - self.s * np.sin(psi))
+                + 0.5 * a * a * (self.n + self.c2 * np.cos(2.0 * psi) - self.s2 * np.sin(2.0 * psi)))
+
+    def information(self, psi: float, a: float) -> float:
+        """``J^T J = A^2 sum sin^2(t_i + psi)`` (eq. 12's denominator over sigma^2)."""
+        return 0.5 * a * a * (self.n - self.c2 * math.cos(2.0 * psi) + self.s2 * math.sin(2.0 * psi))
+
+    def gauss_newton(self, psi: float, a: float, *, max_iter: int = 50) -> tuple[float, int]:
+        """Gauss-Newton (eq. 11) from ``psi``: ``psi += J^T r / J^T J`` until the step is below 1e-12."""
+        it = 0
+        for it in range(1, max_iter + 1):
+            jtj = self.information(psi, a)
+            if jtj <= 1e-30 * a * a * max(self.n, 1):
+                raise ValueError("no heading information: every position is north-south (sin(psi_i + psi) = 0)")
+            jtr = (-a * (self.s * math.cos(psi) + self.c * math.sin(psi))
+                   + 0.5 * a * a * (self.s2 * math.cos(2.0 * psi) + self.c2 * math.sin(2.0 * psi)))
+            step = jtr / jtj
+            psi += step
+            if abs(step) < 1e-12:
+                break
+        return psi, it
+
+    def to_list(self) -> list[float]:
+        """The sums as plain numbers."""
+        return [self.n, self.szz, self.c, self.s, self.c2, self.s2]
+
+    @staticmethod
+    def from_list(v: list) -> HeadingSums:
+        """The sums :meth:`to_list` wrote; ValueError when malformed."""
+        if not isinstance(v, list) or len(v) != 6 or isinstance(v[0], bool) or not isinstance(v[0], int) or v[0] < 0:
+            raise ValueError("malformed heading sums")
+        return HeadingSums(v[0], *(float(x) for x in v[1:]))
 
 
 def global_heading_fit(angles_rad, values_rad_s, *, amplitude_rad_s: float, sigma_rad_s: float,
-                       prior_rad: float = 0.0) -> HeadingEstimate:
+                       prior_rad: float = 0.0, sums: HeadingSums | None = None,
+                       near_rad: float | None = None) -> HeadingEstimate:
     """The least-squares heading over the whole circle: the deepest minimum of eq. (11)'s cost.
 
-    The cost ``sum (z_i - A cos(psi_i + psi))^2`` is evaluated one degree apart, every local
-    minimum of that grid is refined by :func:`gauss_newton_heading`, and the deepest wins; when
-    two are equally deep (a single position cannot tell ``psi`` from ``-psi``), the one nearer
-    ``prior_rad``.  The answer therefore depends on the data alone, not on a starting value.
+    The cost is evaluated 10 deg apart (in closed form, :class:`HeadingSums`), every local minimum
+    of that grid is refined by Gauss-Newton, and the deepest wins; when two are equally deep (a
+    single position cannot tell ``psi`` from ``-psi``), the one nearer ``prior_rad``.  The answer
+    therefore depends on the data alone, not on a starting value.  ``sums`` may be given instead
+    of the arrays; ``near_rad``, the last answer of a growing fit, is refined first, and the grid
+    then only has to show whether another basin lies deeper.
 
     Raises
     ------
     ValueError
-        As :func:`gauss_newton_heading`, when no minimum carries heading information.
+        When no minimum carries heading information (every position north-south).
     """
-    th = np.asarray(angles_rad, dtype=float)
-    z = np.asarray(values_rad_s, dtype=float)
-    if th.size < 1 or th.shape != z.shape:
-        raise ValueError("global_heading_fit needs at least one measurement and matching arrays")
-    cost = np.sum((z[None, :] - amplitude_rad_s * np.cos(th[None, :] + _GRID[:, None])) ** 2, axis=1)
-    is_min = (cost <= np.roll(cost, 1)) & (cost <= np.roll(cost, -1))
-    found: list[tuple[float, HeadingEstimate]] = []
+    if sums is None:
+        th = np.asarray(angles_rad, dtype=float)
+        z = np.asarray(values_rad_s, dtype=float)
+        if th.size < 1 or th.shape != z.shape:
+            raise ValueError("global_heading_fit needs at least one measurement and matching arrays")
+        sums = HeadingSums()
+        for t, v in zip(th.tolist(), z.tolist()):
+            sums.add(t, v)
+    if sums.n < 1:
+        raise ValueError("global_heading_fit needs at least one measurement")
+    a = amplitude_rad_s
+    tol = 1e-9 * (sums.szz + sums.n * a * a)
+    cost = sums.cost(_GRID, a)
+    is_min = (cost <= cost[_BEFORE]) & (cost <= cost[_AFTER])
+    found: list[tuple[float, float, int]] = []
     last_error: ValueError | None = None
-    for start in _GRID[is_min]:
+    starts = _GRID[is_min].tolist()
+    if near_rad is not None:
         try:
-            est = gauss_newton_heading(th, z, amplitude_rad_s=amplitude_rad_s, sigma_rad_s=sigma_rad_s,
-                                       psi0_rad=float(start))
+            psi, it = sums.gauss_newton(near_rad, a)
+            found.append((float(sums.cost(psi, a)), psi, it))
+            # only a basin whose grid point lies as deep as this minimum can hold a deeper one
+            starts = [s for s, c in zip(starts, cost[is_min].tolist()) if c <= found[0][0] + tol
+                      and abs(float(wrap_rad_pi(s - psi))) > 0.2]
+        except ValueError:
+            pass
+    for start in starts:
+        try:
+            psi, it = sums.gauss_newton(start, a)
         except ValueError as exc:
             last_error = exc
             continue
-        found.append((float(np.sum((z - amplitude_rad_s * np.cos(th + est.psi_rad)) ** 2)), est))
+        found.append((float(sums.cost(psi, a)), psi, it))
     if not found:
         raise last_error or ValueError("no heading information")
     # equally deep within rounding on the scale of the data: the one nearer the prior
-    tol = 1e-9 * (float(z @ z) + th.size * amplitude_rad_s**2)
-    deepest = min(c for c, _ in found)
-    ties = [est for c, est in found if c <= deepest + tol]
-    return min(ties, key=lambda e: abs(float(wrap_rad_pi(e.psi_rad - prior_rad))))
+    deepest = min(c for c, _, _ in found)
+    ties = [f for f in found if f[0] <= deepest + tol]
+    c, psi, it = min(ties, key=lambda f: abs(float(wrap_rad_pi(f[1] - prior_rad))))
+    return HeadingEstimate(psi_rad=float(wrap_rad_pi(psi)), var_rad2=sigma_rad_s**2 / sums.information(psi, a),
+                           iterations=it, residual_sd_rad_s=math.sqrt(max(c, 0.0) / sums.n))
 
 
 class BatchGNEstimator(HeadingEstimator):
@@ -120,7 +207,7 @@ class BatchGNEstimator(HeadingEstimator):
     same measurements; the variance is eq. (12) with ``sigma^2`` the differenced rate's
     ``R``.  The fit is global (:func:`global_heading_fit`): it needs no start and keeps no bias
     from early pairs far from the truth, but it has no answer before the pairs carry heading
-    information, so it does not steer a seek.
+    information, so it does not steer a seek.  Its state is the six sums of :class:`HeadingSums`.
     """
 
     name = "batch-gn"
@@ -129,37 +216,37 @@ class BatchGNEstimator(HeadingEstimator):
     def __init__(self, tuning: FilterTuning) -> None:
         super().__init__(tuning)
         self.prior_rad = 0.0
-        self.angles_rad: list[float] = []
-        self.values_rad_s: list[float] = []
+        self.sums = HeadingSums()
         self._cache: tuple[int, HeadingReport | None] | None = None
 
     def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_rad: float) -> None:
         """Keep the prior only to choose between equally good fits (a single position)."""
         self.prior_rad = float(heading_of_zero_rad)
-        self.angles_rad, self.values_rad_s, self._cache = [], [], None
+        self.sums, self._cache = HeadingSums(), None
 
     def predict(self, rotation_rad: float) -> None:
         """Nothing to do: every pair carries its own stage angle."""
 
     def update(self, pair: DifferencedRate) -> None:
-        """Keep the pair, its rate compensated for the temperature difference."""
+        """Take the pair, its rate compensated for the temperature difference."""
         z = pair.delta_omega_rad_s
         theta = self.tuning.theta_c_per_rad_s
         if theta is not None and math.isfinite(pair.delta_temp_c):
             z = z - pair.delta_temp_c / theta
-        self.angles_rad.append(float(pair.stage_angle_rad))
-        self.values_rad_s.append(float(z))
+        self.sums.add(float(pair.stage_angle_rad), float(z))
 
     def estimate(self) -> HeadingReport | None:
         """The global least-squares heading of the pairs so far (None without heading information)."""
-        n = len(self.angles_rad)
+        n = self.sums.n
         if self._cache is not None and self._cache[0] == n:
             return self._cache[1]
         report = None
         if n:
+            last = self._cache[1] if self._cache is not None else None
             try:
-                est = global_heading_fit(self.angles_rad, self.values_rad_s, amplitude_rad_s=self.tuning.amplitude_rad_s,
-                                         sigma_rad_s=math.sqrt(self.tuning.r_rate_rad2_s2), prior_rad=self.prior_rad)
+                est = global_heading_fit(None, None, amplitude_rad_s=self.tuning.amplitude_rad_s,
+                                         sigma_rad_s=math.sqrt(self.tuning.r_rate_rad2_s2), prior_rad=self.prior_rad,
+                                         sums=self.sums, near_rad=None if last is None else last.heading_rad)
                 report = HeadingReport(est.psi_rad, est.var_rad2)
             except ValueError:
                 report = None
@@ -167,17 +254,23 @@ class BatchGNEstimator(HeadingEstimator):
         return report
 
     def state_dict(self) -> dict[str, Any]:
-        """The prior and the (compensated) pairs."""
-        return {"prior_rad": self.prior_rad, "angles_rad": list(self.angles_rad), "values_rad_s": list(self.values_rad_s)}
+        """The prior, the sums and the last answer (the next fit starts from it)."""
+        last = None
+        if self._cache is not None:
+            n, report = self._cache
+            last = [n, None if report is None else [report.heading_rad, report.var_rad2]]
+        return {"prior_rad": self.prior_rad, "sums": self.sums.to_list(), "last": last}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state_dict`."""
         try:
             prior = float(state["prior_rad"])
-            angles = [float(v) for v in state["angles_rad"]]
-            values = [float(v) for v in state["values_rad_s"]]
-        except (KeyError, TypeError, ValueError) as exc:
+            sums = HeadingSums.from_list(state["sums"])
+            last = state["last"]
+            cache = None
+            if last is not None:
+                n, rep = int(last[0]), last[1]
+                cache = (n, None if rep is None else HeadingReport(float(rep[0]), float(rep[1])))
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ValueError(f"batch-gn: malformed state ({exc})") from None
-        if len(angles) != len(values):
-            raise ValueError("batch-gn: malformed state (as many angles as values needed)")
-        self.prior_rad, self.angles_rad, self.values_rad_s, self._cache = prior, angles, values, None
+        self.prior_rad, self.sums, self._cache = prior, sums, cache

@@ -69,9 +69,21 @@ def kalman_update(x, P, z, h, H, R) -> KalmanUpdate:
     H = np.atleast_2d(np.asarray(H, dtype=float))
     R = np.atleast_2d(np.asarray(R, dtype=float))
     y = np.atleast_1d(np.asarray(z, dtype=float) - np.asarray(h, dtype=float))
-    S = H @ P @ H.T + R
-    K = P @ H.T @ np.linalg.inv(S)
+    PHt = P @ H.T
+    S = H @ PHt + R
+    S_inv = _inverse(S)
+    K = PHt @ S_inv
     I_KH = np.eye(P.shape[0]) - K @ H
     P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
-    nis = float(y @ np.linalg.solve(S, y))
+    nis = float(y @ S_inv @ y)
     return KalmanUpdate(x + K @ y, P_new, y, S, nis)
+
+
+def _inverse(S: np.ndarray) -> np.ndarray:
+    """``S^-1``: in closed form for the one- and two-measurement updates every filter here makes."""
+    if S.shape == (1, 1):
+        return np.array([[1.0 / S[0, 0]]])
+    if S.shape == (2, 2):
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        return np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+    return np.linalg.inv(S)

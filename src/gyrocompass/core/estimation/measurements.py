@@ -7,7 +7,7 @@ measured in its own units (deg/s at the device edge); :func:`difference_pair` co
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,7 +35,9 @@ class Dwell:
 
     def as_dict(self) -> dict:
         """The fields as a plain dict."""
-        return asdict(self)
+        return {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "stage_angle_deg": self.stage_angle_deg,
+                "rate_deg_s": self.rate_deg_s, "temperature_c": self.temperature_c, "n": self.n,
+                "n_temperature": self.n_temperature, "n_flagged": self.n_flagged}
 
     @staticmethod
     def from_dict(d: dict) -> Dwell:

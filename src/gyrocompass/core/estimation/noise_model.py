@@ -8,6 +8,7 @@ then takes precedence for the Allan variance at a dwell.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ class NoiseModel:
     measured_taus_s: tuple[float, ...] = ()
     measured_adev_deg_s: tuple[float, ...] = ()
 
+    @functools.lru_cache(maxsize=256)  # noqa: B019 (frozen and hashable; campaigns ask the same taus)
     def avar_deg2_s2(self, tau_s: float) -> float:
         """Allan variance at ``tau_s``, (deg/s)^2: measured (log-log interpolated) or modelled."""
         if self.measured_taus_s:
@@ -121,14 +123,28 @@ class FilterTuning:
         """
         return self.r_rate_rad2_s2 if self.theta_c_per_rad_s is not None else 0.0
 
-    @property
+    @functools.cached_property
     def process_noise(self) -> np.ndarray:
-        """Q of eq. (5) per cycle, over ``[psi, delta_b]``."""
-        return np.diag([self.q_psi_rad2, self.q_db_rad2_s2])
+        """Q of eq. (5) per cycle, over ``[psi, delta_b]`` (read only)."""
+        q = np.diag([self.q_psi_rad2, self.q_db_rad2_s2])
+        q.flags.writeable = False
+        return q
 
     def measurement_noise(self, with_temperature: bool) -> np.ndarray:
-        """R of eq. (6): the differenced rate's, and the temperature difference's when it is used."""
-        return np.diag([self.r_rate_rad2_s2, self.r_temp_c2] if with_temperature else [self.r_rate_rad2_s2])
+        """R of eq. (6): the differenced rate's, and the temperature difference's when it is used (read only)."""
+        return self._r_with_temperature if with_temperature else self._r_rate
+
+    @functools.cached_property
+    def _r_with_temperature(self) -> np.ndarray:
+        r = np.diag([self.r_rate_rad2_s2, self.r_temp_c2])
+        r.flags.writeable = False
+        return r
+
+    @functools.cached_property
+    def _r_rate(self) -> np.ndarray:
+        r = np.diag([self.r_rate_rad2_s2])
+        r.flags.writeable = False
+        return r
 
 
 def paper_ekf_tuning(

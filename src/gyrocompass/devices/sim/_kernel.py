@@ -73,3 +73,15 @@ def slow_bias(draws, a, innov_sd, states, rrw_step_sd, rrw_state, out):
         rrw_state += rrw_step_sd * draws[r, n_comp]
         out[r] = s + rrw_state
     return rrw_state
+
+
+@njit(cache=True, nogil=True)
+def ou_dwell_step(x, a_gap, innov_gap, z_gap, a, c, l11, l21, l22, z1, z2):
+    """Propagate the Gauss-Markov states over a gap, then over a dwell; returns the dwell mean of
+    their sum (:mod:`gyrocompass.core.dwell_noise`).  ``x`` is updated in place."""
+    m = 0.0
+    for i in range(x.size):
+        xi = a_gap[i] * x[i] + innov_gap[i] * z_gap[i]
+        m += c[i] * xi + l11[i] * z1[i]
+        x[i] = a[i] * xi + l21[i] * z1[i] + l22[i] * z2[i]
+    return m

@@ -7,6 +7,7 @@ take seconds.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import asdict, dataclass
 
@@ -93,10 +94,37 @@ class _Move:
         self.t_motion = 2 * self.t_acc + self.t_flat
         self.t_end = self.t0 + self.t_motion + (5.0 * self.settle_tau_s if self.settle_amp_deg else 0.0)
 
+    def _one(self, u: np.ndarray):
+        """:meth:`angle_and_rate` of a single time: the same operations on one number, without masks."""
+        a, ta, tf, vp = self.accel_deg_s2, self.t_acc, self.t_flat, self.peak
+        x = u.reshape(-1)[0]
+        d_acc = 0.5 * a * ta * ta
+        settling = False
+        if x < ta:
+            g, r = 0.5 * a * (x * x), a * x
+        elif x < ta + tf:
+            g, r = d_acc + vp * (x - ta), vp
+        elif x < 2 * ta + tf:
+            w = x - ta - tf
+            g, r = d_acc + vp * tf + vp * w - 0.5 * a * w * w, vp - a * w
+        else:
+            g, r, settling = abs(self.end_deg - self.start_deg), 0.0, True
+        ang = self.start_deg + self.sign * np.float64(g)
+        rate = self.sign * np.float64(r)
+        if self.settle_amp_deg and settling:
+            s = x - self.t_motion
+            env = self.settle_amp_deg * np.exp(-s / self.settle_tau_s)
+            wgt = 2 * math.pi * self.settle_hz
+            ang += env * np.sin(wgt * s)
+            rate += env * (wgt * np.cos(wgt * s) - np.sin(wgt * s) / self.settle_tau_s)
+        return np.full(u.shape, ang), np.full(u.shape, rate)
+
     def angle_and_rate(self, t: np.ndarray):
         """Actual angle (deg) and rate (deg/s) at times ``t``."""
         u = t - self.t0
         a, ta, tf, vp = self.accel_deg_s2, self.t_acc, self.t_flat, self.peak
+        if u.size == 1:
+            return self._one(u)
         ang = np.empty_like(u)
         rate = np.empty_like(u)
         p1 = u < ta
@@ -133,16 +161,18 @@ class SimWorld:
         self.environment = environment or EnvironmentSpec()
         self.clock = clock or SimClock()
         self._moves: list[_Move] = []
+        self._starts: list[float] = []  # the moves' start times, for the look-up
         self._rest_deg = 0.0  # actual angle before the first move
 
     # --- motion
     def add_move(self, move: _Move) -> None:
-        # drop moves long finished: nothing will be asked about them again except the last
         """Start a move of the shaft (moves long finished are forgotten)."""
+        # drop moves long finished: nothing will be asked about them again except the last
         now = self.clock.now_s()
         while len(self._moves) > 1 and self._moves[1].t_end < now - 3600.0:
             self._moves.pop(0)
         self._moves.append(move)
+        self._starts = [mv.t0 for mv in self._moves]
 
     def motion_end_s(self) -> float:
         """When the last move (with its settling) ends, s."""
@@ -153,10 +183,21 @@ class SimWorld:
         t = np.asarray(t, dtype=float)
         ang = np.full(t.shape, self._rest_deg)
         rate = np.zeros(t.shape)
-        for mv in self._moves:
-            sel = t >= mv.t0
+        if not self._moves:
+            return ang, rate
+        # moves never overlap (a move starts only once the last one ended), so each time belongs
+        # to the last move that started before it: look that one up instead of scanning them all
+        if t.size == 1:
+            i = bisect.bisect_right(self._starts, float(t.reshape(-1)[0])) - 1
+            return self._moves[i].angle_and_rate(t) if i >= 0 else (ang, rate)
+        which = np.searchsorted(np.array(self._starts), t, side="right") - 1
+        lo, hi = int(which.min()), int(which.max())
+        if lo == hi and lo >= 0:
+            return self._moves[lo].angle_and_rate(t)
+        for i in range(max(lo, 0), hi + 1):
+            sel = which == i
             if np.any(sel):
-                a, r = mv.angle_and_rate(t[sel])
+                a, r = self._moves[i].angle_and_rate(t[sel])
                 ang[sel] = a
                 rate[sel] = r
         return ang, rate
@@ -180,6 +221,7 @@ class SimWorld:
         self.clock._t = clock_s
         self._rest_deg = rest
         self._moves = moves
+        self._starts = [mv.t0 for mv in moves]
 
     def is_static(self, t0: float, t1: float) -> bool:
         """Whether the shaft is at rest from ``t0`` to ``t1``."""
