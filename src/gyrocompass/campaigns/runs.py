@@ -1,23 +1,36 @@
-"""One simulated run, and many: the library behind campaigns.
+"""One simulated run, and many: the library behind ``gyrocompass montecarlo``.
 
 A :class:`RunSpec` is an experiment's configuration, a simulated rig's configuration and the
-estimators to score.  :func:`run_one` runs the experiment once on the simulated rig with no
-session (a :class:`~gyrocompass.sessions.sinks.NullSink` plus a sink that keeps the dwells),
-then replays those very dwells through every further estimator, so all of them see the same
-measurements; each result is scored against the rig's truth.  :func:`campaign` maps
-:func:`run_one` over specs with any ``concurrent.futures``-style executor.
+estimators to score.  :func:`run_one` runs the experiment once with no session on disk, on the
+dwell-mean simulator (:mod:`gyrocompass.devices.sim.fast`, the default) or on the full-rate one,
+keeping the dwells; every further estimator then takes those very dwells through the
+experiment's own estimation, so all of them see the same measurements.  Each estimator's
+estimate after every pair (or dwell) is kept with the truth.
+
+:func:`campaign` sends chunks of runs to any ``concurrent.futures``-style executor (a process
+pool, or a ``dask.distributed`` client's executor) and hands each finished chunk to a callback as
+it arrives; results do not depend on the number of workers or the order in which chunks finish,
+because every run's seed comes from ``numpy.random.SeedSequence(root).spawn`` by its index
+(:func:`make_specs`).
 """
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from gyrocompass.analysis.scoring import score
+from gyrocompass.core.conventions import wrap_deg_180
 from gyrocompass.core.estimation.measurements import Dwell
+from gyrocompass.devices.sim.fast import FastSimRig
 from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.base import ExperimentConfig
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.sessions.documents import Document, StepDone
@@ -33,17 +46,50 @@ class RunSpec:
     experiment : str
         The experiment's name.
     config : ExperimentConfig
-        Its configuration (its ``estimator`` runs live for a seek).
+        Its configuration (a seek's ``estimator`` runs live and steers when it can).
     rig : SimRigConfig
         The simulated rig (its seed makes the run).
     estimators : tuple of str
         Further estimators to score on the same dwells (seek only).
+    index : int
+        The run's index in its campaign.
+    full_rate : bool
+        Simulate every sample instead of the dwell means.
     """
 
     experiment: str
     config: ExperimentConfig
     rig: SimRigConfig
-    estimators: tuple[str, ...] = field(default=())
+    estimators: tuple[str, ...] = ()
+    index: int = 0
+    full_rate: bool = False
+
+
+@dataclass
+class RunResult:
+    """What one run gave, by estimator.
+
+    Attributes
+    ----------
+    index, seed : int
+        The run's index and its rig's seed.
+    true_heading_deg : float
+        The truth (the stage zero's heading).
+    finals : dict of str to dict
+        Each estimator's scored result (the JSON of ``run``).
+    series : dict of str to list
+        Each estimator's estimate after every pair (seek: ``[t_s, heading_deg, sd_deg]``) or
+        dwell (earth-rate: ``[t_s, earth_rate_deg_s, sd_deg_s]``).
+    seconds : float
+        Wall time of the run, s.
+    """
+
+    index: int
+    seed: int
+    true_heading_deg: float
+    finals: dict[str, dict[str, Any]]
+    series: dict[str, list[list[float]]] = field(default_factory=dict)
+    seconds: float = 0.0
 
 
 class _DwellKeeper:
@@ -53,35 +99,134 @@ class _DwellKeeper:
 
     def __init__(self) -> None:
         self.dwells: list[tuple[str, Dwell]] = []
+        self.estimates: list[dict[str, Any]] = []
 
     def __call__(self, doc: Document) -> None:
         if isinstance(doc, StepDone):
             self.dwells += [(str(d.get("role", "")), Dwell.from_dict(d)) for d in doc.dwells]
+            if doc.estimate is not None:
+                self.estimates.append(doc.estimate)
 
 
-def run_one(spec: RunSpec) -> dict[str, dict[str, Any]]:
-    """The scored results of one run, by estimator name (the live one first)."""
-    cls = experiment_class(spec.experiment)
-    keeper = _DwellKeeper()
-    outcome = run_experiment(cls(spec.config), SimRig(spec.rig), [keeper])
-    live = getattr(spec.config, "estimator", spec.experiment)
-    out = {live: score(outcome.result, spec.rig.truth)}
-    for name in spec.estimators:
-        if name == live:
-            continue
-        other = cls(spec.config.replace(estimator=name))
-        state = other.initial_state(0.0)
-        for role, d in keeper.dwells:
-            other.take(state, d, role)
-        state.now_s = state.t0_s + outcome.result.get("elapsed_s", 0.0)
-        out[name] = score(other.finish(state)[1], spec.rig.truth)
+def _series(experiment: str, estimates: Iterable[dict[str, Any]], names: Sequence[str]) -> dict[str, list[list[float]]]:
+    out: dict[str, list[list[float]]] = {n: [] for n in names}
+    for e in estimates:
+        if experiment == "seek":
+            for n in names:
+                got = (e.get("estimates") or {}).get(n)
+                if got is not None:
+                    out[n].append([e["t_s"], got[0], got[1]])
+        elif "earth_rate_deg_s" in e:
+            for n in names:
+                out[n].append([e["t_s"], e["earth_rate_deg_s"], e["earth_rate_sd_deg_s"]])
     return out
 
 
-def campaign(specs: Iterable[RunSpec], executor: Executor | None = None,
-             fn: Callable[[RunSpec], Any] = run_one) -> Sequence[Any]:
-    """``fn`` of every spec, in the specs' order, on ``executor`` (in this process without one)."""
-    specs = list(specs)
+def run_one(spec: RunSpec) -> RunResult:
+    """Run one spec and score every estimator on the same dwells."""
+    start = time.perf_counter()
+    cls = experiment_class(spec.experiment)
+    keeper = _DwellKeeper()
+    rig = SimRig(spec.rig) if spec.full_rate else FastSimRig(spec.rig)
+    outcome = run_experiment(cls(spec.config), rig, [keeper])
+    truth = spec.rig.truth
+    live = getattr(spec.config, "estimator", spec.experiment)
+    finals = {live: score(outcome.result, truth)}
+    names = [live] + [n for n in spec.estimators if n != live]
+    tracked = set((keeper.estimates[-1].get("estimates") or {}) if keeper.estimates else ()) | {live}
+    series = _series(spec.experiment, keeper.estimates, [n for n in names if n in tracked] if spec.experiment == "seek"
+                     else names[:1])
+    for name in names[1:]:
+        # the same dwells through the experiment's estimation with this estimator reported
+        other = cls(spec.config.replace(estimator=name))
+        state = other.initial_state(0.0)
+        added = [other.take(state, d, role) for role, d in keeper.dwells]
+        state.now_s = state.t0_s + float(outcome.result.get("elapsed_s", 0.0))
+        finals[name] = score(other.finish(state)[1], truth)
+        if name not in series:
+            series.update(_series(spec.experiment, [a for a in added if a], [name]))
+    return RunResult(spec.index, spec.rig.seed, truth.heading_of_zero_deg, finals, series, time.perf_counter() - start)
+
+
+def run_chunk(specs: Sequence[RunSpec]) -> list[RunResult]:
+    """Run a chunk of specs in one task (one worker, one scheduling round trip)."""
+    return [run_one(s) for s in specs]
+
+
+def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: int, *, root_seed: int = 0,
+               estimators: Sequence[str] = (), initial_offset_deg: float | None = 90.0,
+               full_rate: bool = False) -> list[RunSpec]:
+    """The specs of a campaign: run ``i`` gets its rig seed (and, with ``initial_offset_deg``
+    None, a uniform true heading) from child ``i`` of ``SeedSequence(root_seed)``.
+
+    For a seek the truth is set from the offset: the stage zero lies ``initial_offset_deg`` from
+    east (the paper: 90); other experiments keep the rig's truth.
+    """
+    if runs < 1:
+        raise ValueError(f"runs={runs} must be >= 1")
+    children = np.random.SeedSequence(root_seed).spawn(runs)
+    specs = []
+    for i, child in enumerate(children):
+        seed_child, heading_child = child.spawn(2)
+        seed = int(seed_child.generate_state(1, dtype=np.uint64)[0])
+        truth = rig.truth
+        if experiment == "seek":
+            if initial_offset_deg is None:
+                heading = float(np.random.default_rng(heading_child).uniform(-180.0, 180.0))
+            else:
+                heading = float(wrap_deg_180(90.0 - initial_offset_deg))
+            truth = replace(truth, heading_of_zero_deg=heading)
+        specs.append(RunSpec(experiment, config, replace(rig, seed=seed, truth=truth), tuple(estimators), i, full_rate))
+    return specs
+
+
+def chunked(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
+    """The specs in chunks of ``size`` (the last may be shorter)."""
+    return [list(specs[i : i + size]) for i in range(0, len(specs), size)]
+
+
+def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chunk_size: int = 25,
+             on_chunk: Callable[[int, list[RunResult]], None] | None = None,
+             skip: Callable[[int], bool] | None = None) -> list[RunResult]:
+    """Every spec's result, in the specs' order.
+
+    Parameters
+    ----------
+    specs : iterable of RunSpec
+        The runs.
+    executor : concurrent.futures.Executor, optional
+        Where the chunks run (``submit`` returning futures with ``result()``); in this process
+        without one.
+    chunk_size : int
+        Runs per task.
+    on_chunk : callable, optional
+        Called with a chunk's number and its results as each chunk finishes (to store them).
+    skip : callable, optional
+        Chunk numbers to leave out (already finished in an earlier, interrupted campaign).
+    """
+    chunks = chunked(list(specs), max(1, int(chunk_size)))
+    todo = [k for k in range(len(chunks)) if skip is None or not skip(k)]
+    results: dict[int, list[RunResult]] = {}
     if executor is None:
-        return [fn(s) for s in specs]
-    return list(executor.map(fn, specs))
+        for k in todo:
+            results[k] = run_chunk(chunks[k])
+            if on_chunk is not None:
+                on_chunk(k, results[k])
+    else:
+        pending = {executor.submit(run_chunk, chunks[k]): k for k in todo}
+        while pending:
+            done = [f for f in pending if f.done()]
+            if not done:
+                time.sleep(0.01)
+                continue
+            for f in done:
+                k = pending.pop(f)
+                results[k] = f.result()
+                if on_chunk is not None:
+                    on_chunk(k, results[k])
+    return [r for k in sorted(results) for r in results[k]]
+
+
+def finite(x: Any) -> bool:
+    """Whether a value is a finite number."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

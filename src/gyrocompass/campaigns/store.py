@@ -1,0 +1,109 @@
+"""A campaign's directory: what it is, and its results, chunk by chunk, as Parquet.
+
+::
+
+    campaign.json                 the campaign's definition (a killed campaign resumes only the same one)
+    steps/chunk-NNNNNN.parquet    a row per run, estimator and pair (or dwell): time, estimate,
+                                  reported sd, truth, error
+    finals/chunk-NNNNNN.parquet   a row per run and estimator: the final result
+
+Each chunk's two files are written to temporary names and renamed into place when the chunk has
+finished, so a campaign killed at any moment keeps every finished run once, and a resumed one
+runs only the chunks that have no files.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from gyrocompass.campaigns.runs import RunResult
+from gyrocompass.core.conventions import wrap_deg_180
+from gyrocompass.core.errors import InputError
+
+DEFINITION = "campaign.json"
+_CHUNK = re.compile(r"^chunk-([0-9]{6})\.parquet$")
+
+
+class CampaignDir:
+    """One campaign's output directory."""
+
+    def __init__(self, directory: str | os.PathLike[str]) -> None:
+        self.dir = Path(directory)
+
+    def open(self, definition: dict[str, Any]) -> None:
+        """Start or continue the campaign ``definition`` here.
+
+        Raises
+        ------
+        InputError
+            If the directory holds another campaign, or other files.
+        """
+        path = self.dir / DEFINITION
+        if path.exists():
+            try:
+                held = json.loads(path.read_text(encoding="utf-8"))
+            except (ValueError, UnicodeDecodeError):
+                raise InputError(f"--out {self.dir}: {DEFINITION} is not a campaign's definition") from None
+            if held != json.loads(json.dumps(definition)):
+                diff = sorted(k for k in set(held) | set(definition) if held.get(k) != definition.get(k))
+                raise InputError(f"--out {self.dir} holds another campaign (it differs in {', '.join(diff)}); "
+                                 "choose another directory")
+            return
+        if self.dir.exists() and (not self.dir.is_dir() or any(self.dir.iterdir())):
+            raise InputError(f"--out {self.dir} exists and is not a campaign's directory; choose another")
+        self.dir.mkdir(parents=True, exist_ok=True)
+        for sub in ("steps", "finals"):
+            (self.dir / sub).mkdir(exist_ok=True)
+        tmp = path.with_name(path.name + ".partial")
+        tmp.write_text(json.dumps(definition, indent=1), encoding="utf-8")
+        os.replace(tmp, path)
+
+    def finished_chunks(self) -> set[int]:
+        """The chunks whose results are all down."""
+        have = [{int(m.group(1)) for p in (self.dir / sub).glob("chunk-*.parquet") if (m := _CHUNK.match(p.name))}
+                for sub in ("steps", "finals")]
+        return have[0] & have[1]
+
+    def write_chunk(self, k: int, results: list[RunResult]) -> None:
+        """Write one finished chunk (steps first, finals last: a chunk counts once both are there)."""
+        steps: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "step", "t_s", "estimate",
+                                                        "sd", "truth", "error")}
+        finals: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "json")}
+        for r in results:
+            for name, rows in r.series.items():
+                for i, (t, est, sd) in enumerate(rows):
+                    truth, err = _truth_and_error(r, name, est)
+                    for c, v in zip(steps, (r.index, r.seed, name, i, t, est, sd, truth, err)):
+                        steps[c].append(v)
+            for name, final in r.finals.items():
+                for c, v in zip(finals, (r.index, r.seed, name, json.dumps(final, allow_nan=True))):
+                    finals[c].append(v)
+        for sub, cols in (("steps", steps), ("finals", finals)):
+            path = self.dir / sub / f"chunk-{k:06d}.parquet"
+            tmp = path.with_name(path.name + ".partial")
+            table = pa.table({c: pa.array(v, type=pa.uint64() if c == "seed" else None) for c, v in cols.items()})
+            pq.write_table(table, tmp, compression="zstd")
+            os.replace(tmp, path)
+
+    def read(self) -> tuple[pa.Table, pa.Table]:
+        """Every finished chunk's steps and finals."""
+        chunks = sorted(self.finished_chunks())
+        steps = [pq.read_table(self.dir / "steps" / f"chunk-{k:06d}.parquet") for k in chunks]
+        finals = [pq.read_table(self.dir / "finals" / f"chunk-{k:06d}.parquet") for k in chunks]
+        return pa.concat_tables(steps), pa.concat_tables(finals)
+
+
+def _truth_and_error(r: RunResult, name: str, estimate: float) -> tuple[float, float]:
+    final = r.finals.get(name, {})
+    if "theoretical_earth_rate_deg_s" in final:  # earth-rate: the truth is the observable rate
+        truth = float(final["theoretical_earth_rate_deg_s"])
+        return truth, estimate - truth
+    return r.true_heading_deg, float(wrap_deg_180(estimate - r.true_heading_deg)) if np.isfinite(estimate) else np.nan

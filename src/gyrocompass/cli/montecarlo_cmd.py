@@ -1,0 +1,171 @@
+"""``gyrocompass montecarlo``: thousands of simulated runs of an experiment, locally or on a Dask cluster."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from typing import Any
+
+import click
+
+from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.core.errors import InputError
+
+#: How long a scheduler may take to answer before it counts as unreachable, s.
+SCHEDULER_TIMEOUT_S = 20.0
+
+
+def _executor(workers: int | None, scheduler: str | None):
+    """A process pool on this machine, or the executor of a dask.distributed client."""
+    if scheduler is not None:
+        from distributed import Client
+
+        try:
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise InputError(f"--scheduler {scheduler}: no scheduler answered within {SCHEDULER_TIMEOUT_S:g} s "
+                             f"({reason[:120]})") from None
+        return client.get_executor(), client.close
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+    return pool, lambda: pool.shutdown(cancel_futures=True)
+
+
+@click.command()
+@click.option("--runs", type=click.IntRange(min=1), required=True, help="Number of simulated runs.")
+@click.option("--protocol", type=click.Choice(["seek", "earth-rate"]), default="seek", show_default=True)
+@click.option("--estimator", "estimators", default="paper-ekf", show_default=True,
+              help="Seek: estimators to score on the same runs, comma separated; the first one runs live.")
+@click.option("--sensor", default="scc1300-d02", show_default=True, help="The simulated gyro: preset or sensor TOML file.")
+@click.option("--filter-sensor", default=None, help="Tune the estimators with this sensor file instead (a mis-known gyro).")
+@click.option("--latitude", "latitude_deg", type=float, default=61.449, show_default=True, help="Latitude, deg.")
+@click.option("--duration", default=None, help="Length of each run (default: seek 8h, earth-rate 16h).")
+@click.option("--dwell", default="5min", show_default=True, help="Dwell per position.")
+@click.option("--settle", default="10s", show_default=True, help="Discarded after every move.")
+@click.option("--initial-offset", default="90", show_default=True,
+              help="Seek: the stage zero's true offset from east, deg, or 'random' (uniform over 360 deg).")
+@click.option("--prior", type=click.Choice(["stated", "sweep"]), default="stated", show_default=True, help="Seek: the prior.")
+@click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of the campaign.")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: one per core).")
+@click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler (tcp://HOST:PORT).")
+@click.option("--full-rate", is_flag=True, help="Simulate every sample instead of the dwell means (slower, same statistics).")
+@click.option("--chunk", "chunk_size", type=click.IntRange(min=1), default=25, show_default=True, help="Runs per task.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Results directory (resumable).")
+@click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
+               prior, rate_hz, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
+    """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
+    from gyrocompass import __version__
+    from gyrocompass.campaigns.runs import campaign, make_specs
+    from gyrocompass.campaigns.store import CampaignDir
+    from gyrocompass.campaigns.summary import summarize
+    from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
+    from gyrocompass.cli.progress import progress_bar
+    from gyrocompass.core.estimation.registry import ESTIMATORS
+    from gyrocompass.experiments.registry import experiment_class
+    from gyrocompass.io.sensor_files import load_sensor
+
+    if workers is not None and scheduler is not None:
+        raise InputError("--workers and --scheduler both say where to run; give one")
+    if plot_path is not None and not plot_path.lower().endswith(".png"):
+        raise InputError(f"--plot {plot_path}: the figure is PNG; give a .png name")
+    check_latitude(latitude_deg)
+    names = [n.strip() for n in estimators.split(",") if n.strip()]
+    unknown = [n for n in names if n not in ESTIMATORS]
+    if not names or unknown:
+        raise InputError(f"--estimator {estimators!r}: {'unknown ' + ', '.join(unknown) if unknown else 'none given'}; "
+                         f"use {', '.join(ESTIMATORS)}")
+    if protocol != "seek" and (names != ["paper-ekf"] or prior != "stated"):
+        raise InputError("--estimator and --prior apply to seek only; earth-rate has its own filter")
+    if initial_offset.strip().lower() == "random":
+        offset = None
+    else:
+        try:
+            offset = float(initial_offset)
+        except ValueError:
+            raise InputError(f"--initial-offset {initial_offset!r}: give degrees or 'random'") from None
+        check_finite_deg(offset, "--initial-offset")
+    rig = sim_rig_config("sim", sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=0,
+                         heading_of_zero_deg=0.0)
+    duration_s = parse_duration_s(duration) if duration else experiment_class(protocol).default_duration_s
+    values: dict[str, Any] = {"dwell_s": parse_duration_s(dwell, "--dwell"),
+                              "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s}
+    if protocol == "seek":
+        values.update(estimator=names[0], prior=prior)
+    else:
+        values["known_heading_deg"] = 0.0
+    if filter_sensor is not None:
+        spec = load_sensor(filter_sensor)
+        values["sensor"] = spec.with_changes(sample_rate_hz=rig.sensor.sample_rate_hz,
+                                             bandwidth_hz=min(spec.bandwidth_hz, rig.sensor.sample_rate_hz / 2))
+    config = experiment_config(protocol, rig, values, {"duration_s": f"{duration_s:g} s"})
+    definition = {"gyrocompass": __version__, "runs": runs, "protocol": protocol, "estimators": names,
+                  "config": config.as_dict(), "rig": rig.as_dict(), "initial_offset_deg": offset, "seed": seed,
+                  "full_rate": bool(full_rate), "chunk": chunk_size}
+    store = CampaignDir(out_dir)
+    store.open(definition)
+    specs = make_specs(protocol, config, rig, runs, root_seed=seed, estimators=names[1:], initial_offset_deg=offset,
+                       full_rate=full_rate)
+    finished = store.finished_chunks()
+    executor, close = _executor(workers, scheduler)
+    total = math.ceil(runs / chunk_size)
+    try:
+        with progress_bar(runs, "montecarlo", unit="run", enabled=sys.stderr.isatty()) as tick:
+            tick(sum(min(chunk_size, runs - k * chunk_size) for k in finished if k < total))
+
+            def stored(k: int, results: list) -> None:
+                store.write_chunk(k, results)
+                tick(len(results))
+
+            for attempt in range(3):  # a worker that dies loses only its unfinished chunk: run the rest again
+                try:
+                    campaign(specs, executor, chunk_size=chunk_size, on_chunk=stored,
+                             skip=lambda k: k in store.finished_chunks())
+                    break
+                except Exception as exc:
+                    from concurrent.futures.process import BrokenProcessPool
+
+                    if not isinstance(exc, BrokenProcessPool) or attempt == 2:
+                        raise
+                    close()
+                    executor, close = _executor(workers, None)
+    finally:
+        close()
+    steps, finals = store.read()
+    summary = summarize(steps, finals, protocol)
+    if plot_path:
+        from gyrocompass.core.estimation.noise_model import NoiseModel
+        from gyrocompass.core.estimation.prediction import predict_accuracy
+        from gyrocompass.plots.campaign_plot import plot_campaign
+
+        crb = None
+        if protocol == "seek":
+            pred = predict_accuracy(NoiseModel(rig.sensor), latitude_deg=latitude_deg, protocol="seek",
+                                    dwell_s=config.dwell_s, dead_time_s=20.0, duration_s=duration_s)
+            crb = (pred.times_s, pred.cramer_rao_two_sigma_deg)
+        plot_campaign(summary, plot_path, crb=crb, title=f"{rig.sensor.name}, {protocol}, {runs} runs, {latitude_deg:g} deg")
+    if as_json:
+        brief = {"runs": summary["runs"], "estimators": {n: {k: v for k, v in e.items() if k != "over_time"}
+                                                         for n, e in summary["estimators"].items()}}
+        click.echo(json.dumps(brief, allow_nan=False))
+        return 0
+    unit = "deg" if protocol == "seek" else "deg_s"
+    click.echo(f"{summary['runs']} runs of {protocol} ({rig.sensor.name}, {latitude_deg:g} deg, {duration_s / 3600:g} h); "
+               f"results in {out_dir}")
+    for name, e in summary["estimators"].items():
+        lo, hi = e["coverage_two_sigma_interval_95"]
+        click.echo(f"{name}: |error| p95 {e[f'final_abs_error_{unit}_p95']:.4g}, median 2-sigma "
+                   f"{e[f'final_two_sigma_{unit}_median']:.4g}, bias {e[f'bias_{unit}']:+.3g}, coverage "
+                   f"{100 * e['coverage_two_sigma']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}], NEES {e['nees_mean']:.2f} "
+                   f"(band {e['nees_band_95'][0]:.2f}-{e['nees_band_95'][1]:.2f})")
+        if "time_to_p95_below_deg_s" in e:
+            times = ", ".join(f"{k} deg: {'never' if v is None else f'{v / 3600:.2f} h'}"
+                              for k, v in e["time_to_p95_below_deg_s"].items())
+            click.echo(f"  95th percentile of |error| stays below {times}")
+    return 0
