@@ -186,8 +186,8 @@ def chunked(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
 
 
 def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chunk_size: int = 25,
-             on_chunk: Callable[[int, list[RunResult]], None] | None = None,
-             skip: Callable[[int], bool] | None = None) -> list[RunResult]:
+             on_chunk: Callable[[int, Any], None] | None = None,
+             skip: Callable[[int], bool] | None = None, task: Callable[[list[RunSpec]], Any] = run_chunk) -> list[Any]:
     """Every spec's result, in the specs' order.
 
     Parameters
@@ -203,17 +203,24 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
         Called with a chunk's number and its results as each chunk finishes (to store them).
     skip : callable, optional
         Chunk numbers to leave out (already finished in an earlier, interrupted campaign).
+    task : callable
+        What runs a chunk (:func:`run_chunk`, or a function that also tabulates its results).
+
+    Returns
+    -------
+    list
+        ``task``'s results of the chunks run, in chunk order (flattened for :func:`run_chunk`).
     """
     chunks = chunked(list(specs), max(1, int(chunk_size)))
     todo = [k for k in range(len(chunks)) if skip is None or not skip(k)]
-    results: dict[int, list[RunResult]] = {}
+    results: dict[int, Any] = {}
     if executor is None:
         for k in todo:
-            results[k] = run_chunk(chunks[k])
+            results[k] = task(chunks[k])
             if on_chunk is not None:
                 on_chunk(k, results[k])
     else:
-        pending = {executor.submit(run_chunk, chunks[k]): k for k in todo}
+        pending = {executor.submit(task, chunks[k]): k for k in todo}
         while pending:
             done = [f for f in pending if f.done()]
             if not done:
@@ -224,7 +231,9 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
                 results[k] = f.result()
                 if on_chunk is not None:
                     on_chunk(k, results[k])
-    return [r for k in sorted(results) for r in results[k]]
+    if task is run_chunk:
+        return [r for k in sorted(results) for r in results[k]]
+    return [results[k] for k in sorted(results)]
 
 
 def finite(x: Any) -> bool:

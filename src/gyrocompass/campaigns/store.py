@@ -72,24 +72,12 @@ class CampaignDir:
                 for sub in ("steps", "finals")]
         return have[0] & have[1]
 
-    def write_chunk(self, k: int, results: list[RunResult]) -> None:
-        """Write one finished chunk (steps first, finals last: a chunk counts once both are there)."""
-        steps: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "step", "t_s", "estimate",
-                                                        "sd", "truth", "error")}
-        finals: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "json")}
-        for r in results:
-            for name, rows in r.series.items():
-                for i, (t, est, sd) in enumerate(rows):
-                    truth, err = _truth_and_error(r, name, est)
-                    for c, v in zip(steps, (r.index, r.seed, name, i, t, est, sd, truth, err)):
-                        steps[c].append(v)
-            for name, final in r.finals.items():
-                for c, v in zip(finals, (r.index, r.seed, name, json.dumps(final, allow_nan=True))):
-                    finals[c].append(v)
-        for sub, cols in (("steps", steps), ("finals", finals)):
+    def write_chunk(self, k: int, tables: tuple[pa.Table, pa.Table]) -> None:
+        """Write one finished chunk's tables (:func:`chunk_tables`): steps first, finals last, so a
+        chunk counts once both are there."""
+        for sub, table in zip(("steps", "finals"), tables):
             path = self.dir / sub / f"chunk-{k:06d}.parquet"
             tmp = path.with_name(path.name + ".partial")
-            table = pa.table({c: pa.array(v, type=pa.uint64() if c == "seed" else None) for c, v in cols.items()})
             pq.write_table(table, tmp, compression="zstd")
             os.replace(tmp, path)
 
@@ -99,6 +87,31 @@ class CampaignDir:
         steps = [pq.read_table(self.dir / "steps" / f"chunk-{k:06d}.parquet") for k in chunks]
         finals = [pq.read_table(self.dir / "finals" / f"chunk-{k:06d}.parquet") for k in chunks]
         return pa.concat_tables(steps), pa.concat_tables(finals)
+
+
+def chunk_tables(results: list[RunResult]) -> tuple[pa.Table, pa.Table]:
+    """A chunk's results as its two tables (built where the chunk ran, so the driver only writes)."""
+    steps: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "step", "t_s", "estimate",
+                                                    "sd", "truth", "error")}
+    finals: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "json")}
+    for r in results:
+        for name, rows in r.series.items():
+            for i, (t, est, sd) in enumerate(rows):
+                truth, err = _truth_and_error(r, name, est)
+                for c, v in zip(steps, (r.index, r.seed, name, i, t, est, sd, truth, err)):
+                    steps[c].append(v)
+        for name, final in r.finals.items():
+            for c, v in zip(finals, (r.index, r.seed, name, json.dumps(final, allow_nan=True))):
+                finals[c].append(v)
+    return tuple(pa.table({c: pa.array(v, type=pa.uint64() if c == "seed" else None) for c, v in cols.items()})
+                 for cols in (steps, finals))  # type: ignore[return-value]
+
+
+def run_chunk_tables(specs: list) -> tuple[pa.Table, pa.Table]:
+    """Run a chunk (:func:`~gyrocompass.campaigns.runs.run_chunk`) and return its tables."""
+    from gyrocompass.campaigns.runs import run_chunk
+
+    return chunk_tables(run_chunk(specs))
 
 
 def _truth_and_error(r: RunResult, name: str, estimate: float) -> tuple[float, float]:

@@ -54,7 +54,7 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: one per core).")
 @click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler (tcp://HOST:PORT).")
 @click.option("--full-rate", is_flag=True, help="Simulate every sample instead of the dwell means (slower, same statistics).")
-@click.option("--chunk", "chunk_size", type=click.IntRange(min=1), default=25, show_default=True, help="Runs per task.")
+@click.option("--chunk", "chunk_size", type=click.IntRange(min=1), default=50, show_default=True, help="Runs per task.")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Results directory (resumable).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
@@ -63,7 +63,7 @@ def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, 
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
     from gyrocompass.campaigns.runs import campaign, make_specs
-    from gyrocompass.campaigns.store import CampaignDir
+    from gyrocompass.campaigns.store import CampaignDir, run_chunk_tables
     from gyrocompass.campaigns.summary import summarize
     from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
     from gyrocompass.cli.progress import progress_bar
@@ -119,13 +119,13 @@ def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, 
         with progress_bar(runs, "montecarlo", unit="run", enabled=sys.stderr.isatty()) as tick:
             tick(sum(min(chunk_size, runs - k * chunk_size) for k in finished if k < total))
 
-            def stored(k: int, results: list) -> None:
-                store.write_chunk(k, results)
-                tick(len(results))
+            def stored(k: int, tables) -> None:
+                store.write_chunk(k, tables)
+                tick(len(set(tables[1]["run"].to_pylist())))
 
             for attempt in range(3):  # a worker that dies loses only its unfinished chunk: run the rest again
                 try:
-                    campaign(specs, executor, chunk_size=chunk_size, on_chunk=stored,
+                    campaign(specs, executor, chunk_size=chunk_size, on_chunk=stored, task=run_chunk_tables,
                              skip=lambda k: k in store.finished_chunks())
                     break
                 except Exception as exc:

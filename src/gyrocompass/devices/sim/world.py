@@ -95,9 +95,14 @@ class _Move:
         self.t_end = self.t0 + self.t_motion + (5.0 * self.settle_tau_s if self.settle_amp_deg else 0.0)
 
     def _one(self, u: np.ndarray):
-        """:meth:`angle_and_rate` of a single time: the same operations on one number, without masks."""
+        """:meth:`angle_and_rate` of a single time, as arrays of one element."""
+        ang, rate = self.at(u.reshape(-1)[0])
+        return np.full(u.shape, ang), np.full(u.shape, rate)
+
+    def at(self, x: np.float64):
+        """Angle and rate ``x`` s after the move's start: the same operations as
+        :meth:`angle_and_rate` on one number (``x`` a numpy float, so the results agree to the bit)."""
         a, ta, tf, vp = self.accel_deg_s2, self.t_acc, self.t_flat, self.peak
-        x = u.reshape(-1)[0]
         d_acc = 0.5 * a * ta * ta
         settling = False
         if x < ta:
@@ -117,7 +122,7 @@ class _Move:
             wgt = 2 * math.pi * self.settle_hz
             ang += env * np.sin(wgt * s)
             rate += env * (wgt * np.cos(wgt * s) - np.sin(wgt * s) / self.settle_tau_s)
-        return np.full(u.shape, ang), np.full(u.shape, rate)
+        return ang, rate
 
     def angle_and_rate(self, t: np.ndarray):
         """Actual angle (deg) and rate (deg/s) at times ``t``."""
@@ -229,7 +234,11 @@ class SimWorld:
 
     def actual_angle_deg(self, t: float) -> float:
         """The shaft's true angle at time ``t``, deg."""
-        return float(self.actual_angle_and_rate(np.array([t]))[0][0])
+        i = bisect.bisect_right(self._starts, float(t)) - 1
+        if i < 0:
+            return self._rest_deg
+        mv = self._moves[i]
+        return float(mv.at(np.float64(t) - mv.t0)[0])
 
     # --- physics of the sensing axis
     def elevation_deg(self, stage_angle_deg):
