@@ -25,7 +25,10 @@ test-fast: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_sim.py
+	$(PY) bench/bench_simulate.py
 	$(PY) bench/bench_allan.py --samples 1e8
+	$(PY) bench/bench_montecarlo.py
+	$(PY) bench/bench_sessions.py
 
 clean:
 	rm -rf $(VENV) out

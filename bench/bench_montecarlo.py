@@ -33,6 +33,22 @@ def timed(args: list[str]) -> tuple[float, dict]:
     return elapsed, json.loads(out.stdout)
 
 
+SPIN = "import time\nt = time.perf_counter()\ns = 0\nfor i in range(20_000_000):\n    s += i\nprint(time.perf_counter() - t)"
+
+
+def _cpu_scaling() -> float:
+    """How much faster two processes of pure Python finish than one after the other: this
+    machine's own ceiling for the workers' speed-up."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", SPIN], check=True, capture_output=True)
+    one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", SPIN], stdout=subprocess.DEVNULL) for _ in range(2)]
+    for p in procs:
+        p.wait()
+    return 2 * one / (time.perf_counter() - t0)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=10000)
@@ -47,14 +63,16 @@ def main() -> int:
     e = sn["estimators"]["paper-ekf"]
     figures["paper_ekf_final_two_sigma_deg_median"] = round(e["final_two_sigma_deg_median"], 3)
     figures["paper_ekf_coverage_two_sigma"] = round(e["coverage_two_sigma"], 4)
-    one, _ = timed(["--runs", str(a.scaling_runs), "--workers", "1"])
-    two, _ = timed(["--runs", str(a.scaling_runs), "--workers", "2"])
+    # side by side, each twice (the faster of two counts: this machine's speed wanders)
+    one = min(timed(["--runs", str(a.scaling_runs), "--workers", "1"])[0] for _ in range(2))
+    two = min(timed(["--runs", str(a.scaling_runs), "--workers", "2"])[0] for _ in range(2))
     figures["scaling_runs"] = a.scaling_runs
     figures["one_worker_s"], figures["two_workers_s"] = round(one, 2), round(two, 2)
     figures["speed_up_two_over_one"] = round(one / two, 2)
     full, _ = timed(["--runs", str(a.full_rate_runs), "--workers", "2", "--full-rate", "--chunk", "1"])
     figures["full_rate_s_per_run"] = round(2 * full / a.full_rate_runs, 2)  # two workers: per run on one core
     figures["dwell_means_s_per_run"] = round(2 * two / a.scaling_runs, 4)
+    figures["cpu_scaling_pure_python"] = round(_cpu_scaling(), 2)
     figures["targets_met"] = bool(tn < 60 and t1000 < 10 and one / two >= 1.7)
     print(json.dumps(figures))
     return 0

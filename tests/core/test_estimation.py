@@ -312,3 +312,24 @@ def test_nis_test_passes_a_consistent_filter_and_flags_an_inconsistent_one():
     assert nis_test([1.0] * 8, 1) is None  # four updates in the later half: too few to say
     with pytest.raises(ValueError, match="dof=0"):
         nis_test([1.0] * 20, 0)
+
+
+def test_the_one_kalman_update_matches_the_textbook_form():
+    """The written-out small-matrix update against the matrix form (Joseph), on random cases."""
+    from gyrocompass.core.estimation.kalman import kalman_update
+
+    rng = np.random.default_rng(0)
+    for n, m in ((2, 1), (2, 2), (3, 2)):
+        for _ in range(100):
+            A = rng.normal(size=(n, n))
+            P = A @ A.T + 0.1 * np.eye(n)
+            B = rng.normal(size=(m, m))
+            R = B @ B.T + 0.1 * np.eye(m)
+            x, H, z, h = rng.normal(size=n), rng.normal(size=(m, n)), rng.normal(size=m), rng.normal(size=m)
+            S = H @ P @ H.T + R
+            K = P @ H.T @ np.linalg.inv(S)
+            IKH = np.eye(n) - K @ H
+            up = kalman_update(x, P, z, h, H, R)
+            np.testing.assert_allclose(up.x, x + K @ (z - h), rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(up.P, IKH @ P @ IKH.T + K @ R @ K.T, rtol=1e-9, atol=1e-12)
+            assert up.nis == pytest.approx(float((z - h) @ np.linalg.solve(S, z - h)), rel=1e-9)

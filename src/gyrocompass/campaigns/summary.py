@@ -111,6 +111,7 @@ def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, A
             "nees_band_95": list(nees_band(n)) if n else None,
             "runs_with_estimate": n,
             "warned": float(np.mean([bool(r.get("warning")) for r in rows])) if rows else None,
+            "elapsed_s_median": float(np.median([r.get("elapsed_s", math.nan) for r in rows])) if rows else None,
         }
         if experiment == "seek":
             t = np.array(series["t_s"])

@@ -49,6 +49,8 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--initial-offset", default="90", show_default=True,
               help="Seek: the stage zero's true offset from east, deg, or 'random' (uniform over 360 deg).")
 @click.option("--prior", type=click.Choice(["stated", "sweep"]), default="stated", show_default=True, help="Seek: the prior.")
+@click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None,
+              help="Seek: each run stops once its reported 2-sigma is down to this, deg.")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of the campaign.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: one per core).")
@@ -59,7 +61,7 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
-               prior, rate_hz, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
+               prior, target_two_sigma_deg, rate_hz, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
     from gyrocompass.campaigns.runs import campaign, make_specs
@@ -81,8 +83,8 @@ def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, 
     if not names or unknown:
         raise InputError(f"--estimator {estimators!r}: {'unknown ' + ', '.join(unknown) if unknown else 'none given'}; "
                          f"use {', '.join(ESTIMATORS)}")
-    if protocol != "seek" and (names != ["paper-ekf"] or prior != "stated"):
-        raise InputError("--estimator and --prior apply to seek only; earth-rate has its own filter")
+    if protocol != "seek" and (names != ["paper-ekf"] or prior != "stated" or target_two_sigma_deg is not None):
+        raise InputError("--estimator, --prior and --target-two-sigma apply to seek only; earth-rate has its own filter")
     if initial_offset.strip().lower() == "random":
         offset = None
     else:
@@ -97,7 +99,7 @@ def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, 
     values: dict[str, Any] = {"dwell_s": parse_duration_s(dwell, "--dwell"),
                               "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s}
     if protocol == "seek":
-        values.update(estimator=names[0], prior=prior)
+        values.update(estimator=names[0], prior=prior, target_two_sigma_deg=target_two_sigma_deg)
     else:
         values["known_heading_deg"] = 0.0
     if filter_sensor is not None:

@@ -29,6 +29,7 @@ factor of ten or more, no flicker is generated.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -257,6 +258,7 @@ def gauss_markov_avar(tau_s, variance, time_constant_s):
     return np.where(small, 2.0 * variance * x / 3.0, full)
 
 
+@functools.lru_cache(maxsize=64)
 def flicker_components(spec: GyroSpec) -> tuple[np.ndarray, np.ndarray]:
     """Time constants (s) and standard deviations (deg/s) of the flicker's Gauss-Markov terms.
 
@@ -274,7 +276,9 @@ def flicker_components(spec: GyroSpec) -> tuple[np.ndarray, np.ndarray]:
     taus = np.logspace(math.log10(lo), math.log10(hi), 60)
     unit = sum(gauss_markov_avar(taus, 1.0, t) for t in T)
     scale = floor**2 / float(np.exp(np.mean(np.log(unit))))
-    return T, np.full(n, math.sqrt(scale))
+    sd = np.full(n, math.sqrt(scale))
+    T.flags.writeable = sd.flags.writeable = False  # cached: shared by every caller
+    return T, sd
 
 
 def _filter_response(bandwidth_hz: float, sample_rate_hz: float, order: int) -> np.ndarray:

@@ -66,8 +66,8 @@ def kalman_update(x, P, z, h, H, R) -> KalmanUpdate:
     """
     x = np.asarray(x, dtype=float)
     P = np.asarray(P, dtype=float)
-    if x.shape == (2,) and P.shape == (2, 2) and np.ndim(H) == 2 and len(H) == 1:
-        return _update_2x1(x, P, float(z[0]) - float(h[0]), H, R)
+    if x.shape == (2,) and P.shape == (2, 2) and np.ndim(H) == 2 and len(H) <= 2:
+        return _update_small(x, P, z, h, H, R)
     H = np.atleast_2d(np.asarray(H, dtype=float))
     R = np.atleast_2d(np.asarray(R, dtype=float))
     y = np.atleast_1d(np.asarray(z, dtype=float) - np.asarray(h, dtype=float))
@@ -81,25 +81,31 @@ def kalman_update(x, P, z, h, H, R) -> KalmanUpdate:
     return KalmanUpdate(x + K @ y, P_new, y, S, nis)
 
 
-def _update_2x1(x: np.ndarray, P: np.ndarray, y: float, H, R) -> KalmanUpdate:
-    """The same update written out for two states and one measurement (the filters' commonest
-    case), in plain floats: numpy's call overhead dominates matrices this small."""
-    h0, h1 = float(H[0][0]), float(H[0][1])
-    r = float(np.asarray(R).reshape(-1)[0])
-    p00, p01, p10, p11 = float(P[0, 0]), float(P[0, 1]), float(P[1, 0]), float(P[1, 1])
-    ph0, ph1 = p00 * h0 + p01 * h1, p10 * h0 + p11 * h1  # P H^T
-    s = h0 * ph0 + h1 * ph1 + r
-    k0, k1 = ph0 / s, ph1 / s
-    # Joseph form (I - K H) P (I - K H)^T + K R K^T
-    a00, a01, a10, a11 = 1.0 - k0 * h0, -k0 * h1, -k1 * h0, 1.0 - k1 * h1
-    b00, b01 = a00 * p00 + a01 * p10, a00 * p01 + a01 * p11
-    b10, b11 = a10 * p00 + a11 * p10, a10 * p01 + a11 * p11
-    n00 = b00 * a00 + b01 * a01 + k0 * r * k0
-    n01 = b00 * a10 + b01 * a11 + k0 * r * k1
-    n10 = b10 * a00 + b11 * a01 + k1 * r * k0
-    n11 = b10 * a10 + b11 * a11 + k1 * r * k1
-    x_new = np.array([x[0] + k0 * y, x[1] + k1 * y])
-    return KalmanUpdate(x_new, np.array([[n00, n01], [n10, n11]]), np.array([y]), np.array([[s]]), y * y / s)
+def _update_small(x: np.ndarray, P: np.ndarray, z, h, H, R) -> KalmanUpdate:
+    """The same update written out for two states and one or two measurements (what the filters
+    here make), in plain floats: numpy's call overhead dominates matrices this small."""
+    m = len(H)
+    Hl = [[float(H[i][0]), float(H[i][1])] for i in range(m)]
+    Rl = np.asarray(R, dtype=float).reshape(m, m).tolist()
+    p = [[float(P[0, 0]), float(P[0, 1])], [float(P[1, 0]), float(P[1, 1])]]
+    y = [float(z[i]) - float(h[i]) for i in range(m)]
+    ph = [[p[r][0] * Hl[i][0] + p[r][1] * Hl[i][1] for i in range(m)] for r in range(2)]  # P H^T, 2 x m
+    s = [[Hl[i][0] * ph[0][j] + Hl[i][1] * ph[1][j] + Rl[i][j] for j in range(m)] for i in range(m)]
+    if m == 1:
+        si = [[1.0 / s[0][0]]]
+    else:
+        det = s[0][0] * s[1][1] - s[0][1] * s[1][0]
+        si = [[s[1][1] / det, -s[0][1] / det], [-s[1][0] / det, s[0][0] / det]]
+    k = [[sum(ph[r][t] * si[t][j] for t in range(m)) for j in range(m)] for r in range(2)]  # 2 x m
+    a = [[(1.0 if r == c else 0.0) - sum(k[r][i] * Hl[i][c] for i in range(m)) for c in range(2)] for r in range(2)]
+    ap = [[a[r][0] * p[0][c] + a[r][1] * p[1][c] for c in range(2)] for r in range(2)]
+    kr = [[sum(k[r][i] * Rl[i][j] for i in range(m)) for j in range(m)] for r in range(2)]
+    pn = [[ap[r][0] * a[c][0] + ap[r][1] * a[c][1] + sum(kr[r][j] * k[c][j] for j in range(m)) for c in range(2)]
+          for r in range(2)]
+    x_new = np.array([float(x[0]) + sum(k[0][i] * y[i] for i in range(m)),
+                      float(x[1]) + sum(k[1][i] * y[i] for i in range(m))])
+    nis = sum(y[i] * si[i][j] * y[j] for i in range(m) for j in range(m))
+    return KalmanUpdate(x_new, np.array(pn), np.array(y), np.array(s), nis)
 
 
 def _inverse(S: np.ndarray) -> np.ndarray:

@@ -1,0 +1,179 @@
+"""``gyrocompass montecarlo`` as users run it: on the local pool, on a dask.distributed cluster
+(in-process, and separately started scheduler and worker processes) with the same results to the
+bit, through a worker killed and a campaign killed, and bad input in one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from gyrocompass.cli.main import main
+
+BASE = ["montecarlo", "--protocol", "seek", "--duration", "4h", "--estimator", "paper-ekf,batch-gn", "--seed", "5"]
+
+
+def _gc(*args, **kw):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "gyrocompass", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, **kw)
+
+
+def _finals(d: Path):
+    t = pq.read_table(sorted((d / "finals").glob("chunk-*.parquet"))).sort_by([("run", "ascending"), ("estimator", "ascending")])
+    return t.to_pylist()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mc") / "ref"
+    assert main(BASE + ["--runs", "60", "--chunk", "10", "--workers", "2", "--out", str(d), "--json"]) == 0
+    return d
+
+
+def test_the_summary_json_and_the_dataset(reference, capsys):
+    assert main(BASE + ["--runs", "60", "--chunk", "10", "--workers", "2", "--out", str(reference), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)  # the finished campaign is read back, nothing run again
+    assert doc["runs"] == 60 and set(doc["estimators"]) == {"paper-ekf", "batch-gn"}
+    e = doc["estimators"]["batch-gn"]
+    for key in ("final_abs_error_deg_p95", "final_two_sigma_deg_median", "coverage_two_sigma", "bias_deg"):
+        assert isinstance(e[key], float)
+    assert set(e["time_to_p95_below_deg_s"]) == {"10", "5", "4", "2", "1"}
+    rows = _finals(reference)
+    assert len(rows) == 120 and sorted({r["run"] for r in rows}) == list(range(60))
+    steps = pq.read_table(sorted((reference / "steps").glob("chunk-*.parquet")))
+    assert set(steps.column_names) >= {"run", "estimator", "t_s", "estimate", "sd", "truth", "error"}
+
+
+def test_results_do_not_depend_on_workers_or_chunks(reference, tmp_path):
+    d = tmp_path / "one"
+    assert main(BASE + ["--runs", "60", "--chunk", "7", "--workers", "1", "--out", str(d)]) == 0
+    assert _finals(d) == _finals(reference)
+
+
+@pytest.mark.slow
+def test_an_in_process_dask_cluster_gives_the_same_results(reference):
+    from distributed import Client, LocalCluster
+
+    from gyrocompass.campaigns.runs import campaign, make_specs
+    from gyrocompass.campaigns.store import chunk_tables
+    from gyrocompass.cli.configs import experiment_config, sim_rig_config
+
+    rig = sim_rig_config("sim", sensor=None, rate_hz=None, latitude_deg=61.449, seed=0, heading_of_zero_deg=0.0)
+    cfg = experiment_config("seek", rig, {"duration_s": 4 * 3600.0, "estimator": "paper-ekf"}, {})
+    specs = make_specs("seek", cfg, rig, 60, root_seed=5, estimators=("batch-gn",))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://", host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        results = campaign(specs, client.get_executor(), chunk_size=10)
+    got = chunk_tables(results)[1].sort_by([("run", "ascending"), ("estimator", "ascending")]).to_pylist()
+    assert got == _finals(reference)
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A scheduler and two worker processes, started as a user would, on loopback."""
+    sched_file = tmp_path / "scheduler.json"
+    bin_dir = Path(sys.executable).parent
+    sched = subprocess.Popen([str(bin_dir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                              "--no-dashboard", "--scheduler-file", str(sched_file)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and not sched_file.exists():
+        time.sleep(0.1)
+    address = json.loads(sched_file.read_text())["address"]
+    worker = subprocess.Popen([str(bin_dir / "dask"), "worker", "--scheduler-file", str(sched_file), "--nworkers", "2",
+                               "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    from distributed import Client
+
+    with Client(address, timeout="30s") as c:
+        c.wait_for_workers(2, timeout=60)
+    yield address, worker
+    for p in (worker, sched):
+        p.terminate()
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+@pytest.mark.slow
+def test_a_separately_started_cluster_gives_the_same_results(reference, dask_cluster, tmp_path):
+    address, _ = dask_cluster
+    d = tmp_path / "dask"
+    proc = _gc(*BASE, "--runs", "60", "--chunk", "10", "--scheduler", address, "--out", str(d))
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    assert _finals(d) == _finals(reference)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_campaign_loses_no_run(reference, dask_cluster, tmp_path):
+    import psutil
+
+    address, worker = dask_cluster
+    d = tmp_path / "killed"
+    proc = _gc(*BASE, "--runs", "60", "--chunk", "5", "--scheduler", address, "--out", str(d))
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "finals").glob("chunk-*.parquet"))) < 2:
+        time.sleep(0.05)
+    children = psutil.Process(worker.pid).children(recursive=True)
+    victims = [c for c in children if "python" in c.name().lower() or "dask" in " ".join(c.cmdline())]
+    assert victims
+    victims[-1].kill()  # one worker process dies; its nanny starts another, the scheduler reruns its task
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    assert _finals(d) == _finals(reference)  # every run once, and the same
+
+
+@pytest.mark.slow
+def test_a_killed_campaign_resumes_and_skips_finished_runs(reference, tmp_path):
+    d = tmp_path / "resumed"
+    proc = _gc(*BASE, "--runs", "60", "--chunk", "5", "--workers", "2", "--out", str(d))
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "finals").glob("chunk-*.parquet"))) < 3:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = {p.name: p.stat().st_mtime_ns for p in (d / "finals").glob("chunk-*.parquet")}
+    assert 0 < len(done_before) < 12
+    time.sleep(1.0)  # let the killed pool's orphaned workers finish or die
+    assert main(BASE + ["--runs", "60", "--chunk", "5", "--workers", "2", "--out", str(d)]) == 0
+    after = {p.name: p.stat().st_mtime_ns for p in (d / "finals").glob("chunk-*.parquet")}
+    assert all(after[k] == v for k, v in done_before.items())  # finished chunks were not run again
+    assert _finals(d) == _finals(reference)
+
+
+@pytest.mark.parametrize("args,match", [
+    (["--runs", "0"], "not in the range"),
+    (["--runs", "-5"], "not in the range"),
+    (["--runs", "10", "--estimator", "paper-ekf,oracle"], "unknown oracle"),
+    (["--runs", "10", "--initial-offset", "sideways"], "give degrees or 'random'"),
+    (["--runs", "10", "--latitude", "90"], "pole"),
+    (["--runs", "10", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "give one"),
+    (["--runs", "10", "--plot", "x.pdf"], "give a .png name"),
+])
+def test_bad_input_is_one_line(tmp_path, capsys, args, match):
+    assert main(["montecarlo", *args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err, err
+
+
+def test_an_unreachable_scheduler_is_reported_in_time(tmp_path, capsys):
+    t0 = time.time()
+    assert main(["montecarlo", "--runs", "10", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert time.time() - t0 < 30 and len(err.splitlines()) == 1 and "no scheduler answered" in err, err
+
+
+def test_a_directory_holding_another_campaign_is_refused(reference, capsys):
+    assert main(BASE[:-2] + ["--seed", "6", "--runs", "60", "--chunk", "10", "--out", str(reference)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "holds another campaign" in err and "seed" in err, err
