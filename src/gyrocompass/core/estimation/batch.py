@@ -139,14 +139,17 @@ class HeadingSums:
 
 
 def global_heading_fit(angles_rad, values_rad_s, *, amplitude_rad_s: float, sigma_rad_s: float,
-                       prior_rad: float = 0.0, sums: HeadingSums | None = None,
+                       prior_rad: float = 0.0, prior_var_rad2: float | None = None, sums: HeadingSums | None = None,
                        near_rad: float | None = None) -> HeadingEstimate:
     """The least-squares heading over the whole circle: the deepest minimum of eq. (11)'s cost.
 
     The cost is evaluated 10 deg apart (in closed form, :class:`HeadingSums`), every local minimum
-    of that grid is refined by Gauss-Newton, and the deepest wins; when two are equally deep (a
-    single position cannot tell ``psi`` from ``-psi``), the one nearer ``prior_rad``.  The answer
-    therefore depends on the data alone, not on a starting value.  ``sums`` may be given instead
+    of that grid is refined by Gauss-Newton, and the minimum with the highest posterior density
+    wins: ``cost / sigma^2 + (psi - prior)^2 / prior_var``.  The estimate is the least-squares
+    minimum itself (eqs. 11-12); the prior only chooses between minima, which pairs held near
+    east need: their cost has a mirror minimum 180 deg away (west) that the data alone barely tell
+    apart.  Without ``prior_var_rad2`` the deepest minimum wins, and the one nearer ``prior_rad``
+    where two are equally deep (a single position cannot tell ``psi`` from ``-psi``).  ``sums`` may be given instead
     of the arrays; ``near_rad``, the last answer of a growing fit, is refined first, and the grid
     then only has to show whether another basin lies deeper.
 
@@ -176,8 +179,10 @@ def global_heading_fit(angles_rad, values_rad_s, *, amplitude_rad_s: float, sigm
         try:
             psi, it = sums.gauss_newton(near_rad, a)
             found.append((float(sums.cost(psi, a)), psi, it))
-            # only a basin whose grid point lies as deep as this minimum can hold a deeper one
-            starts = [s for s, c in zip(starts, cost[is_min].tolist()) if c <= found[0][0] + tol
+            # only a basin whose grid point lies near this minimum's depth can hold a rival (with a
+            # prior, within the prior's reach of it)
+            reach = tol if prior_var_rad2 is None else tol + sigma_rad_s**2 * math.pi**2 / prior_var_rad2
+            starts = [s for s, c in zip(starts, cost[is_min].tolist()) if c <= found[0][0] + reach
                       and abs(float(wrap_rad_pi(s - psi))) > 0.2]
         except ValueError:
             pass
@@ -190,10 +195,14 @@ def global_heading_fit(angles_rad, values_rad_s, *, amplitude_rad_s: float, sigm
         found.append((float(sums.cost(psi, a)), psi, it))
     if not found:
         raise last_error or ValueError("no heading information")
-    # equally deep within rounding on the scale of the data: the one nearer the prior
-    deepest = min(c for c, _, _ in found)
-    ties = [f for f in found if f[0] <= deepest + tol]
-    c, psi, it = min(ties, key=lambda f: abs(float(wrap_rad_pi(f[1] - prior_rad))))
+    if prior_var_rad2 is not None and prior_var_rad2 > 0:
+        c, psi, it = min(found, key=lambda f: f[0] / sigma_rad_s**2
+                         + float(wrap_rad_pi(f[1] - prior_rad)) ** 2 / prior_var_rad2)
+    else:
+        # equally deep within rounding on the scale of the data: the one nearer the prior
+        deepest = min(c for c, _, _ in found)
+        ties = [f for f in found if f[0] <= deepest + tol]
+        c, psi, it = min(ties, key=lambda f: abs(float(wrap_rad_pi(f[1] - prior_rad))))
     return HeadingEstimate(psi_rad=float(wrap_rad_pi(psi)), var_rad2=sigma_rad_s**2 / sums.information(psi, a),
                            iterations=it, residual_sd_rad_s=math.sqrt(max(c, 0.0) / sums.n))
 
@@ -216,12 +225,14 @@ class BatchGNEstimator(HeadingEstimator):
     def __init__(self, tuning: FilterTuning) -> None:
         super().__init__(tuning)
         self.prior_rad = 0.0
+        self.prior_var_rad2 = math.pi**2
         self.sums = HeadingSums()
         self._cache: tuple[int, HeadingReport | None] | None = None
 
     def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_rad: float) -> None:
-        """Keep the prior only to choose between equally good fits (a single position)."""
+        """Keep the prior only to choose between the fit's minima (:func:`global_heading_fit`)."""
         self.prior_rad = float(heading_of_zero_rad)
+        self.prior_var_rad2 = float(var_rad2)
         self.sums, self._cache = HeadingSums(), None
 
     def predict(self, rotation_rad: float) -> None:
@@ -246,7 +257,8 @@ class BatchGNEstimator(HeadingEstimator):
             try:
                 est = global_heading_fit(None, None, amplitude_rad_s=self.tuning.amplitude_rad_s,
                                          sigma_rad_s=math.sqrt(self.tuning.r_rate_rad2_s2), prior_rad=self.prior_rad,
-                                         sums=self.sums, near_rad=None if last is None else last.heading_rad)
+                                         prior_var_rad2=self.prior_var_rad2, sums=self.sums,
+                                         near_rad=None if last is None else last.heading_rad)
                 report = HeadingReport(est.psi_rad, est.var_rad2)
             except ValueError:
                 report = None
@@ -259,12 +271,14 @@ class BatchGNEstimator(HeadingEstimator):
         if self._cache is not None:
             n, report = self._cache
             last = [n, None if report is None else [report.heading_rad, report.var_rad2]]
-        return {"prior_rad": self.prior_rad, "sums": self.sums.to_list(), "last": last}
+        return {"prior_rad": self.prior_rad, "prior_var_rad2": self.prior_var_rad2, "sums": self.sums.to_list(),
+                "last": last}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state_dict`."""
         try:
             prior = float(state["prior_rad"])
+            prior_var = float(state["prior_var_rad2"])
             sums = HeadingSums.from_list(state["sums"])
             last = state["last"]
             cache = None
@@ -273,4 +287,4 @@ class BatchGNEstimator(HeadingEstimator):
                 cache = (n, None if rep is None else HeadingReport(float(rep[0]), float(rep[1])))
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ValueError(f"batch-gn: malformed state ({exc})") from None
-        self.prior_rad, self.sums, self._cache = prior, sums, cache
+        self.prior_rad, self.prior_var_rad2, self.sums, self._cache = prior, prior_var, sums, cache
