@@ -95,15 +95,21 @@ def deg_s2_to_deg_h2(value):
 
 
 def wrap_deg_180(angle_deg):
-    """Wrap an angle to [-180, 180) deg."""
+    """Wrap an angle to [-180, 180) deg (a float for a float, an array for an array)."""
+    if type(angle_deg) is float:  # the same floor modulo as numpy's, without its call overhead
+        return (angle_deg + 180.0) % 360.0 - 180.0
     return (np.asarray(angle_deg) + 180.0) % 360.0 - 180.0
 
 
 def wrap_deg_360(angle_deg):
-    """Wrap an angle to [0, 360) deg."""
+    """Wrap an angle to [0, 360) deg (a float for a float, an array for an array)."""
+    if type(angle_deg) is float:
+        return angle_deg % 360.0
     return np.asarray(angle_deg) % 360.0
 
 
 def wrap_rad_pi(angle_rad):
-    """Wrap an angle to [-pi, pi) rad."""
+    """Wrap an angle to [-pi, pi) rad (a float for a float, an array for an array)."""
+    if type(angle_rad) is float:
+        return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
     return (np.asarray(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi

@@ -168,8 +168,8 @@ class PaperEKFEstimator(HeadingEstimator):
         return float(self._filter().x[0]) + (stage_angle_rad - self.stage_angle_rad)
 
     def nis(self) -> list[float]:
-        """One NIS per update."""
-        return list(self._nis)
+        """One NIS per update (the filter's own list: read only)."""
+        return self._nis
 
     def nis_dof(self) -> int:
         """2 with the temperature row of eq. (6), else 1."""
