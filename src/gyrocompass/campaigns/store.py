@@ -103,8 +103,9 @@ def chunk_tables(results: list[RunResult]) -> tuple[pa.Table, pa.Table]:
         for name, final in r.finals.items():
             for c, v in zip(finals, (r.index, r.seed, name, json.dumps(final, allow_nan=True))):
                 finals[c].append(v)
-    return tuple(pa.table({c: pa.array(v, type=pa.uint64() if c == "seed" else None) for c, v in cols.items()})
-                 for cols in (steps, finals))  # type: ignore[return-value]
+    built = [pa.table({c: pa.array(v, type=pa.uint64() if c == "seed" else None) for c, v in cols.items()})
+             for cols in (steps, finals)]
+    return built[0], built[1]
 
 
 def run_chunk_tables(specs: list) -> tuple[pa.Table, pa.Table]:

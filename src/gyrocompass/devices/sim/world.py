@@ -10,6 +10,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -105,6 +106,8 @@ class _Move:
         a, ta, tf, vp = self.accel_deg_s2, self.t_acc, self.t_flat, self.peak
         d_acc = 0.5 * a * ta * ta
         settling = False
+        g: Any
+        r: Any
         if x < ta:
             g, r = 0.5 * a * (x * x), a * x
         elif x < ta + tf:
