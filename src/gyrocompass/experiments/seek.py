@@ -112,6 +112,13 @@ class SeekResult:
     batch_gn_two_sigma_deg: float | None = None
     ekf_mean_nis: float | None = None
     ekf_nis_bound: float | None = None
+    quadrant_ambiguous: bool | None = None
+    noise_two_sigma_deg: float | None = None
+    temperature_two_sigma_deg: float | None = None
+    stage_two_sigma_deg: float | None = None
+    variance_factor: float | None = None
+    fitted_latitude_deg: float | None = None
+    fitted_latitude_two_sigma_deg: float | None = None
     warning: str | None = None
     note: str | None = None
     sweep_prior: dict[str, float] | None = None
@@ -143,7 +150,10 @@ class Seek(Experiment[SeekConfig, SeekState]):
 
     # ---------------------------------------------------------------- the tracker
     def _new_tracker(self) -> SeekTracker:
-        return SeekTracker({n: make_estimator(n, self.tuning) for n in self.estimator_names})
+        c = self.config
+        return SeekTracker({n: make_estimator(n, self.tuning, model=c.noise_model,
+                                              stage_position_sd_deg=c.stage_position_sd_deg)
+                            for n in self.estimator_names})
 
     def _tracker(self, state: SeekState) -> SeekTracker:
         if state.tracker is None:
@@ -157,8 +167,14 @@ class Seek(Experiment[SeekConfig, SeekState]):
         self._aim_east(state, tracker)
 
     def _aim_east(self, state: SeekState, tracker: SeekTracker) -> None:
-        """Plan the next omega+ position at the estimated east (the move happens in the next step)."""
-        axis_deg = tracker.estimators[self.steering].axis_heading_rad(tracker.reference_deg * RAD_PER_DEG) * DEG_PER_RAD
+        """Plan the next omega+ position (the move happens in the next step): where the steering
+        estimator asks for it, else at its estimated east."""
+        steer = tracker.estimators[self.steering]
+        asked = steer.next_stage_angle_deg(tracker.reference_deg)
+        if asked is not None:
+            state.stage_plus_deg = float(wrap_deg_360(asked))
+            return
+        axis_deg = steer.axis_heading_rad(tracker.reference_deg * RAD_PER_DEG) * DEG_PER_RAD
         gamma_deg = float(wrap_deg_180(90.0 - axis_deg))
         state.stage_plus_deg = float(wrap_deg_360(tracker.reference_deg + gamma_deg))
 
@@ -289,8 +305,27 @@ class Seek(Experiment[SeekConfig, SeekState]):
         """The result of the pairs so far (see the module notes)."""
         reports = {n: e.estimate() for n, e in tracker.estimators.items()}
         ekf = tracker.estimators["paper-ekf"]
-        fields = seek_summary(self._reported(reports), reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
+        shown = self._reported(reports)
+        fields = seek_summary(shown, reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
+        if shown is not None and shown[0] != "paper-ekf":
+            fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning")))
         return SeekResult(pairs=state.pairs, elapsed_s=self.elapsed_s(state), sweep_prior=state.sweep_fit, **fields)
+
+    def _diagnosed(self, diag: dict[str, Any], warning: str | None) -> dict[str, Any]:
+        """An estimator's diagnostics in the result, with a warning line for an unsettled quadrant
+        or a latitude the data contradict; the EKF checks' warnings concern the EKF only then."""
+        out = {k: v for k, v in diag.items() if k in SeekResult.__dataclass_fields__}
+        notes = []
+        if diag.get("quadrant_ambiguous"):
+            notes.append("the quadrant is not settled yet: the fit's other minimum lies almost as deep, and the "
+                         "2-sigma spans both; run longer")
+        lat, lat2 = diag.get("fitted_latitude_deg"), diag.get("fitted_latitude_two_sigma_deg")
+        given = abs(self.config.latitude_deg)
+        if lat is not None and lat2 is not None and abs(lat - given) > 1.5 * lat2 + 1.0:
+            notes.append(f"the data put the latitude at {lat:.1f} +- {lat2:.1f} deg, not {given:g} deg: check the "
+                         "latitude given, the gyro's scale factor and the stage's level")
+        out["warning"] = "; ".join(notes) if notes else None
+        return out
 
     def status(self, state: SeekState) -> str:
         """The heading so far, and whether a target is held."""

@@ -222,8 +222,8 @@ class BatchGNEstimator(HeadingEstimator):
     name = "batch-gn"
     steers = False
 
-    def __init__(self, tuning: FilterTuning) -> None:
-        super().__init__(tuning)
+    def __init__(self, tuning: FilterTuning, **context: Any) -> None:
+        super().__init__(tuning, **context)
         self.prior_rad = 0.0
         self.prior_var_rad2 = math.pi**2
         self.sums = HeadingSums()

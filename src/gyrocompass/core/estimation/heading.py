@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 
 from gyrocompass.core.conventions import RAD_PER_DEG, wrap_deg_180
 from gyrocompass.core.estimation.measurements import DifferencedRate
-from gyrocompass.core.estimation.noise_model import FilterTuning
+from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,10 @@ class HeadingEstimator(ABC):
         Noise of one differenced rate, of the temperature channel and of the stage, and the
         observable Earth rate, from the sensor's noise model
         (:func:`~gyrocompass.core.estimation.noise_model.paper_ekf_tuning`).
+    model : NoiseModel, optional
+        The sensor's whole noise model, for estimators that weigh dwells by it.
+    stage_position_sd_deg : float
+        The stage's random positioning error per move, deg.
 
     Attributes
     ----------
@@ -69,8 +73,11 @@ class HeadingEstimator(ABC):
     name: ClassVar[str] = ""
     steers: ClassVar[bool] = True
 
-    def __init__(self, tuning: FilterTuning) -> None:
+    def __init__(self, tuning: FilterTuning, *, model: NoiseModel | None = None,
+                 stage_position_sd_deg: float = 0.0) -> None:
         self.tuning = tuning
+        self.model = model
+        self.stage_position_sd_deg = stage_position_sd_deg
 
     @abstractmethod
     def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_rad: float) -> None:
@@ -111,6 +118,15 @@ class HeadingEstimator(ABC):
         if report is None:
             raise ValueError(f"{self.name} has no heading yet")
         return report.heading_rad + stage_angle_rad
+
+    def next_stage_angle_deg(self, reference_deg: float) -> float | None:
+        """Where this estimator wants the next pair's omega+ dwell (deg), or None: at the estimated
+        east, as the paper's loop.  ``reference_deg`` is the last pair's omega+ angle."""
+        return None
+
+    def diagnostics(self) -> dict[str, Any]:
+        """What else the estimator can say of its estimate, for the result (plain values)."""
+        return {}
 
     def nis(self) -> list[float]:
         """Normalised innovations squared, one per update (empty for an estimator without)."""

@@ -100,7 +100,8 @@ class DifferencedRate:
 
     ``stage_angle_rad`` is the stage angle of the omega_plus dwell; ``delta_temp_c`` is half the
     difference of the dwells' mean temperatures, ``(T_plus - T_minus) / 2``, the observation the
-    paper's EKF pairs with it (eq. 6).
+    paper's EKF pairs with it (eq. 6).  ``plus`` and ``minus`` are the two dwells themselves, for
+    estimators that use the dwell means rather than their difference.
     """
 
     t_s: float
@@ -110,6 +111,8 @@ class DifferencedRate:
     n_plus: int
     n_minus: int
     n_temperature: int
+    plus: Dwell | None = None
+    minus: Dwell | None = None
 
 
 def difference_pair(plus: Dwell, minus: Dwell) -> DifferencedRate:
@@ -138,4 +141,6 @@ def difference_pair(plus: Dwell, minus: Dwell) -> DifferencedRate:
         n_plus=plus.n,
         n_minus=minus.n,
         n_temperature=min(plus.n_temperature, minus.n_temperature),
+        plus=plus,
+        minus=minus,
     )

@@ -57,41 +57,53 @@ class NoiseModel:
         White noise (and dithered quantisation) on the diagonal; the flicker's Gauss-Markov terms
         and the Gauss-Markov bias wander through their exponential kernel averaged over both
         intervals; the rate random walk as a Brownian motion from the first dwell's start.
+        Dwells do not overlap.
         """
         s = np.asarray(starts_s, dtype=float)
         T = np.asarray(durations_s, dtype=float)
+        return self._covariance(s[:, None], T[:, None], s[None, :], T[None, :], np.eye(s.size, dtype=bool), s.min())
+
+    def dwell_mean_cross_covariance_rad2_s2(self, starts_s, durations_s, start_s: float, duration_s: float,
+                                            origin_s: float) -> tuple[np.ndarray, float]:
+        """The covariances of one more dwell's mean with earlier dwells' means, and its variance,
+        (rad/s)^2: a row of :meth:`dwell_mean_covariance_rad2_s2` (the random walk counted from
+        ``origin_s``, the first dwell's start), so a growing fit adds a dwell at a time."""
+        s = np.append(np.asarray(starts_s, dtype=float), start_s)
+        T = np.append(np.asarray(durations_s, dtype=float), duration_s)
+        same = np.zeros(s.size, dtype=bool)
+        same[-1] = True
+        row = self._covariance(s, T, np.full(s.size, float(start_s)), np.full(s.size, float(duration_s)), same,
+                               float(origin_s))
+        return row[:-1], float(row[-1])
+
+    def _covariance(self, sa, Ta, sb, Tb, same, t0: float) -> np.ndarray:
+        """Covariance of the means over intervals ``[sa, sa + Ta]`` and ``[sb, sb + Tb]`` (broadcast);
+        ``same`` marks the pairs that are one interval.  The one home of the formulas."""
         spec = self.spec
-        n = s.size
-        cov = np.diag(self.white_mean_var_deg2_s2(T))
+        cov = np.where(same, self.white_mean_var_deg2_s2(Ta), 0.0)
         taus, sds = flicker_components(spec)
         if spec.gm_bias_sd_deg_s > 0:
             taus = np.append(taus, spec.gm_bias_tau_s)
             sds = np.append(sds, spec.gm_bias_sd_deg_s)
-        a = s[:, None]
-        b = s[None, :]
-        Ta = T[:, None]
-        Tb = T[None, :]
-        first_is_a = a <= b
-        lo_start = np.where(first_is_a, a, b)
+        first_is_a = sa <= sb
+        lo_start = np.where(first_is_a, sa, sb)
         lo_len = np.where(first_is_a, Ta, Tb)
-        hi_start = np.where(first_is_a, b, a)
+        hi_start = np.where(first_is_a, sb, sa)
         hi_len = np.where(first_is_a, Tb, Ta)
         gap = np.maximum(hi_start - (lo_start + lo_len), 0.0)
-        same = np.eye(n, dtype=bool)
         for tau, sd in zip(taus, sds):
             var = sd * sd
             off = (
                 var * tau * tau / (lo_len * hi_len)
                 * (1.0 - np.exp(-lo_len / tau)) * (1.0 - np.exp(-hi_len / tau)) * np.exp(-gap / tau)
             )
-            diag = var * (2.0 * tau / T) * (1.0 - (tau / T) * (1.0 - np.exp(-T / tau)))
-            cov += np.where(same, np.diag(diag), off)
+            diag = var * (2.0 * tau / Ta) * (1.0 - (tau / Ta) * (1.0 - np.exp(-Ta / tau)))
+            cov = cov + np.where(same, diag, off)
         k2 = spec.rrw_deg_s_rts**2
         if k2 > 0:
-            t0 = s.min()
             off = k2 * (lo_start - t0 + lo_len / 2.0)
-            diag = k2 * (s - t0 + T / 3.0)
-            cov += np.where(same, np.diag(diag), off)
+            diag = k2 * (sa - t0 + Ta / 3.0)
+            cov = cov + np.where(same, diag, off)
         return cov * RAD_PER_DEG**2
 
 

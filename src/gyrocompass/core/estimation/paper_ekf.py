@@ -132,8 +132,8 @@ class PaperEKFEstimator(HeadingEstimator):
 
     name = "paper-ekf"
 
-    def __init__(self, tuning: FilterTuning) -> None:
-        super().__init__(tuning)
+    def __init__(self, tuning: FilterTuning, **context: Any) -> None:
+        super().__init__(tuning, **context)
         self.ekf: PaperEKF | None = None
         self.stage_angle_rad = 0.0
         self._nis: list[float] = []

@@ -122,8 +122,8 @@ class SineFitEstimator(HeadingEstimator):
     name = "sine-fit"
     steers = False
 
-    def __init__(self, tuning: FilterTuning) -> None:
-        super().__init__(tuning)
+    def __init__(self, tuning: FilterTuning, **context: Any) -> None:
+        super().__init__(tuning, **context)
         self.angles_rad: list[float] = []
         self.values_rad_s: list[float] = []
 

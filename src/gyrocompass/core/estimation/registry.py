@@ -8,8 +8,9 @@ in :data:`ESTIMATORS` (or a call to :func:`register_estimator`).
 from __future__ import annotations
 
 from gyrocompass.core.estimation.batch import BatchGNEstimator
+from gyrocompass.core.estimation.gls import BestEstimator, GLSEstimator
 from gyrocompass.core.estimation.heading import HeadingEstimator
-from gyrocompass.core.estimation.noise_model import FilterTuning
+from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
 from gyrocompass.core.estimation.paper_ekf import PaperEKFEstimator
 from gyrocompass.core.estimation.quadrant import SineFitEstimator
 
@@ -17,6 +18,8 @@ ESTIMATORS: dict[str, type[HeadingEstimator]] = {
     PaperEKFEstimator.name: PaperEKFEstimator,
     BatchGNEstimator.name: BatchGNEstimator,
     SineFitEstimator.name: SineFitEstimator,
+    GLSEstimator.name: GLSEstimator,
+    BestEstimator.name: BestEstimator,
 }
 
 
@@ -41,8 +44,10 @@ def estimator_names() -> list[str]:
     return list(ESTIMATORS)
 
 
-def make_estimator(name: str, tuning: FilterTuning) -> HeadingEstimator:
-    """A new estimator by name.
+def make_estimator(name: str, tuning: FilterTuning, *, model: NoiseModel | None = None,
+                   stage_position_sd_deg: float = 0.0) -> HeadingEstimator:
+    """A new estimator by name, told the filter tuning, the sensor's noise model and the stage's
+    positioning error.
 
     Raises
     ------
@@ -53,4 +58,4 @@ def make_estimator(name: str, tuning: FilterTuning) -> HeadingEstimator:
         cls = ESTIMATORS[name]
     except KeyError:
         raise ValueError(f"estimator {name!r} is unknown; use {', '.join(ESTIMATORS)}") from None
-    return cls(tuning)
+    return cls(tuning, model=model, stage_position_sd_deg=stage_position_sd_deg)

@@ -1,0 +1,335 @@
+"""``gls``: the heading from every dwell mean at once, weighted by the sensor's full noise model.
+
+Beyond the paper (its section 2.4 shows the batch form, eqs. 11-12, and the EKF).  The dwell means
+``mu_i`` at stage angles ``theta_i`` are modelled as
+
+``mu_i = A cos(psi + theta_i) + c + k (T_i - T_ref) + n_i``
+
+with ``A = Omega_e cos(lat)``, an unknown constant bias ``c``, an unknown temperature coefficient
+``k`` (the sensor file's value is not trusted: it is estimated from the run), the dwell's mean
+temperature ``T_i``, and noise ``n`` of covariance ``Sigma``: white noise, every flicker component,
+the Gauss-Markov wander and the rate random walk, between every pair of dwells
+(:meth:`~.noise_model.NoiseModel.dwell_mean_cross_covariance_rad2_s2`).  This is the model of the
+Cramer-Rao bound of :func:`~.bounds.cramer_rao_sequence`, and its generalised least squares is the
+estimator that reaches it.
+
+How it is computed, a dwell at a time: the Cholesky factor ``L`` of ``Sigma`` grows by one row
+per dwell, which whitens the new dwell's regressors (``cos theta``, ``sin theta``, 1, ``T``) and its
+mean in ``O(n)``; only their 5 x 5 Gram matrix is kept.  The cost, with ``c`` and ``k``
+profiled out, is a trigonometric polynomial of degree 2 in ``psi`` (as in
+:class:`~.batch.HeadingSums`), so the fit over the whole circle is a grid and a few Newton steps.
+
+What it reports, honestly:
+
+- the heading's variance scaled by the fit's own variance factor, pooled with the noise model's
+  (``NU0`` pseudo-degrees of freedom: a sensor file known to tens of percent), with the Student
+  quantile for the 2-sigma: a gyro noisier than its file widens the bounds instead of breaking them;
+- the share of the temperature coefficient's uncertainty (``temperature_two_sigma_deg``) and of
+  the stage's positioning error (``stage_two_sigma_deg``: a random walk of ``stage_position_sd``
+  per move that accumulates in the shaft's true angle), added to the total;
+- whether the quadrant is settled: the fit's second-best minimum (the mirror that pairs held near
+  east leave in the west) must lie ``QUADRANT_DELTA_CHI2`` worse; until then the result says it is
+  ambiguous and the 2-sigma spans both;
+- the observable Earth rate fitted freely (``A cos``, ``A sin`` unconstrained), i.e. the latitude,
+  with its uncertainty (section 2.3: the sine fit's amplitude checks the latitude).
+
+It steers: its first two pairs are a quarter turn apart (0 and 90 deg), which resolves the quadrant
+from any start; then it turns the axis to its estimated east like the paper's loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import linalg, special
+
+from gyrocompass.core.conventions import wrap_rad_pi
+from gyrocompass.core.earth import EARTH_RATE_RAD_S
+from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
+from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
+from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
+
+#: Pseudo-degrees of freedom of the sensor file's noise level: how many dwells' worth of residuals
+#: it takes to move the variance factor as far as the file's word.  20 stands for a file known to
+#: about 30 % (the relative spread of a variance from 20 degrees of freedom).
+NU0 = 20.0
+#: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
+QUADRANT_DELTA_CHI2 = 16.0
+_GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+_BEFORE = np.roll(np.arange(_GRID.size), 1)
+_AFTER = np.roll(np.arange(_GRID.size), -1)
+
+
+@dataclass(frozen=True)
+class GLSFit:
+    """The fit after the dwells so far (radians, rad/s).
+
+    Attributes
+    ----------
+    heading_rad, heading_var_rad2 : float
+        The stage zero's heading and its total variance (noise, temperature, stage).
+    noise_var_rad2, temperature_var_rad2, stage_var_rad2 : float
+        Its parts: the dwell noise with the temperature coefficient known, what not knowing the
+        coefficient adds, and the stage's positioning error.
+    variance_factor : float
+        The pooled ratio of the residuals to the noise model (1 when the file is right).
+    dof : float
+        The variance factor's degrees of freedom.
+    ambiguous : bool
+        Whether a second minimum (the other quadrant) is still within reach.
+    other_heading_rad : float or None
+        That second minimum.
+    amplitude_rad_s, amplitude_sd_rad_s : float
+        The freely fitted observable Earth rate ``Omega_e cos(lat)`` and its sd (nan until known).
+    """
+
+    heading_rad: float
+    heading_var_rad2: float
+    noise_var_rad2: float
+    temperature_var_rad2: float
+    stage_var_rad2: float
+    variance_factor: float
+    dof: float
+    ambiguous: bool
+    other_heading_rad: float | None
+    amplitude_rad_s: float
+    amplitude_sd_rad_s: float
+
+
+class GLSEstimator(HeadingEstimator):
+    """``gls`` (see the module notes)."""
+
+    name = "gls"
+    steers = True
+
+    def __init__(self, tuning: FilterTuning, *, model: NoiseModel | None = None, stage_position_sd_deg: float = 0.0) -> None:
+        super().__init__(tuning, model=model, stage_position_sd_deg=stage_position_sd_deg)
+        if model is None:
+            raise ValueError("gls needs the sensor's noise model")
+        self.noise = model
+        self.stage_var_per_move_rad2 = math.radians(stage_position_sd_deg) ** 2
+        self._reset(0.0, math.pi**2)
+
+    def _reset(self, prior_rad: float, prior_var: float) -> None:
+        self.prior_rad, self.prior_var_rad2 = float(prior_rad), float(prior_var)
+        self.dwells: list[list[float]] = []  # start, duration, stage angle, temperature, mean (rad/s)
+        self._L = np.zeros((16, 16))  # the Cholesky factor of the dwells' covariance (grown by doubling)
+        self._W = np.zeros((16, 5))  # whitened columns: cos, sin, 1, T, mu
+        self.moves = 0
+        self._fit: GLSFit | None = None
+        self._fit_n = -1
+
+    # ---------------------------------------------------------------- the interface
+    def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_rad: float) -> None:
+        """The prior is kept for the record only: the fit is the data's."""
+        self._reset(heading_of_zero_rad, var_rad2)
+
+    def predict(self, rotation_rad: float) -> None:
+        """Count the moves (the stage's positioning error accumulates with them)."""
+        if rotation_rad != 0.0:
+            self.moves += 2
+
+    def update(self, pair: DifferencedRate) -> None:
+        """Take both dwells of the pair.
+
+        Raises
+        ------
+        ValueError
+            If the pair does not carry its dwells.
+        """
+        if pair.plus is None or pair.minus is None:
+            raise ValueError("gls needs the dwells of every pair (DifferencedRate.plus and .minus)")
+        for d, angle in ((pair.plus, pair.stage_angle_rad), (pair.minus, pair.stage_angle_rad + math.pi)):
+            temp = d.temperature_c if math.isfinite(d.temperature_c) else (self.dwells[-1][3] if self.dwells else
+                                                                           self.noise.spec.temp_ref_c)
+            self._add([d.t_start_s, max(d.t_end_s - d.t_start_s, 1e-6), angle, temp, d.rate_deg_s * math.pi / 180.0])
+
+    def _add(self, dwell: list[float]) -> None:
+        start, duration, angle, temp, mean = dwell
+        n = len(self.dwells)
+        v = np.array([math.cos(angle), math.sin(angle), 1.0, temp - self.noise.spec.temp_ref_c, mean])
+        if n == 0:
+            var = float(self.noise.dwell_mean_covariance_rad2_s2([start], [duration])[0, 0])
+            row = np.zeros(0)
+        else:
+            d = np.array(self.dwells)
+            cross, var = self.noise.dwell_mean_cross_covariance_rad2_s2(d[:, 0], d[:, 1], start, duration, d[0, 0])
+            row = linalg.solve_triangular(self._L[:n, :n], cross, lower=True, check_finite=False)
+        diag = math.sqrt(max(var - float(row @ row), var * 1e-12))
+        if n == self._L.shape[0]:
+            L = np.zeros((2 * n, 2 * n))
+            L[:n, :n] = self._L
+            W = np.zeros((2 * n, 5))
+            W[:n] = self._W
+            self._L, self._W = L, W
+        self._L[n, :n] = row
+        self._L[n, n] = diag
+        self._W[n] = (v - row @ self._W[:n]) / diag
+        self.dwells.append(list(dwell))
+
+    def fit(self) -> GLSFit | None:
+        """The fit of the dwells so far, or None before three distinct positions."""
+        n = len(self.dwells)
+        if n != self._fit_n:
+            self._fit_n, self._fit = n, self._compute()
+        return self._fit
+
+    def estimate(self) -> HeadingReport | None:
+        """The heading of the stage zero and its variance, scaled so that twice its square root is
+        the Student 95.45 % half-width; while the quadrant is ambiguous it spans both."""
+        f = self.fit()
+        if f is None:
+            return None
+        q = float(special.stdtrit(f.dof, 0.5 + 0.9545 / 2.0))
+        var = f.heading_var_rad2 * (q / 2.0) ** 2
+        if f.ambiguous and f.other_heading_rad is not None:
+            half = abs(float(wrap_rad_pi(f.other_heading_rad - f.heading_rad))) + 2.0 * math.sqrt(var)
+            var = max(var, (half / 2.0) ** 2)
+        return HeadingReport(f.heading_rad, var)
+
+    def next_stage_angle_deg(self, reference_deg: float) -> float | None:
+        """The first pair where the stage stands, the second a quarter turn on, and more quarter
+        turns while the quadrant is not settled; None once it is (then: the estimated east)."""
+        n = len(self.dwells)
+        if n == 0:
+            return float(reference_deg)
+        f = self.fit()
+        if f is None or f.ambiguous:
+            return float((reference_deg + 90.0) % 360.0)
+        return None
+
+    def diagnostics(self) -> dict[str, Any]:
+        """The fit's parts for the result: quadrant, uncertainty budget (2-sigma, deg), variance
+        factor and the latitude fitted from the data."""
+        f = self.fit()
+        if f is None:
+            return {"quadrant_ambiguous": True}
+        out: dict[str, Any] = {
+            "quadrant_ambiguous": f.ambiguous,
+            "noise_two_sigma_deg": 2 * math.degrees(math.sqrt(f.noise_var_rad2)),
+            "temperature_two_sigma_deg": 2 * math.degrees(math.sqrt(f.temperature_var_rad2)),
+            "stage_two_sigma_deg": 2 * math.degrees(math.sqrt(f.stage_var_rad2)),
+            "variance_factor": f.variance_factor,
+        }
+        if math.isfinite(f.amplitude_rad_s):
+            lat, sd = latitude_from_amplitude_deg(f.amplitude_rad_s, f.amplitude_sd_rad_s)
+            out.update(fitted_latitude_deg=lat, fitted_latitude_two_sigma_deg=2 * sd)
+        return out
+
+    # ---------------------------------------------------------------- the fit
+    def _compute(self) -> GLSFit | None:
+        n = len(self.dwells)
+        if n < 4 or len({round(d[2] % (2 * math.pi), 6) for d in self.dwells}) < 3:
+            return None
+        W = self._W[:n]
+        G = W.T @ W  # Gram of the whitened cos, sin, 1, T, mu
+        nuis = [2, 3]
+        Gnn = G[np.ix_(nuis, nuis)]
+        Gnn_inv = np.linalg.pinv(Gnn)
+        keep = [0, 1, 4]
+        P = G[np.ix_(keep, keep)] - G[np.ix_(keep, nuis)] @ Gnn_inv @ G[np.ix_(nuis, keep)]
+        cc, cs, cm = P[0, 0], P[0, 1], P[0, 2]
+        ss, sm, mm = P[1, 1], P[1, 2], P[2, 2]
+        a = self.tuning.amplitude_rad_s
+
+        def cost(psi):
+            c, s = np.cos(psi), np.sin(psi)
+            return mm - 2 * a * (c * cm - s * sm) + a * a * (c * c * cc - 2 * c * s * cs + s * s * ss)
+
+        def d1(psi: float) -> float:
+            c, s = math.cos(psi), math.sin(psi)
+            return 2 * a * (s * cm + c * sm) + a * a * (-2 * c * s * cc - 2 * (c * c - s * s) * cs + 2 * s * c * ss)
+
+        def d2(psi: float) -> float:
+            c, s = math.cos(psi), math.sin(psi)
+            return 2 * a * (c * cm - s * sm) + a * a * (-2 * (c * c - s * s) * cc + 8 * c * s * cs
+                                                       + 2 * (c * c - s * s) * ss)
+
+        grid = cost(_GRID)
+        minima = []
+        for start in _GRID[(grid <= grid[_BEFORE]) & (grid <= grid[_AFTER])].tolist():
+            psi = start
+            for _ in range(40):
+                h = d2(psi)
+                step = -d1(psi) / h if h > 0 else -0.05 * math.copysign(1.0, d1(psi))
+                psi += max(-0.3, min(0.3, step))
+                if abs(step) < 1e-13:
+                    break
+            minima.append((float(cost(psi)), float(wrap_rad_pi(psi))))
+        minima.sort()
+        best_cost, psi = minima[0]
+        # the variance factor: the residuals' own, pooled with the noise model's word
+        dof_res = max(n - 3, 0)
+        factor = (NU0 + best_cost) / (NU0 + dof_res)
+        other, ambiguous = None, False
+        for c2, p2 in minima[1:]:
+            if abs(float(wrap_rad_pi(p2 - psi))) > 0.1:
+                other = p2
+                ambiguous = (c2 - best_cost) / factor < QUADRANT_DELTA_CHI2
+                break
+        # the information on psi, with c and the temperature coefficient as nuisances (and known)
+        c, s = math.cos(psi), math.sin(psi)
+        g = np.array([-a * s, -a * c])  # d mean / d psi along the cos and sin columns
+        gg = float(g @ G[:2, :2] @ g)
+        gn = G[2:4, :2] @ g
+        X = np.array([[gg, gn[0], gn[1]], [gn[0], G[2, 2], G[2, 3]], [gn[1], G[3, 2], G[3, 3]]])
+        try:
+            var_all = float(np.linalg.inv(X)[0, 0])
+            var_t_known = 1.0 / (gg - gn[0] ** 2 / G[2, 2])
+        except (np.linalg.LinAlgError, ZeroDivisionError):
+            return None
+        if not (math.isfinite(var_all) and var_all > 0):
+            return None
+        var_noise = min(var_t_known, var_all)
+        var_temp = max(var_all - var_noise, 0.0)
+        # the stage: the shaft's true angle walks by sd per move; the fit through all dwells
+        # carries about the mean of that walk, of a third of its last variance
+        var_stage = self.stage_var_per_move_rad2 * self.moves / 3.0
+        amp, amp_sd = math.nan, math.nan
+        try:
+            Pa = P[:2, :2]
+            coef = np.linalg.solve(Pa, P[:2, 2])
+            amp = float(math.hypot(coef[0], coef[1]))
+            grad = coef / amp if amp > 0 else np.zeros(2)
+            amp_sd = float(math.sqrt(max(factor * float(grad @ np.linalg.inv(Pa) @ grad), 0.0)))
+        except np.linalg.LinAlgError:
+            pass
+        return GLSFit(psi, factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp,
+                      var_stage, factor, NU0 + dof_res, ambiguous, other, amp, amp_sd)
+
+    # ---------------------------------------------------------------- state
+    def state_dict(self) -> dict[str, Any]:
+        """The prior, the moves and the dwells (the factor and the whitened rows are rebuilt)."""
+        return {"prior_rad": self.prior_rad, "prior_var_rad2": self.prior_var_rad2, "moves": self.moves,
+                "dwells": [list(d) for d in self.dwells]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict` (the factor rebuilt dwell by dwell, as it was built)."""
+        try:
+            self._reset(float(state["prior_rad"]), float(state["prior_var_rad2"]))
+            self.moves = int(state["moves"])
+            dwells = [[float(v) for v in d] for d in state["dwells"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"gls: malformed state ({exc})") from None
+        if any(len(d) != 5 for d in dwells):
+            raise ValueError("gls: malformed state (a dwell is start, duration, angle, temperature, mean)")
+        for d in dwells:
+            self._add(d)
+
+
+class BestEstimator(GLSEstimator):
+    """``best``: the method the north-finding campaigns found best (docs/north-finding.md)."""
+
+    name = "best"
+
+
+def latitude_from_amplitude_deg(amplitude_rad_s: float, sd_rad_s: float) -> tuple[float, float]:
+    """The latitude ``acos(A / Omega_e)`` (deg, its hemisphere unknown) and its sd from a fitted
+    amplitude."""
+    x = min(max(amplitude_rad_s / EARTH_RATE_RAD_S, 0.0), 1.0)
+    lat = math.degrees(math.acos(x))
+    sin = math.sqrt(max(1.0 - x * x, 1e-12))
+    return lat, math.degrees(sd_rad_s / EARTH_RATE_RAD_S / sin)
