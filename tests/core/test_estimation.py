@@ -333,3 +333,19 @@ def test_the_one_kalman_update_matches_the_textbook_form():
             np.testing.assert_allclose(up.x, x + K @ (z - h), rtol=1e-10, atol=1e-12)
             np.testing.assert_allclose(up.P, IKH @ P @ IKH.T + K @ R @ K.T, rtol=1e-9, atol=1e-12)
             assert up.nis == pytest.approx(float((z - h) @ np.linalg.solve(S, z - h)), rel=1e-9)
+
+
+@pytest.mark.parametrize("sensor", ["scc1300-d02", "adis16495", "stim300"])
+def test_covariance_rows_a_dwell_at_a_time_equal_the_matrix(sensor):
+    from gyrocompass.core.estimation.noise_model import DwellCovarianceRows
+
+    model = NoiseModel(load_sensor(sensor))
+    rng = np.random.default_rng(1)
+    T = rng.uniform(40, 320, 50)
+    s = np.cumsum(np.r_[0, (T + rng.uniform(5, 30, 50))[:-1]])
+    C = model.dwell_mean_covariance_rad2_s2(s, T)
+    rows = DwellCovarianceRows(model)
+    for i in range(50):
+        row, var = rows.add(s[i], T[i])
+        np.testing.assert_allclose(row, C[i, :i], rtol=1e-12, atol=1e-14 * C[i, i])
+        assert var == pytest.approx(C[i, i], rel=1e-12)

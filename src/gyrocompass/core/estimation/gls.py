@@ -50,7 +50,7 @@ from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
-from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
+from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
 
 #: Pseudo-degrees of freedom of the sensor file's noise level: how many dwells' worth of residuals
 #: it takes to move the variance factor as far as the file's word.  20 stands for a file known to
@@ -116,9 +116,11 @@ class GLSEstimator(HeadingEstimator):
     def _reset(self, prior_rad: float, prior_var: float) -> None:
         self.prior_rad, self.prior_var_rad2 = float(prior_rad), float(prior_var)
         self.dwells: list[list[float]] = []  # start, duration, stage angle, temperature, mean (rad/s)
+        self._rows = DwellCovarianceRows(self.noise)
         self._L = np.zeros((16, 16))  # the Cholesky factor of the dwells' covariance (grown by doubling)
         self._W = np.zeros((16, 5))  # whitened columns: cos, sin, 1, T, mu
         self.moves = 0
+        self._angles: set[float] = set()
         self._fit: GLSFit | None = None
         self._fit_n = -1
 
@@ -151,13 +153,8 @@ class GLSEstimator(HeadingEstimator):
         start, duration, angle, temp, mean = dwell
         n = len(self.dwells)
         v = np.array([math.cos(angle), math.sin(angle), 1.0, temp - self.noise.spec.temp_ref_c, mean])
-        if n == 0:
-            var = float(self.noise.dwell_mean_covariance_rad2_s2([start], [duration])[0, 0])
-            row = np.zeros(0)
-        else:
-            d = np.array(self.dwells)
-            cross, var = self.noise.dwell_mean_cross_covariance_rad2_s2(d[:, 0], d[:, 1], start, duration, d[0, 0])
-            row = linalg.solve_triangular(self._L[:n, :n], cross, lower=True, check_finite=False)
+        cross, var = self._rows.add(start, duration)
+        row = linalg.solve_triangular(self._L[:n, :n], cross, lower=True, check_finite=False) if n else np.zeros(0)
         diag = math.sqrt(max(var - float(row @ row), var * 1e-12))
         if n == self._L.shape[0]:
             L = np.zeros((2 * n, 2 * n))
@@ -169,6 +166,7 @@ class GLSEstimator(HeadingEstimator):
         self._L[n, n] = diag
         self._W[n] = (v - row @ self._W[:n]) / diag
         self.dwells.append(list(dwell))
+        self._angles.add(round(angle % (2 * math.pi), 6))
 
     def fit(self) -> GLSFit | None:
         """The fit of the dwells so far, or None before three distinct positions."""
@@ -222,15 +220,21 @@ class GLSEstimator(HeadingEstimator):
     # ---------------------------------------------------------------- the fit
     def _compute(self) -> GLSFit | None:
         n = len(self.dwells)
-        if n < 4 or len({round(d[2] % (2 * math.pi), 6) for d in self.dwells}) < 3:
+        if n < 4:
+            return None
+        if len(self._angles) < 3:
             return None
         W = self._W[:n]
         G = W.T @ W  # Gram of the whitened cos, sin, 1, T, mu
-        nuis = [2, 3]
-        Gnn = G[np.ix_(nuis, nuis)]
-        Gnn_inv = np.linalg.pinv(Gnn)
+        Gnn = G[2:4, 2:4]
+        det = Gnn[0, 0] * Gnn[1, 1] - Gnn[0, 1] * Gnn[1, 0]
+        if abs(det) > 1e-300:
+            Gnn_inv = np.array([[Gnn[1, 1], -Gnn[0, 1]], [-Gnn[1, 0], Gnn[0, 0]]]) / det
+        else:  # the temperature never changed: its coefficient is not estimable
+            Gnn_inv = np.linalg.pinv(Gnn)
         keep = [0, 1, 4]
-        P = G[np.ix_(keep, keep)] - G[np.ix_(keep, nuis)] @ Gnn_inv @ G[np.ix_(nuis, keep)]
+        Gkn = G[keep, 2:4]
+        P = G[np.ix_(keep, keep)] - Gkn @ Gnn_inv @ Gkn.T
         cc, cs, cm = P[0, 0], P[0, 1], P[0, 2]
         ss, sm, mm = P[1, 1], P[1, 2], P[2, 2]
         a = self.tuning.amplitude_rad_s

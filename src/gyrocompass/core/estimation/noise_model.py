@@ -107,6 +107,58 @@ class NoiseModel:
         return cov * RAD_PER_DEG**2
 
 
+class DwellCovarianceRows:
+    """The covariance of each new dwell's mean with every earlier one's, a row at a time, in
+    ``O(n K)`` numbers per dwell (K Gauss-Markov terms): what a fit that grows dwell by dwell needs.
+
+    The Gauss-Markov part of :meth:`NoiseModel.dwell_mean_covariance_rad2_s2` between an earlier
+    dwell ``a`` and a later ``b`` factorises, ``s^2 tau^2 (1 - e^{-Ta/tau}) (1 - e^{-Tb/tau})
+    e^{-(sb - ea)/tau} / (Ta Tb)``: each earlier dwell keeps one number per term, decayed as time
+    goes on; the random walk's part is ``K^2 (sa - s0 + Ta/2)``.  Dwells come in time order and
+    never overlap.  Values in (rad/s)^2; a row equals the matrix's (tested).
+    """
+
+    def __init__(self, model: NoiseModel) -> None:
+        spec = model.spec
+        taus, sds = flicker_components(spec)
+        if spec.gm_bias_sd_deg_s > 0:
+            taus, sds = np.append(taus, spec.gm_bias_tau_s), np.append(sds, spec.gm_bias_sd_deg_s)
+        self.model = model
+        self.tau = np.asarray(taus, dtype=float)
+        self.var = np.asarray(sds, dtype=float) ** 2
+        self.k2 = spec.rrw_deg_s_rts**2
+        self._V = np.zeros((16, self.tau.size))  # per earlier dwell and term, decayed to _t_ref
+        self._walk = np.zeros(16)
+        self._n = 0
+        self._t_ref = 0.0
+        self._s0 = 0.0
+
+    def add(self, start_s: float, duration_s: float) -> tuple[np.ndarray, float]:
+        """The new dwell's covariances with the earlier ones, and its variance, (rad/s)^2."""
+        n, T = self._n, float(duration_s)
+        if n == 0:
+            self._s0 = float(start_s)
+        shape = (1.0 - np.exp(-T / self.tau)) / T
+        if n:
+            self._V[:n] *= np.exp(-(start_s - self._t_ref) / self.tau)
+            row = (self._V[:n] @ shape + self.k2 * self._walk[:n]) * RAD_PER_DEG**2
+        else:
+            row = np.zeros(0)
+        r = self.tau / T
+        gm = float(np.sum(self.var * 2.0 * r * (1.0 - r * (1.0 - np.exp(-T / self.tau)))))
+        variance = (float(self.model.white_mean_var_deg2_s2(T)) + gm + self.k2 * (start_s - self._s0 + T / 3.0)) * RAD_PER_DEG**2
+        if n == self._V.shape[0]:
+            self._V = np.vstack([self._V, np.zeros_like(self._V)])
+            self._walk = np.concatenate([self._walk, np.zeros_like(self._walk)])
+        if n:
+            self._V[:n] *= np.exp(-T / self.tau)  # to the new dwell's end
+        self._V[n] = self.var * self.tau * self.tau * shape
+        self._walk[n] = start_s - self._s0 + T / 2.0
+        self._t_ref = float(start_s) + T
+        self._n = n + 1
+        return row, variance
+
+
 @dataclass(frozen=True)
 class FilterTuning:
     """Q and R of the paper's EKF for one cycle (two dwells and two moves), radians inside.
