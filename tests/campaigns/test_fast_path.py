@@ -84,7 +84,7 @@ def test_dwell_mean_variances_and_neighbour_covariances_agree(dwell_means):
 
 
 def _seek_errors(full_rate: bool) -> np.ndarray:
-    cfg = SeekConfig(latitude_deg=LAT, sensor=SPEC, duration_s=4 * SECONDS_PER_HOUR)
+    cfg = SeekConfig(latitude_deg=LAT, sensor=SPEC, duration_s=4 * SECONDS_PER_HOUR, estimator="paper-ekf")
     specs = make_specs("seek", cfg, RIG, RUNS, root_seed=11, full_rate=full_rate)
     with ProcessPoolExecutor(max_workers=2) as ex:
         res = campaign(specs, ex, chunk_size=25)

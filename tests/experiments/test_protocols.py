@@ -127,8 +127,8 @@ def test_an_ekf_still_biased_by_its_start_is_flagged(tmp_path, capsys):
     # 2 h of 5-min pairs from a stated prior 90 deg wrong: too few pairs to outweigh the first
     # ones, which the EKF linearised far from the truth (measured: 20 of 20 seeds flagged, the
     # true error outside the EKF's 2-sigma in 16 of them; the 8-h paper setup: 1 of 60 flagged)
-    assert main(["run", "seek", "--sensor", "adis16495", "--rate", "50", "--duration", "2h", "--seed", "0",
-                 "--session", str(tmp_path / "b"), "--json"]) == 0
+    assert main(["run", "seek", "--estimator", "paper-ekf", "--sensor", "adis16495", "--rate", "50", "--duration", "2h",
+                 "--seed", "0", "--session", str(tmp_path / "b"), "--json"]) == 0
     cap = capsys.readouterr()
     doc = json.loads(cap.out.strip().splitlines()[-1])
     gap = doc["ekf_heading_deg"] - doc["batch_gn_heading_deg"]
@@ -162,13 +162,14 @@ def test_a_prior_in_the_wrong_quadrant_is_flagged_and_a_sweep_prior_fixes_it(tmp
     # apart (cos is zero at both), the covariance collapses, and the EKF walks off too slowly to
     # recover in 8 h (measured over 20 seeds: none inside the 2-sigma, 19 flagged by the
     # innovation test; from a sweep prior: all 20 inside, none flagged)
-    assert main(["run", "seek", "--rate", "20", "--initial-offset", "180", "--seed", "1",
+    assert main(["run", "seek", "--estimator", "paper-ekf", "--rate", "20", "--initial-offset", "180", "--seed", "1",
                  "--session", str(tmp_path / "w"), "--json"]) == 0
     cap = capsys.readouterr()
     doc = json.loads(cap.out.strip().splitlines()[-1])
     assert abs(doc["error_deg"]) > doc["heading_two_sigma_deg"]
     assert doc["ekf_mean_nis"] > doc["ekf_nis_bound"] and "innovations contradict" in doc["warning"]
     assert "gyrocompass: warning: the EKF's innovations contradict" in cap.err
-    fixed = _run(capsys, "seek", "--rate", "20", "--initial-offset", "180", "--seed", "1", "--prior", "sweep",
+    fixed = _run(capsys, "seek", "--estimator", "paper-ekf", "--rate", "20", "--initial-offset", "180", "--seed", "1",
+                 "--prior", "sweep",
                  "--session", str(tmp_path / "s"))
     assert "warning" not in fixed and abs(fixed["error_deg"]) <= fixed["heading_two_sigma_deg"]

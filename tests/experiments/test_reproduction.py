@@ -27,7 +27,7 @@ def _results(experiment, config, runs, estimators=()):
 
 @pytest.mark.slow
 def test_seek_eight_hours_from_ninety_degrees_off_east():
-    res = _results("seek", SeekConfig(latitude_deg=LAT, sensor=SPEC), 400, estimators=("batch-gn",))
+    res = _results("seek", SeekConfig(latitude_deg=LAT, sensor=SPEC, estimator="paper-ekf"), 400, estimators=("batch-gn",))
     for name in ("paper-ekf", "batch-gn"):
         s2 = np.array([r.finals[name]["heading_two_sigma_deg"] for r in res])
         # paper: 4.03 deg after 8 h

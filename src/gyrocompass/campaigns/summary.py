@@ -101,6 +101,7 @@ def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, A
         entry: dict[str, Any] = {
             f"final_abs_error_{unit}_p95": float(np.percentile(np.abs(e), 95)) if n else None,
             f"final_abs_error_{unit}_p50": float(np.percentile(np.abs(e), 50)) if n else None,
+            f"final_abs_error_{unit}_max": float(np.max(np.abs(e))) if n else None,
             f"final_two_sigma_{unit}_median": float(np.median(s2)) if n else None,
             f"rms_error_{unit}": float(np.sqrt(np.mean(e**2))) if n else None,
             f"rms_reported_sd_{unit}": float(np.sqrt(np.mean((s2 / 2) ** 2))) if n else None,
@@ -119,4 +120,18 @@ def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, A
             entry["time_to_p95_below_deg_s"] = {f"{x:g}": _time_below(t, p95, x) for x in THRESHOLDS_DEG}
         entry["over_time"] = series
         out["estimators"][name] = entry
+    return out
+
+
+def at_hours(over: dict[str, list[float]], hours) -> list[dict[str, float | None]]:
+    """The figures over time at whole hours (the last step at or before each)."""
+    t = np.array(over["t_s"])
+    out = []
+    for h in hours:
+        k = int(np.searchsorted(t, h * 3600.0 + 1.0, side="right")) - 1
+        if k < 0:
+            out.append({"hour": h, "abs_error_p95": None, "coverage_two_sigma": None, "two_sigma_median": None})
+            continue
+        out.append({"hour": h, "abs_error_p95": over["abs_error_p95"][k], "coverage_two_sigma": over["coverage_two_sigma"][k],
+                    "two_sigma_median": over["two_sigma_median"][k], "runs": over["runs"][k]})
     return out

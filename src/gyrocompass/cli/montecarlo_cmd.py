@@ -38,9 +38,11 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.command()
 @click.option("--runs", type=click.IntRange(min=1), required=True, help="Number of simulated runs.")
 @click.option("--protocol", type=click.Choice(["seek", "earth-rate"]), default="seek", show_default=True)
-@click.option("--estimator", "estimators", default="paper-ekf", show_default=True,
+@click.option("--estimator", "estimators", default="best", show_default=True,
               help="Seek: estimators to score on the same runs, comma separated; the first one runs live.")
-@click.option("--sensor", default="scc1300-d02", show_default=True, help="The simulated gyro: preset or sensor TOML file.")
+@click.option("--rig", "rig_file", default="sim", show_default=True,
+              help="'sim' or a simulated rig's file: its [truth] tilt, [stage] errors and [environment] for every run.")
+@click.option("--sensor", default=None, help="The simulated gyro: preset or sensor TOML file (default: the rig's, scc1300-d02).")
 @click.option("--filter-sensor", default=None, help="Tune the estimators with this sensor file instead (a mis-known gyro).")
 @click.option("--latitude", "latitude_deg", type=float, default=61.449, show_default=True, help="Latitude, deg.")
 @click.option("--duration", default=None, help="Length of each run (default: seek 8h, earth-rate 16h).")
@@ -60,7 +62,7 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Results directory (resumable).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
-def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
+def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
                prior, target_two_sigma_deg, rate_hz, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
@@ -83,7 +85,8 @@ def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, 
     if not names or unknown:
         raise InputError(f"--estimator {estimators!r}: {'unknown ' + ', '.join(unknown) if unknown else 'none given'}; "
                          f"use {', '.join(ESTIMATORS)}")
-    if protocol != "seek" and (names != ["paper-ekf"] or prior != "stated" or target_two_sigma_deg is not None):
+    if protocol != "seek" and (names not in (["best"], ["paper-ekf"]) or prior != "stated"
+                               or target_two_sigma_deg is not None):
         raise InputError("--estimator, --prior and --target-two-sigma apply to seek only; earth-rate has its own filter")
     if initial_offset.strip().lower() == "random":
         offset = None
@@ -93,7 +96,7 @@ def montecarlo(runs, protocol, estimators, sensor, filter_sensor, latitude_deg, 
         except ValueError:
             raise InputError(f"--initial-offset {initial_offset!r}: give degrees or 'random'") from None
         check_finite_deg(offset, "--initial-offset")
-    rig = sim_rig_config("sim", sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=0,
+    rig = sim_rig_config(rig_file, sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=0,
                          heading_of_zero_deg=0.0)
     duration_s = parse_duration_s(duration) if duration else experiment_class(protocol).default_duration_s
     values: dict[str, Any] = {"dwell_s": parse_duration_s(dwell, "--dwell"),

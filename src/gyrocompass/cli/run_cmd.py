@@ -137,7 +137,8 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--duration", default=None, help="Length (default: seek 8h, earth-rate 16h, sweep 8h, characterize 2h).")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's).")
 @click.option("--estimator", type=EstimatorName(), default=None,
-              help="Seek: the reported estimator (default paper-ekf; one that cannot steer lets the paper EKF steer).")
+              help="Seek: the reported estimator (default best, i.e. gls; paper-ekf is the paper's EKF; one that "
+                   "cannot steer lets the paper EKF steer).")
 @click.option("--prior", type=click.Choice(["stated", "sweep"]), default=None,
               help="Seek: initial heading from a stated prior (default) or from a 360 deg sweep.")
 @click.option("--prior-heading", "prior_heading_deg", type=float, default=None,

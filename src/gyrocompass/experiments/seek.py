@@ -47,7 +47,8 @@ class SeekConfig(ExperimentConfig):
     prior_heading_deg, prior_sd_deg : float
         The stated prior on the heading of the stage zero and its 1-sigma, deg (0 < sd <= 180).
     estimator : str
-        The reported estimator (:mod:`gyrocompass.core.estimation.registry`).
+        The reported estimator (:mod:`gyrocompass.core.estimation.registry`); ``best`` (the default)
+        is ``gls``, ``paper-ekf`` the paper's EKF.
     target_two_sigma_deg : float or None
         End once the reported 2-sigma is down to this and no check doubts it, deg.
     sweep_dwell_s, sweep_step_deg : float
@@ -60,7 +61,7 @@ class SeekConfig(ExperimentConfig):
     prior: str = "stated"
     prior_heading_deg: float = 90.0
     prior_sd_deg: float = 45.0
-    estimator: str = "paper-ekf"
+    estimator: str = "best"
     target_two_sigma_deg: float | None = None
     sweep_dwell_s: float = 60.0
     sweep_step_deg: float = 30.0

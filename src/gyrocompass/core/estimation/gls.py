@@ -21,9 +21,9 @@ profiled out, is a trigonometric polynomial of degree 2 in ``psi`` (as in
 
 What it reports, honestly:
 
-- the heading's variance scaled by the fit's own variance factor, pooled with the noise model's
-  (``NU0`` pseudo-degrees of freedom: a sensor file known to tens of percent), with the Student
-  quantile for the 2-sigma: a gyro noisier than its file widens the bounds instead of breaking them;
+- the heading's variance scaled by the fit's own variance factor (the residuals against the noise
+  model, with ``NU0`` pseudo-degrees of freedom for the file's word), with the Student quantile for
+  the 2-sigma: a gyro noisier than its file widens the bounds instead of breaking them;
 - the share of the temperature coefficient's uncertainty (``temperature_two_sigma_deg``) and of
   the stage's positioning error (``stage_two_sigma_deg``: a random walk of ``stage_position_sd``
   per move that accumulates in the shaft's true angle), added to the total;
@@ -52,10 +52,11 @@ from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
 
-#: Pseudo-degrees of freedom of the sensor file's noise level: how many dwells' worth of residuals
-#: it takes to move the variance factor as far as the file's word.  20 stands for a file known to
-#: about 30 % (the relative spread of a variance from 20 degrees of freedom).
-NU0 = 20.0
+#: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor.  Campaigns
+#: with files 30 % off both ways (docs/north-finding.md) kept the coverage of the 2-sigma within
+#: 93-97 % at every hour only with the file worth about one dwell: the residuals decide, and the
+#: Student quantile pays for their few degrees of freedom early on.
+NU0 = 1.0
 #: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
 QUADRANT_DELTA_CHI2 = 16.0
 _GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
@@ -226,14 +227,12 @@ class GLSEstimator(HeadingEstimator):
             return None
         W = self._W[:n]
         G = W.T @ W  # Gram of the whitened cos, sin, 1, T, mu
-        Gnn = G[2:4, 2:4]
-        det = Gnn[0, 0] * Gnn[1, 1] - Gnn[0, 1] * Gnn[1, 0]
-        if abs(det) > 1e-300:
-            Gnn_inv = np.array([[Gnn[1, 1], -Gnn[0, 1]], [-Gnn[1, 0], Gnn[0, 0]]]) / det
-        else:  # the temperature never changed: its coefficient is not estimable
-            Gnn_inv = np.linalg.pinv(Gnn)
+        # the nuisances: the bias, and the temperature coefficient where the temperature varied
+        # enough beside the bias to be told from it
+        nuis = [2, 3] if G[3, 3] - G[2, 3] ** 2 / G[2, 2] > 1e-9 * max(G[3, 3], 1e-300) else [2]
+        Gnn_inv = np.linalg.inv(G[np.ix_(nuis, nuis)])
         keep = [0, 1, 4]
-        Gkn = G[keep, 2:4]
+        Gkn = G[np.ix_(keep, nuis)]
         P = G[np.ix_(keep, keep)] - Gkn @ Gnn_inv @ Gkn.T
         cc, cs, cm = P[0, 0], P[0, 1], P[0, 2]
         ss, sm, mm = P[1, 1], P[1, 2], P[2, 2]
@@ -278,8 +277,8 @@ class GLSEstimator(HeadingEstimator):
         c, s = math.cos(psi), math.sin(psi)
         g = np.array([-a * s, -a * c])  # d mean / d psi along the cos and sin columns
         gg = float(g @ G[:2, :2] @ g)
-        gn = G[2:4, :2] @ g
-        X = np.array([[gg, gn[0], gn[1]], [gn[0], G[2, 2], G[2, 3]], [gn[1], G[3, 2], G[3, 3]]])
+        gn = G[nuis, :2] @ g
+        X = np.block([[np.array([[gg]]), gn[None, :]], [gn[:, None], G[np.ix_(nuis, nuis)]]])
         try:
             var_all = float(np.linalg.inv(X)[0, 0])
             var_t_known = 1.0 / (gg - gn[0] ** 2 / G[2, 2])
@@ -294,11 +293,14 @@ class GLSEstimator(HeadingEstimator):
         var_stage = self.stage_var_per_move_rad2 * self.moves / 3.0
         amp, amp_sd = math.nan, math.nan
         try:
+            # the amplitude free: its own residuals scale its uncertainty (with the latitude wrong,
+            # the fit above misfits and its factor says so; this one does not)
             Pa = P[:2, :2]
             coef = np.linalg.solve(Pa, P[:2, 2])
             amp = float(math.hypot(coef[0], coef[1]))
+            free_factor = (NU0 + max(float(P[2, 2] - P[:2, 2] @ coef), 0.0)) / (NU0 + max(n - 4, 0))
             grad = coef / amp if amp > 0 else np.zeros(2)
-            amp_sd = float(math.sqrt(max(factor * float(grad @ np.linalg.inv(Pa) @ grad), 0.0)))
+            amp_sd = float(math.sqrt(max(free_factor * float(grad @ np.linalg.inv(Pa) @ grad), 0.0)))
         except np.linalg.LinAlgError:
             pass
         return GLSFit(psi, factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp,

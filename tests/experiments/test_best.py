@@ -1,0 +1,120 @@
+"""The default north finder (``best`` = ``gls``) from any start: never confidently wrong, its
+2-sigma honest at 1, 2 and 8 h, with the sensor file right and 30 % off, and what it reports.
+
+Each claim is checked over 200 runs (dwell-mean simulator, a tilted stage with backlash, the true
+heading uniform over 360 deg, the stated prior at its default and so wrong for most runs).  The
+coverage test passes when at least 178 of 200 runs lie inside their reported 2-sigma: an interval
+that covers 95.45 % passes with probability 0.99998, one that covers 85 % with probability 0.068
+(binomial).  docs/north-finding.md has the 1000-run figures.
+"""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gyrocompass.campaigns.runs import campaign, make_specs
+from gyrocompass.cli.main import main
+from gyrocompass.core.conventions import SECONDS_PER_HOUR
+from gyrocompass.devices.sim.rig import SimRigConfig
+from gyrocompass.devices.sim.stage import StageSpec
+from gyrocompass.devices.sim.world import Truth
+from gyrocompass.experiments.seek import SeekConfig
+from gyrocompass.io.sensor_files import load_sensor
+
+LAT = 61.449
+SPEC = load_sensor("scc1300-d02")
+RIG = SimRigConfig(sensor=SPEC, truth=Truth(LAT, 0.0, stage_tilt_deg=0.05, stage_tilt_azimuth_deg=30.0),
+                   stage=StageSpec(backlash_deg=0.02))
+RUNS, NEED = 200, 178
+
+
+def _finals(hours: float, sensor=SPEC, seed: int = 15):
+    cfg = SeekConfig(latitude_deg=LAT, sensor=sensor, duration_s=hours * SECONDS_PER_HOUR)
+    assert cfg.estimator == "best"  # the default
+    specs = make_specs("seek", cfg, RIG, RUNS, root_seed=seed, initial_offset_deg=None)
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        return [r.finals["best"] for r in campaign(specs, ex, chunk_size=25)]
+
+
+def _check(finals, what):
+    err = np.array([f["error_deg"] for f in finals])
+    two = np.array([f["heading_two_sigma_deg"] for f in finals])
+    inside = int(np.sum(np.abs(err) <= two))
+    assert inside >= NEED, (what, inside)
+    # confidently wrong would be a small 2-sigma far from the truth: none
+    assert not np.any((np.abs(err) > 2 * two) & (two < 30)), (what, err[np.abs(err) > 2 * two])
+    # ambiguous runs say so (and their 2-sigma spans the other quadrant)
+    for f in finals:
+        if f.get("quadrant_ambiguous"):
+            assert "quadrant is not settled" in f["warning"] and f["heading_two_sigma_deg"] > 60
+    return err, two
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hours", [1.0, 2.0, 8.0])
+def test_never_confidently_wrong_from_any_start(hours):
+    err, two = _check(_finals(hours), f"{hours} h")
+    if hours >= 2:
+        assert np.all(np.abs(err) < 30)  # no run in the wrong quadrant
+    if hours == 8:
+        # unbiased: within three standard errors of zero, and below a tenth of the sigma
+        # (the stage's 0.05 deg tilt alone shifts it by tan(lat) x tilt x sin(...) ~ 0.08 deg)
+        assert abs(err.mean()) < 0.1 * np.median(two) / 2 + 3 * err.std() / np.sqrt(err.size)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise,temp", [(1.3, 1.5), (0.7, 0.5)])
+def test_honest_with_a_sensor_file_thirty_percent_off(noise, temp):
+    told = replace(SPEC, arw_deg_rth=SPEC.arw_deg_rth * noise, bias_instability_deg_h=SPEC.bias_instability_deg_h * noise,
+                   rrw_deg_h_rth=SPEC.rrw_deg_h_rth * noise, temp_coeff_deg_s_per_c=SPEC.temp_coeff_deg_s_per_c * temp)
+    _check(_finals(8.0, sensor=told, seed=16), f"file x{noise} noise, x{temp} temperature coefficient")
+
+
+def test_the_result_states_its_uncertainty_budget_and_checks_the_latitude(tmp_path, capsys):
+    assert main(["run", "seek", "--rate", "20", "--duration", "4h", "--true-heading", "-137", "--seed", "4",
+                 "--session", str(tmp_path / "s"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert doc["estimator"] == "best" and not doc["quadrant_ambiguous"]
+    assert abs(doc["error_deg"]) < doc["heading_two_sigma_deg"]
+    for key in ("noise_two_sigma_deg", "temperature_two_sigma_deg", "stage_two_sigma_deg"):
+        assert doc[key] >= 0
+    total = np.sqrt(doc["noise_two_sigma_deg"] ** 2 + doc["temperature_two_sigma_deg"] ** 2 + doc["stage_two_sigma_deg"] ** 2)
+    assert doc["heading_two_sigma_deg"] >= total  # the Student quantile widens, never narrows
+    assert abs(doc["fitted_latitude_deg"] - LAT) < doc["fitted_latitude_two_sigma_deg"] + 1.0
+    # replay reproduces it from the samples
+    assert main(["replay", str(tmp_path / "s"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["heading_deg"] == doc["heading_deg"]
+
+
+def test_a_wrong_latitude_is_called_out():
+    import math
+
+    from gyrocompass.core.earth import horizontal_earth_rate_rad_s
+    from gyrocompass.core.estimation.measurements import Dwell, difference_pair
+    from gyrocompass.experiments.seek import Seek
+
+    # the lab is at 30 deg but the user says 61.449; dwells at N, E, S, W give the amplitude
+    seek = Seek(SeekConfig(latitude_deg=LAT, sensor=SPEC))
+    est = seek._new_tracker().estimators["best"]
+    est.start(0.0, math.pi**2, 0.0)
+    a_true = float(horizontal_earth_rate_rad_s(math.radians(30.0)))
+    rng = np.random.default_rng(1)
+    t = 0.0
+    for k in range(12):
+        ang = 90.0 * (k % 2)
+        dwells = []
+        for b in (ang, ang + 180.0):
+            mu = math.degrees(a_true * math.cos(math.radians(b + 10.0))) + 1e-4 * rng.standard_normal()
+            dwells.append(Dwell(t, t + 300.0, b, mu, 25.0 + 0.01 * k, 6000, 600))
+            t += 320.0
+        est.predict(0.0)
+        est.update(difference_pair(*dwells))
+    diag = est.diagnostics()
+    assert abs(diag["fitted_latitude_deg"] - 30.0) < diag["fitted_latitude_two_sigma_deg"] + 1.0
+    assert diag["fitted_latitude_two_sigma_deg"] < 10.0
+    assert "the data put the latitude at" in seek._diagnosed(diag, None)["warning"]
