@@ -118,3 +118,23 @@ def test_a_wrong_latitude_is_called_out():
     assert abs(diag["fitted_latitude_deg"] - 30.0) < diag["fitted_latitude_two_sigma_deg"] + 1.0
     assert diag["fitted_latitude_two_sigma_deg"] < 10.0
     assert "the data put the latitude at" in seek._diagnosed(diag, None)["warning"]
+
+
+def test_one_pair_reports_no_heading_rather_than_borrow_one(tmp_path, capsys):
+    # one reversal pair cannot tell the quadrant: best says so and shows no heading, where the
+    # paper EKF's 2-sigma from its stated prior would be borrowed confidence
+    assert main(["run", "seek", "--rate", "20", "--duration", "10min", "--true-heading", "137", "--seed", "1",
+                 "--session", str(tmp_path / "s"), "--json"]) == 0
+    out = capsys.readouterr()
+    doc = json.loads(out.out.strip().splitlines()[-1])
+    assert doc["pairs"] == 1 and doc["estimator"] == "best" and doc["quadrant_ambiguous"]
+    assert "heading_deg" not in doc and "heading_two_sigma_deg" not in doc
+    assert "no heading yet" in doc["warning"] and "no heading yet" in out.err
+    # the EKF's figures stay in the record, under its own name
+    assert "ekf_heading_deg" in doc
+    # a second pair, a quarter turn on, gives a heading
+    assert main(["run", "seek", "--rate", "20", "--duration", "20min", "--true-heading", "137", "--seed", "1",
+                 "--session", str(tmp_path / "s2"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert doc["pairs"] == 2 and doc["heading_two_sigma_deg"] > 0
+    assert abs(doc["error_deg"]) <= doc["heading_two_sigma_deg"] or doc["quadrant_ambiguous"]

@@ -295,12 +295,17 @@ class Seek(Experiment[SeekConfig, SeekState]):
         return delta
 
     def _reported(self, reports: dict[str, HeadingReport | None]) -> tuple[str, HeadingReport] | None:
-        """The chosen estimator's estimate, or the paper EKF's while the chosen one has none."""
-        for name in (self.config.estimator, "paper-ekf"):
-            r = reports.get(name)
-            if r is not None:
-                return name, r
-        return None
+        """The chosen estimator's estimate; while it has none, the paper EKF's stands in only for an
+        estimator that does not steer (batch-gn, sine-fit: the EKF steered the pairs they fit).
+        A steering estimator without an estimate (one pair of ``best``: the quadrant cannot be
+        told yet) reports no heading rather than borrow a 2-sigma it would not vouch for."""
+        chosen = reports.get(self.config.estimator)
+        if chosen is not None:
+            return self.config.estimator, chosen
+        if ESTIMATORS[self.config.estimator].steers:
+            return None
+        ekf = reports.get("paper-ekf")
+        return None if ekf is None else ("paper-ekf", ekf)
 
     def _summary(self, state: SeekState, tracker: SeekTracker) -> SeekResult:
         """The result of the pairs so far (see the module notes)."""
@@ -310,6 +315,10 @@ class Seek(Experiment[SeekConfig, SeekState]):
         fields = seek_summary(shown, reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
         if shown is not None and shown[0] != "paper-ekf":
             fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning")))
+        elif shown is None:
+            fields.update(estimator=self.config.estimator, quadrant_ambiguous=True,
+                          warning=f"no heading yet: {self.config.estimator} needs pairs at two stage angles a "
+                                  "quarter turn apart before it can tell the quadrant; run at least 2 pairs")
         return SeekResult(pairs=state.pairs, elapsed_s=self.elapsed_s(state), sweep_prior=state.sweep_fit, **fields)
 
     def _diagnosed(self, diag: dict[str, Any], warning: str | None) -> dict[str, Any]:
