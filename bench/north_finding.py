@@ -85,25 +85,28 @@ def main() -> int:
 
         files = {"right": None, "noise +30 %, temperature coefficient +50 %": (1.3, 1.5),
                  "noise -30 %, temperature coefficient -50 %": (0.7, 0.5)}
-        for method in ("best", "batch-gn", "paper-ekf"):
-            for label, scale in files.items():
-                args = ["--runs", str(a.runs), "--rig", "LAB.toml", "--estimator", method, "--initial-offset", "random",
-                        "--seed", "2026"]
-                if scale is not None:
-                    args += ["--filter-sensor", f"scc1300-d02{'-hi' if scale[0] > 1 else '-lo'}.toml"]
-                real = [x.replace("LAB.toml", str(rig)) for x in args]
-                if scale is not None:
-                    real[-1] = str(mis_specified(tmp, "scc1300-d02", *scale))
-                summary, series = campaign(real, tmp / f"{method}-{len(rows)}")
-                e = summary["estimators"][method]
-                hours = at_hours(series, range(1, 9))
-                ratio = [h["abs_error_p95"] / crb_at(h["hour"]) for h in hours if h["hour"] >= 2 and h["abs_error_p95"]]
-                cover = [h["coverage_two_sigma"] for h in hours if h["coverage_two_sigma"] is not None]
-                rows.append({"sensor": "scc1300-d02, 61.449 deg", "method": method, "file": label, "args": args, "e": e,
-                             "worst_ratio_2_8h": max(ratio) if ratio else None,
-                             "coverage_range_1_8h": (min(cover), max(cover)) if cover else None,
-                             "crb_8h": pred.cramer_rao_two_sigma_deg[-1]})
-                print(json.dumps({k: v for k, v in rows[-1].items() if k != "e"}), file=sys.stderr)
+        plans = [(m, "stated", f) for m in ("best", "batch-gn", "paper-ekf") for f in files]
+        # the other start tried: a sine fit over a sweep (section 2.3) before the paper's loop
+        plans += [(m, "sweep", f) for m in ("batch-gn", "paper-ekf") for f in list(files)[::2]]
+        for method, prior, label in plans:
+            scale = files[label]
+            args = ["--runs", str(a.runs), "--rig", "LAB.toml", "--estimator", method, "--initial-offset", "random",
+                    "--seed", "2026"] + (["--prior", "sweep"] if prior == "sweep" else [])
+            if scale is not None:
+                args += ["--filter-sensor", f"scc1300-d02{'-hi' if scale[0] > 1 else '-lo'}.toml"]
+            real = [x.replace("LAB.toml", str(rig)) for x in args]
+            if scale is not None:
+                real[-1] = str(mis_specified(tmp, "scc1300-d02", *scale))
+            summary, series = campaign(real, tmp / f"{method}-{len(rows)}")
+            e = summary["estimators"][method]
+            hours = at_hours(series, range(1, 9))
+            ratio = [h["abs_error_p95"] / crb_at(h["hour"]) for h in hours if h["hour"] >= 2 and h["abs_error_p95"]]
+            cover = [h["coverage_two_sigma"] for h in hours if h["coverage_two_sigma"] is not None]
+            rows.append({"sensor": "scc1300-d02, 61.449 deg", "method": method, "prior": prior, "file": label, "args": args, "e": e,
+                         "worst_ratio_2_8h": max(ratio) if ratio else None,
+                         "coverage_range_1_8h": (min(cover), max(cover)) if cover else None,
+                         "crb_8h": pred.cramer_rao_two_sigma_deg[-1]})
+            print(json.dumps({k: v for k, v in rows[-1].items() if k != "e"}), file=sys.stderr)
         # ---- two modern sensors at 45 deg, each at the dwell predict recommends
         modern = []
         for sensor in ("adis16495", "stim300"):
@@ -138,7 +141,8 @@ def main() -> int:
         worst = "-" if r["worst_ratio_2_8h"] is None else f"{r['worst_ratio_2_8h']:.2f}"
         spread = "-" if cov is None else f"{100 * cov[0]:.1f} to {100 * cov[1]:.1f} %"
         command = " ".join(r["args"])
-        page.append(f"| `{r['method']}` | {r['file']} | {fmt_h(t['10'])} / {fmt_h(t['5'])} / {fmt_h(t['4'])} / {fmt_h(t['1'])} | "
+        start = "" if r["prior"] == "stated" else ", sweep start"
+        page.append(f"| `{r['method']}`{start} | {r['file']} | {fmt_h(t['10'])} / {fmt_h(t['5'])} / {fmt_h(t['4'])} / {fmt_h(t['1'])} | "
                     f"{e['final_abs_error_deg_p95']:.2f} deg ({r['crb_8h']:.2f}) | {worst} | "
                     f"{100 * e['coverage_two_sigma']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | {spread} | "
                     f"{e['bias_deg']:+.3f} deg | {e['final_abs_error_deg_max']:.1f} deg | {100 * e['warned']:.1f} % | "
@@ -211,10 +215,14 @@ PAGE_TAIL = """
   axis turned to its estimated east; while the fit's mirror minimum is within reach the result
   says `quadrant_ambiguous` in one warning line and its 2-sigma spans both.
 
-Tried and set aside: a sine fit over a coarse sweep as the start (`--prior sweep`) works, but costs
-the sweep's hour of dwells away from east; carouseling (continuous rotation, demodulated with the
-stage's angle) is not simulated here, so no figure is claimed for it; ABBA ordering of the dwells
-matters little once the fit weighs the drift by its own covariance.
+The other start tried, measured in the rows marked "sweep start": a sine fit over a sweep of
+dwells (section 2.3, `--prior sweep`) hands the paper's EKF or the batch refit a prior in the right
+quadrant.  It ends close to the bound at 8 h (p95 within the binomial scatter of the CRB), but it
+pays for the sweep's dwells away from east: it reaches every threshold later than `best` (see the
+"time to" column), and with the sensor file 30 % low its 2-sigma covers only about 84 % of runs,
+since neither estimator estimates the noise level from the run.  Not tried, so no figure is
+claimed: carouseling (continuous rotation, demodulated with the stage's angle; the simulated stage
+moves in steps between dwells) and ABBA ordering of the dwells.
 """
 
 
