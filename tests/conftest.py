@@ -28,3 +28,17 @@ def nbs14_1000() -> np.ndarray:
         n.append((16807 * n[-1]) % 2147483647)
     assert n[1:4] == [395529916, 1209410747, 633705974]  # as printed in NIST SP 1065
     return np.array(n, dtype=float) / 2147483647.0
+
+
+def pytest_addoption(parser):
+    parser.addoption("--hardware", action="store", default=None, metavar="RIG.toml",
+                     help="run the tests marked 'hardware' against the real rig this file describes")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--hardware"):
+        return
+    skip = pytest.mark.skip(reason="needs real hardware: pytest --hardware RIG.toml")
+    for item in items:
+        if "hardware" in item.keywords:
+            item.add_marker(skip)

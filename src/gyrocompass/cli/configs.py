@@ -13,6 +13,7 @@ from typing import Any
 
 from gyrocompass.cli.params import parse_duration_s
 from gyrocompass.core.errors import InputError
+from gyrocompass.devices.hardware.rig import HardwareRigConfig, hardware_rig_config
 from gyrocompass.devices.rigs import RigConfig
 from gyrocompass.devices.sim.rig import SimRigConfig, SimRigFile
 from gyrocompass.experiments.base import ConfigError, ExperimentConfig
@@ -77,6 +78,29 @@ def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latit
         if text.startswith("latitude_deg="):
             raise InputError(f"--latitude {text.split('=', 1)[1]}") from None
         raise InputError(f"rig: {text}") from None
+
+
+def is_hardware_rig(rig: str) -> bool:
+    """Whether ``--rig`` names a hardware rig file (``[rig] kind = "hardware"``)."""
+    return rig != "sim" and read_rig_file(rig)[0] == "hardware"
+
+
+def hardware_config(rig: str, *, sensor: str | None, latitude_deg: float | None, ignored: dict[str, Any]) -> HardwareRigConfig:
+    """The hardware rig of a rig file, with the command line's sensor file and latitude.
+
+    ``ignored`` maps flags that only a simulated rig takes to their values; any given is an error.
+    """
+    given = [flag for flag, value in ignored.items() if value is not None]
+    if given:
+        raise InputError(f"{given[0]} applies to a simulated rig only; --rig {rig} is real hardware")
+    if latitude_deg is not None:
+        check_finite_deg(latitude_deg, "--latitude")
+    _kind, tables = read_rig_file(rig)
+    try:
+        return hardware_rig_config(tables, f"--rig {rig}", sensor=load_sensor(sensor) if sensor else None,
+                                   load_sensor=load_sensor, latitude_deg=latitude_deg)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
 
 
 def experiment_config(name: str, rig_config: RigConfig, values: dict[str, Any], shown: dict[str, str]) -> ExperimentConfig:

@@ -122,7 +122,9 @@ def _emit(outcome: Any, as_json: bool) -> None:
 
 @click.command()
 @click.argument("experiment", type=ExperimentName())
-@click.option("--rig", default="sim", show_default=True, help="'sim' or a rig TOML file ([rig], [truth], [stage], [environment]).")
+@click.option("--rig", default="sim", show_default=True,
+              help="'sim', a simulated rig's TOML file ([rig], [truth], [stage], [environment]) or a hardware rig's "
+                   "([rig] kind = \"hardware\", [stage], [gyro]).")
 @click.option("--sensor", default=None, help="Sensor preset or TOML file of the rig's gyro (default scc1300-d02).")
 @click.option("--filter-sensor", default=None,
               help="Tune the estimators with this sensor's noise model instead of the rig's (a mis-known gyro).")
@@ -154,7 +156,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
         target_two_sigma_deg, seed, session_dir, as_json):
     """Run an experiment on a rig, recording a crash-safe session."""
-    from gyrocompass.cli.configs import check_finite_deg, durations, experiment_config, sim_rig_config
+    from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
+                                          is_hardware_rig, sim_rig_config)
     from gyrocompass.core.errors import InputError
     from gyrocompass.devices.rigs import rig_truth
     from gyrocompass.experiments.registry import experiment_class
@@ -172,9 +175,17 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     # the seek starts believing the stage zero points east; the truth is offset from that
     offset = 90.0 if initial_offset_deg is None else initial_offset_deg
     heading = true_heading_deg if initial_offset_deg is None else 90.0 - offset
-    rig_config = sim_rig_config(rig, sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=seed,
-                                heading_of_zero_deg=heading,
-                                default_heading_of_zero_deg=90.0 - offset if experiment == "seek" else 0.0)
+    rig_config: Any
+    if is_hardware_rig(rig):
+        rig_config = hardware_config(rig, sensor=sensor, latitude_deg=latitude_deg, ignored={
+            "--true-heading": true_heading_deg, "--initial-offset": initial_offset_deg, "--seed": seed, "--rate": rate_hz})
+        if experiment in ("earth-rate", "characterize") and known_heading_deg is None:
+            raise InputError(f"{experiment} on real hardware needs --known-heading (the stage zero's heading from "
+                             "true north, deg)")
+    else:
+        rig_config = sim_rig_config(rig, sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=seed,
+                                    heading_of_zero_deg=heading,
+                                    default_heading_of_zero_deg=90.0 - offset if experiment == "seek" else 0.0)
     times, shown = durations(dwell, settle, duration)
     if times["duration_s"] is None:
         times["duration_s"] = experiment_class(experiment).default_duration_s

@@ -38,3 +38,12 @@ RECORDING_COLUMNS: tuple[tuple[str, str], ...] = STEP_COLUMNS[:4]
 #: the range limit.  Flagged samples are kept in the record and left out of dwell means.
 FLAG_SENSOR_FAULT = 1
 FLAG_SATURATED = 2
+#: A frame whose parity check failed (SCC1300-D02: odd parity over each 16-bit word).
+FLAG_PARITY = 4
+#: The sensor's own status said the sample is not valid (SCC1300-D02: S_OK low).
+FLAG_STATUS = 8
+#: The sensor's drive loop was not locked (SCC1300-D02: LOOPF_OK low).
+FLAG_LOOP = 16
+#: Every flag bit, with its name (reports count flagged samples by cause).
+FLAG_NAMES = {FLAG_SENSOR_FAULT: "sensor fault", FLAG_SATURATED: "saturated", FLAG_PARITY: "parity error",
+              FLAG_STATUS: "status not ok", FLAG_LOOP: "drive loop unlocked"}

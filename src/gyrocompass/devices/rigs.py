@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from gyrocompass.devices.hardware.rig import HardwareRig, HardwareRigConfig
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
 from gyrocompass.devices.sim.world import Truth
@@ -60,6 +61,7 @@ class RigKind:
 
 RIG_KINDS: dict[str, RigKind] = {
     "sim": RigKind("sim", SimRigConfig.from_dict, SimRig, lambda config: config.truth),
+    "hardware": RigKind("hardware", HardwareRigConfig.from_dict, HardwareRig, lambda config: None),
 }
 
 

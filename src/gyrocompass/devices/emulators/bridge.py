@@ -1,0 +1,77 @@
+"""An emulated microcontroller bridge on a pseudo-terminal: an emulated SCC1300-D02
+(:mod:`.scc1300`) sampled on a timer, its frames streamed as the reference firmware streams
+them (:mod:`gyrocompass.devices.hardware.bridge_protocol`).
+
+The bridge's own clock runs ``clock_ppm`` fast against the host's (a crystal's error).  Link
+faults, switched on at any time: ``drop_every`` (a frame is lost; its ``seq`` is skipped),
+``duplicate_every`` (a frame is sent twice), ``corrupt_every`` (one byte of a frame is flipped),
+and those of :class:`~.pty_device.PtyDevice` (silence, a pulled plug).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from gyrocompass.devices.emulators.pty_device import PtyDevice
+from gyrocompass.devices.emulators.scc1300 import SCC1300Emulator
+from gyrocompass.devices.hardware import bridge_protocol as bp
+from gyrocompass.devices.hardware import scc1300_protocol as sp
+
+
+class BridgeEmulator(PtyDevice):
+    """See the module notes."""
+
+    def __init__(self, part: SCC1300Emulator | None = None, *, rate_hz: float = 1000.0, temperature_rate_hz: float = 2.0,
+                 accel_rate_hz: float = 10.0, clock_ppm: float = 30.0) -> None:
+        self.part = part or SCC1300Emulator()
+        self.rate_hz, self.temperature_rate_hz, self.accel_rate_hz = rate_hz, temperature_rate_hz, accel_rate_hz
+        self.clock_ppm = clock_ppm
+        self.streaming = False
+        self.drop_every = self.duplicate_every = self.corrupt_every = 0
+        self.frames_made = 0
+        self._boot = time.monotonic()
+        self._start: float | None = None
+        self._temp_word = sp.with_parity(0)
+        self._accel = (0, 0, 0)
+        super().__init__()
+
+    def on_bytes(self, data: bytes) -> None:
+        for b in data:
+            c = bytes([b])
+            if c == bp.IDENTIFY:
+                self.send(f"{bp.IDENT_PREFIX} 1 scc1300-d02 rate_hz={self.rate_hz:g} "
+                          f"temperature_rate_hz={self.temperature_rate_hz:g}\n".encode())
+            elif c == bp.GO and not self.streaming:
+                self.streaming, self._start = True, time.monotonic()
+                self.frames_made = 0
+            elif c == bp.HALT:
+                self.streaming = False
+
+    def tick(self, now_s: float) -> None:
+        if not self.streaming or self._start is None:
+            return
+        due = math.floor((now_s - self._start) * self.rate_hz) + 1
+        while self.frames_made < due:
+            k = self.frames_made
+            self.frames_made += 1
+            t_sample = self._start + k / self.rate_hz
+            status, rate = sp.split_frame(self.part.exchange(sp.gyro_frame(sp.RATE_X)))
+            fresh = 0
+            if k % max(1, round(self.rate_hz / self.temperature_rate_hz)) == 0:
+                self._temp_word = sp.split_frame(self.part.exchange(sp.gyro_frame(sp.TEMP)))[1]
+                fresh |= bp.FRESH_TEMP
+            if k % max(1, round(self.rate_hz / self.accel_rate_hz)) == 0:
+                regs = [self.part.exchange_accel(sp.accel_frame(sp.ACC_X_LSB + i))[1] for i in range(6)]
+                self._accel = tuple(sp.accel_axis(regs[2 * i], regs[2 * i + 1]) for i in range(3))  # type: ignore[assignment]
+                fresh |= bp.FRESH_ACCEL
+            t_us = round((t_sample - self._boot) * 1e6 * (1 + self.clock_ppm * 1e-6))
+            frame = bp.encode_frame(bp.BridgeFrame(k & 0xFFFF, t_us, status, rate, self._temp_word, fresh, self._accel))
+            n = k + 1
+            if self.drop_every and n % self.drop_every == 0:
+                continue
+            if self.corrupt_every and n % self.corrupt_every == 0:
+                frame = frame[:9] + bytes([frame[9] ^ 0x10]) + frame[10:]
+            self.send(frame)
+            if self.duplicate_every and n % self.duplicate_every == 0:
+                self.send(frame)

@@ -1,0 +1,203 @@
+"""An emulated Velmex VXM controller driving one rotary table, on a pseudo-terminal.
+
+It speaks the on-line command set the driver uses (``../shared/hardware/FACTS.md``, after the
+VXM user manual): ``F``/``E``/``Q`` modes, ``C`` clear, program commands ``S1M<n>`` (speed,
+steps/s), ``A1M<n>`` (acceleration), ``I1M<n>`` (relative index), ``IA1M<n>`` (absolute index),
+``I1M0``/``I1M-0`` (run to the positive/negative limit or home switch), ``IA1M-0`` (set the
+absolute zero here), joined by commas and started by ``R`` (``^`` when the program ends); the
+immediate ``V`` (``R`` ready, ``B`` busy), ``X`` (signed position, 7 digits, CR), ``N`` (zero),
+``D`` (decelerate to a stop), ``K`` (kill).
+
+The motor position moves at the programmed speed (a trapezoid with the programmed acceleration);
+``time_scale`` runs the motion that many times faster than real time for quick tests.  The home
+switch sits at ``home_switch_steps`` of the power-on count, repeated every turn of the table.
+Faults: see :mod:`~gyrocompass.devices.emulators.pty_device`; ``silent_after_run`` goes silent the
+moment the next program starts (a controller that dies mid-move).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from gyrocompass.devices.emulators.pty_device import PtyDevice
+
+_PROGRAM = re.compile(rb"(IA1M|I1M|S1M|A1M)(-?)(\d+)(?=[,\s\rRCVXNDKFEQ]|$)")
+_IMMEDIATE = b"FEQCRVXNDK"
+#: one acceleration unit of the VXM, steps/s^2 (FACTS.md)
+ACCEL_UNIT_STEPS_S2 = 4000.0
+
+
+class VXMEmulator(PtyDevice):
+    """See the module notes.
+
+    Parameters
+    ----------
+    steps_per_turn : int
+        Motor steps per turn of the table (36000 on the B5990TS).
+    home_switch_steps : int
+        Where the home switch is, in the power-on count (modulo a turn).
+    time_scale : float
+        Motion runs this many times faster than real time (1 = real time).
+    position_prefix : bytes
+        What precedes the number in the answer to ``X`` (some firmware sends the axis letter).
+    """
+
+    def __init__(self, *, steps_per_turn: int = 36000, home_switch_steps: int = -12345, time_scale: float = 1.0,
+                 position_prefix: bytes = b"") -> None:
+        self.steps_per_turn = steps_per_turn
+        self.home_switch_steps = home_switch_steps
+        self.time_scale = float(time_scale)
+        self.position_prefix = position_prefix
+        self.position = 0.0  # steps, float while moving
+        self.online = False
+        self.echo = False
+        self.speed = 2000.0
+        self.accel_units = 2.0
+        self.program: list[tuple[bytes, int, bool]] = []
+        self.running: list[tuple[bytes, int, bool]] = []
+        self.silent_after_run = False
+        self.kills = 0
+        self.programs_run = 0
+        self._motion: dict | None = None
+        self._last_t: float | None = None
+        self._buf = b""
+        super().__init__()
+
+    @property
+    def steps(self) -> int:
+        """The motor count, as ``X`` reports it."""
+        return int(round(self.position))
+
+    # -- input
+    def on_bytes(self, data: bytes) -> None:
+        if self.echo:
+            self.send(data)
+        self._buf += data
+        while self._buf:
+            c = self._buf[:1]
+            if c in b", \r\n\t":
+                self._buf = self._buf[1:]
+                continue
+            m = _PROGRAM.match(self._buf)
+            if m:
+                self.program.append((m.group(1), int(m.group(3)), m.group(2) == b"-"))
+                self._buf = self._buf[m.end():]
+                continue
+            if re.match(rb"(IA1M|I1M|S1M|A1M)-?\d*$", self._buf) or self._buf in (b"I", b"IA", b"IA1", b"I1", b"S", b"S1", b"A", b"A1"):
+                return  # a program command still arriving
+            self._buf = self._buf[1:]
+            if c in _IMMEDIATE:
+                self._immediate(c)
+            # anything else is ignored, as the controller ignores what it does not know
+
+    def _immediate(self, c: bytes) -> None:
+        if c == b"F":
+            self.online, self.echo = True, False
+        elif c == b"E":
+            self.online, self.echo = True, True
+        elif c == b"Q":
+            self.online = False
+        elif c == b"C":
+            self.program = []
+        elif c == b"N":
+            if self._motion is None:
+                # the count restarts here; the switch stays where it is on the table
+                self.home_switch_steps -= self.steps
+                self.position = 0.0
+        elif c == b"K":
+            self.kills += 1
+            self._motion, self.running = None, []
+        elif c == b"D":
+            if self._motion is not None:
+                self._decelerate()
+            self.running = []
+        elif c == b"V":
+            self.send(b"B" if (self._motion is not None or self.running) else b"R")
+        elif c == b"X":
+            n = self.steps
+            self.send(self.position_prefix + (b"+" if n >= 0 else b"-") + b"%07d\r" % abs(n))
+        elif c == b"R":
+            if self._motion is None and not self.running and self.program:
+                self.running = list(self.program)
+                self.programs_run += 1
+                if self.silent_after_run:
+                    self.fault = "silent"
+
+    # -- motion
+    def _accel(self) -> float:
+        return self.accel_units * ACCEL_UNIT_STEPS_S2
+
+    def _start(self, target: float, *, stop_at_switch: int = 0) -> None:
+        self._motion = {"target": target, "v": 0.0, "switch": stop_at_switch}
+
+    def _decelerate(self) -> None:
+        assert self._motion is not None
+        v = self._motion["v"]
+        direction = math.copysign(1.0, self._motion["target"] - self.position)
+        self._motion["target"] = self.position + direction * v * v / (2 * self._accel())
+        self._motion["switch"] = 0
+
+    def _next_command(self) -> None:
+        while self.running and self._motion is None:
+            name, value, negative = self.running.pop(0)
+            signed = -value if negative else value
+            if name == b"S1M":
+                self.speed = float(max(1, min(6000, value)))
+            elif name == b"A1M":
+                self.accel_units = float(max(1, min(127, value)))
+            elif name == b"IA1M":
+                if negative and value == 0:
+                    self.home_switch_steps -= self.steps  # IA1M-0: the absolute zero is here
+                    self.position = 0.0
+                else:
+                    self._start(float(signed))
+            elif name == b"I1M":
+                if value == 0:
+                    self._start(self.position + (-1e12 if negative else 1e12), stop_at_switch=-1 if negative else 1)
+                else:
+                    self._start(self.position + signed)
+            if not self.running and self._motion is None:
+                self.send(b"^")
+
+    def tick(self, now_s: float) -> None:
+        dt = 0.0 if self._last_t is None else (now_s - self._last_t) * self.time_scale
+        self._last_t = now_s
+        if self._motion is None:
+            if self.running:
+                self._next_command()
+            return
+        m = self._motion
+        remaining = m["target"] - self.position
+        direction = math.copysign(1.0, remaining)
+        a = self._accel()
+        # speed up to the programmed speed, slow down in time to stop on the target
+        v_stop = math.sqrt(2 * a * abs(remaining))
+        m["v"] = min(m["v"] + a * dt, self.speed, max(v_stop, 1.0))
+        step = direction * m["v"] * dt
+        before = self.position
+        if abs(step) >= abs(remaining):
+            self.position = m["target"]
+        else:
+            self.position += step
+        if m["switch"]:
+            hit = self._crossed_switch(before, self.position)
+            if hit is not None:
+                self.position = hit
+                m["target"] = hit
+        if self.position == m["target"]:
+            self.position = float(round(self.position))
+            self._motion = None
+            if self.running:
+                self._next_command()
+            else:
+                self.send(b"^")
+
+    def _crossed_switch(self, a: float, b: float) -> float | None:
+        """The first switch position passed moving from count ``a`` to ``b`` (a excluded), if any."""
+        turn, h = self.steps_per_turn, self.home_switch_steps
+        if b > a:
+            s = h + (math.floor((a - h) / turn) + 1) * turn
+            return float(s) if s <= b else None
+        s = h + (math.ceil((a - h) / turn) - 1) * turn
+        return float(s) if s >= b else None

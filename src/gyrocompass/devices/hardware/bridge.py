@@ -1,0 +1,180 @@
+"""The host side of the microcontroller bridge: an SCC1300-D02 sampled on the bridge's hardware
+timer, its frames streamed over USB serial (:mod:`.bridge_protocol` has the format; the reference
+firmware is ``firmware/bridge_rp2040/main.py`` in the repository).
+
+A thread reads the port, decodes the frames, and hands the samples to the experiment through a
+:class:`~gyrocompass.devices.hardware.acquisition.SampleBuffer`.  It counts what the link did:
+CRC failures, dropped frames (a jump in ``seq``: the gap shows in the time stamps too),
+duplicated or out-of-order frames (skipped).  Time stamps come from the bridge's own clock (so the
+samples keep the timer's even spacing, free of USB latency), placed on the host's clock by the
+smallest observed delay over the last two seconds, which follows the crystals' drift (tens of ppm).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from gyrocompass.devices.hardware import bridge_protocol as bp
+from gyrocompass.devices.hardware import scc1300_protocol as sp
+from gyrocompass.devices.hardware.acquisition import AcquisitionStats, ClockMapper, HardwareClock, SampleBuffer
+from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.interfaces import DeviceError
+
+#: how long the offset between the bridge's clock and the host's is tracked back, s
+OFFSET_WINDOW_S = 2.0
+#: no frame for this long: the bridge is gone
+STALL_S = 2.0
+
+
+class BridgeGyro:
+    """A :class:`~gyrocompass.devices.interfaces.Gyro` on the bridge (see the module notes).
+
+    Parameters
+    ----------
+    port : str
+        The bridge's USB serial port (``/dev/ttyACM0``).
+    clock : HardwareClock
+        The rig's clock.
+    baud : int
+        Ignored by USB CDC devices; kept for UART bridges.
+    sensitivity_lsb_per_deg_s, temp_offset_lsb, temp_lsb_per_c : float
+        The part's scale factors (:class:`~gyrocompass.devices.hardware.scc1300.SCC1300`).
+    range_deg_s : float
+        Samples at the range are flagged saturated.
+    """
+
+    def __init__(self, port: str, clock: HardwareClock, *, baud: int = 115200,
+                 sensitivity_lsb_per_deg_s: float = sp.D02_LSB_PER_DEG_S, temp_offset_lsb: float = sp.TEMP_OFFSET_LSB,
+                 temp_lsb_per_c: float = sp.TEMP_LSB_PER_C, temp_confirmed: bool = False,
+                 range_deg_s: float = sp.D02_RANGE_DEG_S, timeout_s: float = 2.0) -> None:
+        self.port, self.clock = port, clock
+        self.lsb_per_deg_s, self.temp_offset_lsb, self.temp_lsb_per_c = sensitivity_lsb_per_deg_s, temp_offset_lsb, temp_lsb_per_c
+        self.temp_confirmed = temp_confirmed
+        self._link = SerialLink(port, baud, what="gyro bridge", timeout_s=timeout_s)
+        try:
+            self._link.write(bp.HALT)
+            time.sleep(0.05)
+            self._link.discard_input()
+            self._link.write(bp.IDENTIFY)
+            line = self._link.read_until(b"\n", asked="I (identify)").decode(errors="replace").strip()
+            if not line.startswith(bp.IDENT_PREFIX):
+                raise DeviceError(f"gyro bridge on {port}: answered {line[:60]!r} to I, not '{bp.IDENT_PREFIX} ...' "
+                                  "(is the bridge firmware flashed?)")
+            self.identity = line
+            fields = dict(w.split("=", 1) for w in line.split() if "=" in w)
+            self._rate_hz = float(fields.get("rate_hz", "1000"))
+            self._link.discard_input()
+            self._link.write(bp.GO)
+        except (DeviceError, ValueError) as exc:
+            self._link.close()
+            if isinstance(exc, DeviceError):
+                raise
+            raise DeviceError(f"gyro bridge on {port}: malformed identity line") from None
+        self.buffer = SampleBuffer(range_deg_s)
+        self.stats = AcquisitionStats(1.0 / self._rate_hz)
+        self.decoder = bp.FrameDecoder()
+        self.latest_accel_g: tuple[float, float, float] | None = None
+        self._accel: list[tuple[float, float, float, float]] = []
+        self._clock_map = ClockMapper(OFFSET_WINDOW_S)
+        self._last_seq: int | None = None
+        self._wrap_us = 0
+        self._last_us: int | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="bridge acquisition", daemon=True)
+        self._thread.start()
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """The bridge's timer rate, Hz (from its identity line)."""
+        return self._rate_hz
+
+    def _bridge_s(self, t_us: int) -> float:
+        if self._last_us is not None and t_us < self._last_us - (1 << 31):
+            self._wrap_us += 1 << 32
+        self._last_us = t_us
+        return (t_us + self._wrap_us) * 1e-6
+
+    def _loop(self) -> None:
+        last_frame = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                data = self._link.read_some(0.05)
+                rx = self.clock.to_rig(time.monotonic())
+                if not data:
+                    if time.monotonic() - last_frame > STALL_S:
+                        raise DeviceError(f"gyro bridge on {self.port}: no frame for {STALL_S:g} s (bridge reset or unplugged?)")
+                    continue
+                frames = self.decoder.feed(data)
+                if not frames:
+                    continue
+                last_frame = time.monotonic()
+                self.stats.counters["crc_failures"] = self.decoder.crc_failures
+                times = [self._bridge_s(f.t_us) for f in frames]
+                self._clock_map.observe(rx, times[-1])
+                for f, tb in zip(frames, times):
+                    self._take(f, tb)
+        except DeviceError as exc:
+            self.buffer.fail(str(exc))
+        except Exception as exc:
+            self.buffer.fail(f"gyro bridge on {self.port}: acquisition stopped: {type(exc).__name__}: {exc}")
+
+    def _take(self, f: bp.BridgeFrame, bridge_s: float) -> None:
+        if self._last_seq is not None:
+            d = (f.seq - self._last_seq) & 0xFFFF
+            if d == 0 or d >= 0x8000:
+                self.stats.count("duplicated_frames")
+                return
+            if d > 1:
+                self.stats.count("dropped_frames", d - 1)
+        self._last_seq = f.seq
+        t = self._clock_map.host_s(bridge_s)
+        value, _s_ok, _par = sp.decode_rate_word(f.rate)
+        flags = sp.sample_flags(f.status, f.rate)
+        rate = value / self.lsb_per_deg_s
+        self.buffer.add_rate(t, rate, flags)
+        self.stats.add(t, flags)
+        if f.fresh & bp.FRESH_TEMP:
+            if sp.parity_ok(f.temp):
+                self.buffer.add_temperature(t, sp.temperature_c(f.temp, offset_lsb=self.temp_offset_lsb,
+                                                                lsb_per_c=self.temp_lsb_per_c))
+            else:
+                self.stats.count("temperature_parity_errors")
+        if f.fresh & bp.FRESH_ACCEL:
+            g = tuple(a / sp.D02_ACC_LSB_PER_G for a in f.accel)
+            self.latest_accel_g = g  # type: ignore[assignment]
+            self._accel.append((t, *g))
+
+    def take_accel(self) -> list[tuple[float, float, float, float]]:
+        """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""
+        out, self._accel = self._accel, []
+        return out
+
+    def read(self):
+        """Everything received since the last call."""
+        return self.buffer.take()
+
+    def describe(self) -> dict[str, Any]:
+        """The bridge, the part's scale factors."""
+        return {"kind": "scc1300-d02", "path": "bridge", "port": self.port, "identity": self.identity,
+                "rate_hz": self._rate_hz, "sensitivity_lsb_per_deg_s": self.lsb_per_deg_s,
+                "temp_offset_lsb": self.temp_offset_lsb, "temp_lsb_per_c": self.temp_lsb_per_c,
+                "temperature_scale": "from the rig file" if self.temp_confirmed else
+                "unconfirmed (a peer library's figure; set temp_offset_lsb and temp_lsb_per_c in the rig file)"}
+
+    def acquisition(self) -> dict[str, Any]:
+        """The stream's figures (:class:`~gyrocompass.devices.hardware.acquisition.AcquisitionStats`)."""
+        return self.stats.as_dict()
+
+    def close(self) -> None:
+        """Halt the stream, stop the thread, release the port; idempotent."""
+        if not self._stop.is_set():
+            self._stop.set()
+            self._thread.join(timeout=2.0)
+            try:
+                self._link.write(bp.HALT)
+            except DeviceError:
+                pass
+            self._link.close()
+

@@ -1,0 +1,117 @@
+"""A generic serial gyro: one text line a sample, from a user's own sensor and firmware.
+
+Each line holds numbers separated by commas, semicolons or blanks, in the order the rig file's
+``columns`` names them, from ``t_s`` (the device's own time stamp, s; optional), ``rate_deg_s``
+(required), ``temperature_c`` and ``flags`` (optional; non-zero marks the sample bad).  Without
+``t_s`` a sample is stamped with its arrival on the host.  A line that does not parse is counted
+(``malformed_lines``) and skipped; a non-finite rate is recorded flagged, never averaged.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import threading
+import time
+from typing import Any
+
+from gyrocompass.core.samples import FLAG_SENSOR_FAULT
+from gyrocompass.devices.hardware.acquisition import AcquisitionStats, ClockMapper, HardwareClock, SampleBuffer
+from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.interfaces import DeviceError
+
+COLUMNS = ("t_s", "rate_deg_s", "temperature_c", "flags")
+_SPLIT = re.compile(r"[,;\s]+")
+
+
+class SerialLinesGyro:
+    """A :class:`~gyrocompass.devices.interfaces.Gyro` reading lines (see the module notes)."""
+
+    def __init__(self, port: str, clock: HardwareClock, *, rate_hz: float, columns: tuple[str, ...] = ("rate_deg_s",),
+                 baud: int = 115200, range_deg_s: float = math.inf, timeout_s: float = 2.0) -> None:
+        bad = [c for c in columns if c not in COLUMNS]
+        if bad or "rate_deg_s" not in columns or len(set(columns)) != len(columns):
+            raise ValueError(f"columns={list(columns)}: each of {', '.join(COLUMNS)} at most once, rate_deg_s among them")
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz={rate_hz} must be > 0")
+        self.port, self.clock, self.columns, self._rate_hz = port, clock, tuple(columns), float(rate_hz)
+        self._idx = {c: i for i, c in enumerate(columns)}
+        self._link = SerialLink(port, baud, what="serial gyro", timeout_s=timeout_s)
+        self.buffer = SampleBuffer(range_deg_s if math.isfinite(range_deg_s) else None)
+        self.stats = AcquisitionStats(1.0 / rate_hz)
+        self._clock_map = ClockMapper()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="serial gyro acquisition", daemon=True)
+        self._thread.start()
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """The nominal rate the rig file states, Hz."""
+        return self._rate_hz
+
+    def parse(self, line: str) -> tuple[float | None, float, float | None, int] | None:
+        """(device time or None, rate, temperature or None, flags) of a line, or None if malformed."""
+        words = [w for w in _SPLIT.split(line.strip()) if w]
+        if len(words) != len(self.columns):
+            return None
+        try:
+            values = [float(w) for w in words]
+        except ValueError:
+            return None
+        get = lambda c: values[self._idx[c]] if c in self._idx else None  # noqa: E731
+        rate = get("rate_deg_s")
+        assert rate is not None
+        flags = int(get("flags") or 0)
+        if not math.isfinite(rate):
+            flags |= FLAG_SENSOR_FAULT
+        return get("t_s"), rate, get("temperature_c"), flags
+
+    def _loop(self) -> None:
+        last = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                try:
+                    raw = self._link.read_until(b"\n", asked="a sample line", timeout_s=0.2)
+                except DeviceError as exc:
+                    if "no answer" not in str(exc):
+                        raise
+                    if time.monotonic() - last > 2.0:
+                        raise DeviceError(f"serial gyro on {self.port}: no line for 2 s") from None
+                    continue
+                last = time.monotonic()
+                arrival = self.clock.to_rig(last)
+                parsed = self.parse(raw.decode(errors="replace"))
+                if parsed is None:
+                    self.stats.count("malformed_lines")
+                    continue
+                dev_t, rate, temp, flags = parsed
+                if dev_t is not None:
+                    self._clock_map.observe(arrival, dev_t)
+                    t = self._clock_map.host_s(dev_t)
+                else:
+                    t = arrival
+                self.buffer.add_rate(t, rate if math.isfinite(rate) else 0.0, flags)
+                self.stats.add(t, flags)
+                if temp is not None and math.isfinite(temp):
+                    self.buffer.add_temperature(t, temp)
+        except DeviceError as exc:
+            self.buffer.fail(str(exc))
+
+    def read(self):
+        """Everything received since the last call."""
+        return self.buffer.take()
+
+    def describe(self) -> dict[str, Any]:
+        """The port, the columns and the stated rate."""
+        return {"kind": "serial-lines", "port": self.port, "columns": list(self.columns), "rate_hz": self._rate_hz}
+
+    def acquisition(self) -> dict[str, Any]:
+        """The stream's figures."""
+        return self.stats.as_dict()
+
+    def close(self) -> None:
+        """Stop the thread, release the port; idempotent."""
+        if not self._stop.is_set():
+            self._stop.set()
+            self._thread.join(timeout=2.0)
+            self._link.close()

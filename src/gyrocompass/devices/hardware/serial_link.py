@@ -1,0 +1,155 @@
+"""A serial port with deadlines: every read ends by a stated time, every failure is one line.
+
+The stage drivers talk through :class:`SerialLink`; it opens a port with pyserial
+(``serial.serial_for_url``, so a device path, ``COM3`` or a pyserial URL such as ``loop://`` all
+work) and turns pyserial's and the OS's errors into :class:`~gyrocompass.devices.interfaces.DeviceError`
+lines that say what to check (the port's name, its permissions, the baud rate, the cable).
+"""
+
+from __future__ import annotations
+
+import errno
+import time
+
+import serial
+
+from gyrocompass.devices.interfaces import DeviceError
+
+
+def open_serial(port: str, baud: int, *, what: str) -> serial.SerialBase:
+    """Open ``port`` at ``baud`` 8N1, reads non-blocking (the link keeps its own deadlines).
+
+    Raises
+    ------
+    DeviceError
+        One line naming the port and what to check.
+    """
+    try:
+        return serial.serial_for_url(port, baudrate=baud, bytesize=8, parity="N", stopbits=1, timeout=0.05,
+                                     write_timeout=2.0, exclusive=True if not port.startswith(("loop:", "socket:")) else None)
+    except serial.SerialException as exc:
+        err = getattr(exc, "errno", None)
+        text = str(exc)
+        if err == errno.EACCES or "Permission denied" in text:
+            hint = "permission denied: add your user to the port's group (often 'dialout') and log in again"
+        elif err == errno.ENOENT or "No such file" in text or "could not open port" in text and "FileNotFound" in text:
+            hint = "no such port: check the cable and the name (ls /dev/ttyUSB* /dev/ttyACM*)"
+        elif err in (errno.EBUSY, errno.EAGAIN) or "lock" in text.lower():
+            hint = "the port is in use by another program"
+        else:
+            hint = text.splitlines()[0] if text else type(exc).__name__
+        raise DeviceError(f"{what} on {port}: cannot open the port ({hint})") from None
+    except (OSError, ValueError) as exc:
+        raise DeviceError(f"{what} on {port}: cannot open the port ({exc})") from None
+
+
+class SerialLink:
+    """Bytes to and from one device, every wait bounded.
+
+    Parameters
+    ----------
+    port : str
+        The device path or pyserial URL.
+    baud : int
+        The baud rate.
+    what : str
+        The device's name in error lines (``"VXM"``).
+    timeout_s : float
+        The longest wait for a reply, s.
+    """
+
+    def __init__(self, port: str, baud: int, *, what: str, timeout_s: float = 2.0) -> None:
+        self.port, self.baud, self.what, self.timeout_s = port, int(baud), what, float(timeout_s)
+        self._ser: serial.SerialBase | None = open_serial(port, self.baud, what=what)
+        self._pending = bytearray()
+
+    def _fail(self, doing: str, exc: BaseException | None = None) -> DeviceError:
+        detail = f" ({str(exc).splitlines()[0]})" if exc is not None and str(exc) else ""
+        return DeviceError(f"{self.what} on {self.port}: {doing}{detail}")
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the port is still open."""
+        return self._ser is not None
+
+    def write(self, data: bytes) -> None:
+        """Send ``data``; DeviceError if the port is gone or the write does not finish."""
+        if self._ser is None:
+            raise self._fail("the port is closed")
+        try:
+            self._ser.write(data)
+            self._ser.flush()
+        except serial.SerialTimeoutException:
+            raise self._fail(f"sending {data!r} did not finish within 2 s (flow control? cable?)") from None
+        except (serial.SerialException, OSError) as exc:
+            raise self._fail("the port vanished while sending (adapter unplugged?)", exc) from None
+
+    def _fill(self, until: float) -> bool:
+        """Read what has arrived (waiting up to ``until``); False when nothing came."""
+        assert self._ser is not None
+        while True:
+            try:
+                chunk = self._ser.read(max(1, self._ser.in_waiting or 1))
+            except (serial.SerialException, OSError) as exc:
+                raise self._fail("the port vanished while reading (adapter unplugged?)", exc) from None
+            if chunk:
+                self._pending += chunk
+                return True
+            if time.monotonic() >= until:
+                return False
+
+    def read_some(self, timeout_s: float) -> bytes:
+        """What has arrived, waiting up to ``timeout_s`` for the first byte (b"" if none came)."""
+        if self._ser is None:
+            raise self._fail("the port is closed")
+        if not self._pending:
+            self._fill(time.monotonic() + timeout_s)
+        out = bytes(self._pending)
+        self._pending.clear()
+        return out
+
+    def discard_input(self) -> bytes:
+        """Drop and return everything received so far and not yet read."""
+        if self._ser is None:
+            return b""
+        try:
+            while self._ser.in_waiting:
+                self._pending += self._ser.read(self._ser.in_waiting)
+        except (serial.SerialException, OSError) as exc:
+            raise self._fail("the port vanished while reading (adapter unplugged?)", exc) from None
+        out = bytes(self._pending)
+        self._pending.clear()
+        return out
+
+    def read_until(self, terminators: bytes, *, asked: str, timeout_s: float | None = None) -> bytes:
+        """Bytes up to and including the first of ``terminators`` (any one byte of it).
+
+        Raises
+        ------
+        DeviceError
+            When none arrives within the timeout: the line names ``asked`` and what did arrive.
+        """
+        if self._ser is None:
+            raise self._fail("the port is closed")
+        until = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
+        while True:
+            for i, b in enumerate(self._pending):
+                if b in terminators:
+                    out = bytes(self._pending[: i + 1])
+                    del self._pending[: i + 1]
+                    return out
+            if not self._fill(until) and time.monotonic() >= until:
+                got = bytes(self._pending)
+                self._pending.clear()
+                waited = self.timeout_s if timeout_s is None else timeout_s
+                what = f"; it sent {got[:40]!r}" if got else "; nothing came back"
+                raise self._fail(f"no answer to {asked} within {waited:g} s{what} (powered? baud {self.baud}? cable?)")
+
+    def close(self) -> None:
+        """Close the port; idempotent, never raises."""
+        ser, self._ser = self._ser, None
+        if ser is not None:
+            try:
+                ser.close()
+            except (serial.SerialException, OSError):
+                pass

@@ -1,0 +1,216 @@
+"""The Velmex VXM stepper controller with a rotary table (the paper's B5990TS, section 3).
+
+The driver keeps the controller on-line without echo (``F``) and runs every motion as a small
+program: ``C`` (clear), ``S1M`` speed, ``A1M`` acceleration, ``IA1M<n>`` absolute index, ``R``
+(the VXM command set; ``../shared/hardware/FACTS.md`` names the manuals).  It asks ``V`` for the
+status and ``X`` for the motor count; every answer has a deadline, every move is verified by
+reading the count back, and a controller that stops answering, answers nonsense or disappears
+gives one line within that deadline, after the stage has been told to stop where that is possible.
+
+Angles: the table turns ``1 / steps_per_deg`` deg per motor step (0.01 deg on the B5990TS, 90:1
+worm and 400 steps per motor turn).  ``direction`` says which way a positive count turns the table
+seen from above: ``"ccw"`` (the worm-gear tables' positive index, the default) or ``"cw"``.  This
+is the one place where the controller's count becomes the project's clockwise stage angle
+(:mod:`gyrocompass.core.conventions`): ``angle_deg = count / steps_per_deg`` for ``"cw"`` and
+``-count / steps_per_deg`` for ``"ccw"``.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from typing import Any
+
+from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.interfaces import DeviceError
+
+_POSITION = re.compile(rb"^[A-Za-z]?\s*([+-]?\d{1,9})\s*$")
+#: the VXM's speed range, steps/s, and acceleration range (units of 4000 steps/s^2)
+SPEED_RANGE = (1, 6000)
+ACCEL_RANGE = (1, 127)
+#: the largest absolute index the driver sends, steps (the controller's registers hold 24 bits)
+MAX_STEPS = 16_000_000
+HOME_MODES = ("negative-limit", "positive-limit", "none")
+
+
+def direction_sign(direction: str) -> int:
+    """+1 when a positive count turns the table clockwise seen from above, -1 counter-clockwise."""
+    if direction not in ("cw", "ccw"):
+        raise ValueError(f"direction={direction!r} must be 'cw' or 'ccw' (which way a positive count turns the table)")
+    return 1 if direction == "cw" else -1
+
+
+class VXMStage:
+    """A :class:`~gyrocompass.devices.interfaces.Stage` on a Velmex VXM controller.
+
+    Parameters
+    ----------
+    port : str
+        Serial device (``/dev/ttyUSB0``, ``COM3``) or pyserial URL.
+    baud : int
+        9600 unless the controller was set otherwise.
+    steps_per_deg : float
+        Motor steps per degree of the table (100 on the B5990TS).
+    direction : {"ccw", "cw"}
+        Which way a positive count turns the table, seen from above.
+    speed_steps_s, accel : int
+        The motion's speed (steps/s, 1-6000) and acceleration (1-127 units of 4000 steps/s^2).
+    home : {"negative-limit", "positive-limit", "none"}
+        How :meth:`home` finds the reference: by running to the home/limit switch in that
+        direction, or not at all (a table without a switch).
+    timeout_s : float
+        The longest wait for any answer, s.
+    """
+
+    def __init__(self, port: str, *, baud: int = 9600, steps_per_deg: float = 100.0, direction: str = "ccw",
+                 speed_steps_s: int = 2000, accel: int = 2, home: str = "negative-limit", timeout_s: float = 2.0) -> None:
+        self._sign = direction_sign(direction)
+        if not SPEED_RANGE[0] <= speed_steps_s <= SPEED_RANGE[1]:
+            raise ValueError(f"speed_steps_s={speed_steps_s} must be within {SPEED_RANGE[0]}..{SPEED_RANGE[1]}")
+        if not ACCEL_RANGE[0] <= accel <= ACCEL_RANGE[1]:
+            raise ValueError(f"accel={accel} must be within {ACCEL_RANGE[0]}..{ACCEL_RANGE[1]}")
+        if not steps_per_deg > 0:
+            raise ValueError(f"steps_per_deg={steps_per_deg} must be > 0")
+        if home not in HOME_MODES:
+            raise ValueError(f"home={home!r} must be one of {', '.join(HOME_MODES)}")
+        self.port, self.baud, self.steps_per_deg, self.direction = port, int(baud), float(steps_per_deg), direction
+        self.speed_steps_s, self.accel, self.home_mode = int(speed_steps_s), int(accel), home
+        self._link = SerialLink(port, baud, what="VXM", timeout_s=timeout_s)
+        self._target_steps: int | None = None
+        self._moving = False
+        try:
+            self._link.write(b"F")  # on-line, no echo
+            time.sleep(0.05)
+            self._link.discard_input()
+            self.status_char = self._status()
+        except DeviceError:
+            self._link.close()
+            raise
+
+    # -- the wire
+    def _status(self) -> str:
+        """Ask ``V``: ``R`` ready, ``B`` busy, ``J`` jog; a ``^`` on the way ends the program."""
+        self._link.write(b"V")
+        reply = self._link.read_until(b"RBJ", asked="V")
+        noise = reply[:-1].replace(b"^", b"").strip()
+        if noise:
+            raise DeviceError(f"VXM on {self.port}: answered {reply!r} to V, not R/B/J (baud {self.baud}? "
+                              "another device on the port?)")
+        return reply[-1:].decode()
+
+    def count(self) -> int:
+        """The motor count the controller reports (``X``), steps."""
+        self._link.discard_input()
+        self._link.write(b"X")
+        reply = self._link.read_until(b"\r", asked="X").replace(b"^", b"")
+        m = _POSITION.match(reply.strip())
+        if not m:
+            raise DeviceError(f"VXM on {self.port}: answered {reply!r} to X, not a signed step count "
+                              f"(baud {self.baud}?)")
+        return int(m.group(1))
+
+    def _run(self, program: bytes) -> None:
+        self._link.discard_input()
+        self._link.write(b"C," + program + b",R")
+        self._moving = True
+
+    # -- the Stage interface
+    def _steps(self, angle_deg: float) -> int:
+        steps = round(self._sign * angle_deg * self.steps_per_deg)
+        if abs(steps) > MAX_STEPS:
+            raise DeviceError(f"VXM: {angle_deg:g} deg is {steps} steps, beyond the controller's +-{MAX_STEPS}")
+        return int(steps)
+
+    def move_to(self, angle_deg: float) -> None:
+        """Start a move to an absolute angle (clockwise from the zero, deg)."""
+        if self._moving and self.is_moving():
+            raise DeviceError(f"VXM on {self.port}: a move is still under way")
+        target = self._steps(angle_deg)
+        self._target_steps = target
+        self._run(b"S1M%d,A1M%d,IA1M%d" % (self.speed_steps_s, self.accel, target))
+
+    def is_moving(self) -> bool:
+        """Ask the controller (``V``)."""
+        moving = self._status() != "R"
+        if not moving:
+            self._moving = False
+        return moving
+
+    def wait_until_stopped(self, timeout_s: float) -> None:
+        """Poll ``V`` until ready; then check the count against the target of the last move.
+
+        Raises
+        ------
+        DeviceError
+            Still moving after ``timeout_s`` (the stage is stopped), no answer, or the count read
+            back is not the commanded one (a stall, a kill, a controller reset).
+        """
+        deadline = time.monotonic() + timeout_s
+        try:
+            while self.is_moving():
+                if time.monotonic() > deadline:
+                    self.stop()
+                    raise DeviceError(f"VXM on {self.port}: still moving after {timeout_s:g} s; stopped it")
+                time.sleep(0.02)
+        except KeyboardInterrupt:
+            self.kill()
+            raise
+        except DeviceError:
+            self.stop()
+            raise
+        if self._target_steps is not None:
+            got = self.count()
+            if got != self._target_steps:
+                raise DeviceError(f"VXM on {self.port}: stopped at {got} steps, not the commanded "
+                                  f"{self._target_steps} (stalled, killed or reset?)")
+
+    def angle_deg(self) -> float:
+        """The table's angle from the count (``X``), deg, clockwise."""
+        return self._sign * self.count() / self.steps_per_deg
+
+    def home(self, timeout_s: float) -> None:
+        """Run to the home switch, make it the zero (``N``) and check that the count reads 0."""
+        if self.home_mode == "none":
+            raise DeviceError(f"VXM on {self.port}: this table has no home switch (home = 'none' in the rig file); "
+                              "set it by hand to its mark and zero it with 'gyrocompass stage RIG zero'")
+        self._target_steps = None
+        self._run(b"S1M%d,A1M%d,I1M%s0" % (self.speed_steps_s, self.accel, b"-" if self.home_mode == "negative-limit" else b""))
+        self.wait_until_stopped(timeout_s)
+        self.zero()
+
+    def zero(self) -> None:
+        """Make the table's present angle the zero (``N``), checked by reading the count."""
+        self._link.write(b"N")
+        time.sleep(0.05)
+        self._target_steps = 0
+        got = self.count()
+        if got != 0:
+            raise DeviceError(f"VXM on {self.port}: the count reads {got} after N, not 0")
+
+    def stop(self) -> None:
+        """Decelerate to a stop (``D``); never raises."""
+        try:
+            self._link.write(b"D")
+        except DeviceError:
+            pass
+        self._moving = False
+
+    def kill(self) -> None:
+        """Stop now (``K``, no deceleration); never raises."""
+        try:
+            self._link.write(b"K")
+        except DeviceError:
+            pass
+        self._moving = False
+
+    def describe(self) -> dict[str, Any]:
+        """Driver, port and settings."""
+        return {"kind": "vxm", "port": self.port, "baud": self.baud, "steps_per_deg": self.steps_per_deg,
+                "direction": self.direction, "speed_steps_s": self.speed_steps_s, "accel": self.accel,
+                "home": self.home_mode, "status_at_connect": self.status_char}
+
+    def close(self) -> None:
+        """Stop a move under way and release the port; idempotent."""
+        if self._link.is_open and self._moving:
+            self.stop()
+        self._link.close()

@@ -1,0 +1,165 @@
+"""The VXM driver against the emulated controller on a pseudo-terminal (the real pyserial path):
+the wire bytes, the step/degree/direction mapping, the read-back check, and every fault with a
+bounded time to its one-line error."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from gyrocompass.devices.emulators.vxm import VXMEmulator
+from gyrocompass.devices.hardware.vxm import VXMStage
+from gyrocompass.devices.interfaces import DeviceError
+
+
+def heard(emu, predicate, timeout_s=1.0) -> bytes:
+    """What the emulator received, once ``predicate`` holds of it (its thread reads asynchronously)."""
+    t_end = time.monotonic() + timeout_s
+    while not predicate(bytes(emu.received)) and time.monotonic() < t_end:
+        time.sleep(0.005)
+    return bytes(emu.received)
+
+
+@pytest.fixture
+def emu():
+    with VXMEmulator(time_scale=50) as e:
+        yield e
+
+
+def test_connect_puts_the_controller_on_line_and_asks_its_status(emu):
+    st = VXMStage(emu.port)
+    assert emu.online and not emu.echo
+    assert heard(emu, lambda b: len(b) >= 2).startswith(b"FV")
+    assert st.describe()["status_at_connect"] == "R"
+    st.close()
+
+
+@pytest.mark.parametrize("direction,steps", [("ccw", -9000), ("cw", 9000)])
+def test_move_maps_clockwise_degrees_to_steps_in_one_place(emu, direction, steps):
+    st = VXMStage(emu.port, direction=direction)
+    emu.received.clear()
+    st.move_to(90.0)
+    # one program: clear, speed, acceleration, absolute index, run
+    expected = b"C,S1M2000,A1M2,IA1M%d,R" % steps
+    assert heard(emu, lambda b: len(b) >= len(expected)) == expected
+    st.wait_until_stopped(30)
+    assert emu.steps == steps and st.angle_deg() == 90.0
+    st.move_to(-12.34)
+    st.wait_until_stopped(30)
+    assert emu.steps == -steps * 1234 // 9000 and st.angle_deg() == pytest.approx(-12.34)
+    st.close()
+
+
+def test_position_reply_with_an_axis_letter_is_read():
+    with VXMEmulator(time_scale=50, position_prefix=b"X") as e:
+        st = VXMStage(e.port, direction="cw")
+        st.move_to(1.5)
+        st.wait_until_stopped(30)
+        assert st.angle_deg() == 1.5
+        st.close()
+
+
+def test_home_runs_to_the_switch_and_zeroes_there(emu):
+    st = VXMStage(emu.port, direction="cw")
+    st.move_to(30.0)
+    st.wait_until_stopped(30)
+    st.home(60)
+    assert emu.steps == 0 and st.angle_deg() == 0.0
+    assert b"I1M-0" in bytes(emu.received)
+    # the switch is where the count restarted: homing again does not move the zero
+    st.move_to(100.0)
+    st.wait_until_stopped(30)
+    st.home(60)
+    assert st.angle_deg() == 0.0
+    st.close()
+
+
+def test_a_table_without_home_switch_says_how_to_zero(emu):
+    st = VXMStage(emu.port, home="none")
+    with pytest.raises(DeviceError, match="no home switch"):
+        st.home(10)
+    st.close()
+
+
+def _timed(fn):
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError) as info:
+        fn()
+    return str(info.value), time.monotonic() - t0
+
+
+def test_silent_controller_one_line_within_the_timeout(emu):
+    st = VXMStage(emu.port, timeout_s=1.0)
+    emu.fault = "silent"
+    msg, took = _timed(st.angle_deg)
+    assert "no answer to X within 1 s" in msg and "\n" not in msg and took < 2.0
+    st.close()
+
+
+def test_silent_mid_move_stops_the_stage_and_ends_in_one_line(emu):
+    st = VXMStage(emu.port, timeout_s=1.0)
+    emu.time_scale = 1.0  # a long move
+    emu.silent_after_run = True
+    st.move_to(180.0)
+    msg, took = _timed(lambda: st.wait_until_stopped(600))
+    assert "no answer to V" in msg and took < 3.0
+    # the driver told it to decelerate (the emulator heard it, though it no longer answers)
+    assert heard(emu, lambda b: b.endswith(b"D")).endswith(b"D")
+    st.close()
+
+
+def test_garbage_and_late_answers(emu):
+    st = VXMStage(emu.port, timeout_s=0.5)
+    emu.fault = "garbage"
+    msg, _ = _timed(st.angle_deg)
+    assert "VXM on" in msg and ("not a signed step count" in msg or "no answer" in msg)
+    emu.fault = "late"
+    emu.late_s = 2.0
+    msg, took = _timed(st.angle_deg)
+    assert "no answer to X within 0.5 s" in msg and took < 1.5
+    st.close()
+
+
+def test_wrong_device_on_the_port_is_named(emu):
+    emu.fault = "garbage"
+    with pytest.raises(DeviceError, match="not R/B/J|no answer to V"):
+        VXMStage(emu.port, timeout_s=0.5)
+
+
+def test_unplugged_adapter(emu):
+    st = VXMStage(emu.port)
+    emu.vanish()
+    msg, took = _timed(st.angle_deg)
+    assert "vanished" in msg and took < 1.0
+    st.close()  # still safe
+
+
+def test_read_back_that_disagrees_is_an_error(emu):
+    st = VXMStage(emu.port, direction="cw")
+    emu.time_scale = 1.0
+    st.move_to(90.0)
+    time.sleep(0.2)
+    emu._immediate(b"K")  # someone kills it at the front panel
+    with pytest.raises(DeviceError, match="stopped at .* not the commanded 9000"):
+        st.wait_until_stopped(30)
+    st.close()
+
+
+def test_moving_timeout_stops_the_stage(emu):
+    st = VXMStage(emu.port)
+    emu.time_scale = 1.0
+    st.move_to(300.0)
+    msg, took = _timed(lambda: st.wait_until_stopped(0.5))
+    assert "still moving after 0.5 s; stopped it" in msg and took < 2.0
+    assert b"D" in heard(emu, lambda b: b"D" in b[-3:])[-3:]
+    st.close()
+
+
+def test_no_such_port_and_bad_settings():
+    with pytest.raises(DeviceError, match="cannot open the port"):
+        VXMStage("/dev/does-not-exist")
+    with pytest.raises(ValueError, match="direction"):
+        VXMStage("/dev/null", direction="up")
+    with pytest.raises(ValueError, match="speed_steps_s"):
+        VXMStage("/dev/null", speed_steps_s=10_000)
