@@ -26,9 +26,11 @@ class SCC1300Emulator:
     def __init__(self, rate_deg_s: Callable[[float], float] = lambda t: 0.0,
                  temperature_c: Callable[[float], float] = lambda t: 25.0,
                  accel_g: Callable[[float], tuple[float, float, float]] = lambda t: (0.0, 0.0, 1.0), *,
-                 lsb_per_deg_s: float = p.D02_LSB_PER_DEG_S, powered_at_s: float | None = None) -> None:
+                 lsb_per_deg_s: float = p.D02_LSB_PER_DEG_S, powered_at_s: float | None = None,
+                 startup_s: float = 0.8) -> None:
         self.rate_deg_s, self.temperature_c, self.accel_g = rate_deg_s, temperature_c, accel_g
         self.lsb_per_deg_s = lsb_per_deg_s
+        self.startup_s = startup_s
         self.powered_at_s = time.monotonic() if powered_at_s is None else powered_at_s
         self.parity_every = 0
         self.s_ok_fail_every = 0
@@ -42,7 +44,7 @@ class SCC1300Emulator:
         self._acc_regs[p.ACC_ID] = 0x14
 
     def _status_word(self) -> int:
-        ok = time.monotonic() - self.powered_at_s >= 0.8  # the 800 ms power-up
+        ok = time.monotonic() - self.powered_at_s >= self.startup_s  # the 800 ms power-up
         bits = (p.S_OK_BIT if ok else 0) | (0 if self.loop_unlocked else p.LOOPF_OK_BIT)
         return p.with_parity(bits)
 

@@ -287,8 +287,9 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
         gyro_port = SpidevPort(table["device"], speed_hz=table["speed_hz"])
         accel_port = SpidevPort(table["accel_device"], speed_hz=table["speed_hz"]) if table["accel_device"] else None
     else:
-        gyro_port = FtdiPort(table["url"], cs=table["cs"], speed_hz=table["speed_hz"])
-        accel_port = FtdiPort(table["url"], cs=table["accel_cs"], speed_hz=table["speed_hz"]) if table["accel_cs"] >= 0 else None
+        ports = FtdiPort.open(table["url"], [table["cs"]] + ([table["accel_cs"]] if table["accel_cs"] >= 0 else []),
+                              speed_hz=table["speed_hz"])
+        gyro_port, accel_port = ports[0], (ports[1] if len(ports) > 1 else None)
     part = SCC1300(gyro_port, accel_port, **scale)
     try:
         part.start()

@@ -94,27 +94,42 @@ def _bus_and_device(device: str) -> tuple[int, int]:
 
 
 class FtdiPort:
-    """An FTDI FT232H (or another MPSSE chip) through ``pyftdi``, SPI mode 0.
+    """One chip select of an FTDI FT232H (or another MPSSE chip) through ``pyftdi``, SPI mode 0.
 
-    ``spi_module`` stands in for ``pyftdi.spi`` in the tests (an object with ``SpiController``).
+    :meth:`open` gives a port per chip select, sharing one controller (the gyro's and the
+    accelerometer's ports are two chip selects of one FT232H); the controller is released when
+    the last of them closes.  ``spi_module`` stands in for ``pyftdi.spi`` in the tests.
     """
 
-    def __init__(self, url: str, *, cs: int = 0, speed_hz: int = 500_000, spi_module: Any = None) -> None:
+    def __init__(self, controller: Any, shared: list[int], url: str, cs: int, speed_hz: int) -> None:
+        self._ctrl, self._shared, self.url, self.cs, self.speed_hz = controller, shared, url, cs, speed_hz
+        self._port: Any = controller.get_port(cs=cs, freq=speed_hz, mode=0)
+
+    @staticmethod
+    def open(url: str, chip_selects: list[int], *, speed_hz: int = 500_000, spi_module: Any = None) -> list[FtdiPort]:
+        """Ports on chip selects ``chip_selects`` of the device at ``url``.
+
+        Raises
+        ------
+        DeviceError
+            pyftdi missing, or the device cannot be opened (one line).
+        """
         if spi_module is None:
             try:
                 from pyftdi import spi as spi_module  # type: ignore[import-not-found,no-redef]
             except ImportError:
                 raise DeviceError("the ftdi transport needs the pyftdi package: pip install 'gyrocompass[ftdi]'") from None
-        self.url, self.cs, self.speed_hz = url, int(cs), int(speed_hz)
-        self._ctrl = spi_module.SpiController(cs_count=max(1, self.cs + 1), turbo=False)  # no stray clocks
+        ctrl = spi_module.SpiController(cs_count=max(chip_selects) + 1, turbo=False)  # turbo off: no stray clocks
         try:
-            self._ctrl.configure(url)
+            ctrl.configure(url)
         except Exception as exc:  # pyftdi raises USBError, ValueError, FtdiError...
-            raise DeviceError(f"FTDI {url}: cannot open ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
-        self._port = self._ctrl.get_port(cs=self.cs, freq=self.speed_hz, mode=0)
+            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise DeviceError(f"FTDI {url}: cannot open ({text})") from None
+        shared = [len(chip_selects)]
+        return [FtdiPort(ctrl, shared, url, cs, int(speed_hz)) for cs in chip_selects]
 
     def exchange(self, data: bytes) -> bytes:
-        """One full-duplex transfer under chip select ``cs``."""
+        """One full-duplex transfer under this chip select."""
         if self._port is None:
             raise DeviceError(f"FTDI {self.url}: closed")
         try:
@@ -127,10 +142,12 @@ class FtdiPort:
         return {"transport": "ftdi", "url": self.url, "cs": self.cs, "speed_hz": self.speed_hz, "mode": 0}
 
     def close(self) -> None:
-        """Release the FTDI device; idempotent."""
+        """Release this chip select, and the device with the last one; idempotent."""
         if self._port is not None:
             self._port = None
-            self._ctrl.terminate()
+            self._shared[0] -= 1
+            if self._shared[0] == 0:
+                self._ctrl.terminate()
 
 
 class FunctionPort:

@@ -109,10 +109,11 @@ class ZaberStage:
 
     def count(self) -> int:
         """The position in microsteps."""
+        value = self._ask("get pos")[1]
         try:
-            return int(self._ask("get pos")[1])
+            return int(value)
         except ValueError:
-            raise DeviceError(f"Zaber stage on {self.port}: the position is not a number") from None
+            raise DeviceError(f"Zaber stage on {self.port}: the position {value!r} is not a number") from None
 
     def angle_deg(self) -> float:
         """The stage angle, deg, clockwise."""

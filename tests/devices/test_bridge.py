@@ -1,0 +1,132 @@
+"""The microcontroller bridge: the frame codec (the reference firmware's encoder against the
+host's decoder), and the host driver against the emulated bridge on a pty, with dropped,
+duplicated and corrupted frames counted, never passed on."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gyrocompass.devices.emulators.bridge import BridgeEmulator
+from gyrocompass.devices.emulators.scc1300 import SCC1300Emulator
+from gyrocompass.devices.hardware import bridge_protocol as bp
+from gyrocompass.devices.hardware import scc1300_protocol as sp
+from gyrocompass.devices.hardware.acquisition import HardwareClock
+from gyrocompass.devices.hardware.bridge import BridgeGyro
+from gyrocompass.devices.interfaces import DeviceError
+
+FIRMWARE = Path(__file__).resolve().parents[2] / "firmware" / "bridge_rp2040" / "main.py"
+
+
+def _firmware():
+    spec = importlib.util.spec_from_file_location("bridge_firmware", FIRMWARE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # off the board: defines the encoder only
+    return mod
+
+
+def test_crc_is_ccitt_false():
+    assert bp.crc16(b"123456789") == 0x29B1  # the catalogue's check value of CRC-16/CCITT-FALSE
+    assert _firmware().crc16(b"123456789") == 0x29B1
+
+
+def test_firmware_frames_decode_on_the_host():
+    fw = _firmware()
+    rng = random.Random(3)
+    items = [(k, rng.randrange(2**32), rng.randrange(2**16), rng.randrange(2**16), rng.randrange(2**16), rng.randrange(4),
+              rng.randrange(-32768, 32768), rng.randrange(-32768, 32768), rng.randrange(-32768, 32768)) for k in range(50)]
+    stream = b"".join(fw.encode(*it) for it in items)
+    assert len(stream) == 50 * bp.FRAME_SIZE
+    frames = bp.FrameDecoder().feed(stream)
+    assert [(f.seq, f.t_us, f.status, f.rate, f.temp, f.fresh, *f.accel) for f in frames] == items
+    # and the host's encoder writes the same bytes
+    assert bp.encode_frame(frames[7]) == fw.encode(*items[7])
+    # the firmware's frames for the part match the host's protocol module
+    assert fw.gyro_frame(sp.RATE_X) == sp.gyro_frame(sp.RATE_X) and fw.gyro_frame(sp.TEMP) == sp.gyro_frame(sp.TEMP)
+    assert fw.accel_frame(sp.ACC_X_LSB) == sp.accel_frame(sp.ACC_X_LSB)
+
+
+def test_decoder_resynchronises_after_noise_and_damage():
+    frames = [bp.encode_frame(bp.BridgeFrame(k, 1000 * k, 0x0006, sp.encode_rate_word(k), 1, 0, (0, 0, 0))) for k in range(20)]
+    damaged = list(frames)
+    damaged[5] = damaged[5][:12] + bytes([damaged[5][12] ^ 0xFF]) + damaged[5][13:]
+    stream = b"\x00\xa5garbage" + b"".join(damaged[:10]) + b"\xa5" + b"".join(damaged[10:])
+    dec = bp.FrameDecoder()
+    got = []
+    for i in range(0, len(stream), 7):  # arriving in odd pieces
+        got += dec.feed(stream[i:i + 7])
+    assert [f.seq for f in got] == [k for k in range(20) if k != 5]
+    assert dec.crc_failures >= 1
+
+
+@pytest.fixture
+def bridge():
+    part = SCC1300Emulator(rate_deg_s=lambda t: 0.5, temperature_c=lambda t: 30.0, powered_at_s=0.0, startup_s=0.0)
+    with BridgeEmulator(part, rate_hz=1000.0) as emu:
+        yield emu
+
+
+def test_stream_at_one_kilohertz_with_faults_counted(bridge):
+    bridge.drop_every, bridge.duplicate_every, bridge.corrupt_every = 50, 70, 110
+    bridge.part.parity_every = 201  # not a multiple of the dropped ones
+    g = BridgeGyro(bridge.port, HardwareClock())
+    time.sleep(1.5)
+    b = g.read()
+    g.close()
+    st = g.acquisition()
+    # the link faults the emulator made up to the last frame the host took, by its rules
+    last = st["samples"] + st["dropped_frames"]  # frames 1..last were made before the host stopped
+    ks = range(1, last + 1)
+    dropped = sum(1 for k in ks if k % 50 == 0 or k % 110 == 0)  # dropped, or lost to a broken CRC
+    duplicated = sum(1 for k in ks if k % 70 == 0 and k % 50 and k % 110)
+    assert abs(st["dropped_frames"] - dropped) <= 1 and abs(st["duplicated_frames"] - duplicated) <= 1
+    assert st["crc_failures"] >= sum(1 for k in ks if k % 110 == 0 and k % 50)
+    assert last >= 1000  # about a second and a half at 1 kHz
+    # no duplicate passed on, time stamps increase, evenly spaced by the bridge's timer
+    assert np.all(np.diff(b.time_s) > 0)
+    dt = np.diff(b.time_s)
+    assert np.median(dt) == pytest.approx(1e-3, rel=0.01)
+    # the rate as sent, temperature at 2 Hz, parity faults flagged (and only those)
+    good = b.flags == 0
+    assert np.allclose(b.rate_deg_s[good], 0.5) and b.temperature_c.size >= 2
+    assert 0 < np.count_nonzero(~good) <= last // 201 + 1
+    assert st["flagged"] == {"parity error": int(np.count_nonzero(~good))}
+
+
+def test_clock_drift_is_followed(bridge):
+    bridge.clock_ppm = 500.0  # a bad crystal: half a millisecond a second
+    clock = HardwareClock()
+    g = BridgeGyro(bridge.port, clock)
+    time.sleep(3.0)
+    b = g.read()
+    now = clock.now_s()
+    g.close()
+    # the last samples sit within a few ms of when they arrived, not drifted by the crystal
+    assert now - b.time_s[-1] < 0.05
+
+
+def test_not_a_bridge_and_a_bridge_that_stops():
+    from gyrocompass.devices.emulators.vxm import VXMEmulator
+
+    with VXMEmulator() as other:
+        with pytest.raises(DeviceError, match="no answer to I|not 'gyrocompass-bridge"):
+            BridgeGyro(other.port, HardwareClock(), timeout_s=0.5)
+    part = SCC1300Emulator(powered_at_s=0.0, startup_s=0.0)
+    with BridgeEmulator(part) as emu:
+        g = BridgeGyro(emu.port, HardwareClock())
+        time.sleep(0.3)
+        first = g.read()
+        assert first.n > 100
+        emu.vanish()
+        time.sleep(0.3)
+        with pytest.raises(DeviceError, match="vanished|no frame"):
+            for _ in range(50):
+                g.read()
+                time.sleep(0.1)
+        g.close()

@@ -1,0 +1,59 @@
+"""The Zaber ASCII driver against its emulated stage (pty, real pyserial path)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from gyrocompass.devices.emulators.zaber import ZaberEmulator
+from gyrocompass.devices.hardware.zaber import ZaberStage
+from gyrocompass.devices.interfaces import DeviceError
+
+
+@pytest.fixture
+def emu():
+    with ZaberEmulator(time_scale=20) as e:
+        yield e
+
+
+def test_scale_from_the_device_and_moves_read_back(emu):
+    st = ZaberStage(emu.port)
+    # 1 536 000 microsteps a turn, read from limit.cycle.dist
+    assert st.steps_per_deg == pytest.approx(1_536_000 / 360)
+    st.move_to(90.0)
+    st.wait_until_stopped(30)
+    assert emu.position == 384_000 and st.angle_deg() == pytest.approx(90.0)
+    st.home(30)
+    assert st.angle_deg() == 0.0 and emu.homed
+    st.close()
+
+
+def test_direction_flip(emu):
+    st = ZaberStage(emu.port, direction="ccw", steps_per_deg=1000.0)
+    st.move_to(10.0)
+    st.wait_until_stopped(30)
+    assert emu.position == -10_000 and st.angle_deg() == pytest.approx(10.0)
+    st.close()
+
+
+def test_refusal_is_an_error_line(emu):
+    st = ZaberStage(emu.port)
+    with pytest.raises(DeviceError, match=r"refused 'spin' \(BADCOMMAND\)"):
+        st._ask("spin")
+    st.close()
+
+
+def test_silent_after_move_and_garbage(emu):
+    st = ZaberStage(emu.port, timeout_s=0.5)
+    emu.time_scale = 1.0
+    emu.silent_after_move = True
+    st.move_to(180.0)
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError, match="no answer"):
+        st.wait_until_stopped(600)
+    assert time.monotonic() - t0 < 2.0
+    emu.fault = "garbage"
+    with pytest.raises(DeviceError, match="not a reply|no answer"):
+        st.angle_deg()
+    st.close()
