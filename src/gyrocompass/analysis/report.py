@@ -90,6 +90,11 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
     }
     if data.end and data.end.get("result"):
         summary["result"] = score(data.end["result"], data.truth)
+    if data.end and data.end.get("acquisition"):
+        summary["acquisition"] = data.end["acquisition"]
+    rig = data.header.get("rig_description", {})
+    if rig.get("kind") == "hardware":
+        summary["rig"] = rig
     figures = []
     truth = data.truth
     est = data.estimates()

@@ -80,6 +80,8 @@ class RunStop:
     result: dict[str, Any]
     steps: int
     notes: tuple[str, ...] = field(default=())
+    #: a real rig's acquisition figures (rate, jitter, gaps, flagged samples, link errors); empty when simulated
+    acquisition: dict[str, Any] = field(default_factory=dict)
 
 
 Document = RunStart | RunResume | StepDone | Estimate | RunStop

@@ -166,7 +166,12 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
             pass
         pending = sys.exc_info()[1]
         try:
-            out.emit(RunStop(status, message, result, step, tuple(out.failures)))
+            report = getattr(rig, "acquisition", None)
+            acquisition = report() if report is not None else {}
+        except Exception:
+            acquisition = {}
+        try:
+            out.emit(RunStop(status, message, result, step, tuple(out.failures), acquisition))
         except Exception:
             if pending is None:
                 raise
@@ -206,8 +211,11 @@ class SessionWriter:
             store.drop_checkpoints_before(doc.step - 1)
         elif isinstance(doc, RunStop):
             try:
-                store.append({"type": "end", "status": doc.status, "message": doc.message, "result": doc.result,
-                              "steps": doc.steps})
+                end = {"type": "end", "status": doc.status, "message": doc.message, "result": doc.result,
+                       "steps": doc.steps}
+                if doc.acquisition:
+                    end["acquisition"] = doc.acquisition
+                store.append(end)
             finally:
                 store.close()
 

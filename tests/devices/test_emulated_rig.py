@@ -1,0 +1,90 @@
+"""The closed-loop seek end to end on the emulated lab: the VXM and the bridge on ptys, through the
+real drivers, the hardware rig kind and the session runner, in real time with short dwells; then
+replay and report read the session.  And the session keeps what it recorded when the stage goes
+silent mid-run."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from gyrocompass.cli.main import main
+from gyrocompass.devices.emulators.lab import EmulatedLab
+
+# a quiet gyro (white noise 0.03 deg/s a sample at 1 kHz, which dithers the 0.02 deg/s step), and
+# the sensor file that says so: ARW = 0.03 / sqrt(1000) deg/sqrt(s) = 0.0569 deg/sqrt(h)
+QUIET = """name = "quiet-scc1300"
+description = "the emulated lab's gyro"
+sources = ["tests/devices/test_emulated_rig.py"]
+arw_deg_rth = 0.0569
+bias_instability_deg_h = 0.05
+rrw_deg_h_rth = 0.01
+bandwidth_hz = 500.0
+sample_rate_hz = 1000.0
+quantization_deg_s = 0.02
+range_deg_s = 100.0
+temp_coeff_deg_s_per_c = 0.0
+temp_ref_c = 25.0
+turn_on_bias_sd_deg_s = 0.2
+scale_factor_error_ppm = 0.0
+scale_factor_asymmetry_ppm = 0.0
+cross_axis_sensitivity = 0.0
+temperature_rate_hz = 2.0
+temperature_noise_c = 0.1
+temperature_resolution_c = 0.0
+"""
+
+
+@pytest.fixture
+def lab(tmp_path):
+    (tmp_path / "quiet.toml").write_text(QUIET)
+    with EmulatedLab(heading_of_zero_deg=137.0, seed=5) as lab:
+        (tmp_path / "lab.toml").write_text(lab.rig_toml(sensor=str(tmp_path / "quiet.toml")))
+        yield lab
+
+
+def test_seek_end_to_end_on_the_emulated_lab(lab, tmp_path, capsys):
+    rig, session = str(tmp_path / "lab.toml"), str(tmp_path / "s")
+    code = main(["run", "seek", "--rig", rig, "--dwell", "2s", "--settle", "0.3s", "--duration", "40s",
+                 "--session", session, "--json"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    res = json.loads(out.out.strip().splitlines()[-1])
+    assert res["status"] == "completed" and res["pairs"] >= 3 and res["estimator"] == "best"
+    assert "heading_deg" in res and res["heading_two_sigma_deg"] > 0
+    # the same kind of result as the simulated rig, and right: the error from the lab's truth
+    err = (res["heading_deg"] - 137.0 + 180.0) % 360.0 - 180.0
+    assert abs(err) < 1.5 * res["heading_two_sigma_deg"], (err, res["heading_two_sigma_deg"])
+    # replay recomputes it from the recorded samples; the report reads it, with the acquisition figures
+    assert main(["replay", session, "--json"]) == 0
+    replayed = json.loads(capsys.readouterr().out)
+    assert math.isclose(replayed["heading_deg"], res["heading_deg"], abs_tol=1e-9)
+    assert main(["report", session, "--out", str(tmp_path / "r.html")]) == 0
+    capsys.readouterr()
+    summary = json.loads((tmp_path / "r.json").read_text())
+    acq = summary["acquisition"]
+    assert acq["nominal_rate_hz"] == 1000.0 and acq["achieved_rate_hz"] == pytest.approx(1000.0, rel=0.02)
+    assert acq["samples"] >= 0.95 * 1000 * res["elapsed_s"] and acq.get("dropped_frames", 0) == 0
+    assert summary["rig"]["stage"]["kind"] == "vxm" and summary["rig"]["gyro"]["path"] == "bridge"
+    # every move was commanded and read back through the VXM
+    assert lab.vxm.programs_run >= 2 * res["pairs"]
+
+
+def test_a_stage_that_goes_silent_mid_run_keeps_the_session(lab, tmp_path, capsys):
+    import threading
+
+    rig, session = str(tmp_path / "lab.toml"), str(tmp_path / "s")
+    timer = threading.Timer(5.0, lambda: setattr(lab.vxm, "silent_after_run", True))
+    timer.start()
+    code = main(["run", "seek", "--rig", rig, "--dwell", "1s", "--settle", "0.2s", "--duration", "60s",
+                 "--session", session, "--json"])
+    timer.cancel()
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = [x for x in err.splitlines() if x.startswith("gyrocompass: error:")]
+    assert len(lines) == 1 and "VXM on" in lines[0] and "no answer" in lines[0], err
+    # what was recorded is intact: replay reads it
+    assert main(["replay", session, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["pairs"] >= 1
