@@ -37,6 +37,7 @@ class BridgeEmulator(PtyDevice):
         super().__init__()
 
     def on_bytes(self, data: bytes) -> None:
+        """Parse and answer what the driver sent."""
         for b in data:
             c = bytes([b])
             if c == bp.IDENTIFY:
@@ -49,6 +50,7 @@ class BridgeEmulator(PtyDevice):
                 self.streaming = False
 
     def tick(self, now_s: float) -> None:
+        """Advance the device to ``now_s``."""
         if not self.streaming or self._start is None:
             return
         due = math.floor((now_s - self._start) * self.rate_hz) + 1

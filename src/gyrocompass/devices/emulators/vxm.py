@@ -71,6 +71,7 @@ class VXMEmulator(PtyDevice):
 
     # -- input
     def on_bytes(self, data: bytes) -> None:
+        """Parse and answer what the driver sent."""
         if self.echo:
             self.send(data)
         self._buf += data
@@ -161,6 +162,7 @@ class VXMEmulator(PtyDevice):
                 self.send(b"^")
 
     def tick(self, now_s: float) -> None:
+        """Advance the device to ``now_s``."""
         dt = 0.0 if self._last_t is None else (now_s - self._last_t) * self.time_scale
         self._last_t = now_s
         if self._motion is None:

@@ -40,6 +40,7 @@ class ZaberEmulator(PtyDevice):
         self.send(f"@{self.device:02d} {axis} {'OK' if ok else 'RJ'} {state} {flag} {value}\r\n".encode())
 
     def on_bytes(self, data: bytes) -> None:
+        """Parse and answer what the driver sent."""
         self._line += data
         while True:
             cut = min((i for i in (self._line.find(b"\n"), self._line.find(b"\r")) if i >= 0), default=-1)
@@ -91,6 +92,7 @@ class ZaberEmulator(PtyDevice):
             self._reply(axis, False, "BADCOMMAND")
 
     def tick(self, now_s: float) -> None:
+        """Advance the device to ``now_s``."""
         dt = 0.0 if self._last_t is None else (now_s - self._last_t) * self.time_scale
         self._last_t = now_s
         if self.target is None:

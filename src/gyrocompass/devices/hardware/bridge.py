@@ -142,9 +142,9 @@ class BridgeGyro:
             else:
                 self.stats.count("temperature_parity_errors")
         if f.fresh & bp.FRESH_ACCEL:
-            g = tuple(a / sp.D02_ACC_LSB_PER_G for a in f.accel)
-            self.latest_accel_g = g  # type: ignore[assignment]
-            self._accel.append((t, *g))
+            ax, ay, az = (a / sp.D02_ACC_LSB_PER_G for a in f.accel)
+            self.latest_accel_g = (ax, ay, az)
+            self._accel.append((t, ax, ay, az))
 
     def take_accel(self) -> list[tuple[float, float, float, float]]:
         """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""

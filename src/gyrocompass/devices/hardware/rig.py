@@ -281,8 +281,10 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
 
         return BridgeGyro(table["port"], clock, range_deg_s=table["range_deg_s"], **scale)
     from gyrocompass.devices.hardware.scc1300 import SCC1300
-    from gyrocompass.devices.hardware.spi import FtdiPort, SpidevPort
+    from gyrocompass.devices.hardware.spi import FtdiPort, SpidevPort, SpiPort
 
+    gyro_port: SpiPort
+    accel_port: SpiPort | None
     if table["transport"] == "spidev":
         gyro_port = SpidevPort(table["device"], speed_hz=table["speed_hz"])
         accel_port = SpidevPort(table["accel_device"], speed_hz=table["speed_hz"]) if table["accel_device"] else None

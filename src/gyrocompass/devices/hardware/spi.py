@@ -49,7 +49,7 @@ class SpidevPort:
         bus, dev = _bus_and_device(device)
         if spidev_module is None:
             try:
-                import spidev as spidev_module  # type: ignore[import-not-found,no-redef]
+                import spidev as spidev_module  # type: ignore[no-redef]
             except ImportError:
                 raise DeviceError("the spidev transport needs the spidev package: pip install 'gyrocompass[spi]'") from None
         self.device, self.speed_hz = device, int(speed_hz)
@@ -116,7 +116,7 @@ class FtdiPort:
         """
         if spi_module is None:
             try:
-                from pyftdi import spi as spi_module  # type: ignore[import-not-found,no-redef]
+                from pyftdi import spi as spi_module  # type: ignore[no-redef]
             except ImportError:
                 raise DeviceError("the ftdi transport needs the pyftdi package: pip install 'gyrocompass[ftdi]'") from None
         ctrl = spi_module.SpiController(cs_count=max(chip_selects) + 1, turbo=False)  # turbo off: no stray clocks
