@@ -88,3 +88,31 @@ def test_a_stage_that_goes_silent_mid_run_keeps_the_session(lab, tmp_path, capsy
     # what was recorded is intact: replay reads it
     assert main(["replay", session, "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["pairs"] >= 1
+
+
+def test_resume_rehomes_and_returns_the_stage(lab, tmp_path, capsys):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    rig, session = str(tmp_path / "lab.toml"), str(tmp_path / "s")
+    proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "run", "seek", "--rig", rig, "--dwell", "1s",
+                             "--settle", "0.2s", "--duration", "25s", "--session", session],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(9.0)
+    proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    before = len(lab.vxm.received)
+    lab.vxm.position += 777.0  # someone turned the table by hand while the program was down: the count keeps
+    assert main(["resume", session, "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["status"] == "completed" and res["pairs"] >= 2
+    # the resume homed the table (to the negative limit switch) before it went on
+    assert b"I1M-0" in bytes(lab.vxm.received[before:])
+    # and the zero means what it meant: the heading of the stage zero is still the lab's 137 deg
+    err = (res["heading_deg"] - 137.0 + 180.0) % 360.0 - 180.0
+    assert abs(err) < 1.5 * res["heading_two_sigma_deg"] + 1e-9, (err, res["heading_two_sigma_deg"])
+    assert main(["replay", session, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["pairs"] == res["pairs"]

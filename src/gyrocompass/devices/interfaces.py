@@ -293,6 +293,24 @@ class Rig(Protocol):
         """
         ...
 
+    def prepare(self, *, timeout_s: float) -> None:
+        """Before a new session's first step: give the stage's zero its meaning.
+
+        A real rig with a home switch homes, so that a resumed session can find the same zero
+        again; a simulated rig has nothing to do.
+
+        Parameters
+        ----------
+        timeout_s : float
+            The longest the homing may take, s.
+
+        Raises
+        ------
+        DeviceError
+            If the stage cannot be homed.
+        """
+        ...
+
     def reacquire(self, last_angle_deg: float, *, timeout_s: float) -> None:
         """Before a resumed session goes on: make the stage's angle mean what it meant.
 

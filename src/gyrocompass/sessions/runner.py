@@ -237,6 +237,11 @@ def run_session(experiment: Experiment[Any, Any], rig_config: RigConfig, directo
     """Create a session, run the experiment on the rig the configuration describes, to its end."""
     check_new_session(directory)
     rig = build_rig(rig_config)
+    try:
+        rig.prepare(timeout_s=REACQUIRE_TIMEOUT_S)
+    except BaseException:
+        rig.close()
+        raise
     outcome = run_experiment(experiment, rig, [SessionWriter(directory), *sinks],
                              header=_header(experiment, rig_config, rig, argv))
     outcome.session = Path(directory)

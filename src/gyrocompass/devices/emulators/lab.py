@@ -54,7 +54,7 @@ class EmulatedLab:
         self.stage_tilt_deg, self.stage_tilt_azimuth_deg = stage_tilt_deg, stage_tilt_azimuth_deg
         self.temperature_c = temperature_c
         self._rng = np.random.default_rng(seed)
-        self.vxm = VXMEmulator(time_scale=time_scale)
+        self.vxm = VXMEmulator(time_scale=time_scale, home_switch_steps=0)  # the switch at the true zero
         self.part = SCC1300Emulator(self._rate, lambda t: self.temperature_c, self._accel, powered_at_s=0.0, startup_s=0.0)
         self.bridge = BridgeEmulator(self.part, rate_hz=rate_hz)
 

@@ -8,9 +8,11 @@ absolute zero here), joined by commas and started by ``R`` (``^`` when the progr
 immediate ``V`` (``R`` ready, ``B`` busy), ``X`` (signed position, 7 digits, CR), ``N`` (zero),
 ``D`` (decelerate to a stop), ``K`` (kill).
 
-The motor position moves at the programmed speed (a trapezoid with the programmed acceleration);
-``time_scale`` runs the motion that many times faster than real time for quick tests.  The home
-switch sits at ``home_switch_steps`` of the power-on count, repeated every turn of the table.
+The shaft (:attr:`VXMEmulator.position`, steps from its power-on place) moves at the programmed
+speed (a trapezoid with the programmed acceleration); the count ``X`` reports is the shaft less
+the place where it was last zeroed.  ``time_scale`` runs the motion that many times faster than
+real time for quick tests.  The home switch sits at shaft position ``home_switch_steps``, repeated
+every turn of the table.
 Faults: see :mod:`~gyrocompass.devices.emulators.pty_device`; ``silent_after_run`` goes silent the
 moment the next program starts (a controller that dies mid-move).
 """
@@ -49,7 +51,8 @@ class VXMEmulator(PtyDevice):
         self.home_switch_steps = home_switch_steps
         self.time_scale = float(time_scale)
         self.position_prefix = position_prefix
-        self.position = 0.0  # steps, float while moving
+        self.position = 0.0  # the shaft, steps from where it was at power-on (float while moving)
+        self.zero = 0.0  # the shaft position where the controller's count is 0
         self.online = False
         self.echo = False
         self.speed = 2000.0
@@ -67,7 +70,7 @@ class VXMEmulator(PtyDevice):
     @property
     def steps(self) -> int:
         """The motor count, as ``X`` reports it."""
-        return int(round(self.position))
+        return int(round(self.position - self.zero))
 
     # -- input
     def on_bytes(self, data: bytes) -> None:
@@ -103,9 +106,7 @@ class VXMEmulator(PtyDevice):
             self.program = []
         elif c == b"N":
             if self._motion is None:
-                # the count restarts here; the switch stays where it is on the table
-                self.home_switch_steps -= self.steps
-                self.position = 0.0
+                self.zero = self.position  # the count restarts here
         elif c == b"K":
             self.kills += 1
             self._motion, self.running = None, []
@@ -149,10 +150,9 @@ class VXMEmulator(PtyDevice):
                 self.accel_units = float(max(1, min(127, value)))
             elif name == b"IA1M":
                 if negative and value == 0:
-                    self.home_switch_steps -= self.steps  # IA1M-0: the absolute zero is here
-                    self.position = 0.0
+                    self.zero = self.position  # IA1M-0: the absolute zero is here
                 else:
-                    self._start(float(signed))
+                    self._start(self.zero + signed)
             elif name == b"I1M":
                 if value == 0:
                     self._start(self.position + (-1e12 if negative else 1e12), stop_at_switch=-1 if negative else 1)

@@ -358,9 +358,21 @@ class HardwareRig:
             raise ValueError("hardware rig: malformed state (no clock_s)") from None
         self.clock._origin = time.monotonic() - clock_s
 
+    def _has_home(self) -> bool:
+        return bool(self.config.stage) and self.config.stage.get("home", "") != "none"
+
+    def prepare(self, *, timeout_s: float) -> None:
+        """Home the stage, so that its zero is the home switch (a table without one keeps the zero
+        where it stands: such a session cannot be resumed, :meth:`reacquire` says so)."""
+        if self._stage is not None and self._has_home():
+            self._stage.home(timeout_s)
+
     def reacquire(self, last_angle_deg: float, *, timeout_s: float) -> None:
         """Home the stage, return to ``last_angle_deg`` and check the read-back (one step of the stage)."""
         stage = self.stage
+        if not self._has_home():
+            raise DeviceError("the stage has no home switch (home = 'none'), so a resumed session cannot find its "
+                              "zero again; start a new session")
         deadline = time.monotonic() + timeout_s
         stage.home(timeout_s)
         stage.move_to(last_angle_deg)

@@ -115,6 +115,9 @@ class SimRig:
         self.gyro.load_state_dict(gyro)
         self.stage.load_state_dict(stage)
 
+    def prepare(self, *, timeout_s: float = 600.0) -> None:
+        """Nothing to do: the simulated stage starts at its zero."""
+
     def reacquire(self, last_angle_deg: float, *, timeout_s: float = 600.0) -> None:
         """Nothing to do: the restored state is exact."""
 
