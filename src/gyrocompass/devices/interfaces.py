@@ -355,3 +355,29 @@ class DwellSummaries(Protocol):
             Its means, times and counts, as a live dwell's.
         """
         ...
+
+
+@runtime_checkable
+class Accelerometer(Protocol):
+    """The gyro part's accelerometer, where a rig has one (``rig.accelerometer``); axes in the
+    sensor's frame: x along the sensing axis, y to its left, z up."""
+
+    def mean_g(self, duration_s: float) -> tuple[float, float, float]:
+        """Hold still for ``duration_s`` (the rig's clock advances) and return the mean acceleration.
+
+        Parameters
+        ----------
+        duration_s : float
+            How long to average, s (> 0).
+
+        Returns
+        -------
+        tuple of float
+            ``(x, y, z)``, g.
+
+        Raises
+        ------
+        DeviceError
+            If no reading came in that time.
+        """
+        ...

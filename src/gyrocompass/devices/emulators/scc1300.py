@@ -40,6 +40,7 @@ class SCC1300Emulator:
         self.frames = 0
         self.bad_commands = 0
         self._rate_frames = 0
+        self._latched: tuple[float, float, float] | None = None
         self._acc_regs = bytearray(64)
         self._acc_regs[p.ACC_ID] = 0x14
 
@@ -100,7 +101,9 @@ class SCC1300Emulator:
             self._acc_regs[address] = mosi[1]
             return b"\x00\x00"
         if p.ACC_X_LSB <= address <= p.ACC_X_LSB + 5:
-            g = self.accel_g(time.monotonic())
+            if address == p.ACC_X_LSB or self._latched is None:
+                self._latched = self.accel_g(time.monotonic())  # reading X LSB latches the three axes
+            g = self._latched
             axis = (address - p.ACC_X_LSB) // 2
             v = max(-32768, min(32767, round(g[axis] * p.D02_ACC_LSB_PER_G))) & 0xFFFF
             return bytes([0, v & 0xFF if (address - p.ACC_X_LSB) % 2 == 0 else v >> 8])

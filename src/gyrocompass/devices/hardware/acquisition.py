@@ -168,6 +168,25 @@ class SampleBuffer:
         return GyroBlock(np.asarray(t, dtype=float), rate, np.asarray(tt, dtype=float), np.asarray(tc, dtype=float), flags)
 
 
+class StreamAccelerometer:
+    """The :class:`~gyrocompass.devices.interfaces.Accelerometer` of a gyro that streams the
+    part's accelerometer readings beside its rate (``take_accel()``: (t, x, y, z) since the last call)."""
+
+    def __init__(self, source: Any, clock: HardwareClock) -> None:
+        self.source, self.clock = source, clock
+
+    def mean_g(self, duration_s: float) -> tuple[float, float, float]:
+        """The mean of the readings over the next ``duration_s``."""
+        self.source.take_accel()
+        self.clock.sleep(duration_s)
+        got = self.source.take_accel()
+        if not got:
+            raise DeviceError(f"no accelerometer reading in {duration_s:g} s (is the accelerometer wired?)")
+        a = np.asarray(got, dtype=float)[:, 1:]
+        x, y, z = a.mean(axis=0)
+        return float(x), float(y), float(z)
+
+
 class PolledGyro:
     """A :class:`~gyrocompass.devices.interfaces.Gyro` whose thread polls a sensor (see the module notes).
 
@@ -191,7 +210,8 @@ class PolledGyro:
 
     def __init__(self, read_rate: Callable[[], tuple[float, int]], read_temperature: Callable[[], float | None],
                  clock: HardwareClock, *, rate_hz: float, temperature_rate_hz: float = 2.0, range_deg_s: float,
-                 describe: Callable[[], dict[str, Any]], close: Callable[[], None]) -> None:
+                 describe: Callable[[], dict[str, Any]], close: Callable[[], None],
+                 read_accel: Callable[[], tuple[float, float, float] | None] | None = None, accel_rate_hz: float = 10.0) -> None:
         if not (0 < rate_hz <= 20_000) or not (0 < temperature_rate_hz <= rate_hz):
             raise ValueError(f"rate_hz={rate_hz} and temperature_rate_hz={temperature_rate_hz} must be > 0, "
                              "the temperature's no faster than the rate's")
@@ -200,6 +220,8 @@ class PolledGyro:
         self._rate_hz, self._temp_period = float(rate_hz), 1.0 / temperature_rate_hz
         self.buffer = SampleBuffer(range_deg_s)
         self.stats = AcquisitionStats(1.0 / rate_hz)
+        self._read_accel, self._accel_period = read_accel, 1.0 / accel_rate_hz
+        self._accel: list[tuple[float, float, float, float]] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="gyro acquisition", daemon=True)
         self._thread.start()
@@ -212,7 +234,7 @@ class PolledGyro:
     def _loop(self) -> None:
         period = 1.0 / self._rate_hz
         next_t = time.monotonic()
-        next_temp = next_t
+        next_temp = next_accel = next_t
         try:
             while not self._stop.is_set():
                 now = time.monotonic()
@@ -232,6 +254,11 @@ class PolledGyro:
                     next_temp += self._temp_period
                     if next_temp < now:
                         next_temp = now + self._temp_period
+                if self._read_accel is not None and now >= next_accel:
+                    g = self._read_accel()
+                    if g is not None:
+                        self._accel.append((self.clock.to_rig(now), *g))
+                    next_accel = max(next_accel + self._accel_period, now)
                 next_t += period
                 if now - next_t > period:  # fell behind by a whole period: skip, the gap shows
                     next_t += math.floor((now - next_t) / period) * period
@@ -243,6 +270,11 @@ class PolledGyro:
     def read(self) -> GyroBlock:
         """Everything sampled since the last call."""
         return self.buffer.take()
+
+    def take_accel(self) -> list[tuple[float, float, float, float]]:
+        """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""
+        out, self._accel = self._accel, []
+        return out
 
     def describe(self) -> dict[str, Any]:
         """The sensor, the rates, and the stream's figures so far."""

@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 from gyrocompass.core.gyro_model import GyroSpec
 from gyrocompass.core.validation import check_table
 from gyrocompass.devices.hardware import scc1300_protocol as sp
-from gyrocompass.devices.hardware.acquisition import HardwareClock, PolledGyro
+from gyrocompass.devices.hardware.acquisition import HardwareClock, PolledGyro, StreamAccelerometer
 from gyrocompass.devices.interfaces import DeviceError, Gyro, Stage
 
 HARDWARE_RIG_TABLES = ("rig", "stage", "gyro")
@@ -300,7 +300,8 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
         raise
     return PolledGyro(part.read_rate, part.read_temperature, clock, rate_hz=table["rate_hz"],
                       temperature_rate_hz=table["temperature_rate_hz"], range_deg_s=table["range_deg_s"],
-                      describe=part.describe, close=part.close)
+                      describe=part.describe, close=part.close,
+                      read_accel=part.read_accel_g if accel_port is not None else None)
 
 
 class HardwareRig:
@@ -319,6 +320,17 @@ class HardwareRig:
         except BaseException:
             self.close()
             raise
+
+    @property
+    def accelerometer(self) -> StreamAccelerometer | None:
+        """The part's accelerometer, when its gyro driver streams one (the bridge; spidev or FTDI
+        with its chip select wired), else None."""
+        if self._gyro is None or not hasattr(self._gyro, "take_accel"):
+            return None
+        if self.config.gyro and self.config.gyro.get("transport") in ("spidev", "ftdi") and not (
+                self.config.gyro.get("accel_device") or self.config.gyro.get("accel_cs", -1) >= 0):
+            return None
+        return StreamAccelerometer(self._gyro, self.clock)
 
     @property
     def stage(self) -> Stage:

@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gyrocompass.core.gyro_model import EnvironmentSpec, GyroSpec
+from gyrocompass.devices.sim.accelerometer import SimAccelerometer
 from gyrocompass.devices.sim.gyro import SimGyro
 from gyrocompass.devices.sim.stage import SimStage, StageSpec
 from gyrocompass.devices.sim.world import SimClock, SimWorld, Truth
@@ -87,6 +88,7 @@ class SimRig:
         self.clock = self.world.clock
         self.gyro = SimGyro(config.sensor, self.world, g_seed)
         self.stage = SimStage(config.stage, self.world, s_seed)
+        self.accelerometer = SimAccelerometer(self.world, config.seed)
 
     @property
     def truth(self) -> Truth:

@@ -1,0 +1,58 @@
+"""``gyrocompass rig check``: on a simulated rig and on the emulated lab through the real drivers,
+the tilt it measures is the one the rig was given, and what is wrong is said."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from gyrocompass.cli.main import main
+from gyrocompass.devices.emulators.lab import EmulatedLab
+
+
+def _check(args, capsys):
+    code = main(["rig", "check", *args, "--json"])
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_simulated_rig_tilt_is_found_and_called_out(tmp_path, capsys):
+    rig = tmp_path / "tilted.toml"
+    rig.write_text('[rig]\nkind = "sim"\n[truth]\nstage_tilt_deg = 0.3\nstage_tilt_azimuth_deg = 40\nheading_of_zero_deg = 10\n')
+    code, found = _check([str(rig)], capsys)
+    lv = found["level"]
+    # the axis leans toward heading 40, i.e. stage angle 30 from a zero pointing at 10
+    assert lv["tilt_deg"] == pytest.approx(0.3, abs=3 * lv["tilt_sd_deg"] + 0.005)
+    assert lv["toward_stage_deg"] == pytest.approx(30.0, abs=2.0)
+    assert code == 1 and any("level the stage" in p for p in found["problems"])
+    assert found["stage_move"]["ok"] and found["gyro"]["samples"] == 5000
+
+
+def test_a_level_simulated_rig_passes(tmp_path, capsys):
+    rig = tmp_path / "level.toml"
+    rig.write_text('[rig]\nkind = "sim"\n[truth]\nstage_tilt_deg = 0.02\n')
+    code, found = _check([str(rig)], capsys)
+    assert code == 0 and found["problems"] == [] and found["level"]["ok"]
+
+
+def test_emulated_lab_through_the_real_drivers(tmp_path):
+    with EmulatedLab(heading_of_zero_deg=137.0, stage_tilt_deg=0.3, stage_tilt_azimuth_deg=50.0) as lab:
+        rig = tmp_path / "lab.toml"
+        rig.write_text(lab.rig_toml())
+        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1", "--json"],
+                           capture_output=True, text=True, timeout=120)
+        found = json.loads(r.stdout)
+        assert found["stage_device"]["kind"] == "vxm" and found["gyro_device"]["path"] == "bridge"
+        assert found["gyro"]["rate_hz"] == pytest.approx(1000.0, rel=0.02)
+        assert found["gyro"]["noise_rms_deg_s"] == pytest.approx(0.03, rel=0.1)  # the lab's white noise
+        lv = found["level"]
+        assert lv["tilt_deg"] == pytest.approx(0.3, abs=0.02) and lv["toward_stage_deg"] == pytest.approx(273.0, abs=3.0)
+        assert r.returncode == 1
+        # a controller that stops answering: the gyro is still checked, the problem named
+        lab.vxm.fault = "silent"
+        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1"],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 1 and "problem: stage: VXM on" in r.stdout and "no answer to V" in r.stdout
+        assert "samples at" in r.stdout
