@@ -22,7 +22,7 @@ def cli() -> None:
 
 
 def _register() -> None:
-    from gyrocompass.cli import allan_cmd, montecarlo_cmd, predict_cmd, rig_cmd, run_cmd, sim_cmd, stage_cmd
+    from gyrocompass.cli import allan_cmd, emulate_cmd, montecarlo_cmd, predict_cmd, rig_cmd, run_cmd, sim_cmd, stage_cmd
 
     cli.add_command(allan_cmd.allan)
     cli.add_command(sim_cmd.simulate)
@@ -31,6 +31,7 @@ def _register() -> None:
     cli.add_command(montecarlo_cmd.montecarlo)
     cli.add_command(stage_cmd.stage)
     cli.add_command(rig_cmd.rig)
+    cli.add_command(emulate_cmd.emulate)
     for cmd in (run_cmd.run, run_cmd.resume, run_cmd.replay, run_cmd.report):
         cli.add_command(cmd)
 
