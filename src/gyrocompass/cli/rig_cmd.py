@@ -53,7 +53,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
                 gyro = open_gyro(config.gyro, clock)
                 closers.append(gyro.close)
                 found["gyro_device"] = gyro.describe()
-                if hasattr(gyro, "take_accel"):
+                if getattr(gyro, "has_accelerometer", False):
                     accel = StreamAccelerometer(gyro, clock)
             except DeviceError as exc:
                 problems.append(f"gyro: {exc}")

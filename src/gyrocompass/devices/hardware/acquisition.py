@@ -168,6 +168,55 @@ class SampleBuffer:
         return GyroBlock(np.asarray(t, dtype=float), rate, np.asarray(tt, dtype=float), np.asarray(tc, dtype=float), flags)
 
 
+class ThreadedGyro:
+    """What every gyro whose samples a thread acquires shares: the hand-off buffer, the stream's
+    figures, the accelerometer readings, the thread's start and stop.  A subclass gives
+    ``_loop`` (the thread's body, until ``_stop`` is set) and ``_release`` (the device, after the
+    thread has stopped); ``has_accelerometer`` says whether ``take_accel`` gets readings."""
+
+    has_accelerometer = False
+
+    def _start_acquisition(self, rate_hz: float, range_deg_s: float | None, name: str) -> None:
+        self._rate_hz = float(rate_hz)
+        self.buffer = SampleBuffer(range_deg_s)
+        self.stats = AcquisitionStats(1.0 / rate_hz)
+        self._accel: list[tuple[float, float, float, float]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        raise NotImplementedError
+
+    def _release(self) -> None:
+        """Release the device (the thread has stopped)."""
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """The nominal rate, Hz."""
+        return self._rate_hz
+
+    def read(self) -> GyroBlock:
+        """Everything acquired since the last call."""
+        return self.buffer.take()
+
+    def take_accel(self) -> list[tuple[float, float, float, float]]:
+        """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""
+        out, self._accel = self._accel, []
+        return out
+
+    def acquisition(self) -> dict[str, Any]:
+        """The stream's figures (:class:`AcquisitionStats`)."""
+        return self.stats.as_dict()
+
+    def close(self) -> None:
+        """Stop the thread and release the device; idempotent."""
+        if not self._stop.is_set():
+            self._stop.set()
+            self._thread.join(timeout=2.0)
+            self._release()
+
+
 class StreamAccelerometer:
     """The :class:`~gyrocompass.devices.interfaces.Accelerometer` of a gyro that streams the
     part's accelerometer readings beside its rate (``take_accel()``: (t, x, y, z) since the last call)."""
@@ -187,7 +236,7 @@ class StreamAccelerometer:
         return float(x), float(y), float(z)
 
 
-class PolledGyro:
+class PolledGyro(ThreadedGyro):
     """A :class:`~gyrocompass.devices.interfaces.Gyro` whose thread polls a sensor (see the module notes).
 
     Parameters
@@ -217,19 +266,10 @@ class PolledGyro:
                              "the temperature's no faster than the rate's")
         self._read_rate, self._read_temp, self._describe, self._close = read_rate, read_temperature, describe, close
         self.clock = clock
-        self._rate_hz, self._temp_period = float(rate_hz), 1.0 / temperature_rate_hz
-        self.buffer = SampleBuffer(range_deg_s)
-        self.stats = AcquisitionStats(1.0 / rate_hz)
+        self._temp_period = 1.0 / temperature_rate_hz
         self._read_accel, self._accel_period = read_accel, 1.0 / accel_rate_hz
-        self._accel: list[tuple[float, float, float, float]] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="gyro acquisition", daemon=True)
-        self._thread.start()
-
-    @property
-    def sample_rate_hz(self) -> float:
-        """The nominal rate, Hz."""
-        return self._rate_hz
+        self.has_accelerometer = read_accel is not None
+        self._start_acquisition(rate_hz, range_deg_s, "gyro acquisition")
 
     def _loop(self) -> None:
         period = 1.0 / self._rate_hz
@@ -267,27 +307,10 @@ class PolledGyro:
         except Exception as exc:  # a transport's own exception: one line, never a dead thread unnoticed
             self.buffer.fail(f"gyro acquisition stopped: {type(exc).__name__}: {exc}")
 
-    def read(self) -> GyroBlock:
-        """Everything sampled since the last call."""
-        return self.buffer.take()
-
-    def take_accel(self) -> list[tuple[float, float, float, float]]:
-        """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""
-        out, self._accel = self._accel, []
-        return out
-
     def describe(self) -> dict[str, Any]:
         """The sensor, the rates, and the stream's figures so far."""
         return {**self._describe(), "rate_hz": self._rate_hz, "temperature_rate_hz": 1.0 / self._temp_period,
                 "path": "host-polled"}
 
-    def acquisition(self) -> dict[str, Any]:
-        """The stream's figures (:class:`AcquisitionStats`)."""
-        return self.stats.as_dict()
-
-    def close(self) -> None:
-        """Stop the thread and release the sensor; idempotent."""
-        if not self._stop.is_set():
-            self._stop.set()
-            self._thread.join(timeout=2.0)
-            self._close()
+    def _release(self) -> None:
+        self._close()

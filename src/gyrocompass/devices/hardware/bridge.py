@@ -12,13 +12,12 @@ smallest observed delay over the last two seconds, which follows the crystals' d
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Any
 
 from gyrocompass.devices.hardware import bridge_protocol as bp
 from gyrocompass.devices.hardware import scc1300_protocol as sp
-from gyrocompass.devices.hardware.acquisition import AcquisitionStats, ClockMapper, HardwareClock, SampleBuffer
+from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
 from gyrocompass.devices.hardware.serial_link import SerialLink
 from gyrocompass.devices.interfaces import DeviceError
 
@@ -28,7 +27,7 @@ OFFSET_WINDOW_S = 2.0
 STALL_S = 2.0
 
 
-class BridgeGyro:
+class BridgeGyro(ThreadedGyro):
     """A :class:`~gyrocompass.devices.interfaces.Gyro` on the bridge (see the module notes).
 
     Parameters
@@ -64,7 +63,7 @@ class BridgeGyro:
                                   "(is the bridge firmware flashed?)")
             self.identity = line
             fields = dict(w.split("=", 1) for w in line.split() if "=" in w)
-            self._rate_hz = float(fields.get("rate_hz", "1000"))
+            rate_hz = float(fields.get("rate_hz", "1000"))
             self._link.discard_input()
             self._link.write(bp.GO)
         except (DeviceError, ValueError) as exc:
@@ -72,23 +71,14 @@ class BridgeGyro:
             if isinstance(exc, DeviceError):
                 raise
             raise DeviceError(f"gyro bridge on {port}: malformed identity line") from None
-        self.buffer = SampleBuffer(range_deg_s)
-        self.stats = AcquisitionStats(1.0 / self._rate_hz)
         self.decoder = bp.FrameDecoder()
         self.latest_accel_g: tuple[float, float, float] | None = None
-        self._accel: list[tuple[float, float, float, float]] = []
         self._clock_map = ClockMapper(OFFSET_WINDOW_S)
         self._last_seq: int | None = None
         self._wrap_us = 0
         self._last_us: int | None = None
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="bridge acquisition", daemon=True)
-        self._thread.start()
-
-    @property
-    def sample_rate_hz(self) -> float:
-        """The bridge's timer rate, Hz (from its identity line)."""
-        return self._rate_hz
+        self.has_accelerometer = True  # the firmware reads the part's accelerometer at 10 Hz
+        self._start_acquisition(rate_hz, range_deg_s, "bridge acquisition")
 
     def _bridge_s(self, t_us: int) -> float:
         if self._last_us is not None and t_us < self._last_us - (1 << 31):
@@ -146,15 +136,6 @@ class BridgeGyro:
             self.latest_accel_g = (ax, ay, az)
             self._accel.append((t, ax, ay, az))
 
-    def take_accel(self) -> list[tuple[float, float, float, float]]:
-        """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""
-        out, self._accel = self._accel, []
-        return out
-
-    def read(self):
-        """Everything received since the last call."""
-        return self.buffer.take()
-
     def describe(self) -> dict[str, Any]:
         """The bridge, the part's scale factors."""
         return {"kind": "scc1300-d02", "path": "bridge", "port": self.port, "identity": self.identity,
@@ -163,18 +144,9 @@ class BridgeGyro:
                 "temperature_scale": "from the rig file" if self.temp_confirmed else
                 "unconfirmed (a peer library's figure; set temp_offset_lsb and temp_lsb_per_c in the rig file)"}
 
-    def acquisition(self) -> dict[str, Any]:
-        """The stream's figures (:class:`~gyrocompass.devices.hardware.acquisition.AcquisitionStats`)."""
-        return self.stats.as_dict()
-
-    def close(self) -> None:
-        """Halt the stream, stop the thread, release the port; idempotent."""
-        if not self._stop.is_set():
-            self._stop.set()
-            self._thread.join(timeout=2.0)
-            try:
-                self._link.write(bp.HALT)
-            except DeviceError:
-                pass
-            self._link.close()
-
+    def _release(self) -> None:
+        try:
+            self._link.write(bp.HALT)
+        except DeviceError:
+            pass
+        self._link.close()

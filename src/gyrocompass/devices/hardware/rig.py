@@ -325,10 +325,7 @@ class HardwareRig:
     def accelerometer(self) -> StreamAccelerometer | None:
         """The part's accelerometer, when its gyro driver streams one (the bridge; spidev or FTDI
         with its chip select wired), else None."""
-        if self._gyro is None or not hasattr(self._gyro, "take_accel"):
-            return None
-        if self.config.gyro and self.config.gyro.get("transport") in ("spidev", "ftdi") and not (
-                self.config.gyro.get("accel_device") or self.config.gyro.get("accel_cs", -1) >= 0):
+        if self._gyro is None or not getattr(self._gyro, "has_accelerometer", False):
             return None
         return StreamAccelerometer(self._gyro, self.clock)
 
@@ -371,7 +368,8 @@ class HardwareRig:
         self.clock._origin = time.monotonic() - clock_s
 
     def _has_home(self) -> bool:
-        return bool(self.config.stage) and self.config.stage.get("home", "") != "none"
+        stage = self.config.stage
+        return stage is not None and stage.get("home", "") != "none"
 
     def prepare(self, *, timeout_s: float) -> None:
         """Home the stage, so that its zero is the home switch (a table without one keeps the zero

@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import math
 import re
-import threading
 import time
 from typing import Any
 
 from gyrocompass.core.samples import FLAG_SENSOR_FAULT
-from gyrocompass.devices.hardware.acquisition import AcquisitionStats, ClockMapper, HardwareClock, SampleBuffer
+from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
 from gyrocompass.devices.hardware.serial_link import SerialLink
 from gyrocompass.devices.interfaces import DeviceError
 
@@ -24,7 +23,7 @@ COLUMNS = ("t_s", "rate_deg_s", "temperature_c", "flags")
 _SPLIT = re.compile(r"[,;\s]+")
 
 
-class SerialLinesGyro:
+class SerialLinesGyro(ThreadedGyro):
     """A :class:`~gyrocompass.devices.interfaces.Gyro` reading lines (see the module notes)."""
 
     def __init__(self, port: str, clock: HardwareClock, *, rate_hz: float, columns: tuple[str, ...] = ("rate_deg_s",),
@@ -34,20 +33,11 @@ class SerialLinesGyro:
             raise ValueError(f"columns={list(columns)}: each of {', '.join(COLUMNS)} at most once, rate_deg_s among them")
         if not rate_hz > 0:
             raise ValueError(f"rate_hz={rate_hz} must be > 0")
-        self.port, self.clock, self.columns, self._rate_hz = port, clock, tuple(columns), float(rate_hz)
+        self.port, self.clock, self.columns = port, clock, tuple(columns)
         self._idx = {c: i for i, c in enumerate(columns)}
         self._link = SerialLink(port, baud, what="serial gyro", timeout_s=timeout_s)
-        self.buffer = SampleBuffer(range_deg_s if math.isfinite(range_deg_s) else None)
-        self.stats = AcquisitionStats(1.0 / rate_hz)
         self._clock_map = ClockMapper()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="serial gyro acquisition", daemon=True)
-        self._thread.start()
-
-    @property
-    def sample_rate_hz(self) -> float:
-        """The nominal rate the rig file states, Hz."""
-        return self._rate_hz
+        self._start_acquisition(rate_hz, range_deg_s if math.isfinite(range_deg_s) else None, "serial gyro acquisition")
 
     def parse(self, line: str) -> tuple[float | None, float, float | None, int] | None:
         """(device time or None, rate, temperature or None, flags) of a line, or None if malformed."""
@@ -97,21 +87,9 @@ class SerialLinesGyro:
         except DeviceError as exc:
             self.buffer.fail(str(exc))
 
-    def read(self):
-        """Everything received since the last call."""
-        return self.buffer.take()
-
     def describe(self) -> dict[str, Any]:
         """The port, the columns and the stated rate."""
         return {"kind": "serial-lines", "port": self.port, "columns": list(self.columns), "rate_hz": self._rate_hz}
 
-    def acquisition(self) -> dict[str, Any]:
-        """The stream's figures."""
-        return self.stats.as_dict()
-
-    def close(self) -> None:
-        """Stop the thread, release the port; idempotent."""
-        if not self._stop.is_set():
-            self._stop.set()
-            self._thread.join(timeout=2.0)
-            self._link.close()
+    def _release(self) -> None:
+        self._link.close()

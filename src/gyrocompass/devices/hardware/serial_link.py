@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import time
+from collections.abc import Callable
 
 import serial
 
@@ -153,3 +154,34 @@ class SerialLink:
                 ser.close()
             except (serial.SerialException, OSError):
                 pass
+
+
+def wait_for_rest(is_moving: Callable[[], bool], *, stop: Callable[[], None], kill: Callable[[], None],
+                  timeout_s: float, what: str, count: Callable[[], int], target: int | None) -> None:
+    """Poll a controller until its motion ends, then check the count it reads back.
+
+    Past ``timeout_s`` the stage is stopped; a failed poll stops it too; Ctrl-C kills it.
+
+    Raises
+    ------
+    DeviceError
+        Still moving after ``timeout_s``, no answer, or a count other than ``target`` (a stall,
+        a kill at the front panel, a controller reset).
+    """
+    deadline = time.monotonic() + timeout_s
+    try:
+        while is_moving():
+            if time.monotonic() > deadline:
+                stop()
+                raise DeviceError(f"{what}: still moving after {timeout_s:g} s; stopped it")
+            time.sleep(0.02)
+    except KeyboardInterrupt:
+        kill()
+        raise
+    except DeviceError:
+        stop()
+        raise
+    if target is not None:
+        got = count()
+        if got != target:
+            raise DeviceError(f"{what}: stopped at {got} steps, not the commanded {target} (stalled, killed or reset?)")

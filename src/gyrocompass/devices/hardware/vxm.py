@@ -21,7 +21,7 @@ import re
 import time
 from typing import Any
 
-from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.hardware.serial_link import SerialLink, wait_for_rest
 from gyrocompass.devices.interfaces import DeviceError
 
 _POSITION = re.compile(rb"^[A-Za-z]?\s*([+-]?\d{1,9})\s*$")
@@ -145,24 +145,8 @@ class VXMStage:
             Still moving after ``timeout_s`` (the stage is stopped), no answer, or the count read
             back is not the commanded one (a stall, a kill, a controller reset).
         """
-        deadline = time.monotonic() + timeout_s
-        try:
-            while self.is_moving():
-                if time.monotonic() > deadline:
-                    self.stop()
-                    raise DeviceError(f"VXM on {self.port}: still moving after {timeout_s:g} s; stopped it")
-                time.sleep(0.02)
-        except KeyboardInterrupt:
-            self.kill()
-            raise
-        except DeviceError:
-            self.stop()
-            raise
-        if self._target_steps is not None:
-            got = self.count()
-            if got != self._target_steps:
-                raise DeviceError(f"VXM on {self.port}: stopped at {got} steps, not the commanded "
-                                  f"{self._target_steps} (stalled, killed or reset?)")
+        wait_for_rest(self.is_moving, stop=self.stop, kill=self.kill, timeout_s=timeout_s, what=f"VXM on {self.port}",
+                      count=self.count, target=self._target_steps)
 
     def angle_deg(self) -> float:
         """The table's angle from the count (``X``), deg, clockwise."""

@@ -13,10 +13,9 @@ pyserial serves the same stages and runs against the emulator in the tests.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
-from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.hardware.serial_link import SerialLink, wait_for_rest
 from gyrocompass.devices.hardware.vxm import direction_sign
 from gyrocompass.devices.interfaces import DeviceError
 
@@ -89,23 +88,8 @@ class ZaberStage:
 
     def wait_until_stopped(self, timeout_s: float) -> None:
         """Poll until idle, then check the position against the target."""
-        deadline = time.monotonic() + timeout_s
-        try:
-            while self.is_moving():
-                if time.monotonic() > deadline:
-                    self.stop()
-                    raise DeviceError(f"Zaber stage on {self.port}: still moving after {timeout_s:g} s; stopped it")
-                time.sleep(0.02)
-        except KeyboardInterrupt:
-            self.stop()
-            raise
-        except DeviceError:
-            self.stop()
-            raise
-        if self._target is not None:
-            got = self.count()
-            if got != self._target:
-                raise DeviceError(f"Zaber stage on {self.port}: stopped at {got}, not the commanded {self._target}")
+        wait_for_rest(self.is_moving, stop=self.stop, kill=self.stop, timeout_s=timeout_s,
+                      what=f"Zaber stage on {self.port}", count=self.count, target=self._target)
 
     def count(self) -> int:
         """The position in microsteps."""
