@@ -42,3 +42,34 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "hardware" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """What each matplotlib figure saved during the test showed, read as the file was written.
+
+    A list of dicts, one a saved figure, each with ``axes``: per axes its ``xlabel``, ``ylabel``,
+    ``title``, ``xscale``, ``yscale`` and ``lines`` (label -> (x, y) arrays), and ``legend``
+    (the legend's texts).  Tests check the curves' data and the labels, not the file's size.
+    """
+    from matplotlib.figure import Figure
+
+    saved: list[dict] = []
+    original = Figure.savefig
+
+    def spy(fig, *args, **kwargs):
+        axes = []
+        for ax in fig.axes:
+            legend = ax.get_legend()
+            axes.append({
+                "xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel(), "title": ax.get_title(),
+                "xscale": ax.get_xscale(), "yscale": ax.get_yscale(),
+                "lines": {ln.get_label(): (np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float))
+                          for ln in ax.get_lines()},
+                "legend": [t.get_text() for t in legend.get_texts()] if legend else [],
+            })
+        saved.append({"axes": axes})
+        return original(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    return saved

@@ -18,7 +18,11 @@ def csv_file(tmp_path):
     return p
 
 
-def test_json_output_has_the_documented_keys(csv_file, capsys, tmp_path):
+# WGS84 Earth rotation rate, 7.292115e-5 rad/s, in deg/s: the reference for the verdicts below
+EARTH_RATE_DEG_S = np.degrees(7.292115e-5)
+
+
+def test_json_output_has_the_documented_keys(csv_file, capsys, tmp_path, saved_figures):
     png = tmp_path / "a.png"
     code = main(["allan", str(csv_file), "--deviation", "oadev,mdev", "--latitude", "61.449", "--json", "--plot", str(png)])
     assert code == 0
@@ -29,9 +33,36 @@ def test_json_output_has_the_documented_keys(csv_file, capsys, tmp_path):
     assert len(doc["oadev"]) == len(doc["taus_s"]) == len(doc["oadev_ci"])
     lo, hi = doc["oadev_ci"][3]
     assert lo < doc["oadev"][3] < hi
+    # white noise of 0.05 deg/s per sample at 100 Hz: N = 0.05 / sqrt(100) deg/sqrt(s)
     assert doc["noise"]["arw_deg_rth"] == pytest.approx(0.05 / np.sqrt(100) * 60, rel=0.1)
-    assert doc["verdict"]["can_gyrocompass"] in (True, False)
-    assert png.stat().st_size > 10_000
+    # 200 s of it cannot reach a tenth of the observable Earth rate (section 3.1's criterion):
+    # white noise alone is 0.05 / sqrt(100 tau) deg/s, above 2e-4 deg/s for every tau <= 200 s
+    a = EARTH_RATE_DEG_S * np.cos(np.radians(61.449))
+    assert min(doc["oadev"]) > a / 10
+    assert doc["verdict"]["can_gyrocompass"] is False
+    # the plot shows the OADEV that the JSON reports, in deg/s against tau in s, and the Earth rate
+    (fig,) = saved_figures
+    (ax,) = fig["axes"]
+    assert ax["xscale"] == ax["yscale"] == "log"
+    assert "(s)" in ax["xlabel"] and "deg/s" in ax["ylabel"]
+    (oadev_line,) = [xy for label, xy in ax["lines"].items() if label.endswith("OADEV")]
+    np.testing.assert_allclose(oadev_line[0], doc["taus_s"], rtol=1e-12)
+    np.testing.assert_allclose(oadev_line[1], doc["oadev"], rtol=1e-12)
+    (earth,) = [xy for label, xy in ax["lines"].items() if label.startswith("observable Earth rate")]
+    assert np.all(earth[1] == pytest.approx(a, rel=1e-4))
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_quiet_gyro_can_gyrocompass(tmp_path, capsys):
+    # 0.0005 deg/s per sample at 100 Hz: below a tenth of the Earth rate from tau = 0.07 s on
+    rng = np.random.default_rng(1)
+    p = tmp_path / "quiet.csv"
+    p.write_text("rate_deg_s\n" + "".join(f"{v:.8f}\n" for v in 0.0005 * rng.normal(size=20_000)))
+    assert main(["allan", str(p), "--rate", "100", "--latitude", "61.449", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    a = EARTH_RATE_DEG_S * np.cos(np.radians(61.449))
+    assert min(doc["oadev"]) < a / 10
+    assert doc["verdict"]["can_gyrocompass"] is True
 
 
 def test_several_inputs_give_a_list(csv_file, capsys):

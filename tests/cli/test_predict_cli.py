@@ -17,16 +17,35 @@ def test_predict_json_for_the_papers_setup(capsys):
     assert 3.0 < doc["heading_two_sigma_deg"][-1] < 5.5
 
 
-def test_four_position_adds_earth_rate(capsys, tmp_path):
+def test_four_position_adds_earth_rate(capsys, tmp_path, saved_figures):
     png = tmp_path / "p.png"
     assert main(["predict", "--latitude", "61.449", "--protocol", "earth-rate", "--duration", "16h", "--json",
                  "--plot", str(png)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["earth_rate_two_sigma_deg_s"]) == len(doc["times_s"])
-    assert png.stat().st_size > 5000
+    # the plot draws the JSON's curves, in hours and degrees, on a log scale
+    (fig,) = saved_figures
+    (ax,) = fig["axes"]
+    assert ax["xlabel"] == "time (h)" and "(deg)" in ax["ylabel"] and ax["yscale"] == "log"
+    lines = ax["lines"]
+    hours = np.asarray(doc["times_s"]) / 3600
+    for key, label in (("heading_two_sigma_deg", "earth-rate estimator 2-sigma"),
+                       ("cramer_rao_two_sigma_deg", "Cramer-Rao bound 2-sigma")):
+        np.testing.assert_allclose(lines[label][0], hours, rtol=1e-12)
+        np.testing.assert_allclose(lines[label][1], doc[key], rtol=1e-12)
+    assert png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
+    # a recording whose noise is known: white rate noise of 0.01 deg/s per sample at 10 Hz
+    # (N = 0.01 / sqrt(10) deg/sqrt(s)) and a rate random walk of 2e-6 deg/s per sample
+    # (K = 2e-6 sqrt(10) deg/s/sqrt(s)), no quantisation, no temperature
+    import math
+
+    from gyrocompass.core.estimation.noise_model import NoiseModel
+    from gyrocompass.core.estimation.prediction import predict_accuracy
+    from gyrocompass.io.sensor_files import load_sensor
+
     rec = tmp_path / "g.csv"
     rng = np.random.default_rng(0)
     y = 0.01 * rng.normal(size=100_000) + np.cumsum(rng.normal(size=100_000)) * 2e-6
@@ -38,7 +57,26 @@ def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
     allan_json.write_text(capsys.readouterr().out)
     assert main(["predict", "--allan", str(allan_json), "--latitude", "45", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert "from" in doc["sensor"] and doc["heading_two_sigma_deg"][-1] > 0
+    assert doc["sensor"] == "a.json"  # not the default preset's name
+    # the bound the generator's own noise allows (no quantisation: the recording's white noise
+    # already holds it; the default preset's 0.05 deg/s step counted twice made it 1.8 times wider)
+    truth = load_sensor("scc1300-d02").with_changes(
+        name="generator", arw_deg_rth=0.01 / math.sqrt(10) * 60, bias_instability_deg_h=0.0,
+        rrw_deg_h_rth=2e-6 * math.sqrt(10) * 3600 * 60, quantization_deg_s=0.0, temp_coeff_deg_s_per_c=0.0,
+        sample_rate_hz=10.0, bandwidth_hz=5.0)
+    ref = predict_accuracy(NoiseModel(truth), latitude_deg=45.0, protocol="seek", dwell_s=300.0, dead_time_s=20.0,
+                           duration_s=8 * 3600)
+    # 100,000 samples fit a ramp and an upper bound on flicker besides the walk: the prediction
+    # may be pessimistic, by at most 30 %, and never optimistic by more than 5 %
+    ratio = doc["cramer_rao_two_sigma_deg"][-1] / ref.cramer_rao_two_sigma_deg[-1]
+    assert 0.95 < ratio < 1.3, ratio
+    # --sensor beside --allan lends only its temperature coefficient: the EKF then spends pairs on
+    # the bias it explains (the bound, with the temperature known, does not move)
+    assert main(["predict", "--allan", str(allan_json), "--sensor", "scc1300-d02", "--latitude", "45", "--json"]) == 0
+    warm = json.loads(capsys.readouterr().out)
+    assert "temperature coefficient of scc1300-d02" in warm["sensor"]
+    assert warm["heading_two_sigma_deg"][-1] > doc["heading_two_sigma_deg"][-1]
+    assert warm["cramer_rao_two_sigma_deg"][-1] == pytest.approx(doc["cramer_rao_two_sigma_deg"][-1])
 
 
 @pytest.mark.parametrize(

@@ -38,20 +38,24 @@ def test_devices_satisfy_the_interfaces():
 
 @pytest.mark.parametrize("sensor", ["scc1300-d02", "hg1700", "adis16405"])
 def test_allan_follows_the_analytic_curve(sensor):
+    # The Allan variance is an unbiased estimator: averaged over seeds it must meet the model's
+    # analytic curve within the seeds' own standard error (4 of them: 15 taus x 3 sensors) plus
+    # 0.5 % for the dithered-quantisation approximation.  One seed's deviation at long tau swings
+    # by tens of per cent, which a single-seed check cannot tell from a wrong simulator.
     spec = load_sensor(sensor)
     if spec.sample_rate_hz > 500:
         spec = spec.with_changes(sample_rate_hz=500.0)
     duration = 4000.0
-    rig = make_sim_rig(spec, Truth(61.449, 90.0), seed=7)
-    y = _record(rig, duration).rate_deg_s
-    r = allan_deviation(y, fs_hz=spec.sample_rate_hz, taus="octave", confidence=0.95)
-    d = r["oadev"]
-    keep = (r.taus_s >= 0.01) & (r.taus_s <= duration / 10)
-    model = analytic_adev(spec, r.taus_s[keep])
-    inside = (d.ci_low[keep] <= model) & (model <= d.ci_high[keep])
-    # 95 % bands at neighbouring taus are correlated: allow a few misses, but no bias
-    assert inside.mean() >= 0.8, list(zip(r.taus_s[keep], d.value[keep] / model))
-    assert abs(np.mean(np.log(d.value[keep] / model))) < 0.03
+    ratios = []
+    for seed in range(6):
+        y = _record(make_sim_rig(spec, Truth(61.449, 90.0), seed=seed), duration).rate_deg_s
+        r = allan_deviation(y, fs_hz=spec.sample_rate_hz, taus="octave")
+        keep = (r.taus_s >= 0.01) & (r.taus_s <= duration / 20)  # 20 bins or more: less skewed
+        ratios.append(r["oadev"].value[keep] ** 2 / analytic_adev(spec, r.taus_s[keep]) ** 2)
+    ratios = np.array(ratios)
+    mean, se = ratios.mean(axis=0), ratios.std(axis=0, ddof=1) / np.sqrt(len(ratios))
+    bad = np.abs(mean - 1) >= 4 * se + 0.005
+    assert not bad.any(), (mean[bad], se[bad])
 
 
 def test_same_seed_same_samples_whatever_the_read_size():

@@ -51,11 +51,24 @@ def test_unknown_sensor():
         load_sensor("gyro-of-theseus")
 
 
-def test_adis16405_preset_lies_inside_the_real_recordings_intervals():
-    from gyrocompass.analysis.characterize import characterize_path
+def test_adis16405_preset_predicts_the_held_out_half_of_the_real_recording():
+    # the preset was fitted to the first 5,000 s (tools/fit_sensor_preset.py --first-half); the
+    # last 5,000 s never entered the fit, so this is an out-of-sample check
+    from gyrocompass.core.allan import allan_deviation
+    from gyrocompass.io.recordings import open_recording
 
-    res = characterize_path(shared_file("adis16405_static_100hz.csv.gz"), column="gyro_x_deg_s")
-    d = res.allan["oadev"]
-    keep = res.allan.taus_s >= 0.5  # below, the sensor's own decimation filter shapes the curve
-    model = analytic_adev(load_sensor("adis16405"), res.allan.taus_s[keep])
-    assert np.all((d.ci_low[keep] <= model) & (model <= d.ci_high[keep]))
+    rec = open_recording(shared_file("adis16405_static_100hz.csv.gz"), column="gyro_x_deg_s")
+    y = rec.source.read(0, rec.n_samples) * rec.to_deg_s
+    held_out = allan_deviation(y[y.size // 2:], fs_hz=100.0, confidence=0.95)
+    d = held_out["oadev"]
+    taus = held_out.taus_s
+    model = analytic_adev(load_sensor("adis16405"), taus)
+    # below 0.5 s the sensor's own decimation filter shapes the curve (no model term for it)
+    short = (taus >= 0.5) & (taus <= 100.0)
+    assert short.sum() >= 8
+    assert np.all((d.ci_low[short] <= model[short]) & (model[short] <= d.ci_high[short])), \
+        np.round(model[short] / d.value[short], 3)
+    # above 100 s the second half wanders less than the first: the preset must not promise a
+    # better sensor than the held-out half was (never below its 95 % lower bound)
+    long = (taus > 100.0) & np.isfinite(d.value)
+    assert long.sum() >= 2 and np.all(model[long] >= d.ci_low[long])

@@ -12,7 +12,8 @@ from gyrocompass.core.errors import InputError
 
 
 @click.command()
-@click.option("--sensor", default="scc1300-d02", show_default=True, help="Preset or sensor TOML file.")
+@click.option("--sensor", default=None,
+              help="Preset or sensor TOML file [default: scc1300-d02]. With --allan, only its temperature coefficient is used.")
 @click.option("--allan", "allan_json", default=None, type=click.Path(dir_okay=False),
               help="JSON written by 'gyrocompass allan --json': use that gyro's measured noise.")
 @click.option("--latitude", "latitude_deg", type=float, required=True, help="Latitude, deg.")
@@ -39,8 +40,9 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     duration_s = parse_duration_s(duration)
     if not (math.isfinite(stage_position_sd_deg) and stage_position_sd_deg >= 0):
         raise InputError(f"--stage-position-sd {stage_position_sd_deg} deg must be >= 0")
-    base = load_sensor(sensor)
-    model = noise_model_from_allan_json(allan_json, base) if allan_json else NoiseModel(base)
+    base = load_sensor(sensor or "scc1300-d02")
+    model = (noise_model_from_allan_json(allan_json, base, base_chosen=sensor is not None) if allan_json
+             else NoiseModel(base))
     try:
         pred = predict_accuracy(model, latitude_deg=latitude_deg, protocol=protocol, dwell_s=dwell_s,
                                 dead_time_s=dead_s, duration_s=duration_s, stage_position_sd_deg=stage_position_sd_deg)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 from gyrocompass.core.conventions import RATE_UNITS_TO_DEG_S
 from gyrocompass.core.estimation.noise_model import NoiseModel
@@ -10,9 +11,14 @@ from gyrocompass.core.gyro_model import GyroSpec
 from gyrocompass.core.errors import InputError
 
 
-def noise_model_from_allan_json(path: str, base: GyroSpec) -> NoiseModel:
+def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool = False) -> NoiseModel:
     """A noise model from an Allan result: its fitted terms replace ``base``'s, and its measured
-    curve (converted to deg/s) takes precedence for the Allan variance at a dwell."""
+    curve (converted to deg/s) takes precedence for the Allan variance at a dwell.
+
+    The measured curve already holds the quantisation (dithered into white noise), so the model
+    adds none.  A recording says nothing about the temperature: ``base``'s coefficient is kept
+    only when the user chose ``base`` (``base_chosen``), and is zero otherwise.
+    """
     try:
         with open(path, encoding="utf-8") as fh:
             doc = json.load(fh)
@@ -29,8 +35,11 @@ def noise_model_from_allan_json(path: str, base: GyroSpec) -> NoiseModel:
         to_deg_s = RATE_UNITS_TO_DEG_S[doc["units"]]
         taus = [float(t) for t, v in zip(doc["taus_s"], doc["oadev"]) if v is not None]
         devs = [float(v) * to_deg_s for v in doc["oadev"] if v is not None]
+        name = os.path.basename(path)
         spec = base.with_changes(
-            name=f"{base.name} (from {path})",
+            name=f"{name} (temperature coefficient of {base.name})" if base_chosen else name,
+            quantization_deg_s=0.0,
+            temp_coeff_deg_s_per_c=base.temp_coeff_deg_s_per_c if base_chosen else 0.0,
             arw_deg_rth=float(noise["arw_deg_rth"]),
             bias_instability_deg_h=float(noise["bias_instability_deg_h"]),
             rrw_deg_h_rth=float(noise["rrw_deg_h_rth"] or 0.0),
