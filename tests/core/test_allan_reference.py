@@ -156,18 +156,27 @@ def test_noise_identification(alpha):
 
 
 def test_confidence_intervals_cover_the_truth():
-    # White rate noise of unit deviation: the true OADEV is 1/sqrt(tau).  68.3 % intervals
-    # must contain it in about 68 % of seeds.
+    # White rate noise of unit deviation: the true OADEV is 1/sqrt(tau).  68.3 % intervals must
+    # contain it in 68.3 % of 1000 seeds.  The band +-0.045 is 3.1 binomial sd (0.0147): a right
+    # interval passes with probability 0.998 at each tau; one that covers 61.8 % or 74.6 % passes
+    # with probability 0.1 at most at each tau, one that covers 60 % or 76 %, 0.011 (binomial)
+    from scipy.stats import binom
+
+    n = 1000
     hits = []
-    for seed in range(120):
+    for seed in range(n):
         y = np.random.default_rng(1000 + seed).normal(size=4000)
         r = allan_deviation(y, fs_hz=1.0, taus=[4, 64, 512])
         d = r["oadev"]
         truth = 1.0 / np.sqrt(r.taus_s)
         hits.append((d.ci_low <= truth) & (truth <= d.ci_high))
-    rate = np.mean(hits, axis=0)
-    # binomial sd at p=0.683, n=120 is 0.042: allow about 3 sd
-    assert np.all(np.abs(rate - 0.683) < 0.13), rate
+    count = np.sum(hits, axis=0)
+    lo, hi = int(np.ceil((0.683 - 0.045) * n)), int(np.floor((0.683 + 0.045) * n))
+    def passes(p):
+        return binom.cdf(hi, n, p) - binom.cdf(lo - 1, n, p)
+
+    assert passes(0.683) > 0.998 and max(passes(0.618), passes(0.746)) < 0.103  # the power claimed above
+    assert np.all((lo <= count) & (count <= hi)), count / n
 
 
 def test_ci_uses_requested_confidence():

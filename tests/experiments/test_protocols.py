@@ -25,7 +25,12 @@ def test_earth_rate_protocol_and_report(tmp_path, capsys):
     doc = _run(capsys, "earth-rate", "--rate", "20", "--duration", "4h", "--seed", "2", "--session", str(tmp_path / "e"))
     for key in ("earth_rate_deg_s", "earth_rate_two_sigma_deg_s", "theoretical_earth_rate_deg_s"):
         assert key in doc
+    # WGS84 7.292115e-5 rad/s x cos(61.449 deg), in deg/s
     assert doc["theoretical_earth_rate_deg_s"] == pytest.approx(1.997e-3, abs=5e-7)
+    # and the estimate holds it: within 3 sigma (an honest filter fails this 0.3 % of the time;
+    # the 2-sigma's coverage over 100 runs is tests/experiments/test_reproduction.py's)
+    assert abs(doc["earth_rate_deg_s"] - 1.997e-3) < 1.5 * doc["earth_rate_two_sigma_deg_s"]
+    assert doc["earth_rate_two_sigma_deg_s"] < 0.5 * 1.997e-3  # 4 h say something
     assert main(["report", str(tmp_path / "e"), "--out", str(tmp_path / "e.html")]) == 0
     html = (tmp_path / "e.html").read_text()
     assert html.count("data:image/png;base64,") >= 2 and "fig. 5" in html
@@ -44,9 +49,37 @@ def test_seek_replay_reproduces_and_other_estimators_run(tmp_path, capsys):
     assert abs(gn["error_deg"]) < 3 * max(gn["heading_two_sigma_deg"], 1.0)
     assert main(["replay", str(d), "--settle", "30s", "--json"]) == 0
     trimmed = json.loads(capsys.readouterr().out)
-    assert trimmed["heading_deg"] != live["heading_deg"]
+    # a sixth of every dwell left out: the same heading within the live 2-sigma (what --settle
+    # removes is checked sample by sample in the test below)
+    assert trimmed["pairs"] == live["pairs"]
+    assert abs(trimmed["heading_deg"] - live["heading_deg"]) < live["heading_two_sigma_deg"]
     assert main(["report", str(d), "--out", str(tmp_path / "sk.html")]) == 0
     assert "fig. 7" in (tmp_path / "sk.html").read_text()
+
+
+def test_a_replays_extra_settling_leaves_out_the_first_seconds_of_each_dwell(tmp_path, capsys):
+    # read the recorded rows with pyarrow, apart from the package's own dwell code, and compare
+    import pyarrow.parquet as pq
+
+    from gyrocompass.analysis.sessions import open_session, recorded_dwells
+    from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
+
+    d = tmp_path / "st"
+    _run(capsys, "seek", "--rate", "20", "--duration", "20min", "--dwell", "2min", "--seed", "3", "--session", str(d))
+    full = [dw for _, dw in recorded_dwells(open_session(d))]
+    cut = [dw for _, dw in recorded_dwells(open_session(d), skip_s=30.0)]
+    means = []
+    for seg in sorted((d / "segments").glob("*.parquet")):
+        t = pq.read_table(seg).to_pydict()
+        rows = [(ti, r) for ti, r, ph, ch in zip(t["time_s"], t["rate_deg_s"], t["phase"], t["channel"])
+                if ph == PHASE_DWELL and ch == CHANNEL_RATE]
+        if rows:
+            kept = [r for ti, r in rows if ti >= rows[0][0] + 30.0 - 1e-9]
+            means.append((len(kept), sum(kept) / len(kept)))
+    assert len(means) == len(cut) == len(full) >= 4
+    for dw_full, dw_cut, (n, mean) in zip(full, cut, means):
+        assert dw_full.n - dw_cut.n == 30 * 20  # 30 s at 20 Hz
+        assert dw_cut.n == n and dw_cut.rate_deg_s == pytest.approx(mean, rel=1e-12, abs=1e-15)
 
 
 def test_seek_with_a_sweep_prior(tmp_path, capsys):

@@ -516,18 +516,27 @@ def _identify_noise(points: list[_NoiseIdPoints]) -> tuple[list[int], list[int]]
     """Noise exponent per tau from the lag-1 autocorrelation of bin means.
 
     Where fewer than 30 bins remain, the exponent of the next shorter identifiable tau is carried
-    forward (white rate noise, alpha = 0, if none).
+    forward (white rate noise, alpha = 0, if none).  The exponent never rises with tau: in the
+    power-law model the noise that dominates at a longer tau has the steeper spectrum, so a rise
+    is a misidentification, and one that costs coverage (white rate noise read as flicker phase
+    at 62 bins in about 10 % of records, with an EDF 20 times too large: the interval then held
+    the truth one time in three).  Keeping the shorter tau's exponent is the conservative side:
+    Greenhall's EDF falls with alpha (for every deviation offered here; by at most 1 % the other
+    way for modified Hadamard between alpha 0 and -2).
     """
     out2: list[int] = []
     out3: list[int] = []
-    last2, last3 = 0, 0
+    last2: int | None = None
+    last3: int | None = None
     for pts in points:
         means = pts.bin_means()
         if means.size >= _ci.NOISE_ID_MIN_POINTS:
-            last2 = _ci.identify_alpha(means, dmax=2)
-            last3 = _ci.identify_alpha(means, dmax=3)
-        out2.append(last2)
-        out3.append(last3)
+            a2 = _ci.identify_alpha(means, dmax=2)
+            a3 = _ci.identify_alpha(means, dmax=3)
+            last2 = a2 if last2 is None else min(a2, last2)
+            last3 = a3 if last3 is None else min(a3, last3)
+        out2.append(0 if last2 is None else last2)
+        out3.append(0 if last3 is None else last3)
     return out2, out3
 
 
