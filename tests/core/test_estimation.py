@@ -89,15 +89,14 @@ def test_paper_ekf_without_temperature_sensitivity_reaches_the_white_limit():
 
 @pytest.mark.parametrize("psi_deg,lat", [(5.0, 61.449), (175.0, 61.449), (-5.0, 0.3), (178.0, -88.9)])
 def test_paper_ekf_held_near_north_or_south_stays_consistent(psi_deg, lat):
-    # No seeking: the axis stays where eq. (6) is nearly singular.  cos(psi) cannot tell +psi from
-    # -psi, so the posterior leans toward north: measured here, a bias of about a quarter of a
-    # sigma and a NEES of 1.0-1.2.  These bounds pin that down; seeking east (above) removes both.
-    errs, vars_ = zip(*(_run_seek(s, psi_deg * RAD_PER_DEG, lat, steps=30, seek_east=False) for s in range(300)))
-    errs, vars_ = np.array(errs), np.array(vars_)
-    nees = np.mean(errs**2 / vars_)
-    assert 0.85 < nees < 1.35, nees
-    assert abs(errs.mean()) < 0.35 * math.sqrt(vars_.mean())
-    assert np.mean(np.abs(errs) <= 2 * np.sqrt(vars_)) > 0.9
+    # No seeking: the axis stays where eq. (6) is nearly singular, and cos(psi) cannot tell +psi
+    # from -psi.  The claim: the 2-sigma still holds the truth 95 % of the time.  1000 runs, at
+    # least 925 inside: a 95.45 % interval passes with probability 0.99999, one that covers 90 %
+    # with probability 0.004, 85 % never (binomial).  (Measured: 93.7-95.9 % inside, the NEES
+    # 0.98-1.18, the equator case the most overconfident.)
+    runs = [_run_seek(s, psi_deg * RAD_PER_DEG, lat, steps=30, seek_east=False) for s in range(1000)]
+    errs, vars_ = np.array(runs).T
+    assert np.sum(np.abs(errs) <= 2 * np.sqrt(vars_)) >= 925, np.mean(np.abs(errs) <= 2 * np.sqrt(vars_))
 
 
 @pytest.mark.parametrize("psi_deg", [0.0, 180.0])
@@ -206,12 +205,25 @@ def test_cramer_rao_below_estimators_and_white_limit():
     assert np.all(np.diff(crb[np.isfinite(crb)]) <= 1e-18)  # more data never hurts
     white = NoiseModel(spec.with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, quantization_deg_s=0.0))
     crb_w = bounds.cramer_rao_sequence(white, sched, psi0_rad=math.pi / 2, amplitude_rad_s=a)
-    # white noise only: the bound is N^2 / (A^2 T_total) for all dwells at east/west
-    n = sched.starts_s.size
-    expected = bounds.white_noise_crb_rad2(spec.arw_deg_rts * RAD_PER_DEG, a, 300.0 * n)
-    assert expected == pytest.approx((spec.arw_deg_rts * RAD_PER_DEG) ** 2 / (a * a * 300.0 * n))
-    assert crb_w[-1] == pytest.approx(expected, rel=1e-6)
     assert crb[-1] > crb_w[-1]
+    # white noise only: the bound must be the variance an efficient estimator reaches.  Draw the
+    # dwell means (white noise averages to N / sqrt(T)), solve each run for heading and bias by
+    # nonlinear least squares, and compare the spread over 4000 runs with the bound (chi-square,
+    # 99 %: +-5.8 %).  No formula of the package is used for the reference.
+    from scipy.optimize import least_squares
+
+    n = sched.starts_s.size
+    theta = sched.angles_rad
+    sd = spec.arw_deg_rts * RAD_PER_DEG / math.sqrt(300.0)
+    rng = np.random.default_rng(7)
+    errs = []
+    for _ in range(4000):
+        z = a * np.cos(math.pi / 2 + theta) + 0.01 + sd * rng.standard_normal(n)
+        fit = least_squares(lambda p: a * np.cos(p[0] + theta) + p[1] - z, [math.pi / 2 + 0.01, 0.0])
+        errs.append(fit.x[0] - math.pi / 2)
+    var = np.var(errs, ddof=1)
+    lo, hi = stats.chi2.ppf([0.005, 0.995], len(errs) - 1) / (len(errs) - 1)
+    assert lo < var / crb_w[-1] < hi, var / crb_w[-1]
 
 
 def test_optimal_dwell_closed_form():
@@ -349,3 +361,53 @@ def test_covariance_rows_a_dwell_at_a_time_equal_the_matrix(sensor):
         row, var = rows.add(s[i], T[i])
         np.testing.assert_allclose(row, C[i, :i], rtol=1e-12, atol=1e-14 * C[i, i])
         assert var == pytest.approx(C[i, i], rel=1e-12)
+
+
+def _run_told(seed, *, r_scale=1.0, kt_scale=1.0, dT_mean=0.0, steps=40, prior_sd_deg=5.0):
+    """The seek of ``_run_seek`` with the filter told a noise sd ``r_scale`` times the truth's and
+    a temperature coefficient ``kt_scale`` times it; ``dT_mean`` is a steady warm-up per pair."""
+    rng = np.random.default_rng(seed)
+    k_t = 5e-4 * RAD_PER_DEG
+    truth = _tuning(61.449, k_t=k_t)
+    told = _tuning(61.449, r_rate=truth.r_rate_rad2_s2 * r_scale**2, k_t=k_t * kt_scale)
+    a = truth.amplitude_rad_s
+    psi = math.pi / 2
+    ekf = PaperEKF(told, psi_rad=psi + rng.normal() * prior_sd_deg * RAD_PER_DEG,
+                   psi_var_rad2=(prior_sd_deg * RAD_PER_DEG) ** 2)
+    for _ in range(steps):
+        dT = dT_mean + rng.normal() * 0.05
+        z1 = a * math.cos(psi) + k_t * dT + rng.normal() * math.sqrt(truth.r_rate_rad2_s2)
+        ekf.update(z1, dT + rng.normal() * math.sqrt(truth.r_temp_c2))
+        gamma = math.pi / 2 - ekf.x[0]
+        psi += gamma + rng.normal() * math.sqrt(truth.q_psi_rad2)
+        ekf.predict(gamma)
+    return float(wrap_rad_pi(ekf.x[0] - psi)), float(ekf.P[0, 0])
+
+
+@pytest.mark.parametrize("r_scale", [0.7, 1.3])
+def test_a_filter_told_the_wrong_noise_covers_what_gaussian_algebra_says(r_scale):
+    # Told a noise sd r_scale times the truth, the filter's weights barely change (the prior holds
+    # a few per cent of the information) but its variance scales by r_scale^2: its 2-sigma covers
+    # P(|Z| < 2 r_scale), 83.8 % for 0.7 (overconfident) and 99.1 % for 1.3 (too cautious).
+    # 1000 runs: binomial sd 0.012 at 84 %; the band +-0.04 is 3.4 of them.
+    runs = np.array([_run_told(s, r_scale=r_scale) for s in range(1000)])
+    errs, vars_ = runs.T
+    expected = 2 * stats.norm.cdf(2 * r_scale) - 1
+    coverage = np.mean(np.abs(errs) <= 2 * np.sqrt(vars_))
+    assert coverage == pytest.approx(expected, abs=0.04), (coverage, expected)
+    if r_scale < 1:
+        assert coverage < 0.9  # and so the coverage tests (tests/experiments) would catch it
+
+
+def test_a_filter_told_half_the_temperature_coefficient_keeps_half_a_warm_ups_bias():
+    # A steady warm-up of 0.2 degC per pair half: with k_T told at half its value the filter
+    # removes half the temperature-driven bias, and the heading keeps the rest: at east
+    # d(A cos psi)/d psi = -A, so a bias b left over shifts the heading by -b / A, here
+    # -k_T dT / (2 A) = -1.4 deg, with the 2-sigma unaware of it.  Right-told, it keeps none.
+    k_t = 5e-4 * RAD_PER_DEG
+    a = _tuning(61.449).amplitude_rad_s
+    offset_deg = math.degrees(k_t * 0.2 / (2 * a))
+    for kt_scale, expected in ((1.0, 0.0), (0.5, -offset_deg)):
+        errs = np.degrees([_run_told(s, kt_scale=kt_scale, dT_mean=0.2)[0] for s in range(300)])
+        se = errs.std(ddof=1) / math.sqrt(errs.size)
+        assert abs(errs.mean() - expected) < 4 * se + 0.05 * offset_deg, (kt_scale, errs.mean(), expected)

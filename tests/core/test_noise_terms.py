@@ -31,15 +31,25 @@ def test_white_plus_random_walk_terms_recovered_in_named_units():
     assert t.readoff["arw_deg_rth"].tau_s < 100.0
 
 
-def test_bias_instability_is_floor_over_0664():
-    taus = np.logspace(-1, 4, 21)
-    floor_deg_s = 1e-3
-    dev = np.sqrt((0.01 / np.sqrt(taus)) ** 2 + floor_deg_s**2 + (1e-5 * np.sqrt(taus / 3)) ** 2)
-    t = estimate_noise_terms(taus, dev, dev * 0.9, dev * 1.1, np.full(taus.size, 100.0))
-    bi = t.readoff["bias_instability_deg_h"]
-    assert bi.value == pytest.approx(dev.min() / 0.6643 * 3600, rel=1e-3)
-    assert t.floor_reached
-    assert 0.1 < t.floor_tau_s < 1e4
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_bias_instability_of_a_known_flicker_spectrum(seed):
+    # Flicker rate noise made in the frequency domain with a one-sided PSD h / f: its Allan
+    # variance is 2 ln2 h (NIST SP 1065, table 3; Barnes et al. 1971), and IEEE Std 952 defines
+    # the bias instability B by that floor = 0.6643 B, so B = sqrt(2 ln2 h) / 0.6643.  The truth
+    # comes from the spectrum, not from the package's read-off.
+    fs, n, h = 10.0, 2**21, 1.5e-7  # h in (deg/s)^2
+    rng = np.random.default_rng(seed)
+    f = np.fft.rfftfreq(n, 1 / fs)
+    psd = np.zeros_like(f)
+    psd[1:] = h / f[1:]
+    y = np.fft.irfft(np.fft.rfft(rng.normal(size=n)) * np.sqrt(psd * fs / 2), n)
+    y += rng.normal(size=n) * 0.003  # white rate noise, so the curve falls to the floor first
+    b_true_deg_h = np.sqrt(2 * np.log(2) * h) / 0.6643 * 3600
+    r, t = _terms(y, fs)
+    assert t.fit["bias_instability_deg_h"].value == pytest.approx(b_true_deg_h, rel=0.1)
+    # the read-off takes the curve's lowest point: on a flat floor, the lowest of noisy points,
+    # which lies below the truth (by up to 40 % in these records), never far above it
+    assert 0.5 * b_true_deg_h < t.readoff["bias_instability_deg_h"].value < 1.05 * b_true_deg_h
 
 
 def test_verdict_for_paper_grade_and_poor_sensors():

@@ -43,8 +43,11 @@ def test_seek_eight_hours_from_ninety_degrees_off_east():
 def test_earth_rate_sixteen_hours():
     cfg = EarthRateConfig(latitude_deg=LAT, sensor=SPEC, duration_s=16 * SECONDS_PER_HOUR, known_heading_deg=0.0)
     res = _results("earth-rate", cfg, 100)
-    s2 = np.array([r.finals["earth-rate"]["earth_rate_two_sigma_deg_s"] for r in res])
-    rel = np.array([r.finals["earth-rate"]["relative_error"] for r in res])
+    finals = [r.finals["earth-rate"] for r in res]
+    s2 = np.array([f["earth_rate_two_sigma_deg_s"] for f in finals])
+    err = np.array([f["earth_rate_deg_s"] for f in finals]) - 1.997e-3  # WGS84 x cos(61.449 deg)
     # paper: 2-sigma 1.932e-4 deg/s after 16 h, which it notes overestimates the actual error
     assert np.all((s2 > 1.2e-4) & (s2 < 3e-4)), s2
-    assert np.mean(np.abs(rel) < 0.10) >= 0.9, rel
+    # the 2-sigma is honest: at least 90 of 100 inside.  A 95 % interval passes with probability
+    # 0.994, one that covers 85 % with probability 0.099 (binomial)
+    assert np.sum(np.abs(err) <= s2) >= 90, np.mean(np.abs(err) <= s2)
