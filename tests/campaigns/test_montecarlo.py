@@ -166,6 +166,7 @@ def test_bad_input_is_one_line(tmp_path, capsys, args, match):
     assert len(err.splitlines()) == 1 and match in err, err
 
 
+@pytest.mark.slow  # real-time: waits on the emulated devices or a timeout
 def test_an_unreachable_scheduler_is_reported_in_time(tmp_path, capsys):
     t0 = time.time()
     assert main(["montecarlo", "--runs", "10", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]) == 2

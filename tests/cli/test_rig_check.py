@@ -37,6 +37,7 @@ def test_a_level_simulated_rig_passes(tmp_path, capsys):
     assert code == 0 and found["problems"] == [] and found["level"]["ok"]
 
 
+@pytest.mark.slow  # real-time: waits on the emulated devices or a timeout
 def test_emulated_lab_through_the_real_drivers(tmp_path):
     with EmulatedLab(heading_of_zero_deg=137.0, stage_tilt_deg=0.3, stage_tilt_azimuth_deg=50.0) as lab:
         rig = tmp_path / "lab.toml"

@@ -45,6 +45,7 @@ def lab(tmp_path):
         yield lab
 
 
+@pytest.mark.slow  # real-time: waits on the emulated devices or a timeout
 def test_seek_end_to_end_on_the_emulated_lab(lab, tmp_path, capsys):
     rig, session = str(tmp_path / "lab.toml"), str(tmp_path / "s")
     code = main(["run", "seek", "--rig", rig, "--dwell", "2s", "--settle", "0.3s", "--duration", "40s",
@@ -90,6 +91,7 @@ def test_a_stage_that_goes_silent_mid_run_keeps_the_session(lab, tmp_path, capsy
     assert json.loads(capsys.readouterr().out)["pairs"] >= 1
 
 
+@pytest.mark.slow  # real-time: waits on the emulated devices or a timeout
 def test_resume_rehomes_and_returns_the_stage(lab, tmp_path, capsys):
     import signal
     import subprocess
