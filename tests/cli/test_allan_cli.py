@@ -89,6 +89,7 @@ def test_table_output(csv_file, capsys):
         (["--taus", "100000"], "needs at least"),
         (["--column", "nope"], "no column named"),
         (["--confidence", "1.5"], "--confidence"),
+        (["--plot", "x.txt"], "name the file .png, .pdf or .svg"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(csv_file, capsys, args, match):
@@ -140,3 +141,12 @@ def test_usage_errors_and_unwritable_outputs_are_one_line(tmp_path, capsys, csv_
     assert main(["allan", str(csv_file), "--plot", "/proc/no/such/dir/a.png"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("gyrocompass: error:") and len(err.splitlines()) == 1
+
+
+def test_five_deviations_in_one_plot(csv_file, capsys, tmp_path, saved_figures):
+    # each deviation its own line style; the table is printed before the plot is drawn
+    assert main(["allan", str(csv_file), "--deviation", "oadev,adev,mdev,hdev,ohdev", "--plot", str(tmp_path / "f.png")]) == 0
+    assert "ohdev" in capsys.readouterr().out
+    (fig,) = saved_figures
+    labels = [k for k in fig["axes"][0]["lines"] if k.split()[-1] in {"OADEV", "ADEV", "MDEV", "HDEV", "OHDEV"}]
+    assert len(labels) == 5

@@ -87,6 +87,8 @@ def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
         (["--latitude", "45", "--dwell", "-1min"], "must be > 0"),
         (["--latitude", "45", "--duration", "2min"], "shorter than one reversal pair"),
         (["--latitude", "45", "--allan", "/nonexistent.json"], "no such file"),
+        (["--latitude", "45", "--duration", "10000h"], "takes at most 20000"),
+        (["--latitude", "45", "--plot", "p.txt"], "name the file .png"),
     ],
 )
 def test_bad_predict_arguments(capsys, args, match):

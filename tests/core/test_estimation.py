@@ -247,6 +247,17 @@ def test_prediction_for_the_papers_setup():
     assert 0.3 < e.earth_rate_two_sigma_deg_s[-1] / 1.932e-4 < 3.0
 
 
+def test_the_allan_form_counts_the_pairs_done():
+    # sigma_A / (A sqrt(2K)): after the first pair K = 1, after the fourth K = 4, so the curve
+    # falls as 1/sqrt(K) from the first entry on (it was once a pair behind: two equal entries)
+    model = NoiseModel(load_sensor("scc1300-d02"))
+    p = predict_accuracy(model, latitude_deg=61.449, protocol="seek", dwell_s=300, dead_time_s=20, duration_s=3600)
+    a = float(horizontal_earth_rate_rad_s(math.radians(61.449)))
+    first = 2 * math.degrees(math.sqrt(model.avar_rad2_s2(300.0)) / (a * math.sqrt(2)))
+    assert p.allan_two_sigma_deg[0] == pytest.approx(first, rel=1e-9)
+    np.testing.assert_allclose(np.array(p.allan_two_sigma_deg[:4]) * np.sqrt([1, 2, 3, 4]), first, rtol=1e-9)
+
+
 def test_prediction_without_temperature_sensitivity_stays_near_the_bound():
     model = NoiseModel(load_sensor("adis16495"))  # no temperature coefficient in its preset
     assert model.spec.temp_coeff_deg_s_per_c == 0.0

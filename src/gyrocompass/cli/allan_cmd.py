@@ -7,6 +7,7 @@ import math
 
 import click
 
+from gyrocompass.cli.params import check_plot_path
 from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KINDS
 from gyrocompass.core.errors import InputError
 
@@ -99,6 +100,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
 
     kinds = _parse_kinds(deviation)
     tau_spec = _parse_taus(taus)
+    check_plot_path(plot_path)
     if not (0.0 < confidence < 1.0):
         raise InputError(f"--confidence {confidence} must lie in (0, 1)")
     if latitude_deg is not None and not (math.isfinite(latitude_deg) and -90.0 <= latitude_deg <= 90.0):
@@ -116,10 +118,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
                     rec, kinds=kinds, taus=tau_spec, latitude_deg=latitude_deg, confidence=confidence, progress=tick
                 )
             )
-    if plot_path:
-        from gyrocompass.plots.allan_plot import plot_allan
-
-        plot_allan(results, plot_path, latitude_deg=latitude_deg)
+    # the results first: a plot that cannot be written must not lose the analysis
     if as_json:
         docs = [r.as_dict() for r in results]
         click.echo(json.dumps(docs[0] if len(docs) == 1 else docs, allow_nan=False))
@@ -132,5 +131,8 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
                 click.echo("")
             _print_table(r)
     if plot_path:
+        from gyrocompass.plots.allan_plot import plot_allan
+
+        plot_allan(results, plot_path, latitude_deg=latitude_deg)
         click.echo(f"plot written to {plot_path}", err=True)
     return 0

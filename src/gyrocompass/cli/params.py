@@ -40,3 +40,17 @@ def check_latitude(latitude_deg: float, name: str = "--latitude") -> float:
     except ValueError as exc:
         text = str(exc)
         raise InputError(f"{name} {text.split('=', 1)[1] if text.startswith('latitude_deg=') else text}") from None
+
+
+#: The figure formats the plotting commands write, by file extension.
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+
+
+def check_plot_path(path: str | None, name: str = "--plot") -> str | None:
+    """Refuse, before any work, a plot file whose extension names no format we write."""
+    if path is None:
+        return None
+    ext = "." + path.rsplit(".", 1)[-1].lower() if "." in path.rsplit("/", 1)[-1] else ""
+    if ext not in PLOT_FORMATS:
+        raise InputError(f"{name} {path}: name the file .png, .pdf or .svg (the format follows the extension)")
+    return path

@@ -7,7 +7,7 @@ import math
 
 import click
 
-from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.cli.params import check_latitude, check_plot_path, parse_duration_s
 from gyrocompass.core.errors import InputError
 
 
@@ -35,6 +35,7 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     from gyrocompass.io.sensor_files import load_sensor
 
     check_latitude(latitude_deg)
+    check_plot_path(plot_path)
     dwell_s = parse_duration_s(dwell, "--dwell")
     dead_s = parse_duration_s(dead_time, "--dead-time", allow_zero=True)
     duration_s = parse_duration_s(duration)

@@ -59,7 +59,7 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
             dev = res.allan[kind]
             ok = np.isfinite(dev.value)
             style = "-" if j == 0 else ["--", "-.", ":", (0, (5, 1))][(j - 1) % 4]
-            ax.loglog(taus[ok], dev.value[ok] * f, style, color=c, lw=1.6, label=f"{label_base} {kind.upper()}")
+            ax.loglog(taus[ok], dev.value[ok] * f, ls=style, color=c, lw=1.6, label=f"{label_base} {kind.upper()}")
             band = ok & np.isfinite(dev.ci_low) & np.isfinite(dev.ci_high)
             ax.fill_between(taus[band], dev.ci_low[band] * f, dev.ci_high[band] * f, color=c, alpha=0.18, lw=0)
         if res.noise is not None:

@@ -32,6 +32,9 @@ from gyrocompass.core.jsonable import json_safe
 #: The experiments a prediction is made for (the names of ``gyrocompass run``).
 PROTOCOLS = ("seek", "earth-rate", "sweep")
 TARGETS_DEG = (5.0, 2.0, 1.0)
+#: The most dwells a prediction takes: the bound needs their full n x n noise covariance
+#: (20,000 dwells: 3.2 GB), and memory grows with the square.
+MAX_DWELLS = 20_000
 
 
 @dataclass
@@ -85,7 +88,7 @@ def predict_accuracy(
     ------
     ValueError
         For an unknown protocol, latitude at a pole, a zero or negative dwell, or a budget that
-        holds no complete cycle.
+        holds no complete cycle or more than :data:`MAX_DWELLS` dwells.
     """
     lat = check_latitude_deg(latitude_deg)
     if protocol not in PROTOCOLS:
@@ -96,6 +99,11 @@ def predict_accuracy(
         raise ValueError(f"dead_time_s={dead_time_s} must be >= 0 s")
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ValueError(f"duration_s={duration_s} must be > 0 s")
+    n_dwells = duration_s / (dwell_s + dead_time_s)
+    if n_dwells > MAX_DWELLS:
+        raise ValueError(f"a budget of {duration_s / 3600:g} h holds {n_dwells:.0f} dwells of {dwell_s:g} s; a prediction "
+                         f"takes at most {MAX_DWELLS} (its bound needs their n x n noise covariance): shorten the "
+                         f"budget or lengthen the dwell")
     a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
     avar = model.avar_rad2_s2(dwell_s)
     sources = {}
@@ -143,7 +151,8 @@ def predict_accuracy(
     times = ends[per_cycle - 1 :: per_cycle][:k]
     crb = bounds.cramer_rao_sequence(model, sched, psi0_rad=psi0, amplitude_rad_s=a)[per_cycle - 1 :: per_cycle][:k]
     sources["cramer_rao_two_sigma_deg"] = "Cramer-Rao bound for this schedule under the full noise model (bias as nuisance)"
-    pairs = np.maximum(1, (times // (2 * (dwell_s + dead_time_s))).astype(int))
+    # pairs complete at each time (a pair ends one dead time before its cycle does)
+    pairs = np.maximum(1, np.floor((times + dead_time_s) / (2 * (dwell_s + dead_time_s)) + 1e-9).astype(int))
     allan = bounds.allan_two_position_sigma_rad(avar, a, pairs)
     sources["allan_two_sigma_deg"] = "sigma_A(T) / (A sqrt(2K)) for the K reversal pairs that fit"
     two_sigma = 2.0 * np.sqrt(heading_var) * DEG_PER_RAD
