@@ -1,5 +1,6 @@
 """The real recordings of ../shared/data (skipped where absent)."""
 
+import numpy as np
 import pytest
 
 from conftest import shared_file
@@ -33,3 +34,22 @@ def test_mtig_contamination_is_flagged():
     assert res.outliers.flagged and res.outliers.count > 50
     assert any("contaminated" in w for w in res.warnings)
     assert res.recording.units == "rad/s"
+
+
+def test_mtig_intervals_widen_with_tau_as_allantools_greenhall_edf_says():
+    # allantools (reference only) gives Greenhall's EDF for white rate noise, which the record's
+    # short taus show; at the three longest taus (43, 21 and 9 EDF) our 68 % intervals must be at
+    # least 0.8 of its width, and the relative width must never shrink with tau (it once did:
+    # flicker phase read from 7 bins, +-5 % at 655 s against +-26 %)
+    import allantools
+    from scipy.stats import chi2
+
+    res = characterize_path(shared_file("mtig_static_100hz_contaminated.csv.gz"), confidence=0.683)
+    d = res.allan["oadev"]
+    width = (d.ci_high - d.ci_low) / (2 * d.value)
+    assert np.all(np.diff(width) > -0.01 * width[1:]), np.round(width, 3)
+    for m, w in list(zip(res.allan.m, width))[-3:]:
+        edf = allantools.edf_greenhall(alpha=0, d=2, m=int(m), N=res.recording.n_samples, overlapping=True, modified=False)
+        hi, lo = chi2.ppf([0.8415, 0.1585], edf)
+        reference = (np.sqrt(edf / lo) - np.sqrt(edf / hi)) / 2
+        assert w >= 0.8 * reference, (m, w, reference)
