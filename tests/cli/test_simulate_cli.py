@@ -23,6 +23,13 @@ def test_simulate_then_allan_shows_the_papers_figures(tmp_path, capsys):
     assert doc["oadev"][1] == pytest.approx(3.4e-4, rel=0.15)  # paper, section 3.1
     t = pq.read_table(out, columns=["rate_deg_s"])["rate_deg_s"].to_numpy()
     assert t.std() == pytest.approx(0.06, rel=0.1)  # table 2: RMS noise 0.06 deg/s
+    # 2 h do not reach this gyro's floor: the verdict is inconclusive, with the record that would
+    # decide, and the bias instability is shown as the upper bound it is
+    assert main(["allan", str(out), "--latitude", "61.449"]) == 0
+    text = capsys.readouterr().out
+    assert "INCONCLUSIVE" in text and "would decide" in text and "CAN gyrocompass" not in text
+    bi_line = next(line for line in text.splitlines() if line.strip().startswith("bias_instability_deg_h"))
+    assert "(upper bound)" in bi_line
 
 
 @pytest.mark.parametrize(

@@ -58,10 +58,35 @@ def test_verdict_for_paper_grade_and_poor_sensors():
     good = np.sqrt((0.002 / np.sqrt(taus)) ** 2 + (2.9e-4) ** 2 + (5e-6 * np.sqrt(taus / 3)) ** 2)
     v = gyrocompass_verdict(taus, good, latitude_deg=61.449)
     assert v.can_gyrocompass
-    assert 1.0 < 2 * v.heading_sigma_deg < 10.0  # the paper reached 4 deg 2-sigma in 8 h
+    assert 1.0 < v.heading_two_sigma_deg < 10.0  # the paper reached 4 deg 2-sigma in 8 h
     bad = np.sqrt((0.05 / np.sqrt(taus)) ** 2 + (5e-3) ** 2)
     v2 = gyrocompass_verdict(taus, bad, latitude_deg=61.449)
-    assert not v2.can_gyrocompass and v2.tenth_tau_s is None
-    assert "needs at most" in v2.reason
+    assert not v2.can_gyrocompass and v2.status == "cannot" and v2.tenth_tau_s is None
+    assert "needs at most" in v2.reason and v2.heading_two_sigma_deg is None
     with pytest.raises(ValueError, match="latitude"):
         gyrocompass_verdict(taus, good, latitude_deg=90.0)
+
+
+def test_a_curve_still_falling_above_the_line_is_inconclusive_with_the_record_that_decides():
+    # white noise only, 0.02 / sqrt(tau) deg/s, measured to 1000 s of a 8000-s record, its interval
+    # +-10 %: at 61.449 N a fifth of the Earth rate is 3.99e-4 deg/s, which the interval's upper
+    # end reaches at tau = (1.1 x 0.02 / 3.99e-4)^2 = 3038 s; the record whose longest tau is there
+    # is 8000 x 3038 / 1000 s
+    taus = np.logspace(0, 3, 10)
+    dev = 0.02 / np.sqrt(taus)
+    v = gyrocompass_verdict(taus, dev, latitude_deg=61.449, ci_low_deg_s=dev * 0.9, ci_high_deg_s=dev * 1.1,
+                            record_s=8000.0)
+    line = 0.2 * np.degrees(7.292115e-5) * np.cos(np.radians(61.449))
+    assert v.status == "inconclusive" and not v.can_gyrocompass and v.heading_two_sigma_deg is None
+    assert v.record_needed_s == pytest.approx(8000.0 * (1.1 * 0.02 / line) ** 2 / 1000.0, rel=1e-6)
+    assert "still falls" in v.reason and "upper bound" in v.reason
+    # a floor reached whose interval holds the line: inconclusive too, with the longer record
+    long_taus = np.logspace(0, 5, 16)
+    flat = np.sqrt((0.02 / np.sqrt(long_taus)) ** 2 + (1.05 * line) ** 2)
+    flat[-1] = flat[-2] * 1.2  # the curve turns up
+    v2 = gyrocompass_verdict(long_taus, flat, latitude_deg=61.449, ci_low_deg_s=flat * 0.8, ci_high_deg_s=flat * 1.2,
+                             record_s=8000.0)
+    assert v2.status == "inconclusive" and v2.record_needed_s > 8000.0
+    # well below the line: can, whether or not the floor is in the record
+    assert gyrocompass_verdict(taus, dev / 100, latitude_deg=61.449, ci_low_deg_s=dev / 110,
+                               ci_high_deg_s=dev / 90, record_s=8000.0).status == "can"

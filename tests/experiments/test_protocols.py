@@ -90,9 +90,16 @@ def test_seek_with_a_sweep_prior(tmp_path, capsys):
 
 
 def test_characterize_gives_the_allan_verdict(tmp_path, capsys):
+    # the paper's gyro over 4 h: the curve still falls below a fifth of the Earth rate, but its
+    # interval does not: inconclusive, with the record that would decide; that record decides
     doc = _run(capsys, "characterize", "--rate", "50", "--duration", "4h", "--session", str(tmp_path / "c"))
     assert doc["n_samples"] > 700_000
-    assert doc["allan"]["verdict"]["can_gyrocompass"] is True
+    v = doc["allan"]["verdict"]
+    assert v["status"] == "inconclusive" and v["can_gyrocompass"] is False and v["heading_two_sigma_deg"] is None
+    hours = int(np.ceil(v["record_needed_s"] / 3600))
+    assert 4 < hours < 100
+    long = _run(capsys, "characterize", "--rate", "25", "--duration", f"{hours}h", "--session", str(tmp_path / "c2"))
+    assert long["allan"]["verdict"]["status"] == "can"
     assert main(["report", str(tmp_path / "c"), "--out", str(tmp_path / "c.html")]) == 0
     assert "fig. 1" in (tmp_path / "c.html").read_text()
 

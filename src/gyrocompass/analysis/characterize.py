@@ -132,7 +132,9 @@ def characterize_recording(
     except ValueError as exc:
         notes.append(f"noise terms not estimated: {exc}")
     if latitude_deg is not None:
-        verdict = gyrocompass_verdict(result.taus_s, dev.value * to_deg_s, latitude_deg=latitude_deg)
+        verdict = gyrocompass_verdict(result.taus_s, dev.value * to_deg_s, latitude_deg=latitude_deg,
+                                      ci_low_deg_s=dev.ci_low * to_deg_s, ci_high_deg_s=dev.ci_high * to_deg_s,
+                                      record_s=recording.n_samples / recording.rate_hz)
     ordered = tuple(k for k in dict.fromkeys(k.lower() for k in kinds))
     return Characterization(recording, result, ordered, noise, verdict, outliers, notes)
 

@@ -37,6 +37,14 @@ def _fmt(v, spec=".4g") -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
+def _duration_text(seconds: float) -> str:
+    if seconds >= 2 * 86400:
+        return f"{seconds / 86400:.3g} days"
+    if seconds >= 2 * 3600:
+        return f"{seconds / 3600:.3g} h"
+    return f"{seconds / 60:.3g} min"
+
+
 def _print_table(res) -> None:
     rec = res.recording
     d = res.as_dict()
@@ -58,20 +66,26 @@ def _print_table(res) -> None:
             r = res.noise.readoff.get(name)
             f = res.noise.fit[name]
             left = f"{_fmt(r.value)} [{_fmt(r.low)}, {_fmt(r.high)}] at tau {r.tau_s:g} s" if r else "no matching slope"
+            if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
+                left = f"< {_fmt(r.value)} (upper bound) at tau {r.tau_s:g} s"
             right = f"{_fmt(f.value)} [{_fmt(f.low)}, {_fmt(f.high)}]"
             click.echo(f"  {name:24s} {left:48s} | {right}")
         reached = "" if res.noise.floor_reached else " (floor not reached: the curve still falls at the longest tau)"
         click.echo(f"  best bias averaging time {res.noise.floor_tau_s:g} s, Allan floor {res.noise.floor_deg_s:.3g} deg/s{reached}")
     if res.verdict is not None:
         v = res.verdict
-        word = "CAN" if v.can_gyrocompass else "CANNOT"
-        click.echo(f"verdict at latitude {v.latitude_deg:g} deg: {word} gyrocompass. {v.reason}.")
+        word = {"can": "CAN gyrocompass", "cannot": "CANNOT gyrocompass",
+                "inconclusive": "INCONCLUSIVE: the record cannot tell"}[v.status]
+        click.echo(f"verdict at latitude {v.latitude_deg:g} deg: {word}. {v.reason}.")
+        if v.record_needed_s is not None:
+            click.echo(f"  a record of about {_duration_text(v.record_needed_s)} would decide")
         tenth = f"{v.tenth_tau_s:g} s" if v.tenth_tau_s is not None else "never within the record"
         click.echo(f"  deviation falls to a tenth of the observable rate at tau: {tenth}")
-        click.echo(
-            f"  two-position estimate: {v.reversal_pairs} reversal pairs of {v.dwell_s:g} s dwells in "
-            f"{v.duration_s / 3600:g} h give sigma_psi ~ {v.heading_sigma_deg:.3g} deg (1 sigma)"
-        )
+        if v.heading_two_sigma_deg is not None:
+            click.echo(
+                f"  two-position estimate: {v.reversal_pairs} reversal pairs of {v.dwell_s:g} s dwells in "
+                f"{v.duration_s / 3600:g} h give a heading 2-sigma of about {v.heading_two_sigma_deg:.3g} deg"
+            )
     o = d["outliers"]
     if o["flagged"]:
         click.echo(f"outliers: {o['count']} spikes flagged (first at samples {o['first_indices'][:5]})")
