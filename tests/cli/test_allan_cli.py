@@ -150,3 +150,22 @@ def test_five_deviations_in_one_plot(csv_file, capsys, tmp_path, saved_figures):
     (fig,) = saved_figures
     labels = [k for k in fig["axes"][0]["lines"] if k.split()[-1] in {"OADEV", "ADEV", "MDEV", "HDEV", "OHDEV"}]
     assert len(labels) == 5
+
+
+def test_a_stuck_gyro_is_refused_and_a_stuck_stretch_flagged(tmp_path, capsys):
+    stuck = tmp_path / "stuck.csv"
+    stuck.write_text("rate_deg_s\n" + "0.25\n" * 5000)
+    for extra in ([], ["--latitude", "45"]):
+        assert main(["allan", str(stuck), "--rate", "100", *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "never changes" in err and "5000 samples are 0.25 deg/s" in err and len(err.splitlines()) == 1
+    # 30 s of one value inside 200 s of noise: analysed, with a warning that names where
+    rng = np.random.default_rng(1)
+    y = np.round(0.05 * rng.normal(size=20_000), 5)
+    y[5000:8000] = 0.3
+    part = tmp_path / "part.csv"
+    part.write_text("rate_deg_s\n" + "".join(f"{v}\n" for v in y))
+    assert main(["allan", str(part), "--rate", "100", "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["outliers"]["longest_identical_run"] == 3000
+    assert "15.0 % of the samples lie in runs of 1000 or more identical values" in out.err and "from t = 50 s" in out.err

@@ -16,7 +16,7 @@ from gyrocompass.core.allan.deviations import DEFAULT_CONFIDENCE, NonFiniteSampl
 from gyrocompass.core.allan.verdict import gyrocompass_verdict
 from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.jsonable import json_safe
-from gyrocompass.core.screening import OutlierReport, screen_outliers
+from gyrocompass.core.screening import STUCK_RUN, OutlierReport, screen_outliers
 from gyrocompass.core.errors import InputError
 from gyrocompass.io.recordings import Recording, open_recording
 
@@ -110,6 +110,17 @@ def characterize_recording(
     outliers = screen_outliers(recording.source)
     if progress is not None:
         progress(recording.n_samples)
+    if outliers.constant:
+        value = float(recording.source.read(0, 1)[0])
+        raise InputError(f"{recording.path}: column {recording.column!r} never changes (all {recording.n_samples} samples "
+                         f"are {value:g} {recording.units}): a stuck or disconnected gyro, nothing to analyse")
+    if outliers.stuck_fraction > 0.01:
+        t0 = outliers.longest_run_start / recording.rate_hz
+        notes.append(
+            f"{100 * outliers.stuck_fraction:.1f} % of the samples lie in runs of {STUCK_RUN} or more identical values, "
+            f"the longest {outliers.longest_run} samples ({outliers.longest_run / recording.rate_hz:g} s) from "
+            f"t = {t0:g} s: a stuck or saturated channel, or a resolution coarser than the noise; the Allan curve "
+            "there is not the sensor's")
     if outliers.flagged:
         notes.append(
             f"{outliers.count} spike(s) ({100 * outliers.fraction:.3f} % of samples) beyond "

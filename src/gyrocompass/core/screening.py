@@ -10,6 +10,10 @@ so any flag on a clean record is news.
 
 Flagged samples are reported, never removed: Allan analysis needs uniform samples and silently
 editing a record would hide the problem.
+
+The same pass finds a stuck channel: runs of at least :data:`STUCK_RUN` identical samples (a
+gyro whose output stopped changing, a saturated or disconnected channel, or a resolution so
+coarse that the noise never moves the last bit).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ MAD_TO_SD = 1.482602218505602
 DEFAULT_THRESHOLD = 8.0
 _SCALE_SAMPLES = 1 << 20
 _KEEP_INDICES = 20
+#: Runs of at least this many identical samples count as stuck.
+STUCK_RUN = 1000
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,19 @@ class OutlierReport:
     noise_sd: float
     max_score: float
     first_indices: list[int] = field(default_factory=list)
+    stuck_samples: int = 0
+    longest_run: int = 0
+    longest_run_start: int = 0
+
+    @property
+    def constant(self) -> bool:
+        """Whether every sample has the same value."""
+        return self.n_samples > 0 and self.longest_run >= self.n_samples
+
+    @property
+    def stuck_fraction(self) -> float:
+        """Samples in runs of :data:`STUCK_RUN` or more identical values, as a fraction of all."""
+        return self.stuck_samples / self.n_samples if self.n_samples else 0.0
 
     @property
     def fraction(self) -> float:
@@ -59,6 +78,10 @@ class OutlierReport:
             "noise_sd": self.noise_sd,
             "max_score_sd": self.max_score,
             "first_indices": self.first_indices,
+            "stuck_samples": self.stuck_samples,
+            "stuck_fraction": self.stuck_fraction,
+            "longest_identical_run": self.longest_run,
+            "longest_identical_run_start": self.longest_run_start,
         }
 
 
@@ -99,9 +122,12 @@ def screen_outliers(
     n = int(source.n_samples)
     if n < 3:
         return OutlierReport(0, n, threshold, math.nan, 0.0)
+    runs = _Runs()
     sd = _robust_noise_sd(source)
     if sd == 0.0:
-        return OutlierReport(0, n, threshold, 0.0, 0.0)
+        for start in range(0, n, chunk):
+            runs.feed(np.asarray(source.read(start, min(n, start + chunk)), dtype=float), start)
+        return OutlierReport(0, n, threshold, 0.0, 0.0, **runs.report())
     limit = threshold * sd * math.sqrt(1.5)
     count = 0
     max_score = 0.0
@@ -110,6 +136,10 @@ def screen_outliers(
         stop = min(start + chunk, n - 1)
         lo = max(0, start - 2)
         y = np.asarray(source.read(lo, min(n, stop + 2)), dtype=float)
+        # each sample once into the runs: this chunk's own, with the first and the last sample
+        own_lo = 0 if start == 1 else start
+        own_hi = n if stop == n - 1 else stop
+        runs.feed(y[own_lo - lo : own_hi - lo], own_lo)
         # residuals at positions lo+1 .. ; pad the ends so each position has two neighbours
         e = np.abs(y[1:-1] - 0.5 * (y[:-2] + y[2:]))
         pos0 = lo + 1
@@ -125,4 +155,50 @@ def screen_outliers(
         inner = e[start - pos0 : stop - pos0]
         if inner.size:
             max_score = max(max_score, float(inner.max()) / (sd * math.sqrt(1.5)))
-    return OutlierReport(count, n, float(threshold), sd, max_score, first)
+    return OutlierReport(count, n, float(threshold), sd, max_score, first, **runs.report())
+
+
+class _Runs:
+    """Runs of identical samples across chunks: the longest, and the samples in long ones."""
+
+    def __init__(self) -> None:
+        self.value = math.nan
+        self.length = 0
+        self.start = 0
+        self.longest = 0
+        self.longest_start = 0
+        self.stuck = 0
+
+    def _end(self) -> None:
+        if self.length > self.longest:
+            self.longest, self.longest_start = self.length, self.start
+        if self.length >= STUCK_RUN:
+            self.stuck += self.length
+
+    def feed(self, y: np.ndarray, offset: int) -> None:
+        if y.size == 0:
+            return
+        starts = np.concatenate(([0], np.flatnonzero(y[1:] != y[:-1]) + 1))
+        lengths = np.diff(np.concatenate((starts, [y.size])))
+        if y[0] == self.value:
+            self.length += int(lengths[0])
+        else:
+            self._end()
+            self.value, self.length, self.start = float(y[0]), int(lengths[0]), offset
+        if starts.size == 1:
+            return
+        self._end()
+        # the runs that begin and end inside this chunk, all at once
+        mid = lengths[1:-1]
+        if mid.size:
+            k = int(np.argmax(mid))
+            if mid[k] > self.longest:
+                self.longest, self.longest_start = int(mid[k]), offset + int(starts[1 + k])
+            self.stuck += int(mid[mid >= STUCK_RUN].sum())
+        self.value, self.length, self.start = float(y[starts[-1]]), int(lengths[-1]), offset + int(starts[-1])
+
+    def report(self) -> dict:
+        """Close the last run; the report's fields."""
+        self._end()
+        self.length = 0
+        return dict(stuck_samples=self.stuck, longest_run=self.longest, longest_run_start=self.longest_start)
