@@ -83,8 +83,10 @@ def test_table_output(csv_file, capsys):
     [
         (["--latitude", "95"], "outside [-90, 90]"),
         (["--latitude", "90"], "pole"),
-        (["--units", "knots"], "units='knots'"),
-        (["--rate", "0"], "rate=0"),
+        (["--units", "knots"], "unit 'knots' is not a rate unit"),
+        (["--rate", "0"], "sampling rate 0.0 Hz must be finite and > 0"),
+        (["--rate", "50"], "--rate 50 Hz contradicts the time column 'time_s'"),
+        (["--units", "rad/s"], "--units rad/s contradicts column 'rate_deg_s'"),
         (["--deviation", "bogus"], "unknown bogus"),
         (["--taus", "100000"], "needs at least"),
         (["--column", "nope"], "no column named"),
@@ -169,3 +171,21 @@ def test_a_stuck_gyro_is_refused_and_a_stuck_stretch_flagged(tmp_path, capsys):
     out = capsys.readouterr()
     assert json.loads(out.out)["outliers"]["longest_identical_run"] == 3000
     assert "15.0 % of the samples lie in runs of 1000 or more identical values" in out.err and "from t = 50 s" in out.err
+
+
+def test_three_gyro_axes_in_one_call(tmp_path, capsys):
+    # x, y and z with different white noise: one analysis each, in file order, each its own ARW
+    rng = np.random.default_rng(2)
+    sd = {"x": 0.01, "y": 0.02, "z": 0.04}
+    data = {k: v * rng.normal(size=30_000) for k, v in sd.items()}
+    p = tmp_path / "imu.csv"
+    with open(p, "w") as fh:
+        fh.write("time_s,gyro_x_deg_s,gyro_y_deg_s,gyro_z_deg_s,accel_z_g\n")
+        fh.writelines(f"{i / 100:.2f},{data['x'][i]:.6f},{data['y'][i]:.6f},{data['z'][i]:.6f},1.0\n" for i in range(30_000))
+    assert main(["allan", str(p), "--json"]) == 0
+    docs = json.loads(capsys.readouterr().out)
+    assert [d["column"] for d in docs] == ["gyro_x_deg_s", "gyro_y_deg_s", "gyro_z_deg_s"]
+    for d, axis in zip(docs, "xyz"):
+        assert d["noise"]["arw_deg_rth"] == pytest.approx(sd[axis] / np.sqrt(100) * 60, rel=0.1)
+    assert main(["allan", str(p), "--column", "gyro_z_deg_s,gyro_x_deg_s", "--json"]) == 0
+    assert [d["column"] for d in json.loads(capsys.readouterr().out)] == ["gyro_z_deg_s", "gyro_x_deg_s"]

@@ -91,9 +91,9 @@ def test_missing_unknown_column_and_bad_rate(tmp_path, samples):
     _write_csv(p, ["time_s", "gyro_deg_s"], zip(t, y))
     with pytest.raises(InputError, match="no column named 'zz'"):
         open_recording(p, column="zz")
-    with pytest.raises(InputError, match="rate=-1"):
+    with pytest.raises(InputError, match="sampling rate -1"):
         open_recording(p, rate_hz=-1)
-    with pytest.raises(InputError, match="units='furlong'"):
+    with pytest.raises(InputError, match="unit 'furlong'"):
         open_recording(p, units="furlong")
     np.save(tmp_path / "b.npy", y)
     with pytest.raises(InputError, match="--rate"):
@@ -110,3 +110,44 @@ def test_gaps_and_jitter_are_named_not_resampled(tmp_path):
     assert rec.time.n_gaps == 1 and rec.time.largest_gap_s == pytest.approx(2.51)
     assert rec.time.first_gap_at_s == pytest.approx(5.99)
     assert any("gap" in w for w in rec.time.warnings())
+
+
+@pytest.mark.parametrize("header,stamp", [
+    ("time_ms,rate_deg_s", lambda i: f"{10 * i}"),                      # milliseconds
+    ("timestamp,rate_deg_s", lambda i: f"{1765000000 + i / 100:.2f}"),   # epoch seconds
+    ("timestamp,rate_deg_s", lambda i: f"{1765000000000000000 + 10_000_000 * i}"),  # epoch ns
+    ("%time,field.angular_velocity.x", lambda i: f"{1765000000000000000 + 10_000_000 * i}"),  # rostopic echo -p
+])
+def test_time_columns_in_other_units_give_the_rate(tmp_path, header, stamp):
+    p = tmp_path / "t.csv"
+    p.write_text(header + "\n" + "".join(f"{stamp(i)},{0.01 * (i % 7)}\n" for i in range(500)))
+    rec = open_recording(p)
+    assert rec.rate_hz == pytest.approx(100.0, rel=1e-6) and rec.time.uniform
+    assert rec.units == ("rad/s" if "angular_velocity" in header else "deg/s")
+
+
+def test_an_excel_export_with_semicolons_decimal_commas_and_comment_lines(tmp_path):
+    p = tmp_path / "eu.csv"
+    rows = "".join(f"{i / 100:.2f};{0.25 + 0.01 * (i % 5):.3f}\n".replace(".", ",") for i in range(200))
+    p.write_text("# logger export\n# sensor: lab gyro\ntime_s;rate_deg_s\n" + rows)
+    rec = open_recording(p)
+    assert rec.rate_hz == pytest.approx(100.0) and rec.n_samples == 200
+    y = rec.source.read(0, 5)
+    np.testing.assert_allclose(y, [0.25, 0.26, 0.27, 0.28, 0.29])
+
+
+def test_a_headerless_csv_keeps_its_first_sample(tmp_path):
+    p = tmp_path / "raw.csv"
+    p.write_text("".join(f"{0.1 * i:.1f},{i}\n" for i in range(50)))
+    rec = open_recording(p, column=0, units="deg/s", rate_hz=10.0)
+    assert rec.n_samples == 50 and rec.source.read(0, 2).tolist() == [0.0, 0.1]
+    with pytest.raises(InputError, match="cannot tell which column"):
+        open_recording(p, units="deg/s", rate_hz=10.0)
+
+
+def test_a_two_column_npy_needs_a_column(tmp_path):
+    p = tmp_path / "two.npy"
+    np.save(p, np.arange(30.0).reshape(10, 3))
+    with pytest.raises(InputError, match="holds 3 columns and names none"):
+        open_recording(p, units="deg/s", rate_hz=1.0)
+    assert open_recording(p, column=2, units="deg/s", rate_hz=1.0).source.read(0, 2).tolist() == [2.0, 5.0]

@@ -95,7 +95,8 @@ def _print_table(res) -> None:
 
 @click.command()
 @click.argument("paths", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--column", default=None, help="Rate column, by name or 0-based index.")
+@click.option("--column", default=None,
+              help="Rate column(s), by name or 0-based index, comma-separated for several [default: every column whose name declares a rate unit].")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Sampling rate in Hz (when there is no time column).")
 @click.option("--units", default=None, help="Rate unit: deg/s, rad/s, deg/h or mdeg/s (default: from the column name).")
 @click.option("--input", "input_kind", type=click.Choice(["rate", "phase"]), default="rate", show_default=True,
@@ -110,7 +111,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
     from gyrocompass.analysis.characterize import characterize_recording
     from gyrocompass.cli.progress import progress_bar
-    from gyrocompass.io.recordings import open_recording
+    from gyrocompass.io.recordings import list_rate_columns, open_recording
 
     kinds = _parse_kinds(deviation)
     tau_spec = _parse_taus(taus)
@@ -120,8 +121,16 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     if latitude_deg is not None and not (math.isfinite(latitude_deg) and -90.0 <= latitude_deg <= 90.0):
         raise InputError(f"--latitude {latitude_deg} deg is outside [-90, 90]")
     results = []
+    jobs = []
     for path in paths:
-        rec = open_recording(path, column=column, units=units, rate_hz=rate_hz)
+        if column is not None and "," in column:
+            jobs += [(path, c.strip()) for c in column.split(",") if c.strip()]
+        elif column is None and len(list_rate_columns(path)) > 1:
+            jobs += [(path, c) for c in list_rate_columns(path)]  # every rate column, one analysis each
+        else:
+            jobs.append((path, column))
+    for path, col in jobs:
+        rec = open_recording(path, column=col, units=units, rate_hz=rate_hz)
         if input_kind == "phase":
             from gyrocompass.core.sources import PhaseToRateSource
 

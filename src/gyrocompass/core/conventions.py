@@ -46,6 +46,10 @@ RATE_UNIT_SUFFIXES: dict[str, str] = {
     "_deg_h": "deg/h",
     "_mdeg_s": "mdeg/s",
     "_dps": "deg/s",
+    # sensor_msgs/Imu fields as ROS CSV exports name them: rad/s by REP 103
+    "angular_velocity.x": "rad/s",
+    "angular_velocity.y": "rad/s",
+    "angular_velocity.z": "rad/s",
 }
 
 

@@ -27,7 +27,19 @@ from gyrocompass.core.conventions import RATE_UNIT_SUFFIXES, RATE_UNITS_TO_DEG_S
 from gyrocompass.core.sources import ArraySource, RateSource, SegmentedSource
 from gyrocompass.core.errors import InputError
 
-TIME_COLUMNS = ("time_s", "time", "t", "timestamp_s")
+#: Time columns by name, with the factor to seconds; None: seconds, unless the stamps' size says
+#: epoch milli-, micro- or nanoseconds (:func:`_unitless_time_scale`).  ``%time`` and
+#: ``field.header.stamp`` are the columns of ROS's ``rostopic echo -p`` CSV (nanoseconds).
+TIME_COLUMN_SCALES: dict[str, float | None] = {
+    "time_s": 1.0, "timestamp_s": 1.0, "t_s": 1.0,
+    "time_ms": 1e-3, "timestamp_ms": 1e-3, "t_ms": 1e-3,
+    "time_us": 1e-6, "timestamp_us": 1e-6,
+    "time_ns": 1e-9, "timestamp_ns": 1e-9, "%time": 1e-9, "field.header.stamp": 1e-9,
+    "time": None, "t": None, "timestamp": None,
+}
+TIME_COLUMNS = tuple(TIME_COLUMN_SCALES)
+#: A --rate that differs from a time column's rate by more than this fraction is refused.
+RATE_MISMATCH = 0.01
 METADATA_KEY = b"gyrocompass"
 #: A sampling interval deviating from the median by more than this fraction is jitter.
 JITTER_TOLERANCE = 0.01
@@ -143,11 +155,14 @@ def _choose_column(path: str, names: list[str], column: str | int | None) -> str
 
 
 def _resolve_units(path: str, column: str, units: str | None) -> str:
+    found = units_from_name(column)
     if units is not None:
         if units not in RATE_UNITS_TO_DEG_S:
-            raise _fail(path, f"units={units!r} is not a rate unit; allowed: {', '.join(RATE_UNITS_TO_DEG_S)}")
+            raise _fail(path, f"unit {units!r} is not a rate unit; allowed: {', '.join(RATE_UNITS_TO_DEG_S)}")
+        if found is not None and found != units:
+            raise InputError(f"--units {units} contradicts column {column!r} of {path}, whose name says {found}: "
+                             "leave --units out (or rename the column)")
         return units
-    found = units_from_name(column)
     if found is None:
         raise _fail(
             path,
@@ -163,18 +178,35 @@ def _check_rate(rate_hz) -> float | None:
     try:
         r = float(rate_hz)
     except (TypeError, ValueError):
-        raise InputError(f"rate={rate_hz!r} is not a number (Hz)") from None
+        raise InputError(f"the sampling rate {rate_hz!r} is not a number (Hz)") from None
     if not (math.isfinite(r) and r > 0):
-        raise InputError(f"rate={rate_hz} Hz must be finite and > 0")
+        raise InputError(f"the sampling rate {rate_hz} Hz must be finite and > 0")
     return r
 
 
+def _time_column(names: list[str], rate_column: str) -> str | None:
+    return next((c for c in names if c.lower() in TIME_COLUMN_SCALES and c != rate_column), None)
+
+
+def _unitless_time_scale(first_stamp: float) -> float:
+    """Seconds, or epoch ms, us or ns by the size of the first stamp (2001 onwards)."""
+    size = abs(first_stamp)
+    if size >= 1e17:
+        return 1e-9
+    if size >= 1e14:
+        return 1e-6
+    if size >= 1e11:
+        return 1e-3
+    return 1.0
+
+
 class _TimeChecker:
-    """Streaming check of a time column: monotonic, uniform, gaps."""
+    """Streaming check of a time column: monotonic, uniform, gaps (stamps in seconds)."""
 
     def __init__(self, path: str, name: str) -> None:
         self.path = path
         self.name = name
+        self.scale = TIME_COLUMN_SCALES.get(name.lower())
         self.last: float | None = None
         self.index = 0
         self.dts: list[np.ndarray] = []
@@ -185,6 +217,9 @@ class _TimeChecker:
         t = np.asarray(t, dtype=float)
         if t.size == 0:
             return
+        if self.scale is None:
+            self.scale = _unitless_time_scale(float(t[0])) if np.isfinite(t[0]) else 1.0
+        t = t * self.scale
         if not np.all(np.isfinite(t)):
             bad = int(np.flatnonzero(~np.isfinite(t))[0])
             raise _fail(self.path, f"time stamp at row {self.index + bad} is {t[bad]!r}")
@@ -219,6 +254,9 @@ class _TimeChecker:
         first_gap = None
         if gaps.size:
             first_gap = float(self.first_t + np.sum(dt[: gaps[0]]))
+        if declared_rate_hz is not None and abs(declared_rate_hz / rate - 1.0) > RATE_MISMATCH:
+            raise InputError(f"--rate {declared_rate_hz:g} Hz contradicts the time column {self.name!r} of {self.path} "
+                             f"({rate:.6g} Hz): leave --rate out, the time stamps give the rate")
         return TimeReport(
             source=f"time column {self.name}",
             rate_hz=declared_rate_hz if declared_rate_hz is not None else rate,
@@ -344,10 +382,92 @@ def _sniff_text(path: str) -> None:
             raise _fail(path, "is not UTF-8 text") from None
 
 
-def _numeric_column(path: str, table, name: str) -> np.ndarray:
+@dataclass(frozen=True)
+class _TextLayout:
+    delimiter: str
+    comment_lines: int
+    header: bool
+
+
+def _text_lines(path: str, count: int = 64) -> list[str]:
+    opener = gzip.open if path.lower().endswith(".gz") else open
+    lines = []
+    with opener(path, "rt", encoding="utf-8", errors="replace") as fh:
+        for line in fh:
+            lines.append(line.rstrip("\r\n"))
+            if len(lines) >= count:
+                break
+    return lines
+
+
+def _is_number(text: str, decimal_comma: bool = False) -> bool:
+    try:
+        float(text.replace(",", ".") if decimal_comma else text)
+    except ValueError:
+        return False
+    return True
+
+
+def _text_layout(path: str) -> _TextLayout:
+    """Delimiter (comma, tab, or semicolon as Excel writes in decimal-comma locales), leading
+    ``#`` comment lines, and whether the first other line is a header or already data."""
+    lines = _text_lines(path)
+    comments = 0
+    while comments < len(lines) and (lines[comments].startswith("#") or not lines[comments].strip()):
+        comments += 1
+    first = lines[comments] if comments < len(lines) else ""
+    low = path.lower()
+    if ".tsv" in low or ".tab" in low:
+        delimiter = "\t"
+    else:
+        counts = {d: first.count(d) for d in (",", "\t", ";")}
+        delimiter = max(counts, key=lambda d: (counts[d], d == ","))
+    cells = [c.strip().strip('"') for c in first.split(delimiter)]
+    header = not all(c and _is_number(c, delimiter == ";") for c in cells)
+    return _TextLayout(delimiter, comments, header)
+
+
+def list_rate_columns(path: str | os.PathLike) -> list[str]:
+    """The columns of a file whose names declare a rate unit, in file order (none for .npy)."""
+    path = os.fspath(path)
+    low = path.lower()
+    if low.endswith(".npy"):
+        return []
+    if low.endswith(".parquet"):
+        import pyarrow.parquet as pq
+
+        try:
+            names = [f.name for f in pq.ParquetFile(path).schema_arrow]
+        except Exception:
+            return []
+    elif low.endswith(".npz"):
+        try:
+            with np.load(path) as z:
+                names = list(z.files)
+        except Exception:
+            return []
+    else:
+        try:
+            layout = _text_layout(path)
+            lines = _text_lines(path, layout.comment_lines + 1)
+        except (OSError, EOFError, UnicodeDecodeError):
+            return []
+        if not layout.header or len(lines) <= layout.comment_lines:
+            return []
+        names = [c.strip().strip('"') for c in lines[layout.comment_lines].split(layout.delimiter)]
+    return [n for n in names if n.lower() not in TIME_COLUMN_SCALES and units_from_name(n) is not None]
+
+
+def _numeric_column(path: str, table, name: str, *, decimal_comma: bool = False) -> np.ndarray:
     import pyarrow as pa
+    import pyarrow.compute as pc
 
     col = table.column(name)
+    if decimal_comma and pa.types.is_string(col.type):
+        try:
+            col = pc.cast(pc.replace_substring(col, ",", "."), pa.float64())
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+            pass  # named below, cell by cell
     if pa.types.is_integer(col.type) or pa.types.is_floating(col.type):
         arr = col.to_numpy(zero_copy_only=False)
         if col.null_count:
@@ -360,7 +480,7 @@ def _numeric_column(path: str, table, name: str) -> np.ndarray:
     values = col.to_pylist()
     for i, v in enumerate(values):
         try:
-            float(v)
+            float(v.replace(",", ".") if decimal_comma and isinstance(v, str) else v)
         except (TypeError, ValueError):
             raise _fail(path, f"column {name!r} has a non-numeric cell at data row {i + 1}: {v!r}") from None
     return np.asarray(values, dtype=float)
@@ -371,17 +491,12 @@ def _open_text(path, column, units, rate_hz) -> Recording:
     import pyarrow.csv as pcsv
 
     _sniff_text(path)
-    low = path.lower()
-    delimiter = "\t" if (".tsv" in low or ".tab" in low) else None
-    if delimiter is None:
-        opener = gzip.open if low.endswith(".gz") else open
-        with opener(path, "rt", encoding="utf-8", errors="replace") as fh:
-            first = fh.readline()
-        delimiter = "\t" if first.count("\t") > first.count(",") else ","
+    layout = _text_layout(path)
     try:
         table = pcsv.read_csv(
             path,
-            parse_options=pcsv.ParseOptions(delimiter=delimiter),
+            read_options=pcsv.ReadOptions(skip_rows=layout.comment_lines, autogenerate_column_names=not layout.header),
+            parse_options=pcsv.ParseOptions(delimiter=layout.delimiter),
             # only an empty cell is missing: "nan" and "inf" stay numbers, for the analysis to name
             convert_options=pcsv.ConvertOptions(null_values=[""], strings_can_be_null=False),
         )
@@ -390,20 +505,22 @@ def _open_text(path, column, units, rate_hz) -> Recording:
         raise _fail(path, f"is not a well-formed table: {message}") from None
     if table.num_rows == 0:
         raise _fail(path, "has a header but no data rows")
+    if not layout.header:
+        table = table.rename_columns([f"column {i}" for i in range(table.num_columns)])
     names = list(table.column_names)
     name = _choose_column(path, names, column)
     unit = _resolve_units(path, name, units)
-    values = _numeric_column(path, table, name)
-    time = _time_report_from_table(path, table, names, name, rate_hz)
+    values = _numeric_column(path, table, name, decimal_comma=layout.delimiter == ";")
+    time = _time_report_from_table(path, table, names, name, rate_hz, decimal_comma=layout.delimiter == ";")
     return Recording(path, name, unit, ArraySource(values), time.rate_hz, time)
 
 
-def _time_report_from_table(path, table, names, rate_column, rate_hz) -> TimeReport:
-    tname = next((c for c in names if c.lower() in TIME_COLUMNS and c != rate_column), None)
+def _time_report_from_table(path, table, names, rate_column, rate_hz, *, decimal_comma=False) -> TimeReport:
+    tname = _time_column(names, rate_column)
     if tname is None:
         return _declared_time(rate_hz, path)
     checker = _TimeChecker(path, tname)
-    checker.feed(_numeric_column(path, table, tname))
+    checker.feed(_numeric_column(path, table, tname, decimal_comma=decimal_comma))
     return checker.report(rate_hz)
 
 
@@ -416,6 +533,9 @@ def _open_npy(path, column, units, rate_hz) -> Recording:
         src = NpySource(path, idx)
     except ValueError as exc:
         raise _fail(path, f"is not a valid .npy file ({exc})") from None
+    if column is None and src.width > 1:
+        raise _fail(path, f"holds {src.width} columns and names none: choose with --column (an index from 0 to "
+                          f"{src.width - 1}, or several, comma-separated)")
     if units is None:
         raise _fail(path, f"a .npy file carries no unit: declare it with --units ({'|'.join(RATE_UNITS_TO_DEG_S)})")
     unit = _resolve_units(path, "", units)
@@ -437,7 +557,7 @@ def _open_npz(path, column, units, rate_hz) -> Recording:
     if arr.ndim != 1 or arr.dtype.kind not in "fiu":
         raise _fail(path, f"array {name!r} must be a 1-D numeric array, got {arr.dtype} of shape {arr.shape}")
     unit = _resolve_units(path, name, units)
-    tname = next((k for k in names if k.lower() in TIME_COLUMNS and k != name), None)
+    tname = _time_column(names, name)
     if tname is None:
         time = _declared_time(rate_hz, path)
     else:
@@ -471,7 +591,7 @@ def _open_parquet(path, column, units, rate_hz) -> Recording:
     src = ParquetSource(path, name)
     if src.n_samples == 0:
         raise _fail(path, "has no rows")
-    tname = next((c for c in names if c.lower() in TIME_COLUMNS and c != name), None)
+    tname = _time_column(names, name)
     if tname is None:
         time = _declared_time(rate_hz, path)
     else:
