@@ -189,3 +189,39 @@ def test_three_gyro_axes_in_one_call(tmp_path, capsys):
         assert d["noise"]["arw_deg_rth"] == pytest.approx(sd[axis] / np.sqrt(100) * 60, rel=0.1)
     assert main(["allan", str(p), "--column", "gyro_z_deg_s,gyro_x_deg_s", "--json"]) == 0
     assert [d["column"] for d in json.loads(capsys.readouterr().out)] == ["gyro_z_deg_s", "gyro_x_deg_s"]
+
+
+def test_no_progress_display_off_a_terminal_or_with_quiet(monkeypatch):
+    # the bar is made only on a terminal and without --quiet: a log or a pipe gets no "\r" updates
+    import io
+
+    from gyrocompass.cli import progress
+
+    made = []
+    monkeypatch.setattr(progress, "tqdm", lambda *a, **k: made.append(k) or _Bar())
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    for stderr, quiet, shown in ((io.StringIO(), False, False), (Terminal(), True, False), (Terminal(), False, True)):
+        monkeypatch.setattr(progress.sys, "stderr", stderr)
+        monkeypatch.setattr(progress, "QUIET", quiet)
+        made.clear()
+        with progress.progress_bar(3000, "x", per_unit=3.0) as tick:
+            tick(3000)
+        assert bool(made) == shown
+        if shown:
+            assert made[0]["total"] == 3000 and _Bar.last == 1000.0  # three passes count as one sample
+    # --quiet is an option of the command itself
+    assert main(["--quiet", "sensors", "list"]) == 0
+
+
+class _Bar:
+    last = 0.0
+
+    def update(self, k):
+        _Bar.last = k
+
+    def close(self):
+        pass

@@ -17,8 +17,12 @@ from gyrocompass.core.errors import GyrocompassError
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="gyrocompass")
-def cli() -> None:
+@click.option("-q", "--quiet", is_flag=True, help="No progress display (there is none when stderr is not a terminal).")
+def cli(quiet: bool) -> None:
     """Find true north with one MEMS gyroscope on a one-axis rotary stage."""
+    from gyrocompass.cli import progress
+
+    progress.QUIET = quiet
 
 
 def _register() -> None:

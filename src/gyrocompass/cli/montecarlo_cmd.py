@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 from typing import Any
 
 import click
@@ -121,7 +120,7 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     executor, close = _executor(workers, scheduler)
     total = math.ceil(runs / chunk_size)
     try:
-        with progress_bar(runs, "montecarlo", unit="run", enabled=sys.stderr.isatty()) as tick:
+        with progress_bar(runs, "montecarlo", unit="run", enabled=True) as tick:
             tick(sum(min(chunk_size, runs - k * chunk_size) for k in finished if k < total))
 
             def stored(k: int, tables) -> None:

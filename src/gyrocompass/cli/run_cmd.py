@@ -61,8 +61,10 @@ class ProgressSink:
     def __init__(self, total_s: float, desc: str) -> None:
         from tqdm import tqdm
 
+        from gyrocompass.cli.progress import show_progress
+
         self.bar = tqdm(total=max(1, round(total_s)), desc=desc, unit="s", unit_scale=True, delay=1.0, leave=False,
-                        dynamic_ncols=True, disable=not sys.stderr.isatty(),
+                        dynamic_ncols=True, disable=not show_progress(),
                         bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} s [{elapsed}<{remaining}] {postfix}")
         self.done = 0
 
