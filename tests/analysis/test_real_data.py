@@ -1,5 +1,7 @@
 """The real recordings of ../shared/data (skipped where absent)."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -53,3 +55,28 @@ def test_mtig_intervals_widen_with_tau_as_allantools_greenhall_edf_says():
         hi, lo = chi2.ppf([0.8415, 0.1585], edf)
         reference = (np.sqrt(edf / lo) - np.sqrt(edf / hi)) / 2
         assert w >= 0.8 * reference, (m, w, reference)
+
+
+def test_kalibr_yaml_of_the_adis16405_is_its_allan_terms_converted(tmp_path, capsys):
+    # Kalibr's gyroscope_noise_density (rad/s/sqrt(Hz)) is the ARW: deg/sqrt(h) x (pi/180) / 60;
+    # its gyroscope_random_walk (rad/s^2/sqrt(Hz)) the RRW: deg/h/sqrt(h) x (pi/180) / 216000
+    import yaml
+
+    from gyrocompass.cli.main import main
+
+    path = shared_file("adis16405_static_100hz.csv.gz")
+    out = tmp_path / "imu.yaml"
+    assert main(["allan", str(path), "--column", "gyro_x_deg_s", "--kalibr", str(out), "--json"]) == 0
+    capsys.readouterr()
+    doc = yaml.safe_load(out.read_text())
+    res = characterize_path(path, column="gyro_x_deg_s")
+    arw = res.noise.readoff["arw_deg_rth"].value
+    rrw = (res.noise.readoff.get("rrw_deg_h_rth") or res.noise.fit["rrw_deg_h_rth"]).value
+    assert doc["gyroscope_noise_density"] == pytest.approx(np.radians(arw) / 60, rel=1e-5)
+    assert doc["gyroscope_random_walk"] == pytest.approx(np.radians(rrw) / 216000, rel=1e-5)
+    assert doc["update_rate"] == 100 and doc["rostopic"] == "/imu0"
+    # all three gyro axes: their mean, as imu_utils' avg-axis
+    assert main(["allan", str(path), "--kalibr", str(out), "--json"]) == 0
+    axes = json.loads(capsys.readouterr().out)
+    mean_arw = np.mean([a["noise"]["readoff"]["arw_deg_rth"]["value"] for a in axes])
+    assert yaml.safe_load(out.read_text())["gyroscope_noise_density"] == pytest.approx(np.radians(mean_arw) / 60, rel=1e-5)

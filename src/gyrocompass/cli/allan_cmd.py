@@ -49,6 +49,7 @@ def _print_table(res) -> None:
     rec = res.recording
     d = res.as_dict()
     click.echo(f"{rec.path}  column {rec.column}  ({rec.n_samples} samples at {rec.rate_hz:g} Hz, {rec.units})")
+    click.echo(f"mean rate (the bias, with the Earth rate's share): {res.allan.mean_rate:.6g} {rec.units}")
     head = f"{'tau_s':>12} {'alpha':>5}"
     for kind in res.kinds:
         head += f"  {kind + ' [' + rec.units + ']':>14} {'ci low':>11} {'ci high':>11}"
@@ -105,9 +106,12 @@ def _print_table(res) -> None:
 @click.option("--taus", default="octave", show_default=True, help="octave, decade, Nperdecade or a list of seconds T1,T2,...")
 @click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude in degrees for the gyrocompassing verdict.")
 @click.option("--confidence", type=float, default=DEFAULT_CONFIDENCE, show_default=True, help="Two-sided confidence of the intervals.")
+@click.option("--kalibr", "kalibr_path", default=None, type=click.Path(dir_okay=False),
+              help="Write the gyro noise as Kalibr/imu_utils IMU YAML (rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a log-log plot (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per input (a list when several).")
-def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, plot_path, as_json):
+def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, kalibr_path, plot_path,
+          as_json):
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
     from gyrocompass.analysis.characterize import characterize_recording
     from gyrocompass.cli.progress import progress_bar
@@ -154,6 +158,19 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             if i:
                 click.echo("")
             _print_table(r)
+    if kalibr_path:
+        from gyrocompass.io.kalibr_yaml import kalibr_yaml
+
+        try:
+            text = kalibr_yaml(results)
+        except ValueError as exc:
+            raise InputError(f"--kalibr: {exc}") from None
+        try:
+            with open(kalibr_path, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except OSError as exc:
+            raise InputError(f"--kalibr {kalibr_path}: cannot write ({exc.strerror})") from None
+        click.echo(f"Kalibr IMU YAML written to {kalibr_path}", err=True)
     if plot_path:
         from gyrocompass.plots.allan_plot import plot_allan
 

@@ -88,6 +88,18 @@ def deg_s_rts_to_deg_h_rth(value):
     return value * SECONDS_PER_HOUR * SQRT_SECONDS_PER_HOUR
 
 
+def arw_deg_rth_to_rad_s_rthz(value_deg_rth):
+    """Angle random walk in deg/sqrt(h) as the continuous-time noise density of Kalibr and
+    imu_utils, rad/s/sqrt(Hz) (numerically rad/sqrt(s): divide by 60 and convert degrees)."""
+    return value_deg_rth * RAD_PER_DEG / SQRT_SECONDS_PER_HOUR
+
+
+def rrw_deg_h_rth_to_rad_s2_rthz(value_deg_h_rth):
+    """Rate random walk in deg/h/sqrt(h) as Kalibr's bias random walk, rad/s^2/sqrt(Hz)
+    (numerically rad/s/sqrt(s): divide by 3600 x 60 and convert degrees)."""
+    return value_deg_h_rth * RAD_PER_DEG / (SECONDS_PER_HOUR * SQRT_SECONDS_PER_HOUR)
+
+
 def deg_h_rth_to_deg_s_rts(value):
     """Rate random walk: deg/h/sqrt(h) to deg/s/sqrt(s)."""
     return value / (SECONDS_PER_HOUR * SQRT_SECONDS_PER_HOUR)
