@@ -95,7 +95,7 @@ def _print_table(res) -> None:
 
 
 @click.command()
-@click.argument("paths", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("paths", nargs=-1, required=True, type=click.Path())
 @click.option("--column", default=None,
               help="Rate column(s), by name or 0-based index, comma-separated for several [default: every column whose name declares a rate unit].")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Sampling rate in Hz (when there is no time column).")

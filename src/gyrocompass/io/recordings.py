@@ -207,6 +207,7 @@ class _TimeChecker:
         self.path = path
         self.name = name
         self.scale = TIME_COLUMN_SCALES.get(name.lower())
+        self.origin: int | None = None
         self.last: float | None = None
         self.index = 0
         self.dts: list[np.ndarray] = []
@@ -214,17 +215,26 @@ class _TimeChecker:
         self.n = 0
 
     def feed(self, t: np.ndarray) -> None:
-        t = np.asarray(t, dtype=float)
+        t = np.asarray(t)
         if t.size == 0:
             return
         if self.scale is None:
-            self.scale = _unitless_time_scale(float(t[0])) if np.isfinite(t[0]) else 1.0
-        t = t * self.scale
+            self.scale = _unitless_time_scale(float(t[0])) if np.isfinite(float(t[0])) else 1.0
+        if t.dtype.kind in "iu":
+            # integer stamps (epoch ns): subtract the first in integers, then scale, so that
+            # float64 keeps the sub-microsecond steps (1.7e18 ns holds 256 ns as a float)
+            if self.origin is None:
+                self.origin = int(t[0])
+            t = (t.astype(np.int64) - self.origin).astype(float) * self.scale
+            offset = self.origin * self.scale
+        else:
+            offset = 0.0
+            t = t.astype(float) * self.scale
         if not np.all(np.isfinite(t)):
             bad = int(np.flatnonzero(~np.isfinite(t))[0])
             raise _fail(self.path, f"time stamp at row {self.index + bad} is {t[bad]!r}")
         if self.first_t is None:
-            self.first_t = float(t[0])
+            self.first_t = float(t[0]) + offset
         full = t if self.last is None else np.concatenate(([self.last], t))
         dt = np.diff(full)
         back = np.flatnonzero(dt <= 0)
@@ -431,6 +441,13 @@ def list_rate_columns(path: str | os.PathLike) -> list[str]:
     """The columns of a file whose names declare a rate unit, in file order (none for .npy)."""
     path = os.fspath(path)
     low = path.lower()
+    from gyrocompass.io import rosbags_input
+
+    if rosbags_input.is_rosbag(path):
+        try:
+            return rosbags_input.rate_columns(path)
+        except InputError:
+            return []
     if low.endswith(".npy"):
         return []
     if low.endswith(".parquet"):
@@ -632,6 +649,10 @@ def open_recording(
     rate_hz = _check_rate(rate_hz)
     if not Path(p).exists():
         raise InputError(f"{p}: no such file")
+    from gyrocompass.io import rosbags_input
+
+    if rosbags_input.is_rosbag(p):
+        return _open_rosbag(p, column, units, rate_hz)
     if Path(p).is_dir():
         raise InputError(f"{p}: is a directory, not a recording")
     if Path(p).stat().st_size == 0:
@@ -645,4 +666,20 @@ def open_recording(
         return _open_parquet(p, column, units, rate_hz)
     if low.endswith((".csv", ".tsv", ".txt", ".tab", ".csv.gz", ".tsv.gz", ".txt.gz", ".tab.gz", ".gz")):
         return _open_text(p, column, units, rate_hz)
-    raise InputError(f"{p}: unknown format; use .csv, .tsv, .txt (optionally .gz), .npy, .npz or .parquet")
+    raise InputError(f"{p}: unknown format; use .csv, .tsv, .txt (optionally .gz), .npy, .npz, .parquet or a ROS bag")
+
+
+def _open_rosbag(path, column, units, rate_hz) -> Recording:
+    from gyrocompass.io import rosbags_input
+
+    names = rosbags_input.rate_columns(path)
+    if not names:
+        raise _fail(path, "holds no sensor_msgs/Imu topic")
+    name = _choose_column(path, names, column)
+    unit = _resolve_units(path, name, units)
+    stamps, values = rosbags_input.read_rates(path, name)
+    checker = _TimeChecker(path, "time_ns")
+    checker.name = "header.stamp"
+    checker.feed(stamps)
+    time = checker.report(rate_hz)
+    return Recording(path, name, unit, ArraySource(values), time.rate_hz, time)
