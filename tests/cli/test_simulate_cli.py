@@ -39,7 +39,7 @@ def test_simulate_then_allan_shows_the_papers_figures(tmp_path, capsys):
         (["--duration", "soon"], "not a duration"),
         (["--sensor", "nope"], "neither a preset"),
         (["--latitude", "91"], "outside [-90, 90]"),
-        (["--rate", "20"], "below twice the bandwidth"),
+        (["--rate", "0"], "must be > 0"),
     ],
 )
 def test_bad_parameters_exit_2(tmp_path, capsys, args, match):
@@ -58,3 +58,19 @@ def test_sensors_list_and_show(capsys):
     assert "scc1300-d02" in capsys.readouterr().out
     assert main(["sensors", "show", "hg1700"]) == 0
     assert "Honeywell" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["simulate", "run"])
+def test_one_rate_rule_for_simulate_and_run(tmp_path, capsys, command):
+    # below twice the sensor's 11.5 Hz bandwidth, both lower it to the new Nyquist frequency and say so
+    if command == "simulate":
+        argv = ["simulate", "--sensor", "scc1300-d02", "--latitude", "45", "--duration", "60s", "--rate", "20",
+                "--out", str(tmp_path / "x.parquet")]
+    else:
+        argv = ["run", "seek", "--rate", "20", "--duration", "10min", "--dwell", "2min", "--session", str(tmp_path / "s")]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "--rate 20 Hz is below twice scc1300-d02's 11.5 Hz bandwidth: its bandwidth is lowered to 10 Hz" in err
+    if command == "simulate":
+        meta = json.loads(pq.ParquetFile(tmp_path / "x.parquet").schema_arrow.metadata[b"gyrocompass"])
+        assert meta["sensor"]["bandwidth_hz"] == 10.0

@@ -165,8 +165,8 @@ def test_a_stage_that_stops_answering_fails_cleanly_keeping_the_data(tmp_path, c
     d = tmp_path / "s"
     assert main(["run", "earth-rate", "--rig", str(rig), "--rate", "20", "--duration", "2h", "--dwell", "2min",
                  "--session", str(d)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "still moving after 600 s; stopped" in err and len(err.splitlines()) == 1
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("gyrocompass: warning:")]
+    assert len(err) == 1 and "still moving after 600 s; stopped" in err[0]
     man = [json.loads(l) for l in (d / "manifest.jsonl").read_text().splitlines()]
     assert man[-1]["type"] == "end" and man[-1]["status"] == "failed"
     assert [r for r in man if r["type"] == "step"]  # the first dwell (no move needed) was kept

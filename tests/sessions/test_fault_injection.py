@@ -128,7 +128,9 @@ def test_a_fault_at_every_write_point_then_resume(reference, tmp_path, capsys, m
             code = None
             fault.die()
         monkeypatch.setattr(store_module, "os", os)
-        err = capsys.readouterr().err.strip()
+        # the error, apart from warnings (--rate 20 lowers the gyro's bandwidth, and says so)
+        err = "\n".join(line for line in capsys.readouterr().err.strip().splitlines()
+                         if not line.startswith("gyrocompass: warning:"))
         where = f"fault {kind} at {log[at]} #{at}"
         if code is not None:
             assert code == 2 and len(err.splitlines()) == 1, (where, err)

@@ -45,12 +45,34 @@ def check_finite_deg(value: float | None, flag: str) -> None:
         raise InputError(f"{flag} {value} must be a finite angle (deg)")
 
 
+def sensor_at_rate(spec, rate_hz: float):
+    """The sensor sampled at ``--rate``: the one rule of ``run`` and ``simulate``.
+
+    Below twice the sensor's bandwidth the samples would alias, so the bandwidth is lowered to
+    the new Nyquist frequency, as a digital gyro's decimation filter does when it is set to a
+    lower output rate, and a one-line warning says so.
+    """
+    import click
+
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise InputError(f"--rate {rate_hz} Hz must be > 0")
+    bandwidth = spec.bandwidth_hz
+    if rate_hz < 2 * bandwidth:
+        bandwidth = rate_hz / 2
+        click.echo(f"gyrocompass: warning: --rate {rate_hz:g} Hz is below twice {spec.name}'s {spec.bandwidth_hz:g} Hz "
+                   f"bandwidth: its bandwidth is lowered to {bandwidth:g} Hz (as its decimation filter would), which "
+                   "lowers the noise of each sample but not the angle random walk", err=True)
+    try:
+        return spec.with_changes(sample_rate_hz=rate_hz, bandwidth_hz=bandwidth)
+    except ValueError as exc:
+        raise InputError(f"--rate {rate_hz:g} Hz: {exc}") from None
+
+
 def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latitude_deg: float | None, seed: int | None,
                    heading_of_zero_deg: float | None, default_heading_of_zero_deg: float = 0.0) -> SimRigConfig:
     """The simulated rig: ``--rig sim`` or a rig file, with the command line's explicit choices.
 
-    ``rate_hz`` replaces the sensor's sample rate, and lowers its bandwidth to the new Nyquist
-    frequency where it would alias.
+    ``rate_hz`` replaces the sensor's sample rate (:func:`sensor_at_rate`).
     """
     if rig == "sim":
         rig_file = SimRigFile.from_tables({}, "sim")
@@ -62,12 +84,7 @@ def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latit
             raise InputError(str(exc)) from None
     spec = load_sensor(sensor or rig_file.rig.sensor)
     if rate_hz is not None:
-        if not (math.isfinite(rate_hz) and rate_hz > 0):
-            raise InputError(f"--rate {rate_hz} Hz must be > 0")
-        try:
-            spec = spec.with_changes(sample_rate_hz=rate_hz, bandwidth_hz=min(spec.bandwidth_hz, rate_hz / 2))
-        except ValueError as exc:
-            raise InputError(f"--rate {rate_hz:g} Hz: {exc}") from None
+        spec = sensor_at_rate(spec, rate_hz)
     if latitude_deg is not None:
         check_finite_deg(latitude_deg, "--latitude")
     try:

@@ -39,10 +39,9 @@ def simulate(sensor, latitude_deg, heading_deg, duration, rate_hz, seed, out_pat
         raise InputError(f"--out {out_path}: recordings are Parquet; use a .parquet name")
     spec = load_sensor(sensor)
     if rate_hz is not None:
-        try:  # the spec's own checks: a rate > 0, at least twice the bandwidth
-            spec = spec.with_changes(sample_rate_hz=rate_hz)
-        except ValueError as exc:
-            raise InputError(f"--rate {rate_hz:g} Hz: {exc}") from None
+        from gyrocompass.cli.configs import sensor_at_rate
+
+        spec = sensor_at_rate(spec, rate_hz)
     try:
         truth = Truth(latitude_deg=latitude_deg, heading_of_zero_deg=heading_deg)
     except ValueError as exc:
