@@ -213,3 +213,26 @@ def test_a_prior_in_the_wrong_quadrant_is_flagged_and_a_sweep_prior_fixes_it(tmp
                  "--prior", "sweep",
                  "--session", str(tmp_path / "s"))
     assert "warning" not in fixed and abs(fixed["error_deg"]) <= fixed["heading_two_sigma_deg"]
+
+
+def test_earth_rate_turns_back_and_forth_so_no_cable_winds_up(tmp_path, capsys):
+    from gyrocompass.experiments.earth_rate import EarthRateConfig
+    from gyrocompass.io.sensor_files import load_sensor
+
+    angles = {}
+    for turns in ("back-and-forth", "one-way"):
+        d = tmp_path / turns
+        args = ["earth-rate", "--rate", "20", "--duration", "3h", "--dwell", "2min", "--seed", "2", "--session", str(d)]
+        doc = _run(capsys, *args, *(["--turns", turns] if turns == "one-way" else []))
+        assert abs(doc["earth_rate_deg_s"] - 1.997e-3) < 1.5 * doc["earth_rate_two_sigma_deg_s"]
+        man = [json.loads(line) for line in (d / "manifest.jsonl").read_text().splitlines()]
+        angles[turns] = [m["commanded_deg"] for r in man if r["type"] == "step" for m in r["moves"]]
+        headings = [dw["heading_deg"] for r in man if r["type"] == "step" for dw in r["dwells"]]
+        assert sorted(set(headings)) == [0.0, 90.0, 180.0, 270.0]
+    # 3 h of 2-min dwells: about 80 quarter turns; back and forth never beyond 270 deg of travel
+    assert max(angles["back-and-forth"]) - min(angles["back-and-forth"]) <= 270.0 + 1e-9
+    assert max(angles["one-way"]) > 15 * 360.0  # one way: more than 15 turns of cable
+    # a session written before the option existed turned one way, and is replayed so
+    cfg = EarthRateConfig(latitude_deg=61.449, sensor=load_sensor("scc1300-d02"), known_heading_deg=0.0).as_dict()
+    del cfg["turns"]
+    assert EarthRateConfig.from_dict(cfg).turns == "one-way"

@@ -26,7 +26,7 @@ FLAGS = {
     "latitude_deg": "--latitude", "dwell_s": "--dwell", "settle_s": "--settle", "duration_s": "--duration",
     "stage_position_sd_deg": "--stage-position-sd", "prior": "--prior", "prior_heading_deg": "--prior-heading",
     "prior_sd_deg": "--prior-sd", "estimator": "--estimator", "target_two_sigma_deg": "--target-two-sigma",
-    "known_heading_deg": "--known-heading", "sensor": "--filter-sensor", "seed": "--seed",
+    "known_heading_deg": "--known-heading", "sensor": "--filter-sensor", "seed": "--seed", "turns": "--turns",
 }
 DEFAULT_SENSOR = "scc1300-d02"
 DEFAULT_LATITUDE_DEG = 61.449

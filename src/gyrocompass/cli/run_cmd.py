@@ -136,6 +136,8 @@ def _emit(outcome: Any, as_json: bool) -> None:
               help="Seek on a simulated rig: the stage zero's true offset from east, deg (default: the paper's 90).")
 @click.option("--known-heading", "known_heading_deg", type=float, default=None,
               help="Earth-rate and characterize: the known heading of the stage zero (default: the simulation's truth).")
+@click.option("--turns", type=click.Choice(["back-and-forth", "one-way"]), default=None,
+              help="Earth-rate: N, E, S, W then back (default: no cable winds up) or clockwise for ever (the paper's).")
 @click.option("--dwell", default=None, help="Dwell per position (default 5min).")
 @click.option("--settle", default=None, help="Discarded after every move (default 10s).")
 @click.option("--duration", default=None, help="Length (default: seek 8h, earth-rate 16h, sweep 8h, characterize 2h).")
@@ -155,7 +157,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
-        dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
+        turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
         target_two_sigma_deg, seed, session_dir, as_json):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
@@ -193,7 +195,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         times["duration_s"] = experiment_class(experiment).default_duration_s
     values: dict[str, Any] = {**times, "latitude_deg": latitude_deg, "prior": prior, "prior_heading_deg": prior_heading_deg,
                               "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
-                              "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg}
+                              "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg,
+                              "turns": turns}
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.with_changes(sample_rate_hz=rig_config.sensor.sample_rate_hz,

@@ -1,6 +1,8 @@
 """``earth-rate`` (section 4.1, fig. 5 of Iozan et al. 2012): the Earth's rate from N, E, S, W dwells.
 
-The stage turns 90 deg clockwise after every dwell, for hours; the Earth-rate Kalman filter
+The stage turns 90 deg after every dwell, for hours: by default back and forth (N, E, S, W, then
+W, S, E, N), so that a real stage's cables never wind up; ``turns = "one-way"`` keeps turning
+clockwise as the paper's stage did (16 h of 5-min dwells: 48 turns).  The Earth-rate Kalman filter
 (:mod:`gyrocompass.core.estimation.earth_rate`) estimates ``Omega_e cos(lat)`` from the dwell
 means at their known headings, with its 2-sigma over time.
 """
@@ -16,7 +18,7 @@ from gyrocompass.core.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation.earth_rate import EarthRateKF, earth_rate_filter, earth_rate_tuning
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
 from gyrocompass.experiments.steps import StepRecorder, measure_at
 
 
@@ -28,16 +30,34 @@ class EarthRateConfig(ExperimentConfig):
     ----------
     known_heading_deg : float
         The known heading of the stage zero, deg: the dwells are at N, E, S, W from it.
+    turns : str
+        ``"back-and-forth"`` (the default: the stage never travels more than 270 deg from north)
+        or ``"one-way"`` (clockwise for ever, as in section 4.1).
     """
 
     min_dwells = 4  # one set of N, E, S, W
     experiment = "earth-rate"
 
     known_heading_deg: float
+    turns: str = "back-and-forth"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _finite("known_heading_deg", self.known_heading_deg, unit="deg")
+        if self.turns not in TURNS:
+            raise ConfigError("turns", self.turns, f"must be one of {', '.join(TURNS)}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EarthRateConfig:
+        """As written; a session recorded before ``turns`` existed turned one way."""
+        if isinstance(d, dict) and "turns" not in d:
+            d = {**d, "turns": "one-way"}
+        out = super().from_dict(d)
+        assert isinstance(out, EarthRateConfig)
+        return out
+
+
+TURNS = ("back-and-forth", "one-way")
 
 
 @dataclass
@@ -65,9 +85,19 @@ class EarthRateResult:
         return dict(self.__dict__)
 
 
-def heading_of_dwell_deg(k: int) -> float:
-    """N, E, S, W, N, ...: the sensing axis' heading at the k-th dwell, deg."""
-    return (90.0 * k) % 360.0
+def compass_angle_deg(k: int, turns: str = "one-way") -> float:
+    """The k-th dwell's angle clockwise from north, deg, unwrapped: one-way 0, 90, 180, 270, 360,
+    ...; back-and-forth 0, 90, 180, 270, 270, 180, 90, 0, 0, 90, ... (a set of four, then the
+    same four the other way round)."""
+    if turns == "one-way":
+        return 90.0 * k
+    i, j = k % 4, k // 4
+    return 90.0 * (i if j % 2 == 0 else 3 - i)
+
+
+def heading_of_dwell_deg(k: int, turns: str = "one-way") -> float:
+    """The sensing axis' heading at the k-th dwell, deg in [0, 360)."""
+    return compass_angle_deg(k, turns) % 360.0
 
 
 class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
@@ -111,15 +141,15 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
         return self._angle(state.k)
 
     def _angle(self, k: int) -> float:
-        # keep turning clockwise (section 4.1): the stage angle is not wrapped back to [0, 360)
-        return 90.0 * k + float(wrap_deg_360(-self.config.known_heading_deg))
+        # the stage angle is not wrapped back to [0, 360): one-way keeps turning clockwise
+        return compass_angle_deg(k, self.config.turns) + float(wrap_deg_360(-self.config.known_heading_deg))
 
     def step(self, rig: Rig, state: EarthRateState) -> StepOutput:
         """One dwell at the next compass point."""
         c = self.config
         rec = StepRecorder(last_temperature_c=state.last_temperature_c)
         d = measure_at(rig, rec, self._angle(state.k), dwell_s=c.dwell_s, settle_s=c.settle_s)
-        rec.dwells[-1].update(role="earth-rate", heading_deg=heading_of_dwell_deg(state.k))
+        rec.dwells[-1].update(role="earth-rate", heading_deg=heading_of_dwell_deg(state.k, self.config.turns))
         estimate = self.take(state, d, "earth-rate")
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
@@ -127,7 +157,7 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
 
     def consume(self, state: EarthRateState, dwell: Dwell, role: str) -> dict[str, Any]:
         """Update the filter with the dwell at its compass point."""
-        heading = heading_of_dwell_deg(state.k)
+        heading = heading_of_dwell_deg(state.k, self.config.turns)
         kf = self._filter(state)
         kf.update(dwell.rate_deg_s * RAD_PER_DEG, heading * RAD_PER_DEG)
         state.k += 1
