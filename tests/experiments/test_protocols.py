@@ -126,13 +126,14 @@ def test_every_move_and_the_temperature_are_recorded(tmp_path, capsys):
     (["seek", "--duration", "10s"], "shorter than the 2 dwells"),
     (["earth-rate", "--duration", "15min"], "shorter than the 4 dwells"),
     (["sweep", "--duration", "20min"], "shorter than the 6 dwells"),
+    (["sweep", "--rate", "20", "--duration", "1h"], "holds at most 5 of the sweep's 46 positions (40 of its 450 deg"),
     (["seek", "--initial-offset", "nan"], "--initial-offset nan must be a finite angle"),
     (["seek", "--target-two-sigma", "-1"], "must be > 0"),
 ])
 def test_bad_run_arguments(tmp_path, capsys, args, match):
     assert main(["run", *args, "--session", str(tmp_path / "x")]) == 2
-    err = capsys.readouterr().err
-    assert match in err and len(err.strip().splitlines()) == 1
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("gyrocompass: warning:")]
+    assert len(err) == 1 and match in err[0]
 
 
 def test_existing_session_is_not_overwritten(tmp_path, capsys):

@@ -101,8 +101,9 @@ def _scored(outcome: Any) -> dict[str, Any]:
 
 def _emit(outcome: Any, as_json: bool) -> None:
     res = _scored(outcome)
-    if res.get("warning"):
-        click.echo(f"gyrocompass: warning: {res['warning']}", err=True)
+    for key in ("warning", "note"):
+        if res.get(key):
+            click.echo(f"gyrocompass: warning: {res[key]}", err=True)
     if as_json:
         click.echo(json.dumps({"status": outcome.status, "session": str(outcome.session), **res}, allow_nan=False))
         return

@@ -20,7 +20,7 @@ from gyrocompass.core.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell, difference_pair
 from gyrocompass.core.estimation.quadrant import SineFit, fit_sine
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
 from gyrocompass.experiments.steps import StepRecorder, measure_at
 
 
@@ -113,6 +113,15 @@ class SweepConfig(ExperimentConfig):
         super().__post_init__()
         _finite("step_deg", self.step_deg, low=0.0, low_open=True, unit="deg")
         _finite("span_deg", self.span_deg, low=0.0, unit="deg")
+        n = len(sweep_positions(self.step_deg, self.span_deg, include_end=True))
+        per_position_s = 2 * (self.dwell_s + self.settle_s)  # the moves come on top
+        fits = int(self.duration_s // per_position_s)
+        if fits < n:
+            covered = max(0, fits - 1) * self.step_deg
+            raise ConfigError("duration_s", self.duration_s,
+                              f"holds at most {fits} of the sweep's {n} positions ({covered:g} of its {self.span_deg:g} deg, "
+                              f"each two dwells and two settlings): give at least {n * per_position_s / 3600:.3g} h "
+                              "plus the moves, or a shorter --dwell")
 
 
 @dataclass
@@ -214,4 +223,10 @@ class Sweep(Experiment[SweepConfig, SweepState]):
         n = len(state.sweep.pairs)
         if 2 * n < SweepConfig.min_dwells:
             return SweepResult(n, self.elapsed_s(state), note=f"fewer than {SweepConfig.min_dwells // 2} positions: no sine fit")
-        return SweepResult(n, self.elapsed_s(state), **sweep_estimate(state.sweep.fit(), self.config.latitude_deg))
+        span = state.sweep.pairs[-1][0] - state.sweep.pairs[0][0]
+        note = None
+        if span < 360.0 - 1e-9:
+            note = (f"the sweep covered {span:g} of its {self.config.span_deg:g} deg: a sine fit over less than a turn "
+                    "leans on too few positions, and its heading is weak")
+        return SweepResult(n, self.elapsed_s(state), note=note,
+                           **sweep_estimate(state.sweep.fit(), self.config.latitude_deg))
