@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import click
 
@@ -58,16 +59,46 @@ def simulate(sensor, latitude_deg, heading_deg, duration, rate_hz, seed, out_pat
         "truth": truth.as_dict(),
         "rig": rig.describe(),
     }
-    writer = RecordingWriter(out_path, meta)
+    _check_room(out_path, duration_s * spec.sample_rate_hz)
+    try:
+        writer = RecordingWriter(out_path, meta)
+    except OSError as exc:
+        raise InputError(f"--out {out_path}: cannot be written ({exc.strerror or exc})") from None
     try:
         with progress_bar(int(duration_s), f"simulate {spec.name}", unit="s") as tick:
             n = record_static(rig, duration_s, writer, progress=lambda s: tick(int(round(s))))
         writer.close()
+    except OSError as exc:
+        writer.abort()
+        raise InputError(f"--out {out_path}: writing failed ({exc.strerror or exc}); nothing was left behind") from None
     except BaseException:
         writer.abort()
         raise
     click.echo(f"{out_path}: {n} samples of {spec.name} at {spec.sample_rate_hz:g} Hz ({duration_s:g} s), seed {seed}")
     return 0
+
+
+#: Bytes a recorded sample takes at most on disk (four columns, zstd; measured about 3.2 for the
+#: quantised paper gyro): the size estimate errs on the large side.
+BYTES_PER_SAMPLE_MAX = 12.0
+
+
+def _check_room(out_path: str, n_samples: float) -> None:
+    """Refuse, before writing, a recording that will not fit where it goes."""
+    import shutil
+
+    parent = os.path.dirname(os.path.abspath(out_path))
+    if not os.path.isdir(parent):
+        raise InputError(f"--out {out_path}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"--out {out_path}: the directory {parent} is not writable")
+    need = n_samples * BYTES_PER_SAMPLE_MAX
+    free = shutil.disk_usage(parent).free
+    if need > free:
+        raise InputError(f"--out {out_path}: {n_samples:.3g} samples need up to {need / 1e9:.3g} GB and {parent} has "
+                         f"{free / 1e9:.3g} GB free: shorten --duration or lower --rate")
+    if need > 1e9:
+        click.echo(f"gyrocompass: writing {n_samples:.3g} samples, up to {need / 1e9:.3g} GB", err=True)
 
 
 @click.group()

@@ -88,7 +88,8 @@ def averaging_factors(
     if taus_s.size == 0:
         raise ValueError("taus: the list of taus is empty")
     if not np.all(np.isfinite(taus_s)) or np.any(taus_s <= 0):
-        raise ValueError(f"taus_s={taus_s.tolist()} must all be finite and > 0 s")
+        bad = [t for t in taus_s.tolist() if not (math.isfinite(t) and t > 0)]
+        raise ValueError(f"tau {bad[0]:g} s: every tau must be finite and > 0 s")
     ms = np.round(taus_s * fs_hz).astype(np.int64)
     too_short = taus_s[ms < 1]
     if too_short.size:
