@@ -72,3 +72,29 @@ def test_adis16405_preset_predicts_the_held_out_half_of_the_real_recording():
     # better sensor than the held-out half was (never below its 95 % lower bound)
     long = (taus > 100.0) & np.isfinite(d.value)
     assert long.sum() >= 2 and np.all(model[long] >= d.ci_low[long])
+
+
+def test_the_field_reference_names_every_field_with_its_unit_and_range():
+    import dataclasses
+    from pathlib import Path
+
+    from gyrocompass.core.gyro_model import _GYRO_LIMITS, GyroSpec
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "sensor-files.md").read_text()
+    rows = {line.split("|")[1].strip().strip("`"): [c.strip() for c in line.split("|")[2:-1]]
+            for line in doc.splitlines() if line.startswith("| `")}
+    assert set(rows) == {f.name for f in dataclasses.fields(GyroSpec)}
+    for name, lim in _GYRO_LIMITS.items():
+        unit, allowed = rows[name][0], rows[name][1]
+        assert unit == lim.unit and allowed == f"{'(' if lim.lo_open else '['}{lim.lo:g}, {lim.hi:g}]", name
+
+
+def test_sensors_list_json(capsys):
+    import json
+
+    from gyrocompass.cli.main import main
+
+    assert main(["sensors", "list", "--json"]) == 0
+    docs = json.loads(capsys.readouterr().out)
+    assert {d["name"] for d in docs} == {"scc1300-d02", "aist-350", "hg1700", "adis16405", "stim300", "adis16495"}
+    assert all(load_sensor(d["name"]).as_dict() == d for d in docs)

@@ -107,10 +107,14 @@ def sensors():
 
 
 @sensors.command("list")
-def sensors_list():
-    """List the shipped presets."""
+@click.option("--json", "as_json", is_flag=True, help="Every preset's validated fields, as one JSON list.")
+def sensors_list(as_json):
+    """List the shipped presets (the fields: docs/sensor-files.md)."""
     from gyrocompass.io.sensor_files import load_sensor, preset_names
 
+    if as_json:
+        click.echo(json.dumps([load_sensor(name).as_dict() for name in preset_names()]))
+        return
     for name in preset_names():
         s = load_sensor(name)
         click.echo(f"{name:12s} ARW {s.arw_deg_rth:g} deg/sqrt(h), bias instability {s.bias_instability_deg_h:g} deg/h, "
