@@ -37,7 +37,7 @@ def test_nbs14_phase_input_gives_the_same():
 
 
 REFERENCE = {"adev": allantools.adev, "oadev": allantools.oadev, "mdev": allantools.mdev,
-             "hdev": allantools.hdev, "ohdev": allantools.ohdev}
+             "hdev": allantools.hdev, "ohdev": allantools.ohdev, "tdev": allantools.tdev, "totdev": allantools.totdev}
 
 
 @pytest.mark.parametrize("kind", sorted(REFERENCE))
@@ -162,15 +162,15 @@ def test_confidence_intervals_cover_the_truth():
     # with probability 0.1 at most at each tau, one that covers 60 % or 76 %, 0.011 (binomial)
     from scipy.stats import binom
 
+    # The same for TOTDEV, whose EDF is SP 1065's b T / tau - c.
     n = 1000
     hits = []
     for seed in range(n):
         y = np.random.default_rng(1000 + seed).normal(size=4000)
-        r = allan_deviation(y, fs_hz=1.0, taus=[4, 64, 512])
-        d = r["oadev"]
+        r = allan_deviation(y, fs_hz=1.0, taus=[4, 64, 512], kinds=("oadev", "totdev"))
         truth = 1.0 / np.sqrt(r.taus_s)
-        hits.append((d.ci_low <= truth) & (truth <= d.ci_high))
-    count = np.sum(hits, axis=0)
+        hits.append([(r[k].ci_low <= truth) & (truth <= r[k].ci_high) for k in ("oadev", "totdev")])
+    count = np.sum(hits, axis=0)  # kind x tau
     lo, hi = int(np.ceil((0.683 - 0.045) * n)), int(np.floor((0.683 + 0.045) * n))
     def passes(p):
         return binom.cdf(hi, n, p) - binom.cdf(lo - 1, n, p)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from gyrocompass.core.allan import AllanResult, NoiseTerms, Verdict, analyse_source, estimate_noise_terms
 from gyrocompass.core.allan.deviations import DEFAULT_CONFIDENCE, NonFiniteSampleError
 from gyrocompass.core.allan.verdict import gyrocompass_verdict
+from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.jsonable import json_safe
 from gyrocompass.core.screening import STUCK_RUN, OutlierReport, screen_outliers
@@ -41,6 +42,7 @@ class Characterization:
             "column": rec.column,
             "rate_hz": rec.rate_hz,
             "units": rec.units,
+            "angle_units": ANGLE_UNIT_OF_RATE[rec.units],
             "n_samples": rec.n_samples,
             "mean_rate": self.allan.mean_rate,
             "confidence": self.allan.confidence,

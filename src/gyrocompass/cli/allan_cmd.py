@@ -8,7 +8,8 @@ import math
 import click
 
 from gyrocompass.cli.params import check_plot_path
-from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KINDS
+from gyrocompass.core.allan.kinds import ANGLE_KINDS, DEFAULT_CONFIDENCE, KINDS
+from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.errors import InputError
 
 
@@ -52,7 +53,8 @@ def _print_table(res) -> None:
     click.echo(f"mean rate (the bias, with the Earth rate's share): {res.allan.mean_rate:.6g} {rec.units}")
     head = f"{'tau_s':>12} {'alpha':>5}"
     for kind in res.kinds:
-        head += f"  {kind + ' [' + rec.units + ']':>14} {'ci low':>11} {'ci high':>11}"
+        unit = ANGLE_UNIT_OF_RATE[rec.units] if kind in ANGLE_KINDS else rec.units
+        head += f"  {kind + ' [' + unit + ']':>14} {'ci low':>11} {'ci high':>11}"
     click.echo(head)
     for i, tau in enumerate(res.allan.taus_s):
         row = f"{tau:12.5g} {int(res.allan.alpha[i]):5d}"
@@ -102,7 +104,8 @@ def _print_table(res) -> None:
 @click.option("--units", default=None, help="Rate unit: deg/s, rad/s, deg/h or mdeg/s (default: from the column name).")
 @click.option("--input", "input_kind", type=click.Choice(["rate", "phase"]), default="rate", show_default=True,
               help="phase: the column is the integrated angle (deg for deg/s, rad for rad/s, ...), differenced to rate.")
-@click.option("--deviation", "deviation", default="oadev", show_default=True, help="Comma-separated: oadev,adev,mdev,hdev,ohdev.")
+@click.option("--deviation", "deviation", default="oadev", show_default=True,
+              help="Comma-separated: oadev,adev,mdev,hdev,ohdev,tdev (an angle: tau MDEV / sqrt 3),totdev.")
 @click.option("--taus", default="octave", show_default=True, help="octave, decade, Nperdecade or a list of seconds T1,T2,...")
 @click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude in degrees for the gyrocompassing verdict.")
 @click.option("--confidence", type=float, default=DEFAULT_CONFIDENCE, show_default=True, help="Two-sided confidence of the intervals.")

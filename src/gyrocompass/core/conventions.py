@@ -39,6 +39,9 @@ RATE_UNITS_TO_DEG_S: dict[str, float] = {
     "mdeg/s": 1.0 / MDEG_PER_DEG,
 }
 
+#: The angle unit of each rate unit times seconds (TDEV's unit).
+ANGLE_UNIT_OF_RATE: dict[str, str] = {"deg/s": "deg", "rad/s": "rad", "deg/h": "deg s/h", "mdeg/s": "mdeg"}
+
 #: Column-name suffixes that declare a rate unit (``gyro_x_rad_s`` is in rad/s).
 RATE_UNIT_SUFFIXES: dict[str, str] = {
     "_deg_s": "deg/s",

@@ -12,6 +12,7 @@ from typing import IO
 
 import numpy as np
 
+from gyrocompass.core.allan.kinds import ANGLE_KINDS
 from gyrocompass.core.allan.noise_terms import five_term_avar
 from gyrocompass.core.conventions import (
     deg_h_rth_to_deg_s_rts,
@@ -47,25 +48,34 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5.5), dpi=120)
+    angle = any(k in ANGLE_KINDS for res in results for k in res.kinds)
+    fig, axes = plt.subplots(1, 2 if angle else 1, figsize=(13 if angle else 8.5, 6.2), dpi=120, squeeze=False)
+    ax = axes[0][0]
+    ax_angle = axes[0][1] if angle else None
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    styles = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1))]
     tmin, tmax = np.inf, 0.0
+    level = None
+    k = 0
     for i, res in enumerate(results):
-        c = colours[i % len(colours)]
         f = res.recording.to_deg_s
         taus = res.allan.taus_s
+        level = res.allan.confidence
         label_base = f"{res.recording.path.split('/')[-1]} [{res.recording.column}]"
         for j, kind in enumerate(res.kinds):
+            c = colours[k % len(colours)]  # a colour per curve, a line style per file
+            k += 1
             dev = res.allan[kind]
             ok = np.isfinite(dev.value)
-            style = "-" if j == 0 else ["--", "-.", ":", (0, (5, 1))][(j - 1) % 4]
-            ax.loglog(taus[ok], dev.value[ok] * f, ls=style, color=c, lw=1.6, label=f"{label_base} {kind.upper()}")
+            target = ax_angle if kind in ANGLE_KINDS else ax
+            target.loglog(taus[ok], dev.value[ok] * f, ls=styles[i % len(styles)], color=c, lw=1.6,
+                          label=f"{label_base} {kind.upper()}")
             band = ok & np.isfinite(dev.ci_low) & np.isfinite(dev.ci_high)
-            ax.fill_between(taus[band], dev.ci_low[band] * f, dev.ci_high[band] * f, color=c, alpha=0.18, lw=0)
+            target.fill_between(taus[band], dev.ci_low[band] * f, dev.ci_high[band] * f, color=c, alpha=0.18, lw=0)
         if res.noise is not None:
             fine = np.logspace(np.log10(taus[0]), np.log10(taus[-1]), 200)
-            terms = {k: v.value for k, v in res.noise.fit.items()}  # the curve drawn is the fit
-            ax.loglog(fine, _model_deg_s(fine, res.noise.fit), color=c, lw=0.8, ls=(0, (1, 1)), alpha=0.9,
+            terms = {name: v.value for name, v in res.noise.fit.items()}  # the curve drawn is the fit
+            ax.loglog(fine, _model_deg_s(fine, res.noise.fit), color="0.25", lw=0.9, ls=(0, (1, 1)),
                       label=(f"{label_base} fitted model: ARW {terms['arw_deg_rth']:.3g} deg/sqrt(h), "
                              f"BI {terms['bias_instability_deg_h']:.3g} deg/h, RRW {terms['rrw_deg_h_rth']:.3g} deg/h/sqrt(h)"))
         tmin, tmax = min(tmin, taus[0]), max(tmax, taus[-1])
@@ -73,11 +83,19 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
         a = horizontal_earth_rate_deg_s(latitude_deg)
         ax.axhline(a, color="k", ls="--", lw=1.0, label=f"observable Earth rate at {latitude_deg:g} deg ({a:.3g} deg/s)")
         ax.axhline(a / 10, color="k", ls=":", lw=1.0, label="a tenth of it")
+    shade = f"; shaded: {100 * level:.1f} % intervals" if level is not None else ""
+    kinds_shown = sorted({kd.upper() for res in results for kd in res.kinds if kd not in ANGLE_KINDS})
     ax.set_xlabel("averaging time tau (s)")
-    ax.set_ylabel("Allan deviation (deg/s)")
+    ax.set_ylabel(f"{', '.join(kinds_shown) or 'deviation'} (deg/s)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title(title or "Allan deviation")
-    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or f"Allan-family deviations{shade}", fontsize=10)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, frameon=False)
+    if ax_angle is not None:
+        ax_angle.set_xlabel("averaging time tau (s)")
+        ax_angle.set_ylabel("TDEV, tau MDEV / sqrt(3) (deg)")
+        ax_angle.grid(True, which="both", alpha=0.3)
+        ax_angle.set_title(f"time deviation (an angle){shade}", fontsize=10)
+        ax_angle.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     fig.tight_layout()
     # a path (format from its extension) or a binary file object (PNG)
     if isinstance(path, str):

@@ -45,6 +45,9 @@ from gyrocompass.core.sources import ArraySource, RateSource
 
 from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KIND_ORDER, KINDS  # noqa: F401 (re-exported)
 
+#: TOTDEV reads the whole record into memory (8 bytes a sample, three times over): at most this.
+TOTDEV_MAX_SAMPLES = 50_000_000
+
 #: Starts processed per step of the window jobs: small enough to keep the phase in cache.
 _BLOCK = 1 << 15
 
@@ -330,6 +333,13 @@ def analyse_source(
     unknown = [k for k in kinds if k not in KINDS]
     if unknown or not kinds:
         raise ValueError(f"deviation={','.join(unknown) or '(none)'} is unknown; allowed: {','.join(KINDS)}")
+    requested = kinds
+    # tdev comes from mdev, totdev's EDF from the Allan noise identification: computed after
+    kinds = tuple(dict.fromkeys([*(k for k in kinds if k not in ("tdev", "totdev")),
+                                 *(["mdev"] if "tdev" in kinds else []), *(["oadev"] if "totdev" in kinds else [])]))
+    if "totdev" in requested and int(source.n_samples) > TOTDEV_MAX_SAMPLES:
+        raise ValueError(f"totdev needs the record in memory: {int(source.n_samples)} samples is more than "
+                         f"{TOTDEV_MAX_SAMPLES}; leave totdev out")
     if not (isinstance(fs_hz, (int, float)) and math.isfinite(fs_hz) and fs_hz > 0):
         raise ValueError(f"fs_hz={fs_hz} must be a finite rate > 0 Hz")
     if not (0.0 < confidence < 1.0):
@@ -467,11 +477,30 @@ def analyse_source(
             lo_ci[idx], hi_ci[idx] = _ci.deviation_interval(values[idx], edf, confidence)
         deviations[kind] = Deviation(kind, values, lo_ci, hi_ci, edfs, counts)
 
+    taus_s = np.asarray(ms, dtype=float) / fs_hz
+    if "tdev" in requested:  # NIST SP 1065 eq. (16): TDEV = tau MDEV / sqrt(3), same EDF
+        md = deviations["mdev"]
+        f = taus_s / math.sqrt(3.0)
+        deviations["tdev"] = Deviation("tdev", md.value * f, md.ci_low * f, md.ci_high * f, md.edf, md.n_terms)
+    if "totdev" in requested:
+        from gyrocompass.core.allan.total import totdev_edf, totdev_values
+
+        tv = totdev_values(source.read(0, n), fs_hz, ms)
+        oa = deviations["oadev"]
+        t_edf = np.array([totdev_edf(alpha_adev[i], ms[i], n, float(oa.edf[i])) if np.isfinite(tv[i]) else np.nan
+                          for i in range(len(ms))])
+        lo_t, hi_t = np.full(len(ms), np.nan), np.full(len(ms), np.nan)
+        for i in range(len(ms)):
+            if np.isfinite(tv[i]) and np.isfinite(t_edf[i]):
+                lo_t[i], hi_t[i] = _ci.deviation_interval(float(tv[i]), float(t_edf[i]), confidence)
+        deviations["totdev"] = Deviation("totdev", tv, lo_t, hi_t, t_edf, np.where(np.isfinite(tv), n - 1, 0))
+    deviations = {k: deviations[k] for k in dict.fromkeys([*requested, *kinds]) if k in deviations}
+
     return AllanResult(
         fs_hz=float(fs_hz),
         n_samples=n,
         m=np.asarray(ms, dtype=np.int64),
-        taus_s=np.asarray(ms, dtype=float) / fs_hz,
+        taus_s=taus_s,
         deviations=deviations,
         alpha=np.asarray(alpha_adev, dtype=np.int64),
         confidence=float(confidence),
