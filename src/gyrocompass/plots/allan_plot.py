@@ -67,7 +67,7 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
             k += 1
             dev = res.allan[kind]
             ok = np.isfinite(dev.value)
-            target = ax_angle if kind in ANGLE_KINDS else ax
+            target = ax_angle if (kind in ANGLE_KINDS and ax_angle is not None) else ax
             target.loglog(taus[ok], dev.value[ok] * f, ls=styles[i % len(styles)], color=c, lw=1.6,
                           label=f"{label_base} {kind.upper()}")
             band = ok & np.isfinite(dev.ci_low) & np.isfinite(dev.ci_high)
