@@ -26,3 +26,30 @@ def test_quantised_record_is_not_flagged():
     rng = np.random.default_rng(3)
     y = np.round(rng.normal(size=200_000) * 0.3 / 0.05) * 0.05
     assert not screen_outliers(ArraySource(y)).flagged
+
+
+def test_identical_runs_across_chunks_match_a_plain_count():
+    # runs counted chunk by chunk (the screening pass) against a sample-by-sample count
+    from gyrocompass.core.screening import _Runs
+
+    def plain(y):
+        runs, start = [], 0
+        for i in range(1, len(y) + 1):
+            if i == len(y) or y[i] != y[i - 1]:
+                runs.append((i - start, start))
+                start = i
+        longest = max(r[0] for r in runs)
+        return longest, next(s for n, s in runs if n == longest), sum(n for n, _ in runs if n >= 1000)
+
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        parts = [np.full(int(rng.integers(1, 3000)), float(rng.integers(0, 3))) if rng.integers(0, 3) == 0
+                 else np.round(rng.normal(size=int(rng.integers(1, 3000))), int(rng.integers(0, 3)))
+                 for _ in range(int(rng.integers(1, 8)))]
+        y = np.concatenate(parts)
+        for chunk in (1, 7, 1000, 4096, 1 << 20):
+            runs = _Runs()
+            for s in range(0, y.size, chunk):
+                runs.feed(y[s:s + chunk], s)
+            got = runs.report()
+            assert (got["longest_run"], got["longest_run_start"], got["stuck_samples"]) == plain(y)

@@ -176,26 +176,44 @@ class _Runs:
             self.stuck += self.length
 
     def feed(self, y: np.ndarray, offset: int) -> None:
-        if y.size == 0:
+        n = y.size
+        if n == 0:
             return
-        starts = np.concatenate(([0], np.flatnonzero(y[1:] != y[:-1]) + 1))
-        lengths = np.diff(np.concatenate((starts, [y.size])))
         if y[0] == self.value:
-            self.length += int(lengths[0])
+            self.length += 1
         else:
             self._end()
-            self.value, self.length, self.start = float(y[0]), int(lengths[0]), offset
-        if starts.size == 1:
+            self.value, self.length, self.start = float(y[0]), 1, offset
+        if n == 1:
             return
+        # the work goes with the number of repeated samples, not of samples: a noisy record has
+        # almost none, and a chunk of it costs one comparison.  A stretch of consecutive repeats
+        # firsts[k] .. lasts[k] (sample i + 1 equals sample i) is a run of samples firsts[k] ..
+        # lasts[k] + 1; every other sample is a run of one.
+        eq = np.flatnonzero(y[1:] == y[:-1])
+        breaks = np.flatnonzero(np.diff(eq) != 1)
+        firsts = np.concatenate((eq[:1], eq[breaks + 1]))
+        lasts = np.concatenate((eq[breaks], eq[-1:]))
+        cur_end = 0  # the last sample of the run that sample 0 belongs to
+        if firsts.size and firsts[0] == 0:
+            self.length += int(lasts[0]) + 1
+            cur_end = int(lasts[0]) + 1
+            firsts, lasts = firsts[1:], lasts[1:]
+        if cur_end == n - 1:
+            return  # that run goes on to the chunk's end
         self._end()
-        # the runs that begin and end inside this chunk, all at once
-        mid = lengths[1:-1]
-        if mid.size:
-            k = int(np.argmax(mid))
-            if mid[k] > self.longest:
-                self.longest, self.longest_start = int(mid[k]), offset + int(starts[1 + k])
-            self.stuck += int(mid[mid >= STUCK_RUN].sum())
-        self.value, self.length, self.start = float(y[starts[-1]]), int(lengths[-1]), offset + int(starts[-1])
+        open_end = lasts.size > 0 and int(lasts[-1]) + 1 == n - 1
+        done = slice(0, lasts.size - 1) if open_end else slice(0, lasts.size)
+        lengths = lasts[done] - firsts[done] + 2
+        if lengths.size:
+            k = int(np.argmax(lengths))
+            if lengths[k] > self.longest:
+                self.longest, self.longest_start = int(lengths[k]), offset + int(firsts[done][k])
+            self.stuck += int(lengths[lengths >= STUCK_RUN].sum())
+        if open_end:
+            self.value, self.length, self.start = float(y[-1]), int(lasts[-1] - firsts[-1]) + 2, offset + int(firsts[-1])
+        else:
+            self.value, self.length, self.start = float(y[-1]), 1, offset + n - 1
 
     def report(self) -> dict:
         """Close the last run; the report's fields."""
