@@ -27,6 +27,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_sim.py
 	$(PY) bench/bench_simulate.py
 	$(PY) bench/bench_allan.py --samples 1e8
+	$(PY) bench/bench_allan_cli.py --samples 1e8
 	$(PY) bench/bench_montecarlo.py
 	$(PY) bench/bench_sessions.py
 

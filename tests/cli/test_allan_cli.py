@@ -198,7 +198,7 @@ def test_no_progress_display_off_a_terminal_or_with_quiet(monkeypatch):
     from gyrocompass.cli import progress
 
     made = []
-    monkeypatch.setattr(progress, "tqdm", lambda *a, **k: made.append(k) or _Bar())
+    monkeypatch.setattr("tqdm.tqdm", lambda *a, **k: made.append(k) or _Bar())
 
     class Terminal(io.StringIO):
         def isatty(self):

@@ -53,3 +53,30 @@ def test_identical_runs_across_chunks_match_a_plain_count():
                 runs.feed(y[s:s + chunk], s)
             got = runs.report()
             assert (got["longest_run"], got["longest_run_start"], got["stuck_samples"]) == plain(y)
+
+
+def test_spikes_found_chunk_by_chunk_match_the_definition():
+    # a spike: residual |y_i - (y_{i-1} + y_{i+1}) / 2| above the limit and at least both
+    # neighbours' (the record's two end samples have none); fed in chunks of any size
+    from gyrocompass.core.screening import OutlierScreen
+
+    rng = np.random.default_rng(5)
+    for trial in range(80):
+        n = int(rng.integers(3, 3000))
+        y = rng.normal(size=n)
+        at = rng.integers(0, n, size=int(rng.integers(0, 15)))
+        y[at] += 30 * rng.normal(size=at.size)
+        src = ArraySource(y)
+        ref = screen_outliers(src, chunk=1 << 20)
+        e = np.zeros(n)
+        e[1:-1] = np.abs(y[1:-1] - 0.5 * (y[:-2] + y[2:]))
+        limit = ref.threshold * ref.noise_sd * np.sqrt(1.5)
+        pad = np.concatenate(([0.0], e, [0.0]))
+        peaks = np.flatnonzero((e > limit) & (e >= pad[:-2]) & (e >= pad[2:]))
+        assert ref.count == peaks.size and ref.first_indices == peaks[:20].tolist()
+        for chunk in (1, 3, 4, 5, 777):
+            screen = OutlierScreen(src)
+            for s in range(0, n, chunk):
+                screen.feed(y[s:s + chunk], s)
+            got = screen.report()
+            assert (got.count, got.first_indices, got.max_score) == (ref.count, ref.first_indices, ref.max_score)

@@ -17,7 +17,7 @@ from gyrocompass.core.allan.verdict import gyrocompass_verdict
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.jsonable import json_safe
-from gyrocompass.core.screening import STUCK_RUN, OutlierReport, screen_outliers
+from gyrocompass.core.screening import STUCK_RUN, OutlierReport, OutlierScreen
 from gyrocompass.core.errors import InputError
 from gyrocompass.io.recordings import Recording, open_recording
 
@@ -96,6 +96,7 @@ def characterize_recording(
                 raise InputError(str(exc)) from None
         notes.extend(str(w.message) for w in caught)
     wanted = tuple(dict.fromkeys(["oadev", *[k.lower() for k in kinds]]))
+    screen = OutlierScreen(recording.source)  # fed by the analysis' first pass: one read
     try:
         result = analyse_source(
             recording.source,
@@ -104,14 +105,13 @@ def characterize_recording(
             kinds=wanted,
             confidence=confidence,
             progress=progress,
+            on_chunk=screen.feed,
         )
     except NonFiniteSampleError as exc:
         raise InputError(f"{recording.path}: column {recording.column!r}, {exc}") from None
     except ValueError as exc:
         raise InputError(f"{recording.path}: {exc}") from None
-    outliers = screen_outliers(recording.source)
-    if progress is not None:
-        progress(recording.n_samples)
+    outliers = screen.report()
     if outliers.constant:
         value = float(recording.source.read(0, 1)[0])
         raise InputError(f"{recording.path}: column {recording.column!r} never changes (all {recording.n_samples} samples "

@@ -142,8 +142,8 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             from gyrocompass.core.sources import PhaseToRateSource
 
             rec.source = PhaseToRateSource(rec.source, rec.rate_hz)
-        # the analysis reports three passes over the samples: the bar counts samples
-        with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}", per_unit=3.0) as tick:
+        # the analysis reports its two passes over the samples: the bar counts samples
+        with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}", per_unit=2.0) as tick:
             results.append(
                 characterize_recording(
                     rec, kinds=kinds, taus=tau_spec, latitude_deg=latitude_deg, confidence=confidence, progress=tick

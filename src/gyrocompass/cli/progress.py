@@ -6,8 +6,6 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 
-from tqdm import tqdm
-
 #: Set by ``gyrocompass --quiet``.
 QUIET = False
 
@@ -24,6 +22,8 @@ def progress_bar(total: int, desc: str, *, unit: str = "sample", enabled: bool =
     if not (enabled and show_progress()):
         yield lambda k: None
         return
+    from tqdm import tqdm  # only when a bar is shown: its import costs start-up
+
     bar = tqdm(total=total, desc=desc, unit=unit, unit_scale=True, delay=2.0, leave=False, dynamic_ncols=True)
     try:
         if per_unit == 1.0:

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from gyrocompass.core.sources import RateSource
 
@@ -106,7 +107,7 @@ def _robust_noise_sd(source: RateSource) -> float:
 def screen_outliers(
     source: RateSource, *, threshold: float = DEFAULT_THRESHOLD, chunk: int = 1 << 20
 ) -> OutlierReport:
-    """Find spikes in a record (see the module notes).
+    """Find spikes in a record (see the module notes), reading it chunk by chunk.
 
     Parameters
     ----------
@@ -119,43 +120,95 @@ def screen_outliers(
     -------
     OutlierReport
     """
+    screen = OutlierScreen(source, threshold=threshold)
     n = int(source.n_samples)
-    if n < 3:
-        return OutlierReport(0, n, threshold, math.nan, 0.0)
-    runs = _Runs()
-    sd = _robust_noise_sd(source)
-    if sd == 0.0:
-        for start in range(0, n, chunk):
-            runs.feed(np.asarray(source.read(start, min(n, start + chunk)), dtype=float), start)
-        return OutlierReport(0, n, threshold, 0.0, 0.0, **runs.report())
-    limit = threshold * sd * math.sqrt(1.5)
+    for start in range(0, n, chunk):
+        screen.feed(np.asarray(source.read(start, min(n, start + chunk)), dtype=float), start)
+    return screen.report()
+
+
+class OutlierScreen:
+    """The screening of :func:`screen_outliers`, fed the record's chunks in order by whoever
+    reads them (the Allan analysis' first pass), so that the record is read once.
+
+    The noise deviation is estimated up front from blocks spread over the record; then every
+    sample is fed once, in order, in chunks of any size.
+    """
+
+    def __init__(self, source: RateSource, *, threshold: float = DEFAULT_THRESHOLD) -> None:
+        self.n = int(source.n_samples)
+        self.threshold = float(threshold)
+        self.sd = _robust_noise_sd(source) if self.n >= 3 else math.nan
+        self.limit = self.threshold * self.sd * math.sqrt(1.5) if self.sd > 0 else None
+        self.runs = _Runs()
+        self.carry = np.empty(0)
+        self.next_p = 1  # the next position whose peak test is due
+        self.count = 0
+        self.max_score = 0.0
+        self.first: list[int] = []
+
+    def _pass(self, w: np.ndarray, w_start: int, lo: int, hi: int) -> None:
+        """Peak tests of positions ``lo .. hi`` (inclusive), ``w`` the samples from ``w_start``."""
+        if hi < lo:
+            return
+        room = np.empty(max(0, _KEEP_INDICES - len(self.first)), dtype=np.int64)
+        count, max_r, kept = _spike_pass(w, lo - w_start, hi - w_start, float(self.limit), room)
+        self.count += int(count)
+        self.first.extend(int(i) + w_start for i in room[:kept])
+        self.max_score = max(self.max_score, float(max_r) / (self.sd * math.sqrt(1.5)))
+
+    def feed(self, y: np.ndarray, offset: int) -> None:
+        """The next chunk, which starts at sample ``offset``."""
+        y = np.asarray(y, dtype=float)
+        self.runs.feed(y, offset)
+        if self.limit is None or y.size == 0:
+            return
+        w = np.concatenate((self.carry, y)) if self.carry.size else y
+        w_start = offset - self.carry.size
+        w_end = w_start + w.size - 1
+        hi = w_end - 2  # its right neighbour's residual needs sample w_end
+        if hi >= self.next_p:
+            self._pass(w, w_start, self.next_p, hi)
+            self.next_p = hi + 1
+        self.carry = w[-4:].copy()
+
+    def report(self) -> OutlierReport:
+        """The report, once every sample was fed."""
+        stuck = self.runs.report()
+        if self.n < 3:
+            return OutlierReport(0, self.n, self.threshold, math.nan, 0.0, **stuck)
+        if self.limit is None:
+            return OutlierReport(0, self.n, self.threshold, 0.0, 0.0, **stuck)
+        # the positions left: next_p .. n - 2 (position n - 1 has no residual: zero)
+        self._pass(self.carry, self.n - self.carry.size, self.next_p, self.n - 2)
+        return OutlierReport(self.count, self.n, self.threshold, self.sd, self.max_score, self.first, **stuck)
+
+
+@njit(cache=True)
+def _spike_pass(w, lo, hi, limit, room):  # pragma: no cover - compiled
+    """Over local positions lo .. hi of w: residuals |w[q] - (w[q-1] + w[q+1]) / 2| (zero at
+    w's two ends, which are the record's ends whenever they are asked for), the peaks above
+    limit (a position at least its neighbours'), their first indices into room, the largest."""
+    last = w.size - 1
+
+    def res(q):
+        if q <= 0 or q >= last:
+            return 0.0
+        return abs(w[q] - 0.5 * (w[q - 1] + w[q + 1]))
+
     count = 0
-    max_score = 0.0
-    first: list[int] = []
-    for start in range(1, n - 1, chunk):
-        stop = min(start + chunk, n - 1)
-        lo = max(0, start - 2)
-        y = np.asarray(source.read(lo, min(n, stop + 2)), dtype=float)
-        # each sample once into the runs: this chunk's own, with the first and the last sample
-        own_lo = 0 if start == 1 else start
-        own_hi = n if stop == n - 1 else stop
-        runs.feed(y[own_lo - lo : own_hi - lo], own_lo)
-        # residuals at positions lo+1 .. ; pad the ends so each position has two neighbours
-        e = np.abs(y[1:-1] - 0.5 * (y[:-2] + y[2:]))
-        pos0 = lo + 1
-        ep = np.concatenate(([0.0], e, [0.0]))
-        # a spike at i also lifts its neighbours' residuals to half its own: count only the peak
-        peak = (ep[1:-1] > limit) & (ep[1:-1] >= ep[:-2]) & (ep[1:-1] >= ep[2:])
-        idx = np.flatnonzero(peak) + pos0
-        idx = idx[(idx >= start) & (idx < stop)]
-        if idx.size:
-            count += int(idx.size)
-            if len(first) < _KEEP_INDICES:
-                first.extend(int(i) for i in idx[: _KEEP_INDICES - len(first)])
-        inner = e[start - pos0 : stop - pos0]
-        if inner.size:
-            max_score = max(max_score, float(inner.max()) / (sd * math.sqrt(1.5)))
-    return OutlierReport(count, n, float(threshold), sd, max_score, first, **runs.report())
+    kept = 0
+    max_r = 0.0
+    for p in range(lo, hi + 1):
+        r = res(p)
+        if r > max_r:
+            max_r = r
+        if r > limit and r >= res(p - 1) and r >= res(p + 1):
+            if kept < room.size:
+                room[kept] = p
+                kept += 1
+            count += 1
+    return count, max_r, kept
 
 
 class _Runs:

@@ -131,7 +131,7 @@ class _Scan:
     X0_bounds: np.ndarray  # cumulative sum of that phase up to each chunk boundary
 
 
-def _scan(source: RateSource, chunk: int, progress) -> _Scan:
+def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
     n = int(source.n_samples)
     first = np.asarray(source.read(0, min(chunk, n)), dtype=np.float64)
     if first.size and not np.all(np.isfinite(first)):
@@ -159,6 +159,8 @@ def _scan(source: RateSource, chunk: int, progress) -> _Scan:
             raise ValueError("rate data overflow float64 when integrated")
         X_run += y.size * x_run + float(np.dot(z, ramp[chunk - y.size :]))
         x_run += total
+        if on_chunk is not None:
+            on_chunk(y, start)
         x0_b[c + 1] = x_run
         X0_b[c + 1] = X_run
         if progress is not None:
@@ -292,6 +294,7 @@ def analyse_source(
     window_span: int = 1 << 22,
     progress: Callable[[int], None] | None = None,
     threads: int = 2,
+    on_chunk: Callable[[np.ndarray, int], None] | None = None,
 ) -> AllanResult:
     """Allan-family deviations of a rate record with bounded memory.
 
@@ -318,6 +321,9 @@ def analyse_source(
     threads : int
         1 or 2: with 2, the window and the extra readers run side by side.  The result does not
         depend on it.
+    on_chunk : callable, optional
+        Called with every chunk of the first pass and its first sample's index, in order: a
+        second consumer of the samples (the screening) that then needs no pass of its own.
 
     Returns
     -------
@@ -348,7 +354,7 @@ def analyse_source(
     min_order = min(KIND_ORDER[k] for k in kinds)
     ms = [int(m) for m in averaging_factors(taus, n_samples=n, fs_hz=fs_hz, order=min_order)]
 
-    scan = _scan(source, chunk, progress)
+    scan = _scan(source, chunk, progress, on_chunk)
 
     jobs: list[_Job] = []
     for m in ms:
