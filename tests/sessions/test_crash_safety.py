@@ -41,8 +41,10 @@ def test_sigkill_at_random_points_then_resume_ends_identically(tmp_path):
     rng = random.Random(2026)
     sess = tmp_path / "killed"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # started with SIGINT ignored, as a background job of a script is: Ctrl-C must still stop the run
     proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", *RUN, "--session", str(sess), "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     kills = 0
     while True:
         # kill at a random moment once the session exists (before that there is nothing to resume)
@@ -145,8 +147,10 @@ def test_set_aside_keeps_the_torn_bytes_and_continues(tmp_path, capsys):
 def test_ctrl_c_closes_the_session_as_interrupted_and_it_resumes(tmp_path):
     sess = tmp_path / "int"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # started with SIGINT ignored, as a background job of a script is: Ctrl-C must still stop the run
     proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", *RUN, "--session", str(sess), "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     deadline = time.time() + 60
     while time.time() < deadline and not (sess / "segments" / "000003.parquet").exists():
         time.sleep(0.05)

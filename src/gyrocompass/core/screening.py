@@ -149,7 +149,7 @@ class OutlierScreen:
 
     def _pass(self, w: np.ndarray, w_start: int, lo: int, hi: int) -> None:
         """Peak tests of positions ``lo .. hi`` (inclusive), ``w`` the samples from ``w_start``."""
-        if hi < lo:
+        if hi < lo or self.limit is None:
             return
         room = np.empty(max(0, _KEEP_INDICES - len(self.first)), dtype=np.int64)
         count, max_r, kept = _spike_pass(w, lo - w_start, hi - w_start, float(self.limit), room)

@@ -56,6 +56,9 @@ def stop_signals_as_interrupts() -> Iterator[None]:
         raise Interrupted(signum)
 
     old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    # Ctrl-C (SIGINT) is Python's KeyboardInterrupt, also where the process was started with it
+    # ignored (a background job of a script, a test runner's worker): a run must always stop on it
+    old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
     finally:
