@@ -1,6 +1,13 @@
 """``gyrocompass report``: one self-contained HTML file with the figures embedded, and a JSON
 summary beside it.
 
+What a reader needs first comes first: the warnings (the estimate's own, a session that did not
+complete and how to resume it, lost samples), then the result with its units and sensible
+digits, then how the run was made (protocol, rig, sensor, latitude, rate, seed, prior,
+estimator, software version, the command line), then the figures: the protocol's own (fig. 5, 6,
+7 or 1 of the paper), the dwell means, a decimated trace of the raw rate, and the temperature and
+stage angle.
+
 The report reads the session and writes only its two outputs: never into a session directory,
 never over a file it did not write itself (its HTML carries a generator mark), and the summary
 never over the HTML.
@@ -12,7 +19,9 @@ import base64
 import html
 import io
 import json
+import math
 import os
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -22,15 +31,158 @@ from gyrocompass.analysis.replay import characterization_summary, characterize_s
 from gyrocompass.analysis.scoring import score
 from gyrocompass.analysis.sessions import SessionData, open_session, step_rows
 from gyrocompass.core.errors import InputError
-from gyrocompass.core.samples import CHANNEL_RATE
+from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.plots import session_plots
 
 GENERATOR = "gyrocompass report"
 
+#: The result's figures as the report shows them: label, unit, digits after the point.
+RESULT_ROWS: tuple[tuple[str, str, str, int], ...] = (
+    ("heading_deg", "heading of the stage zero", "deg", 2),
+    ("heading_two_sigma_deg", "heading 2-sigma", "deg", 2),
+    ("true_heading_deg", "true heading (simulated)", "deg", 2),
+    ("error_deg", "error against the truth", "deg", 2),
+    ("earth_rate_deg_s", "observable Earth rate", "deg/s", 6),
+    ("earth_rate_two_sigma_deg_s", "Earth rate 2-sigma", "deg/s", 6),
+    ("theoretical_earth_rate_deg_s", "theoretical Omega_e cos(lat)", "deg/s", 6),
+    ("relative_error", "relative error", "", 3),
+    ("estimator", "estimator", "", 0),
+    ("pairs", "reversal pairs", "", 0),
+    ("dwells", "dwells", "", 0),
+    ("n_samples", "samples", "", 0),
+    ("elapsed_s", "elapsed", "h", 2),
+    ("ekf_heading_deg", "paper EKF: heading", "deg", 2),
+    ("ekf_heading_two_sigma_deg", "paper EKF: 2-sigma", "deg", 2),
+    ("batch_gn_heading_deg", "batch refit (eqs. 11-12): heading", "deg", 2),
+    ("batch_gn_two_sigma_deg", "batch refit: 2-sigma", "deg", 2),
+    ("noise_two_sigma_deg", "2-sigma budget: gyro noise", "deg", 2),
+    ("temperature_two_sigma_deg", "2-sigma budget: temperature", "deg", 2),
+    ("stage_two_sigma_deg", "2-sigma budget: stage positioning", "deg", 3),
+    ("fitted_latitude_deg", "latitude the data put it at", "deg", 1),
+    ("fitted_latitude_two_sigma_deg", "fitted latitude 2-sigma", "deg", 1),
+    ("ekf_mean_nis", "EKF mean NIS, later half", "", 2),
+    ("ekf_nis_bound", "EKF NIS bound (99.9 %)", "", 2),
+    ("quadrant_ambiguous", "quadrant ambiguous", "", 0),
+    ("residual_sd_rad_s", "sine-fit residual", "deg/s", 6),
+)
 
-def _img(png: bytes, alt: str) -> str:
-    return (f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}"/>'
-            f"<figcaption>{html.escape(alt)}</figcaption></figure>")
+
+def _img(png: bytes, caption: str) -> str:
+    return (f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{base64.b64encode(png).decode()}"/>'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _fmt(value: Any, unit: str, digits: int) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return f"{int(value):,}"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return "-"
+        if unit == "h":
+            return f"{value / 3600:.{digits}f}"
+        if unit == "deg/s" and digits >= 6:
+            return f"{value:.4g}"
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _table(rows: list[tuple[str, str, str]], cls: str) -> str:
+    body = "".join(f"<tr><th>{html.escape(a)}</th><td>{html.escape(b)}</td><td>{html.escape(c)}</td></tr>"
+                   for a, b, c in rows)
+    return f'<table class="{cls}">{body}</table>'
+
+
+def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
+    rows = []
+    for key, label, unit, digits in RESULT_ROWS:
+        if key not in result or result[key] is None:
+            continue
+        value = result[key]
+        if key == "residual_sd_rad_s" and isinstance(value, float):
+            value = math.degrees(value)
+        rows.append((label, _fmt(value, unit, digits), unit))
+    return rows
+
+
+def _allan_rows(allan: dict[str, Any]) -> list[tuple[str, str, str]]:
+    rows = []
+    noise = allan.get("noise") or {}
+    names = {"arw_deg_rth": ("angle random walk", "deg/sqrt(h)"), "bias_instability_deg_h": ("bias instability", "deg/h"),
+             "rrw_deg_h_rth": ("rate random walk", "deg/h/sqrt(h)")}
+    readoff = noise.get("readoff") or {}
+    for key, (label, unit) in names.items():
+        r = readoff.get(key)
+        v = noise.get(key)
+        if r:
+            text = f"{r['value']:.3g} [{r['low']:.3g}, {r['high']:.3g}] at tau {r['tau_s']:g} s"
+            if key == "bias_instability_deg_h" and not noise.get("floor_reached", True):
+                text = f"< {r['value']:.3g} (upper bound: the floor is not in the record)"
+        elif isinstance(v, (int, float)):
+            text = f"{v:.3g} (fit)"
+        else:
+            continue
+        rows.append((label, text, unit))
+    verdict = allan.get("verdict")
+    if verdict:
+        rows.append(("verdict", f"{verdict.get('status', '').upper()}: {verdict.get('reason', '')}", ""))
+    return rows
+
+
+def _warnings(data: SessionData, summary: dict[str, Any]) -> list[str]:
+    out = []
+    result = summary.get("result") or {}
+    for key in ("warning", "note"):
+        if result.get(key):
+            out.append(str(result[key]))
+    status = data.status
+    if status != "completed":
+        out.append(f"This session ended {status}: its data up to the last step is kept, and "
+                   f"'gyrocompass resume {data.store.dir}' continues it from there.")
+    acq = summary.get("acquisition") or {}
+    lost = {k: v for k, v in acq.items() if k in ("dropped_frames", "crc_errors", "duplicates") and v}
+    if lost:
+        out.append("acquisition lost data: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in lost.items()))
+    allan = summary.get("allan") or {}
+    out.extend(str(w) for w in allan.get("warnings", []) or [])
+    return out
+
+
+def _utc(wall_time: Any) -> str:
+    import datetime
+
+    if not isinstance(wall_time, (int, float)):
+        return ""
+    return datetime.datetime.fromtimestamp(wall_time, datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
+
+
+def _run_rows(data: SessionData) -> list[tuple[str, str, str]]:
+    h = data.header
+    cfg = data.experiment.config
+    rig = h.get("rig", {})
+    argv = h.get("argv") or []
+    rows = [("protocol", data.name, ""), ("status", data.status, ""), ("session", str(data.store.dir), ""),
+            ("session id", str(h.get("session", "")), ""),
+            ("started", _utc(h.get("wall_time")), "UTC"),
+            ("rig", str(rig.get("kind", "")) + (" (simulated)" if data.truth is not None else ""), ""),
+            ("sensor", cfg.sensor.name, ""), ("latitude", f"{cfg.latitude_deg:.4f}", "deg"),
+            ("gyro sample rate", f"{cfg.sensor.sample_rate_hz:g}", "Hz"),
+            ("dwell", f"{cfg.dwell_s:g}", "s"), ("settling", f"{cfg.settle_s:g}", "s"),
+            ("time budget", f"{cfg.duration_s / 3600:g}", "h")]
+    if "seed" in rig:
+        rows.append(("seed", str(rig["seed"]), ""))
+    for key, label in (("estimator", "estimator"), ("prior", "prior"), ("prior_heading_deg", "prior heading"),
+                       ("prior_sd_deg", "prior 1-sigma"), ("known_heading_deg", "known heading of the stage zero"),
+                       ("turns", "turns")):
+        if hasattr(cfg, key):
+            value = getattr(cfg, key)
+            rows.append((label, f"{value:g}" if isinstance(value, float) else str(value), "deg" if key.endswith("_deg") else ""))
+    versions = h.get("versions") or {}
+    rows.append(("software", ", ".join(f"{k} {v}" for k, v in versions.items() if k != "platform"), ""))
+    if argv:
+        rows.append(("command line", shlex.join(["gyrocompass", *argv[1:]] if argv[0].endswith("gyrocompass") else argv), ""))
+    return rows
 
 
 def _environment(data: SessionData, max_points: int = 20000):
@@ -47,6 +199,24 @@ def _environment(data: SessionData, max_points: int = 20000):
     t, T, A = np.concatenate(ts), np.concatenate(temps), np.concatenate(angles)
     k = max(1, t.size // max_points)
     return t[::k] - t[0], T[::k], A[::k]
+
+
+def _raw_rate(data: SessionData, per_step: int = 400):
+    """A decimated trace of the recorded rate (dwell samples), with the dwell means."""
+    ts, ys = [], []
+    for step in data.steps:
+        rows = step_rows(data, step, ("time_s", "rate_deg_s", "phase", "channel"))
+        keep = (rows["channel"] == CHANNEL_RATE) & (rows["phase"] == PHASE_DWELL)
+        k = max(1, int(np.count_nonzero(keep)) // per_step)
+        ts.append(rows["time_s"][keep][::k])
+        ys.append(rows["rate_deg_s"][keep][::k])
+    if not ts or not sum(t.size for t in ts):
+        return None
+    dwells = [d for step in data.steps for d in step.get("dwells", [])]
+    t0 = float(np.concatenate(ts)[0])
+    return (np.concatenate(ts) - t0, np.concatenate(ys),
+            [0.5 * (d["t_start_s"] + d["t_end_s"]) - t0 for d in dwells], [d["rate_deg_s"] for d in dwells],
+            [d["stage_angle_deg"] for d in dwells])
 
 
 def _check_outputs(session_dir: Path, out: Path) -> Path:
@@ -70,6 +240,14 @@ def _check_outputs(session_dir: Path, out: Path) -> Path:
     return summary
 
 
+STYLE = """body{font-family:system-ui,sans-serif;max-width:1000px;margin:2em auto;color:#222}
+h1{font-size:1.5em}h2{font-size:1.15em;margin-top:1.6em;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;margin:0.5em 0}th,td{border:1px solid #ccc;padding:4px 10px;text-align:left;
+vertical-align:top;font-size:13px}table.result td:nth-child(2){text-align:right;font-variant-numeric:tabular-nums}
+th{background:#f6f6f6;font-weight:600}.warn{background:#fff3cd;border:1px solid #e0c060;padding:8px 12px;margin:0.6em 0}
+figure{margin:1.2em 0}img{max-width:100%}figcaption{font-size:13px;color:#555}"""
+
+
 def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[str]) -> Path:
     """Write the report; returns the path of the JSON summary.
 
@@ -87,6 +265,7 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         "session": str(data.store.dir), "protocol": data.name, "status": data.status, "steps": len(data.steps),
         "sensor": cfg.sensor.name, "latitude_deg": cfg.latitude_deg,
         "config": {k: v for k, v in cfg.as_dict().items() if k != "sensor"},
+        "versions": data.header.get("versions", {}), "argv": data.header.get("argv", []),
     }
     if data.end and data.end.get("result"):
         summary["result"] = score(data.end["result"], data.truth)
@@ -100,9 +279,11 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
     est = data.estimates()
     if data.name == "seek" and any("heading_deg" in e for e in est):
         h = [e for e in est if "heading_deg" in e]
+        caption = ("Error of the heading estimate against the simulated true heading, with the estimator's own 2-sigma "
+                   "bounds (fig. 7)" if truth else "Heading of the stage zero with its 2-sigma bounds (fig. 7)")
         figures.append(_img(session_plots.heading_figure(
             [x["t_s"] for x in h], [x["heading_deg"] for x in h], [x["heading_sd_deg"] for x in h],
-            truth.heading_of_zero_deg if truth else None), "Heading of the stage zero with 2-sigma bounds (fig. 7)"))
+            truth.heading_of_zero_deg if truth else None), caption))
     elif data.name == "earth-rate" and est:
         from gyrocompass.core.earth import horizontal_earth_rate_deg_s
 
@@ -125,22 +306,33 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         buf = io.BytesIO()
         plot_allan([res], buf, latitude_deg=cfg.latitude_deg)
         figures.append(_img(buf.getvalue(), "Allan deviation with the observable Earth rate (fig. 1)"))
+    raw = _raw_rate(data)
+    if raw is not None:
+        figures.append(_img(session_plots.dwell_means_figure(raw[2], raw[3], raw[4]),
+                            "Dwell means against time, by stage angle: what every estimate is made of"))
+        figures.append(_img(session_plots.raw_rate_figure(raw[0], raw[1]),
+                            "The recorded rate while dwelling, decimated for display"))
     env = _environment(data)
     if env is not None:
         figures.append(_img(session_plots.environment_figure(*env), "Temperature and stage angle over time"))
-    rows = "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v) if isinstance(v, (dict, list)) else str(v))}</td></tr>"
-                   for k, v in summary.items() if k not in ("config",))
-    warn = summary.get("result", {}).get("warning")
-    warning = f'<p style="background:#fff3cd;padding:8px"><b>Warning:</b> {html.escape(warn)}</p>\n' if warn else ""
+    warnings = "".join(f'<div class="warn"><b>Warning:</b> {html.escape(w)}</div>' for w in _warnings(data, summary))
+    result = summary.get("result") or {}
+    result_html = _table(_result_rows(result), "result") if result else "<p>No result yet.</p>"
+    if summary.get("allan"):
+        result_html += _table(_allan_rows(summary["allan"]), "result")
     doc = f"""<!doctype html>
 <html><head><meta charset="utf-8"><meta name="generator" content="{GENERATOR}">
-<title>gyrocompass session {html.escape(str(data.store.dir.name))}</title>
-<style>body{{font-family:sans-serif;max-width:960px;margin:2em auto}}table{{border-collapse:collapse}}
-th,td{{border:1px solid #ccc;padding:4px 8px;text-align:left;vertical-align:top;font-size:13px}}
-figure{{margin:1.5em 0}}img{{max-width:100%}}</style></head><body>
-<h1>gyrocompass: {html.escape(data.name)} session</h1>
-{warning}<table>{rows}</table>
+<title>gyrocompass {html.escape(data.name)} session {html.escape(str(data.store.dir.name))}</title>
+<style>{STYLE}</style></head><body>
+<h1>gyrocompass: {html.escape(data.name)} session {html.escape(str(data.store.dir.name))}</h1>
+{warnings}
+<h2>Result</h2>
+{result_html}
+<h2>How it was run</h2>
+{_table(_run_rows(data), "run")}
+<h2>Figures</h2>
 {''.join(figures)}
+<p style="font-size:12px;color:#777">Every figure above, in full, is in {html.escape(summary_path.name)} beside this file.</p>
 </body></html>
 """
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -47,10 +47,15 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     click.echo(f"gyrocompass: warning: {message}", err=True)
 
 
+#: The command line being run, as the user gave it (a session records it).
+COMMAND_LINE: list[str] = []
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     import warnings
 
+    COMMAND_LINE[:] = ["gyrocompass", *(sys.argv[1:] if argv is None else argv)]
     warnings.showwarning = _one_line_warning
     try:
         rv = cli.main(args=argv, prog_name="gyrocompass", standalone_mode=False)

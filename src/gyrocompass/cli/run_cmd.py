@@ -52,6 +52,12 @@ class EstimatorName(click.ParamType):
         return "[" + "|".join(ESTIMATORS) + "]"
 
 
+def _command_line() -> list[str]:
+    from gyrocompass.cli.main import COMMAND_LINE
+
+    return list(COMMAND_LINE) or ["gyrocompass", *sys.argv[1:]]
+
+
 class ProgressSink:
     """A progress bar over simulated (or real) seconds: a lossy sink, shown only on a terminal."""
 
@@ -208,7 +214,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     config = experiment_config(experiment, rig_config, values, shown)
     bar = ProgressSink(config.duration_s, experiment)
     try:
-        outcome = run_session(experiment_class(experiment)(config), rig_config, session_dir, argv=sys.argv, sinks=[bar])
+        outcome = run_session(experiment_class(experiment)(config), rig_config, session_dir, argv=_command_line(), sinks=[bar])
     finally:
         bar.close()
     _emit(outcome, as_json)

@@ -100,3 +100,23 @@ def environment_figure(time_s, temperature_c, stage_angle_deg) -> bytes:
     a2.grid(alpha=0.3)
     fig.tight_layout()
     return png_bytes(fig)
+
+
+def dwell_means_figure(times_s, means_deg_s, stage_angles_deg) -> bytes:
+    """Every dwell's mean rate against time, coloured by the stage angle (PNG bytes)."""
+    plt = _fig()
+    t = np.asarray(times_s) / 3600.0
+    m = np.asarray(means_deg_s) * 1e3
+    a = np.mod(np.asarray(stage_angles_deg), 360.0)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    sc = ax.scatter(t, m, c=a, cmap="twilight", vmin=0, vmax=360, s=14, label="dwell mean")
+    fig.colorbar(sc, ax=ax, label="stage angle (deg)")
+    return _finish(fig, ax, xlabel="time (h)", ylabel="dwell mean rate (1e-3 deg/s)", title="Dwell means")
+
+
+def raw_rate_figure(times_s, rate_deg_s) -> bytes:
+    """The recorded rate while dwelling, decimated for display (PNG bytes)."""
+    plt = _fig()
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
+    ax.plot(np.asarray(times_s) / 3600.0, rate_deg_s, ",", alpha=0.6, label="rate samples")
+    return _finish(fig, ax, xlabel="time (h)", ylabel="rate (deg/s)", title="Raw rate (decimated)")

@@ -1,0 +1,94 @@
+"""The HTML report reads as a result: warnings first, figures with units and sensible digits,
+how the run was made, and a resume hint for a session that did not complete."""
+
+import json
+import re
+from html.parser import HTMLParser
+
+from gyrocompass.cli.main import main
+
+
+class _Doc(HTMLParser):
+    """The report's headings, warning boxes and table rows, in document order."""
+
+    def __init__(self):
+        super().__init__()
+        self.items, self._tag, self._cells, self._text = [], None, None, ""
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "div" and ("class", "warn") in attrs:
+            self._tag, self._text = "warn", ""
+        elif tag in ("h1", "h2"):
+            self._tag, self._text = tag, ""
+        elif tag == "tr":
+            self._cells = []
+        elif tag in ("th", "td") and self._cells is not None:
+            self._tag, self._text = "cell", ""
+
+    def handle_endtag(self, tag):
+        if self._tag == "warn" and tag == "div" or self._tag in ("h1", "h2") and tag == self._tag:
+            self.items.append((self._tag, self._text.strip()))
+            self._tag = None
+        elif self._tag == "cell" and tag in ("th", "td"):
+            self._cells.append(self._text.strip())
+            self._tag = None
+        elif tag == "tr" and self._cells is not None:
+            self.items.append(("row", tuple(self._cells)))
+            self._cells = None
+
+    def handle_data(self, data):
+        if self._tag:
+            self._text += data
+
+
+def _report(tmp_path, session):
+    out = tmp_path / f"{session.name}.html"
+    assert main(["report", str(session), "--out", str(out)]) == 0
+    doc = _Doc()
+    doc.feed(out.read_text())
+    return doc.items, out.read_text()
+
+
+def test_a_seek_report(tmp_path, capsys):
+    s = tmp_path / "seek"
+    assert main(["run", "seek", "--rate", "20", "--duration", "1h", "--dwell", "3min", "--seed", "3",
+                 "--session", str(s), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    items, text = _report(tmp_path, s)
+    rows = {r[1][0]: r[1][1:] for r in items if r[0] == "row"}
+    # the result with its unit and two decimals, not a 16-digit float or raw JSON
+    assert rows["heading of the stage zero"] == (f"{res['heading_deg']:.2f}", "deg")
+    assert rows["heading 2-sigma"] == (f"{res['heading_two_sigma_deg']:.2f}", "deg")
+    assert rows["error against the truth"] == (f"{res['error_deg']:.2f}", "deg")
+    assert not re.search(r"\d\.\d{9,}", text.split("<h2>Figures")[0]) and "{&quot;" not in text
+    # how it was run
+    assert rows["latitude"] == ("61.4490", "deg") and rows["gyro sample rate"] == ("20", "Hz")
+    assert rows["seed"] == ("3", "") and rows["estimator"] == ("best", "") and rows["prior"][0] == "stated"
+    assert rows["software"][0].startswith("gyrocompass 0.") and "run seek --rate 20" in rows["command line"][0]
+    # the figure against the simulated truth says so; dwell means and the raw rate are there
+    assert "against the simulated true heading" in text and "Dwell means" in text and "recorded rate" in text
+    assert [i for i in items if i[0] == "warn"] == []
+
+
+def test_warnings_come_first_and_an_interrupted_session_says_how_to_resume(tmp_path, capsys):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    s = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "run", "seek", "--rate", "1000", "--duration", "3h",
+                             "--dwell", "3min", "--session", str(s)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    deadline = time.time() + 60
+    while time.time() < deadline and not (s / "segments" / "000003.parquet").exists():
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    items, _ = _report(tmp_path, s)
+    kinds = [k for k, _ in items]
+    first_warn = kinds.index("warn")
+    assert first_warn < kinds.index("h2")  # before the result
+    warning = items[first_warn][1]
+    assert "ended interrupted" in warning and f"gyrocompass resume {s}" in warning
