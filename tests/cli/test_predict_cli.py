@@ -100,4 +100,24 @@ def test_bad_predict_arguments(capsys, args, match):
 def test_polar_latitude_warns_in_one_line(capsys):
     assert main(["predict", "--latitude", "85", "--json"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [l for l in err if l.startswith("gyrocompass: warning:")] and "8.7 %" in err[0]
+    warnings = [l for l in err if l.startswith("gyrocompass: warning:")]
+    assert len(warnings) == 1 and "8.7 %" in warnings[0]
+    assert all(l.startswith(("gyrocompass: warning:", "gyrocompass: note:")) for l in err)
+
+
+def test_what_the_curves_alone_would_mislead_is_said(tmp_path, capsys):
+    # the ADIS16405 at Tampere: its paper-EKF recursion claims less than the Cramer-Rao bound
+    # early on, its 2-sigma spans the circle at first, and the steady state lies far below 8 h's
+    assert main(["predict", "--sensor", "adis16405", "--latitude", "61.449", "--json"]) == 0
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    notes = [l for l in out.err.splitlines() if l.startswith("gyrocompass: note:")]
+    assert doc["notes"] and len(notes) == len(doc["notes"])
+    assert any("below the Cramer-Rao bound" in n for n in doc["notes"])
+    assert any("Riccati steady state" in n for n in doc["notes"])
+    # no heading 2-sigma of 180 deg or more is printed as if it meant something
+    assert all(v is None or v < 180 for v in doc["heading_two_sigma_deg"])
+    assert main(["predict", "--sensor", "adis16405", "--latitude", "61.449"]) == 0
+    table = capsys.readouterr().out
+    assert not any(float(x) >= 180 for line in table.splitlines()[2:14] for x in line.split()[1:2]
+                   if x.replace(".", "", 1).isdigit())

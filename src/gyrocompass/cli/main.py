@@ -43,8 +43,17 @@ def _register() -> None:
 _register()
 
 
+_SHOWN: set[str] = set()
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    click.echo(f"gyrocompass: warning: {message}", err=True)
+    # said once a command, whether raised from one place or two (a "once" filter would not hold:
+    # a library adding a filter on import clears Python's record of what was shown)
+    text = str(message)
+    if text in _SHOWN:
+        return
+    _SHOWN.add(text)
+    click.echo(f"gyrocompass: warning: {text}", err=True)
 
 
 #: The command line being run, as the user gave it (a session records it).
@@ -57,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
 
     COMMAND_LINE[:] = ["gyrocompass", *(sys.argv[1:] if argv is None else argv)]
     warnings.showwarning = _one_line_warning
+    _SHOWN.clear()
     try:
         rv = cli.main(args=argv, prog_name="gyrocompass", standalone_mode=False)
         return int(rv) if isinstance(rv, int) else 0

@@ -32,6 +32,8 @@ from gyrocompass.core.jsonable import json_safe
 #: The experiments a prediction is made for (the names of ``gyrocompass run``).
 PROTOCOLS = ("seek", "earth-rate", "sweep")
 TARGETS_DEG = (5.0, 2.0, 1.0)
+#: A heading 2-sigma at or above this says nothing: the heading could be anywhere.
+NO_INFORMATION_DEG = 180.0
 #: The most dwells a prediction takes: the bound needs their full n x n noise covariance
 #: (20,000 dwells: 3.2 GB), and memory grows with the square.
 MAX_DWELLS = 20_000
@@ -56,10 +58,14 @@ class Prediction:
     steady_state_two_sigma_deg: float | None
     earth_rate_two_sigma_deg_s: list | None = None
     sources: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
-        """The prediction as plain JSON values (non-finite numbers as null)."""
+        """The prediction as plain JSON values (non-finite numbers as null; a heading 2-sigma of
+        180 deg or more, which says no more than "anywhere on the circle", as null too)."""
         d = json_safe(self.__dict__)
+        for key in ("heading_two_sigma_deg", "cramer_rao_two_sigma_deg", "allan_two_sigma_deg"):
+            d[key] = [None if (v is None or v >= NO_INFORMATION_DEG) else v for v in d[key]]
         if d["earth_rate_two_sigma_deg_s"] is None:
             d.pop("earth_rate_two_sigma_deg_s")
         return d
@@ -170,6 +176,7 @@ def predict_accuracy(
     opt = bounds.optimal_dwell_s(model, dead_time_s=dead_time_s, duration_s=duration_s)
     opt_wf = bounds.optimal_dwell_white_flicker_s(model.spec.arw_deg_rts, model.spec.flicker_floor_deg_s, dead_time_s)
     sources["optimal_dwell_s"] = "minimum of AVAR(T) (T + dead time) under the full model"
+    notes = _notes(times, two_sigma, crb_2s, steady, protocol)
     return Prediction(
         protocol=protocol,
         latitude_deg=lat,
@@ -187,4 +194,26 @@ def predict_accuracy(
         steady_state_two_sigma_deg=steady,
         earth_rate_two_sigma_deg_s=earth,
         sources=sources,
+        notes=notes,
     )
+
+
+def _notes(times, two_sigma, crb_2s, steady, protocol) -> list[str]:
+    """What the curves alone would let a reader misread."""
+    notes = []
+    two_sigma, crb_2s = np.asarray(two_sigma, float), np.asarray(crb_2s, float)
+    below = np.flatnonzero(np.isfinite(crb_2s) & (two_sigma < 0.98 * crb_2s))
+    if below.size:
+        notes.append(
+            f"the {protocol} estimator's own 2-sigma lies below the Cramer-Rao bound up to {times[below[-1]] / 3600:.2g} h: "
+            "no estimator can be that good, so there its figure is what it would claim, not what it would reach "
+            "(its Q leaves out the noise model's correlated terms); the bound is the honest figure")
+    wide = np.flatnonzero(two_sigma >= NO_INFORMATION_DEG)
+    if wide.size:
+        notes.append(f"until {times[wide[-1]] / 3600:.2g} h the 2-sigma is 180 deg or more: no heading information yet "
+                     "(shown as null)")
+    final = float(two_sigma[-1]) if two_sigma.size else math.nan
+    if steady is not None and math.isfinite(final) and steady < 0.5 * final:
+        notes.append(f"the Riccati steady state ({steady:.3g} deg) is where the filter would settle; within this budget it "
+                     f"gets to {final:.3g} deg")
+    return notes
