@@ -75,7 +75,7 @@ def test_several_inputs_give_a_list(csv_file, capsys):
 def test_table_output(csv_file, capsys):
     assert main(["allan", str(csv_file), "--latitude", "45"]) == 0
     out = capsys.readouterr().out
-    assert "oadev" in out and "verdict at latitude 45" in out and "arw_deg_rth" in out
+    assert "OADEV (deg/s)" in out and "verdict at latitude 45" in out and "angle random walk (deg/sqrt(h))" in out
 
 
 @pytest.mark.parametrize(
@@ -146,9 +146,9 @@ def test_usage_errors_and_unwritable_outputs_are_one_line(tmp_path, capsys, csv_
 
 
 def test_five_deviations_in_one_plot(csv_file, capsys, tmp_path, saved_figures):
-    # each deviation its own line style; the table is printed before the plot is drawn
+    # each deviation its own colour; the table is printed before the plot is drawn
     assert main(["allan", str(csv_file), "--deviation", "oadev,adev,mdev,hdev,ohdev", "--plot", str(tmp_path / "f.png")]) == 0
-    assert "ohdev" in capsys.readouterr().out
+    assert "OHDEV (deg/s)" in capsys.readouterr().out
     (fig,) = saved_figures
     labels = [k for k in fig["axes"][0]["lines"] if k.split()[-1] in {"OADEV", "ADEV", "MDEV", "HDEV", "OHDEV"}]
     assert len(labels) == 5
@@ -225,3 +225,17 @@ class _Bar:
 
     def close(self):
         pass
+
+
+def test_the_deviation_table_as_csv(csv_file, tmp_path, capsys):
+    import csv
+
+    out = tmp_path / "table.csv"
+    assert main(["allan", str(csv_file), "--deviation", "oadev,tdev", "--csv", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    rows = list(csv.DictReader(open(out, newline="")))
+    assert len(rows) == len(doc["taus_s"])
+    for row, tau, dev, (lo, hi) in zip(rows, doc["taus_s"], doc["oadev"], doc["oadev_ci"]):
+        assert float(row["tau_s"]) == tau and float(row["oadev"]) == dev
+        assert float(row["oadev_ci_low"]) == lo and float(row["oadev_ci_high"]) == hi
+        assert row["oadev_units"] == "deg/s" and row["tdev_units"] == "deg"

@@ -28,7 +28,7 @@ def test_simulate_then_allan_shows_the_papers_figures(tmp_path, capsys):
     assert main(["allan", str(out), "--latitude", "61.449"]) == 0
     text = capsys.readouterr().out
     assert "INCONCLUSIVE" in text and "would decide" in text and "CAN gyrocompass" not in text
-    bi_line = next(line for line in text.splitlines() if line.strip().startswith("bias_instability_deg_h"))
+    bi_line = next(line for line in text.splitlines() if line.strip().startswith("bias instability (deg/h)"))
     assert "(upper bound)" in bi_line
 
 

@@ -46,21 +46,66 @@ def _duration_text(seconds: float) -> str:
     return f"{seconds / 60:.3g} min"
 
 
+#: The noise terms as a reader names them, with their units.
+TERM_LABELS = {
+    "arw_deg_rth": "angle random walk (deg/sqrt(h))",
+    "bias_instability_deg_h": "bias instability (deg/h)",
+    "rrw_deg_h_rth": "rate random walk (deg/h/sqrt(h))",
+    "quantization_deg": "quantisation (deg)",
+    "rate_ramp_deg_h2": "rate ramp (deg/h^2)",
+}
+
+
+def _sci(v) -> str:
+    """A deviation in four significant figures, the same width in every row."""
+    return "-" if v is None or not math.isfinite(v) else f"{v:.3e}"
+
+
+def _write_csv(path: str, results) -> None:
+    """The deviation table of every input as CSV (comma, decimal point, a header line)."""
+    import csv
+
+    kinds = list(dict.fromkeys(k for r in results for k in r.kinds))
+    header = ["input", "column", "units", "tau_s", "m", "noise_type_alpha"]
+    for k in kinds:
+        header += [k, f"{k}_ci_low", f"{k}_ci_high", f"{k}_edf", f"{k}_units"]
+    try:
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for r in results:
+                a = r.allan
+                for i, tau in enumerate(a.taus_s):
+                    row = [r.recording.path, r.recording.column, r.recording.units, repr(float(tau)), int(a.m[i]),
+                           int(a.alpha[i])]
+                    for k in kinds:
+                        if k not in r.kinds:
+                            row += ["", "", "", "", ""]
+                            continue
+                        d = a[k]
+                        cells = [float(d.value[i]), float(d.ci_low[i]), float(d.ci_high[i]), float(d.edf[i])]
+                        row += ["" if not math.isfinite(c) else repr(c) for c in cells]
+                        row.append(ANGLE_UNIT_OF_RATE[r.recording.units] if k in ANGLE_KINDS else r.recording.units)
+                    w.writerow(row)
+    except OSError as exc:
+        raise InputError(f"--csv {path}: cannot write ({exc.strerror})") from None
+
+
 def _print_table(res) -> None:
     rec = res.recording
     d = res.as_dict()
     click.echo(f"{rec.path}  column {rec.column}  ({rec.n_samples} samples at {rec.rate_hz:g} Hz, {rec.units})")
     click.echo(f"mean rate (the bias, with the Earth rate's share): {res.allan.mean_rate:.6g} {rec.units}")
-    head = f"{'tau_s':>12} {'alpha':>5}"
+    head = f"{'tau (s)':>11} {'alpha':>5}"
     for kind in res.kinds:
         unit = ANGLE_UNIT_OF_RATE[rec.units] if kind in ANGLE_KINDS else rec.units
-        head += f"  {kind + ' [' + unit + ']':>14} {'ci low':>11} {'ci high':>11}"
+        head += f"  {kind.upper() + ' (' + unit + ')':>16} {'ci low':>10} {'ci high':>10}"
     click.echo(head)
     for i, tau in enumerate(res.allan.taus_s):
-        row = f"{tau:12.5g} {int(res.allan.alpha[i]):5d}"
+        row = f"{tau:11.4g} {int(res.allan.alpha[i]):5d}"
         for kind in res.kinds:
             dev = res.allan[kind]
-            row += f"  {_fmt(float(dev.value[i])):>14} {_fmt(float(dev.ci_low[i])):>11} {_fmt(float(dev.ci_high[i])):>11}"
+            row += f"  {_sci(float(dev.value[i])):>16} {_sci(float(dev.ci_low[i])):>10} {_sci(float(dev.ci_high[i])):>10}"
         click.echo(row)
     click.echo(f"intervals: {100 * res.allan.confidence:.1f} % chi-square with Greenhall's equivalent degrees of freedom")
     if res.noise is not None:
@@ -72,7 +117,7 @@ def _print_table(res) -> None:
             if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
                 left = f"< {_fmt(r.value)} (upper bound) at tau {r.tau_s:g} s"
             right = f"{_fmt(f.value)} [{_fmt(f.low)}, {_fmt(f.high)}]"
-            click.echo(f"  {name:24s} {left:48s} | {right}")
+            click.echo(f"  {TERM_LABELS[name]:34s} {left:48s} | {right}")
         reached = "" if res.noise.floor_reached else " (floor not reached: the curve still falls at the longest tau)"
         click.echo(f"  best bias averaging time {res.noise.floor_tau_s:g} s, Allan floor {res.noise.floor_deg_s:.3g} deg/s{reached}")
     if res.verdict is not None:
@@ -109,12 +154,14 @@ def _print_table(res) -> None:
 @click.option("--taus", default="octave", show_default=True, help="octave, decade, Nperdecade or a list of seconds T1,T2,...")
 @click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude in degrees for the gyrocompassing verdict.")
 @click.option("--confidence", type=float, default=DEFAULT_CONFIDENCE, show_default=True, help="Two-sided confidence of the intervals.")
+@click.option("--csv", "csv_path", default=None, type=click.Path(dir_okay=False),
+              help="Write the deviation table as CSV: one row per input and tau, each deviation with its interval and EDF.")
 @click.option("--kalibr", "kalibr_path", default=None, type=click.Path(dir_okay=False),
               help="Write the gyro noise as Kalibr/imu_utils IMU YAML (rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a log-log plot (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per input (a list when several).")
-def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, kalibr_path, plot_path,
-          as_json):
+def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, csv_path, kalibr_path,
+          plot_path, as_json):
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
     from gyrocompass.analysis.characterize import characterize_recording
     from gyrocompass.cli.progress import progress_bar
@@ -161,6 +208,9 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             if i:
                 click.echo("")
             _print_table(r)
+    if csv_path:
+        _write_csv(csv_path, results)
+        click.echo(f"deviation table written to {csv_path}", err=True)
     if kalibr_path:
         from gyrocompass.io.kalibr_yaml import kalibr_yaml
 
