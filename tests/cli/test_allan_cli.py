@@ -239,3 +239,27 @@ def test_the_deviation_table_as_csv(csv_file, tmp_path, capsys):
         assert float(row["tau_s"]) == tau and float(row["oadev"]) == dev
         assert float(row["oadev_ci_low"]) == lo and float(row["oadev_ci_high"]) == hi
         assert row["oadev_units"] == "deg/s" and row["tdev_units"] == "deg"
+
+
+def test_a_window_skips_the_warm_up_and_gaps_split_the_record(tmp_path, capsys):
+    # 300 s, a 100-s gap, 300 s more; the first 30 s warm up (a bias decaying by 0.5 deg/s)
+    rng = np.random.default_rng(0)
+    t = np.r_[np.arange(0, 300, 0.01), np.arange(400, 700, 0.01)]
+    y = 0.02 * rng.normal(size=t.size)
+    y[:3000] += np.linspace(0.5, 0.0, 3000)
+    p = tmp_path / "gap.csv"
+    with open(p, "w") as fh:
+        fh.write("time_s,rate_deg_s\n")
+        fh.writelines(f"{a:.2f},{b:.6f}\n" for a, b in zip(t, y))
+    assert main(["allan", str(p), "--split-gaps", "--json"]) == 0
+    pieces = json.loads(capsys.readouterr().out)
+    assert [d["n_samples"] for d in pieces] == [30000, 30000] and all(d["time"]["n_gaps"] == 0 for d in pieces)
+    assert main(["allan", str(p), "--window", "30s:300s", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["n_samples"] == 27000 and doc["mean_rate"] == pytest.approx(y[3000:30000].mean(), abs=1e-6)
+    # the warm-up's ramp dominates the whole record's long taus; without it the curve is white noise's
+    assert doc["oadev"][-1] < 0.02 / np.sqrt(100 * doc["taus_s"][-1]) * 2
+    for bad, match in ((["--window", "5s:2s"], "its end must come after its start"),
+                       (["--window", "2h:"], "holds no samples")):
+        assert main(["allan", str(p), *bad]) == 2
+        assert match in capsys.readouterr().err

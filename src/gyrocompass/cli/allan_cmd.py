@@ -7,7 +7,7 @@ import math
 
 import click
 
-from gyrocompass.cli.params import check_plot_path
+from gyrocompass.cli.params import check_plot_path, parse_duration_s
 from gyrocompass.core.allan.kinds import ANGLE_KINDS, DEFAULT_CONFIDENCE, KINDS
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.errors import InputError
@@ -59,6 +59,56 @@ TERM_LABELS = {
 def _sci(v) -> str:
     """A deviation in four significant figures, the same width in every row."""
     return "-" if v is None or not math.isfinite(v) else f"{v:.3e}"
+
+
+def _parse_window(text: str | None) -> tuple[float, float | None] | None:
+    if text is None:
+        return None
+    if ":" not in text:
+        text = text + ":"
+    a, _, b = text.partition(":")
+    start = parse_duration_s(a, "--window start", allow_zero=True) if a.strip() else 0.0
+    end = parse_duration_s(b, "--window end") if b.strip() else None
+    if end is not None and end <= start:
+        raise InputError(f"--window {text}: its end must come after its start")
+    return start, end
+
+
+#: A piece shorter than this many samples is left out of --split-gaps (and said so).
+MIN_PIECE_SAMPLES = 100
+
+
+def _pieces(rec, window, split_gaps) -> list:
+    """The recording itself, or its window, or the pieces between its gaps (within the window)."""
+    from dataclasses import replace
+
+    from gyrocompass.core.sources import SliceSource
+
+    n = rec.n_samples
+    lo, hi = 0, n
+    if window is not None:
+        lo = int(round(window[0] * rec.rate_hz))
+        hi = n if window[1] is None else min(n, int(round(window[1] * rec.rate_hz)))
+        if lo >= n or hi - lo < 4:
+            raise InputError(f"{rec.path}: --window holds no samples of its {n / rec.rate_hz:g} s")
+    cuts = [lo]
+    if split_gaps:
+        cuts += [g + 1 for g in rec.time.gap_after if lo < g + 1 < hi]
+    cuts.append(hi)
+    if cuts == [0, n]:
+        return [rec]
+    out = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if b - a < MIN_PIECE_SAMPLES:
+            click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
+            continue
+        time = replace(rec.time, n_gaps=0, largest_gap_s=0.0, first_gap_at_s=None, gap_after=(),
+                       uniform=rec.time.uniform or split_gaps)
+        label = f"{rec.column} [samples {a}-{b}, t = {a / rec.rate_hz:g}-{b / rec.rate_hz:g} s]"
+        out.append(replace(rec, source=SliceSource(rec.source, a, b), column=label, time=time))
+    if not out:
+        raise InputError(f"{rec.path}: no piece between the gaps holds {MIN_PIECE_SAMPLES} samples")
+    return out
 
 
 def _write_csv(path: str, results) -> None:
@@ -154,14 +204,17 @@ def _print_table(res) -> None:
 @click.option("--taus", default="octave", show_default=True, help="octave, decade, Nperdecade or a list of seconds T1,T2,...")
 @click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude in degrees for the gyrocompassing verdict.")
 @click.option("--confidence", type=float, default=DEFAULT_CONFIDENCE, show_default=True, help="Two-sided confidence of the intervals.")
+@click.option("--window", default=None, metavar="START:END",
+              help="Analyse only this stretch, times from the first sample (10min: skips a warm-up; :2h; 1h:3h).")
+@click.option("--split-gaps", is_flag=True, help="Analyse the pieces between the time column's gaps one by one.")
 @click.option("--csv", "csv_path", default=None, type=click.Path(dir_okay=False),
               help="Write the deviation table as CSV: one row per input and tau, each deviation with its interval and EDF.")
 @click.option("--kalibr", "kalibr_path", default=None, type=click.Path(dir_okay=False),
               help="Write the gyro noise as Kalibr/imu_utils IMU YAML (rad/s/sqrt(Hz), rad/s^2/sqrt(Hz)).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write a log-log plot (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per input (a list when several).")
-def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, csv_path, kalibr_path,
-          plot_path, as_json):
+def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, window, split_gaps,
+          csv_path, kalibr_path, plot_path, as_json):
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
     from gyrocompass.analysis.characterize import characterize_recording
     from gyrocompass.cli.progress import progress_bar
@@ -170,6 +223,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     kinds = _parse_kinds(deviation)
     tau_spec = _parse_taus(taus)
     check_plot_path(plot_path)
+    window = _parse_window(window)
     if not (0.0 < confidence < 1.0):
         raise InputError(f"--confidence {confidence} must lie in (0, 1)")
     if latitude_deg is not None and not (math.isfinite(latitude_deg) and -90.0 <= latitude_deg <= 90.0):
@@ -183,12 +237,16 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             jobs += [(path, c) for c in list_rate_columns(path)]  # every rate column, one analysis each
         else:
             jobs.append((path, column))
+    pieces = []
     for path, col in jobs:
         rec = open_recording(path, column=col, units=units, rate_hz=rate_hz)
         if input_kind == "phase":
             from gyrocompass.core.sources import PhaseToRateSource
 
             rec.source = PhaseToRateSource(rec.source, rec.rate_hz)
+        pieces += _pieces(rec, window, split_gaps)
+    for rec in pieces:
+        path = rec.path
         # the analysis reports its two passes over the samples: the bar counts samples
         with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}", per_unit=2.0) as tick:
             results.append(

@@ -42,6 +42,23 @@ class ArraySource:
         return self._rate[start:stop]
 
 
+class SliceSource:
+    """Samples ``start`` to ``stop`` of another :class:`RateSource` (a time window, the piece
+    between two gaps), read through it."""
+
+    def __init__(self, source, start: int, stop: int) -> None:
+        n = int(source.n_samples)
+        if not 0 <= start < stop <= n:
+            raise ValueError(f"samples {start} to {stop} are not inside the record's {n}")
+        self.source, self.start = source, int(start)
+        self.n_samples = int(stop - start)
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """Samples ``start`` to ``stop`` of the slice."""
+        stop = min(stop, self.n_samples)
+        return self.source.read(self.start + start, self.start + stop)
+
+
 class SegmentedSource:
     """A :class:`RateSource` over consecutive pieces (row groups, session segments).
 

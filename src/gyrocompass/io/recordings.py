@@ -59,6 +59,8 @@ class TimeReport:
     first_gap_at_s: float | None = None
     max_jitter_fraction: float = 0.0
     declared_rate_hz: float | None = None
+    #: sample indices after which a gap comes (the first 10,000)
+    gap_after: tuple[int, ...] = ()
 
     def as_dict(self) -> dict:
         """The report as plain JSON values."""
@@ -78,7 +80,8 @@ class TimeReport:
         if self.n_gaps:
             out.append(
                 f"{self.n_gaps} gap(s) in the time stamps, the largest {self.largest_gap_s:g} s, the first at "
-                f"t = {self.first_gap_at_s:g} s; samples are analysed as if uniform"
+                f"t = {self.first_gap_at_s:g} s; samples are analysed as if uniform (--split-gaps analyses the "
+                "pieces between them one by one)"
             )
         elif not self.uniform:
             out.append(
@@ -276,6 +279,7 @@ class _TimeChecker:
             first_gap_at_s=first_gap,
             max_jitter_fraction=jitter,
             declared_rate_hz=declared_rate_hz,
+            gap_after=tuple(int(i) for i in gaps[:10_000]),
         )
 
 
