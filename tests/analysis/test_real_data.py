@@ -80,3 +80,23 @@ def test_kalibr_yaml_of_the_adis16405_is_its_allan_terms_converted(tmp_path, cap
     axes = json.loads(capsys.readouterr().out)
     mean_arw = np.mean([a["noise"]["readoff"]["arw_deg_rth"]["value"] for a in axes])
     assert yaml.safe_load(out.read_text())["gyroscope_noise_density"] == pytest.approx(np.radians(mean_arw) / 60, rel=1e-5)
+
+
+def test_mtig_needs_a_gauss_markov_term_and_the_fit_says_how_close_it_is():
+    # the five-term model cannot make the MTi-G's hump near 5-50 s (it lay 30 % below the curve
+    # there, about 7 interval half-widths); Akaike's criterion takes the Gauss-Markov term, and
+    # the model then lies within 2 half-widths at every tau
+    from gyrocompass.core.allan import noise_terms as nt
+
+    res = characterize_path(shared_file("mtig_static_100hz_contaminated.csv.gz"))
+    n = res.noise
+    assert n.model == "five-term + Gauss-Markov"
+    assert 0.5 < n.fit["gm_bias_tau_s"].value < 50 and n.fit["gm_bias_sd_deg_s"].value > 0
+    assert n.misfit_max < 2.0
+    d = res.allan["oadev"]
+    ok = np.isfinite(d.value)
+    t, v, e = res.allan.taus_s[ok], (d.value[ok] * res.recording.to_deg_s) ** 2, d.edf[ok]
+    start = nt._first_fit_index(t, np.sqrt(v))
+    _, _, five_resid, _ = nt._fit(t[start:], v[start:], e[start:], 0.683)
+    assert np.abs(five_resid).max() > 5.0  # what the five terms alone leave
+    assert res.as_dict()["noise"]["misfit_max_sd"] == pytest.approx(n.misfit_max)

@@ -90,3 +90,20 @@ def test_a_curve_still_falling_above_the_line_is_inconclusive_with_the_record_th
     # well below the line: can, whether or not the floor is in the record
     assert gyrocompass_verdict(taus, dev / 100, latitude_deg=61.449, ci_low_deg_s=dev / 110,
                                ci_high_deg_s=dev / 90, record_s=8000.0).status == "can"
+
+
+def test_white_noise_gets_no_gauss_markov_term_and_a_hump_does():
+    rng = np.random.default_rng(1)
+    fs, n = 100.0, 2_000_000
+    white = 0.05 * rng.normal(size=n)
+    _, t = _terms(white, fs)
+    assert t.model == "five-term" and t.misfit_max < 3.0
+    # a Gauss-Markov bias of 0.005 deg/s with a 20-s correlation time on top
+    phi = np.exp(-1 / (fs * 20.0))
+    from scipy.signal import lfilter
+
+    gm = lfilter([1.0], [1.0, -phi], 0.005 * np.sqrt(1 - phi**2) * rng.normal(size=n))
+    _, t2 = _terms(white + gm, fs)
+    assert t2.model == "five-term + Gauss-Markov"
+    assert t2.fit["gm_bias_sd_deg_s"].value == pytest.approx(0.005, rel=0.3)
+    assert 7.0 < t2.fit["gm_bias_tau_s"].value < 60.0

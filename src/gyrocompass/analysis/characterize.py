@@ -63,6 +63,10 @@ class Characterization:
             noise["floor_reached"] = self.noise.floor_reached
             noise["readoff"] = {k: (v.as_dict() if v is not None else None) for k, v in self.noise.readoff.items()}
             noise["fit"] = {k: v.as_dict() for k, v in self.noise.fit.items()}
+            noise["model"] = self.noise.model
+            noise["misfit_max_sd"] = self.noise.misfit_max
+            noise["misfit_at_tau_s"] = self.noise.misfit_tau_s
+            noise["misfit_rms_sd"] = self.noise.misfit_rms
             out["noise"] = noise
         else:
             out["noise"] = None
@@ -71,6 +75,10 @@ class Characterization:
         out["time"] = rec.time.as_dict()
         out["warnings"] = list(self.warnings)
         return json_safe(out)
+
+
+#: A fitted model further than this from the curve (in units of the points' spreads) is said so.
+MISFIT_WARNING_SD = 3.0
 
 
 def characterize_recording(
@@ -142,6 +150,9 @@ def characterize_recording(
             dev.edf,
             confidence=confidence,
         )
+        if noise.misfit_max > MISFIT_WARNING_SD:
+            notes.append(f"the fitted {noise.model} model lies {noise.misfit_max:.1f} interval half-widths from the "
+                         f"measured curve at tau {noise.misfit_tau_s:g} s: there its terms do not describe this sensor")
     except ValueError as exc:
         notes.append(f"noise terms not estimated: {exc}")
     if latitude_deg is not None:

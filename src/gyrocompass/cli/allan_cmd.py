@@ -53,6 +53,8 @@ TERM_LABELS = {
     "rrw_deg_h_rth": "rate random walk (deg/h/sqrt(h))",
     "quantization_deg": "quantisation (deg)",
     "rate_ramp_deg_h2": "rate ramp (deg/h^2)",
+    "gm_bias_sd_deg_s": "Gauss-Markov bias sigma (deg/s)",
+    "gm_bias_tau_s": "its correlation time (s)",
 }
 
 
@@ -159,15 +161,21 @@ def _print_table(res) -> None:
         click.echo(row)
     click.echo(f"intervals: {100 * res.allan.confidence:.1f} % chi-square with Greenhall's equivalent degrees of freedom")
     if res.noise is not None:
-        click.echo("noise terms (read-off from the OADEV slopes | weighted fit of the 5-term model):")
-        for name in ("arw_deg_rth", "bias_instability_deg_h", "rrw_deg_h_rth", "quantization_deg", "rate_ramp_deg_h2"):
+        click.echo(f"noise terms (read-off from the OADEV slopes | weighted fit of the {res.noise.model} model):")
+        names = ["arw_deg_rth", "bias_instability_deg_h", "rrw_deg_h_rth", "quantization_deg", "rate_ramp_deg_h2"]
+        for name in names + [n for n in ("gm_bias_sd_deg_s", "gm_bias_tau_s") if n in res.noise.fit]:
             r = res.noise.readoff.get(name)
             f = res.noise.fit[name]
+            if name == "gm_bias_tau_s":
+                click.echo(f"  {TERM_LABELS[name]:34s} {'(fit only)':48s} | {_fmt(f.value)}")
+                continue
             left = f"{_fmt(r.value)} [{_fmt(r.low)}, {_fmt(r.high)}] at tau {r.tau_s:g} s" if r else "no matching slope"
             if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
                 left = f"< {_fmt(r.value)} (upper bound) at tau {r.tau_s:g} s"
             right = f"{_fmt(f.value)} [{_fmt(f.low)}, {_fmt(f.high)}]"
             click.echo(f"  {TERM_LABELS[name]:34s} {left:48s} | {right}")
+        click.echo(f"  model: {res.noise.model} (Akaike's criterion); it lies within {res.noise.misfit_max:.1f} interval "
+                   f"half-widths of the curve (rms {res.noise.misfit_rms:.1f}, worst at tau {res.noise.misfit_tau_s:g} s)")
         reached = "" if res.noise.floor_reached else " (floor not reached: the curve still falls at the longest tau)"
         click.echo(f"  best bias averaging time {res.noise.floor_tau_s:g} s, Allan floor {res.noise.floor_deg_s:.3g} deg/s{reached}")
     if res.verdict is not None:

@@ -7,13 +7,14 @@ of section 3.1.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from typing import IO
 
 import numpy as np
 
 from gyrocompass.core.allan.kinds import ANGLE_KINDS
-from gyrocompass.core.allan.noise_terms import five_term_avar
+from gyrocompass.core.allan.noise_terms import five_term_avar, gauss_markov_avar_shape
 from gyrocompass.core.conventions import (
     deg_h_rth_to_deg_s_rts,
     deg_h_to_deg_s,
@@ -24,11 +25,37 @@ from gyrocompass.core.earth import horizontal_earth_rate_deg_s
 
 
 def _model_deg_s(taus: np.ndarray, fit: dict) -> np.ndarray:
-    return np.sqrt(five_term_avar(
+    gm = 0.0
+    if "gm_bias_tau_s" in fit and fit["gm_bias_sd_deg_s"].value > 0:
+        gm = fit["gm_bias_sd_deg_s"].value ** 2 * gauss_markov_avar_shape(taus, fit["gm_bias_tau_s"].value)
+    return np.sqrt(gm + five_term_avar(
         taus, quantization_deg=fit["quantization_deg"].value, arw_deg_rts=deg_rth_to_deg_rts(fit["arw_deg_rth"].value),
         bias_instability_deg_s=deg_h_to_deg_s(fit["bias_instability_deg_h"].value),
         rrw_deg_s_rts=deg_h_rth_to_deg_s_rts(fit["rrw_deg_h_rth"].value),
         rate_ramp_deg_s2=fit["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2))
+
+
+def _draw_terms(ax, noise, taus) -> None:
+    """Each fitted term's own Allan deviation, thin and grey, labelled at its right end."""
+    fine = np.logspace(np.log10(taus[0]), np.log10(taus[-1]), 200)
+    f = noise.fit
+    terms = {
+        "quantisation": 3.0 * f["quantization_deg"].value ** 2 / fine**2,
+        "ARW": deg_rth_to_deg_rts(f["arw_deg_rth"].value) ** 2 / fine,
+        "flicker": np.full(fine.size, (0.6643 * deg_h_to_deg_s(f["bias_instability_deg_h"].value)) ** 2),
+        "RRW": deg_h_rth_to_deg_s_rts(f["rrw_deg_h_rth"].value) ** 2 * fine / 3.0,
+        "ramp": (f["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2) ** 2 * fine**2 / 2.0,
+    }
+    if "gm_bias_tau_s" in f:
+        terms["Gauss-Markov"] = f["gm_bias_sd_deg_s"].value ** 2 * gauss_markov_avar_shape(fine, f["gm_bias_tau_s"].value)
+    total = np.sqrt(sum(terms.values()))
+    for name, avar in terms.items():
+        dev = np.sqrt(avar)
+        if not np.any(dev > 0.05 * total):  # a term that never matters is not drawn
+            continue
+        ax.loglog(fine, dev, color="0.6", lw=0.7, ls="-")
+        k = int(np.argmax(dev / total))
+        ax.annotate(name, (fine[k], dev[k]), fontsize=7, color="0.4", xytext=(2, 2), textcoords="offset points")
 
 
 def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float | None = None, title: str | None = None) -> None:
@@ -49,9 +76,13 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
     import matplotlib.pyplot as plt
 
     angle = any(k in ANGLE_KINDS for res in results for k in res.kinds)
-    fig, axes = plt.subplots(1, 2 if angle else 1, figsize=(13 if angle else 8.5, 6.2), dpi=120, squeeze=False)
+    fitted = [res for res in results if res.noise is not None and res.noise.fit_residuals]
+    fig, axes = plt.subplots(2 if fitted else 1, 2 if angle else 1, figsize=(13 if angle else 8.5, 8.0 if fitted else 6.2),
+                             dpi=120, squeeze=False, gridspec_kw={"height_ratios": [3, 1]} if fitted else None)
     ax = axes[0][0]
     ax_angle = axes[0][1] if angle else None
+    if fitted and angle:
+        axes[1][1].axis("off")
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     styles = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1))]
     tmin, tmax = np.inf, 0.0
@@ -75,10 +106,27 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
         if res.noise is not None:
             fine = np.logspace(np.log10(taus[0]), np.log10(taus[-1]), 200)
             terms = {name: v.value for name, v in res.noise.fit.items()}  # the curve drawn is the fit
+            gm_text = (f", Gauss-Markov {terms['gm_bias_sd_deg_s']:.3g} deg/s at {terms['gm_bias_tau_s']:.3g} s"
+                       if "gm_bias_tau_s" in terms else "")
             ax.loglog(fine, _model_deg_s(fine, res.noise.fit), color="0.25", lw=0.9, ls=(0, (1, 1)),
-                      label=(f"{label_base} fitted model: ARW {terms['arw_deg_rth']:.3g} deg/sqrt(h), "
-                             f"BI {terms['bias_instability_deg_h']:.3g} deg/h, RRW {terms['rrw_deg_h_rth']:.3g} deg/h/sqrt(h)"))
+                      label=textwrap.fill(
+                          f"{label_base} fitted {res.noise.model} model: ARW {terms['arw_deg_rth']:.3g} deg/sqrt(h), "
+                          f"BI {terms['bias_instability_deg_h']:.3g} deg/h, RRW {terms['rrw_deg_h_rth']:.3g} deg/h/sqrt(h)"
+                          f"{gm_text}; within {res.noise.misfit_max:.1f} interval half-widths of the curve", 95))
         tmin, tmax = min(tmin, taus[0]), max(tmax, taus[-1])
+    if len(results) == 1 and results[0].noise is not None:
+        _draw_terms(ax, results[0].noise, results[0].allan.taus_s)
+    if fitted:
+        ar = axes[1][0]
+        for res in fitted:
+            ar.semilogx(res.noise.fit_taus_s, res.noise.fit_residuals, "o-", ms=3, lw=0.8,
+                        label=f"{res.recording.path.split('/')[-1]} [{res.recording.column}]")
+        ar.axhline(0, color="k", lw=0.8)
+        for band in (-1, 1):
+            ar.axhline(band, color="0.5", lw=0.6, ls=":")
+        ar.set_xlabel("averaging time tau (s)")
+        ar.set_ylabel("model - curve\n(interval half-widths)", fontsize=8)
+        ar.grid(True, which="both", alpha=0.3)
     if latitude_deg is not None and np.isfinite(tmin):
         a = horizontal_earth_rate_deg_s(latitude_deg)
         ax.axhline(a, color="k", ls="--", lw=1.0, label=f"observable Earth rate at {latitude_deg:g} deg ({a:.3g} deg/s)")

@@ -17,6 +17,18 @@ curve's slope is closest to the term's), and a weighted least-squares fit of the
 ``log AVAR`` in which every point is weighted by its relative chi-square spread
 ``sqrt(2 / edf)`` (see :func:`_fit`).
 
+Where the data call for it the fit gains a sixth term, a first-order Gauss-Markov bias of
+standard deviation ``sigma`` and correlation time ``T`` (the hump real MEMS show between their
+white and flicker regions, which no sum of the five can make):
+
+``AVAR_GM(tau) = (sigma^2 T^2 / tau^2) (2 tau / T - 3 + 4 e^{-tau/T} - e^{-2 tau/T})``.
+
+The criterion: Akaike's, chi-square plus two per free parameter (the Gauss-Markov term brings
+two: sigma and T, scanned over the record's taus); the six-term model is taken when it lowers
+that sum.  Either way the fit reports how far its model lies from the measured curve, in units
+of each point's relative spread (about the half width of its 68 % interval): a model several
+such units off is not the sensor's, whatever its terms say.
+
 All inputs are deviations in deg/s.
 """
 
@@ -88,6 +100,12 @@ class NoiseTerms:
     floor_reached: bool
     confidence: float
     fit_tau_min_s: float = 0.0  # shortest tau the fit used
+    model: str = "five-term"  # or "five-term + Gauss-Markov"
+    misfit_max: float = 0.0  # the largest |log model - log measured| in units of the point's spread
+    misfit_tau_s: float = 0.0  # where
+    misfit_rms: float = 0.0
+    fit_taus_s: tuple[float, ...] = ()  # the taus the fit used, and its residual at each (spreads)
+    fit_residuals: tuple[float, ...] = ()
 
     def summary(self) -> dict:
         """The preferred value of each term: the read-off where the slope exists, else the fit."""
@@ -124,11 +142,22 @@ def _readoff(name: str, taus: np.ndarray, dev: np.ndarray, lo: np.ndarray, hi: n
     )
 
 
-def _design(taus: np.ndarray) -> np.ndarray:
-    """The five terms' Allan variances per unit squared coefficient: the model in one place."""
-    return np.column_stack(
-        [3.0 / taus**2, 1.0 / taus, np.full(taus.size, FLICKER_FLOOR_FACTOR**2), taus / 3.0, taus**2 / 2.0]
-    )
+def _design(taus: np.ndarray, gm_tau_s: float | None = None) -> np.ndarray:
+    """The terms' Allan variances per unit squared coefficient: the model in one place (a sixth
+    column, the Gauss-Markov term of correlation time ``gm_tau_s``, when given)."""
+    cols = [3.0 / taus**2, 1.0 / taus, np.full(taus.size, FLICKER_FLOOR_FACTOR**2), taus / 3.0, taus**2 / 2.0]
+    if gm_tau_s is not None:
+        cols.append(gauss_markov_avar_shape(taus, gm_tau_s))
+    return np.column_stack(cols)
+
+
+def gauss_markov_avar_shape(taus, time_constant_s: float) -> np.ndarray:
+    """Allan variance of a first-order Gauss-Markov process of unit variance (module notes)."""
+    x = np.asarray(taus, float) / time_constant_s
+    small = x < 1e-4
+    xs = np.where(small, 1.0, x)
+    full = (2.0 / xs - 3.0 / xs**2 + 4.0 * np.exp(-xs) / xs**2 - np.exp(-2.0 * xs) / xs**2)
+    return np.where(small, 2.0 * x / 3.0, full)
 
 
 def five_term_avar(taus_s, *, quantization_deg: float, arw_deg_rts: float, bias_instability_deg_s: float,
@@ -139,7 +168,7 @@ def five_term_avar(taus_s, *, quantization_deg: float, arw_deg_rts: float, bias_
     return _design(taus) @ coef
 
 
-def _fit(taus, avar, edf, confidence) -> dict[str, NoiseTerm]:
+def _fit(taus, avar, edf, confidence, gm_tau_s: float | None = None) -> tuple[dict[str, NoiseTerm], float, np.ndarray, int]:
     """Fit the five-term model to log AVAR, each point weighted by its relative spread.
 
     The relative spread of a variance point is ``sqrt(2 / edf)``, floored at
@@ -149,7 +178,8 @@ def _fit(taus, avar, edf, confidence) -> dict[str, NoiseTerm]:
     """
     from scipy import optimize  # only the fit needs it
 
-    A = _design(taus)
+    A = _design(taus, gm_tau_s)
+    n_terms = A.shape[1]
     rel = np.maximum(np.sqrt(2.0 / edf), MODEL_ERROR_FLOOR)
     # Start: non-negative linear fit of relative residuals.
     start, _ = optimize.nnls(A / (avar * rel)[:, None], 1.0 / rel)
@@ -172,13 +202,14 @@ def _fit(taus, avar, edf, confidence) -> dict[str, NoiseTerm]:
     z = float(special.ndtri(0.5 * (1.0 + confidence)))
     cov_full = np.linalg.pinv(J.T @ J) * inflate
     active = coef > 0
-    cov = np.zeros((5, 5))
+    cov = np.zeros((n_terms, n_terms))
     if active.any():
         sub = J[:, active]
         cov[np.ix_(active, active)] = np.linalg.pinv(sub.T @ sub) * inflate
     out = {}
-    for k, name in enumerate(_FIT_ORDER):
-        to_unit = _FIT_TO_UNIT[name]
+    names = _FIT_ORDER + (("gm_bias_sd_deg_s",) if gm_tau_s is not None else ())
+    for k, name in enumerate(names):
+        to_unit = _FIT_TO_UNIT.get(name, lambda v: v)
         c = coef[k]
         if c > 0:
             sd = math.sqrt(max(cov[k, k], 0.0))
@@ -188,7 +219,7 @@ def _fit(taus, avar, edf, confidence) -> dict[str, NoiseTerm]:
         else:
             bound = math.sqrt(max(z * math.sqrt(max(cov_full[k, k], 0.0)), 0.0))
             out[name] = NoiseTerm(name, 0.0, 0.0, to_unit(bound), note="not detected; high is an upper bound")
-    return out
+    return out, float(np.sum(sol.fun**2)), np.asarray(sol.fun), int(np.count_nonzero(coef > 0))
 
 
 def estimate_noise_terms(
@@ -233,8 +264,26 @@ def estimate_noise_terms(
         note="Allan floor / 0.664" + ("" if reached else "; floor not reached within the record: an upper bound"),
     )
     start = _first_fit_index(taus, dev)
-    fit = _fit(taus[start:], dev[start:] ** 2, edf[start:], confidence)
-    return NoiseTerms(readoff, fit, floor, float(taus[i_min]), reached, confidence, float(taus[start]))
+    t_fit, v_fit, e_fit = taus[start:], dev[start:] ** 2, edf[start:]
+    fit, chi2, resid, k = _fit(t_fit, v_fit, e_fit, confidence)
+    model = "five-term"
+    aic = chi2 + 2 * k
+    # the Gauss-Markov term, its correlation time scanned over the fitted taus (module notes)
+    if t_fit.size >= 6:
+        best = None
+        for T in np.geomspace(t_fit[2], t_fit[-2], 4 * max(1, int(np.log2(t_fit[-2] / t_fit[2]))) + 1):
+            f6, c6, r6, k6 = _fit(t_fit, v_fit, e_fit, confidence, gm_tau_s=float(T))
+            if f6["gm_bias_sd_deg_s"].value > 0 and (best is None or c6 < best[1]):
+                best = (f6, c6, r6, k6, float(T))
+        if best is not None and best[1] + 2 * (best[3] + 1) < aic:
+            fit, chi2, resid, k, T = best
+            fit["gm_bias_tau_s"] = NoiseTerm("gm_bias_tau_s", T, math.nan, math.nan,
+                                             note="correlation time, scanned on a grid of the record's taus")
+            model = "five-term + Gauss-Markov"
+    worst = int(np.argmax(np.abs(resid)))
+    return NoiseTerms(readoff, fit, floor, float(taus[i_min]), reached, confidence, float(taus[start]), model,
+                      float(abs(resid[worst])), float(t_fit[worst]), float(np.sqrt(np.mean(resid**2))),
+                      tuple(float(t) for t in t_fit), tuple(float(r) for r in resid))
 
 
 def _first_fit_index(taus: np.ndarray, dev: np.ndarray) -> int:
