@@ -42,8 +42,13 @@ def test_json_output_has_the_documented_keys(csv_file, capsys, tmp_path, saved_f
     assert doc["verdict"]["can_gyrocompass"] is False
     # the plot shows the OADEV that the JSON reports, in deg/s against tau in s, and the Earth rate
     (fig,) = saved_figures
-    (ax,) = fig["axes"]
+    ax, resid = fig["axes"]
     assert ax["xscale"] == ax["yscale"] == "log"
+    # the residual panel: the fit's misfit at its taus, in interval half-widths
+    assert "interval half-widths" in resid["ylabel"]
+    (xy,) = [v for k, v in resid["lines"].items() if k.startswith("gyro.csv")]
+    assert set(np.round(xy[0], 9)) <= set(np.round(doc["taus_s"], 9))
+    assert np.max(np.abs(xy[1])) == pytest.approx(doc["noise"]["misfit_max_sd"])
     assert "(s)" in ax["xlabel"] and "deg/s" in ax["ylabel"]
     (oadev_line,) = [xy for label, xy in ax["lines"].items() if label.endswith("OADEV")]
     np.testing.assert_allclose(oadev_line[0], doc["taus_s"], rtol=1e-12)
