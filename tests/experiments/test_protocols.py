@@ -176,7 +176,7 @@ def test_an_ekf_still_biased_by_its_start_is_flagged(tmp_path, capsys):
     assert abs(gap) > doc["heading_two_sigma_deg"] / 2 and "warning" in doc
     assert [l for l in cap.err.splitlines() if l.startswith("gyrocompass: warning: the EKF's heading lies")]
     # the batch fit of the same pairs holds the truth
-    assert abs(doc["batch_gn_heading_deg"] - doc["true_heading_deg"]) <= doc["batch_gn_two_sigma_deg"]
+    assert abs(doc["batch_gn_heading_deg"] - doc["true_heading_deg"]) <= doc["batch_gn_heading_two_sigma_deg"]
     assert main(["replay", str(tmp_path / "b"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["warning"] == doc["warning"] and rep["batch_gn_heading_deg"] == doc["batch_gn_heading_deg"]

@@ -54,7 +54,8 @@ RESULT_ROWS: tuple[tuple[str, str, str, int], ...] = (
     ("ekf_heading_deg", "paper EKF: heading", "deg", 2),
     ("ekf_heading_two_sigma_deg", "paper EKF: 2-sigma", "deg", 2),
     ("batch_gn_heading_deg", "batch refit (eqs. 11-12): heading", "deg", 2),
-    ("batch_gn_two_sigma_deg", "batch refit: 2-sigma", "deg", 2),
+    ("batch_gn_heading_two_sigma_deg", "batch refit: 2-sigma", "deg", 2),
+    ("batch_gn_two_sigma_deg", "batch refit: 2-sigma", "deg", 2),  # the name in sessions before 0.1
     ("noise_two_sigma_deg", "2-sigma budget: gyro noise", "deg", 2),
     ("temperature_two_sigma_deg", "2-sigma budget: temperature", "deg", 2),
     ("stage_two_sigma_deg", "2-sigma budget: stage positioning", "deg", 3),
@@ -63,7 +64,8 @@ RESULT_ROWS: tuple[tuple[str, str, str, int], ...] = (
     ("ekf_mean_nis", "EKF mean NIS, later half", "", 2),
     ("ekf_nis_bound", "EKF NIS bound (99.9 %)", "", 2),
     ("quadrant_ambiguous", "quadrant ambiguous", "", 0),
-    ("residual_sd_rad_s", "sine-fit residual", "deg/s", 6),
+    ("residual_sd_deg_s", "sine-fit residual", "deg/s", 6),
+    ("residual_sd_rad_s", "sine-fit residual", "deg/s", 6),  # the name in sessions before 0.1
 )
 
 

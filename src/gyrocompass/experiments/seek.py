@@ -110,7 +110,7 @@ class SeekResult:
     ekf_heading_deg: float | None = None
     ekf_heading_two_sigma_deg: float | None = None
     batch_gn_heading_deg: float | None = None
-    batch_gn_two_sigma_deg: float | None = None
+    batch_gn_heading_two_sigma_deg: float | None = None
     ekf_mean_nis: float | None = None
     ekf_nis_bound: float | None = None
     quadrant_ambiguous: bool | None = None
@@ -398,7 +398,7 @@ def seek_summary(reported: tuple[str, HeadingReport] | None, ekf: HeadingReport 
         eh, esd = _deg(ekf)
         bh, bsd = _deg(refit)
         out.update(ekf_heading_deg=eh, ekf_heading_two_sigma_deg=2 * esd, batch_gn_heading_deg=bh,
-                   batch_gn_two_sigma_deg=2 * bsd)
+                   batch_gn_heading_two_sigma_deg=2 * bsd)
         gap = float(wrap_deg_180(eh - bh))
         if reported is not None and reported[0] == "paper-ekf" and abs(gap) > esd and warning is None:
             warning = (f"the EKF's heading lies {gap:+.2f} deg from the batch fit of the same pairs, more than its "

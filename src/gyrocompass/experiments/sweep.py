@@ -142,7 +142,7 @@ class SweepResult:
     earth_rate_deg_s: float | None = None
     earth_rate_two_sigma_deg_s: float | None = None
     theoretical_earth_rate_deg_s: float | None = None
-    residual_sd_rad_s: float | None = None
+    residual_sd_deg_s: float | None = None
     estimator: str | None = None
     note: str | None = None
     protocol: str = "sweep"
@@ -159,7 +159,7 @@ def sweep_estimate(fit: SineFit, latitude_deg: float) -> dict[str, Any]:
             "heading_two_sigma_deg": 2 * math.sqrt(fit.psi0_var_rad2) * DEG_PER_RAD,
             "earth_rate_deg_s": fit.amplitude_rad_s * DEG_PER_RAD,
             "earth_rate_two_sigma_deg_s": 2 * fit.amplitude_sd_rad_s * DEG_PER_RAD,
-            "theoretical_earth_rate_deg_s": theo, "residual_sd_rad_s": fit.residual_sd_rad_s, "estimator": "sine-fit"}
+            "theoretical_earth_rate_deg_s": theo, "residual_sd_deg_s": fit.residual_sd_rad_s * DEG_PER_RAD, "estimator": "sine-fit"}
 
 
 class Sweep(Experiment[SweepConfig, SweepState]):
