@@ -49,7 +49,8 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
         assert main([*argv, "--json"]) == 0
         return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
-    _check(_keys(run(["allan", str(rec), "--latitude", "45", "--deviation", "oadev,mdev"])), "allan", ("oadev", "mdev"))
+    (one,) = run(["allan", str(rec), "--latitude", "45", "--deviation", "oadev,mdev"])  # always a list
+    _check(_keys(one), "allan", ("oadev", "mdev"))
     _check(_keys(run(["predict", "--latitude", "45", "--protocol", "earth-rate", "--duration", "2h"])), "predict")
     seek = run(["run", "seek", "--rate", "20", "--duration", "30min", "--dwell", "2min", "--session", str(tmp_path / "s")])
     _check(_keys(seek), "run seek")

@@ -26,7 +26,7 @@ def test_json_output_has_the_documented_keys(csv_file, capsys, tmp_path, saved_f
     png = tmp_path / "a.png"
     code = main(["allan", str(csv_file), "--deviation", "oadev,mdev", "--latitude", "61.449", "--json", "--plot", str(png)])
     assert code == 0
-    doc = json.loads(capsys.readouterr().out)
+    (doc,) = json.loads(capsys.readouterr().out)
     for key in ("input", "rate_hz", "units", "taus_s", "oadev", "oadev_ci", "mdev", "mdev_ci", "noise", "verdict"):
         assert key in doc
     assert doc["rate_hz"] == pytest.approx(100.0)
@@ -64,7 +64,7 @@ def test_a_quiet_gyro_can_gyrocompass(tmp_path, capsys):
     p = tmp_path / "quiet.csv"
     p.write_text("rate_deg_s\n" + "".join(f"{v:.8f}\n" for v in 0.0005 * rng.normal(size=20_000)))
     assert main(["allan", str(p), "--rate", "100", "--latitude", "61.449", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    (doc,) = json.loads(capsys.readouterr().out)
     a = EARTH_RATE_DEG_S * np.cos(np.radians(61.449))
     assert min(doc["oadev"]) < a / 10
     assert doc["verdict"]["can_gyrocompass"] is True
@@ -135,9 +135,9 @@ def test_phase_input_is_differenced(tmp_path, capsys):
             fh.write("x_deg_s\n")
             fh.writelines(f"{v:.12e}\n" for v in col)
     assert main(["allan", str(tmp_path / "r.csv"), "--rate", "100", "--json"]) == 0
-    a = json.loads(capsys.readouterr().out)
+    (a,) = json.loads(capsys.readouterr().out)
     assert main(["allan", str(tmp_path / "p.csv"), "--rate", "100", "--input", "phase", "--json"]) == 0
-    b = json.loads(capsys.readouterr().out)
+    (b,) = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(b["oadev"], a["oadev"], rtol=1e-6)
 
 
@@ -174,7 +174,7 @@ def test_a_stuck_gyro_is_refused_and_a_stuck_stretch_flagged(tmp_path, capsys):
     part.write_text("rate_deg_s\n" + "".join(f"{v}\n" for v in y))
     assert main(["allan", str(part), "--rate", "100", "--json"]) == 0
     out = capsys.readouterr()
-    assert json.loads(out.out)["outliers"]["longest_identical_run"] == 3000
+    assert json.loads(out.out)[0]["outliers"]["longest_identical_run"] == 3000
     assert "15.0 % of the samples lie in runs of 1000 or more identical values" in out.err and "from t = 50 s" in out.err
 
 
@@ -237,7 +237,7 @@ def test_the_deviation_table_as_csv(csv_file, tmp_path, capsys):
 
     out = tmp_path / "table.csv"
     assert main(["allan", str(csv_file), "--deviation", "oadev,tdev", "--csv", str(out), "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    (doc,) = json.loads(capsys.readouterr().out)
     rows = list(csv.DictReader(open(out, newline="")))
     assert len(rows) == len(doc["taus_s"])
     for row, tau, dev, (lo, hi) in zip(rows, doc["taus_s"], doc["oadev"], doc["oadev_ci"]):
@@ -260,7 +260,7 @@ def test_a_window_skips_the_warm_up_and_gaps_split_the_record(tmp_path, capsys):
     pieces = json.loads(capsys.readouterr().out)
     assert [d["n_samples"] for d in pieces] == [30000, 30000] and all(d["time"]["n_gaps"] == 0 for d in pieces)
     assert main(["allan", str(p), "--window", "30s:300s", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    (doc,) = json.loads(capsys.readouterr().out)
     assert doc["n_samples"] == 27000 and doc["mean_rate"] == pytest.approx(y[3000:30000].mean(), abs=1e-6)
     # the warm-up's ramp dominates the whole record's long taus; without it the curve is white noise's
     assert doc["oadev"][-1] < 0.02 / np.sqrt(100 * doc["taus_s"][-1]) * 2

@@ -16,7 +16,7 @@ def test_simulate_then_allan_shows_the_papers_figures(tmp_path, capsys):
     assert cols == ["time_s", "rate_deg_s", "temperature_c", "stage_angle_deg"]
     capsys.readouterr()
     assert main(["allan", str(out), "--taus", "0.001,1000", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    (doc,) = json.loads(capsys.readouterr().out)
     assert doc["rate_hz"] == pytest.approx(1000.0)
     rms = doc["oadev"][0]  # at one sample the deviation is the sample-to-sample scatter
     assert 0.02 < rms < 0.06

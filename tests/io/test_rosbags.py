@@ -51,7 +51,7 @@ def test_a_rosbag2_is_read_axis_by_axis(tmp_path, storage, capsys):
     if storage == "mcap":
         (mcap,) = bag.glob("*.mcap")
         assert main(["allan", str(mcap), "--column", "/imu/data/angular_velocity.z", "--json"]) == 0
-        assert json.loads(capsys.readouterr().out)["n_samples"] == 3000
+        assert json.loads(capsys.readouterr().out)[0]["n_samples"] == 3000
 
 
 def test_a_damaged_bag_is_one_line(tmp_path, capsys):

@@ -110,7 +110,7 @@ def test_the_installed_wheel_runs_every_command(built, tmp_path):
     allan = gc("allan", str(rec), "--json")
     assert allan.returncode == 0, allan.stderr
     # the preset's angle random walk (0.09 deg/sqrt(h)) read back from the simulated recording
-    assert json.loads(allan.stdout)["noise"]["arw_deg_rth"] == pytest.approx(0.09, rel=0.1)
+    assert json.loads(allan.stdout)[0]["noise"]["arw_deg_rth"] == pytest.approx(0.09, rel=0.1)
     session = cwd / "seek"
     run = gc("run", "seek", "--rate", "20", "--duration", "30min", "--dwell", "2min", "--session", str(session), "--json")
     assert run.returncode == 0, run.stderr

@@ -265,7 +265,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     # the results first: a plot that cannot be written must not lose the analysis
     if as_json:
         docs = [r.as_dict() for r in results]
-        click.echo(json.dumps(docs[0] if len(docs) == 1 else docs, allow_nan=False))
+        click.echo(json.dumps(docs, allow_nan=False))  # a list, whatever the number of analyses
         for r in results:
             for w in r.warnings:
                 click.echo(f"warning: {r.recording.path}: {w}", err=True)
