@@ -67,6 +67,7 @@ def test_a_seek_report(tmp_path, capsys):
     assert rows["software"][0].startswith("gyrocompass 0.") and "run seek --rate 20" in rows["command line"][0]
     # the figure against the simulated truth says so; dwell means and the raw rate are there
     assert "against the simulated true heading" in text and "Dwell means" in text and "recorded rate" in text
+    assert "the refits side by side" in text and "innovations: a running mean" in text
     assert [i for i in items if i[0] == "warn"] == []
 
 

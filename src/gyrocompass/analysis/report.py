@@ -286,6 +286,22 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         figures.append(_img(session_plots.heading_figure(
             [x["t_s"] for x in h], [x["heading_deg"] for x in h], [x["heading_sd_deg"] for x in h],
             truth.heading_of_zero_deg if truth else None), caption))
+        multi = [x for x in h if isinstance(x.get("estimates"), dict)]
+        if multi:
+            names = list(multi[-1]["estimates"])
+            by = {n: ([x["estimates"][n][0] for x in multi if n in x["estimates"]],
+                      [x["estimates"][n][1] for x in multi if n in x["estimates"]]) for n in names}
+            times = {n: [x["t_s"] for x in multi if n in x["estimates"]] for n in names}
+            if len({len(v) for v in times.values()}) == 1:
+                figures.append(_img(session_plots.estimators_figure(times[names[0]], by, truth.heading_of_zero_deg if truth else None),
+                                    "The paper EKF and the refits side by side, each with its own 2-sigma"))
+        nis = [x for x in est if isinstance(x.get("nis"), (int, float))]
+        if nis:
+            from scipy.stats import chi2
+
+            figures.append(_img(session_plots.innovation_figure([x["t_s"] for x in nis], [x["nis"] for x in nis],
+                                                                float(chi2.ppf(0.999, 1))),
+                                "The paper EKF's innovations: a running mean far above 1 says its covariance is wrong"))
     elif data.name == "earth-rate" and est:
         from gyrocompass.core.earth import horizontal_earth_rate_deg_s
 

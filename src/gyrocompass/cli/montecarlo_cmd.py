@@ -52,7 +52,7 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--prior", type=click.Choice(["stated", "sweep"]), default="stated", show_default=True, help="Seek: the prior.")
 @click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None,
               help="Seek: each run stops once its reported 2-sigma is down to this, deg.")
-@click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's).")
+@click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's); below twice the sensor's bandwidth the bandwidth is lowered to the new Nyquist frequency, with a warning.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of the campaign.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: one per core).")
 @click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler (tcp://HOST:PORT).")

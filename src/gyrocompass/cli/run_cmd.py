@@ -148,7 +148,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--dwell", default=None, help="Dwell per position (default 5min).")
 @click.option("--settle", default=None, help="Discarded after every move (default 10s).")
 @click.option("--duration", default=None, help="Length (default: seek 8h, earth-rate 16h, sweep 8h, characterize 2h).")
-@click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's).")
+@click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's); below twice the sensor's bandwidth the bandwidth is lowered to the new Nyquist frequency, with a warning.")
 @click.option("--estimator", type=EstimatorName(), default=None,
               help="Seek: the reported estimator (default best, i.e. gls; paper-ekf is the paper's EKF; one that "
                    "cannot steer lets the paper EKF steer).")

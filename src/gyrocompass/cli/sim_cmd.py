@@ -17,7 +17,7 @@ from gyrocompass.core.errors import InputError
 @click.option("--heading", "heading_deg", type=float, default=90.0, show_default=True,
               help="True heading of the sensing axis, deg clockwise from north.")
 @click.option("--duration", required=True, help="Length: 90s, 5min, 2h ...")
-@click.option("--rate", "rate_hz", type=float, default=None, help="Sample rate, Hz (default: the sensor's).")
+@click.option("--rate", "rate_hz", type=float, default=None, help="Sample rate, Hz (default: the sensor's); below twice the sensor's bandwidth the bandwidth is lowered to the new Nyquist frequency, with a warning.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of every random draw.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False), help="Output recording (.parquet).")
 def simulate(sensor, latitude_deg, heading_deg, duration, rate_hz, seed, out_path):

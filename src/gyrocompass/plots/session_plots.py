@@ -120,3 +120,36 @@ def raw_rate_figure(times_s, rate_deg_s) -> bytes:
     fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
     ax.plot(np.asarray(times_s) / 3600.0, rate_deg_s, ",", alpha=0.6, label="rate samples")
     return _finish(fig, ax, xlabel="time (h)", ylabel="rate (deg/s)", title="Raw rate (decimated)")
+
+
+def estimators_figure(times_s, by_estimator: dict, true_heading_deg=None) -> bytes:
+    """Every estimator's heading of the stage zero over time (the live one and the refits), with
+    its 2-sigma band; against the simulated truth where it is known (PNG bytes)."""
+    plt = _fig()
+    t = np.asarray(times_s) / 3600.0
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    for name, (h, sd) in by_estimator.items():
+        h, s = np.asarray(h, float), 2 * np.asarray(sd, float)
+        if true_heading_deg is not None:
+            h = (h - true_heading_deg + 180.0) % 360.0 - 180.0
+        line, = ax.plot(t, h, lw=1.4, label=name)
+        ax.fill_between(t, h - s, h + s, color=line.get_color(), alpha=0.12)
+    if true_heading_deg is not None:
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_ylim(-30, 30)
+    return _finish(fig, ax, xlabel="time (h)",
+                   ylabel="error against the simulated truth (deg)" if true_heading_deg is not None else "heading (deg)",
+                   title="Each estimator, with its 2-sigma")
+
+
+def innovation_figure(times_s, nis, bound: float) -> bytes:
+    """The paper EKF's normalised innovation squared per pair, its running mean and the bound a
+    consistent filter stays under (PNG bytes)."""
+    plt = _fig()
+    t = np.asarray(times_s) / 3600.0
+    v = np.asarray(nis, float)
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
+    ax.semilogy(t, v, ".", ms=4, label="NIS of each pair")
+    ax.semilogy(t, np.cumsum(v) / np.arange(1, v.size + 1), lw=1.2, label="running mean (1 for a consistent filter)")
+    ax.axhline(bound, color="k", ls="--", lw=0.9, label=f"99.9 % bound of one pair's NIS ({bound:.1f})")
+    return _finish(fig, ax, xlabel="time (h)", ylabel="NIS", title="Paper EKF innovations")
