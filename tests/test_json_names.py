@@ -10,7 +10,8 @@ from gyrocompass.cli.main import main
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 SECTION = README.split("## JSON outputs", 1)[1].split("\n## ", 1)[0]
-UNITS = ("_deg", "_deg_s", "_s", "_h", "_hz", "_deg_h", "_deg_rth", "_deg_h_rth", "_deg_h2", "_c", "_sd")
+UNITS = ("_deg", "_deg_s", "_s", "_h", "_hz", "_deg_h", "_deg_rth", "_deg_h_rth", "_deg_h2", "_c", "_sd",
+         "_rth", "_ug", "_m_s", "_m_s2")
 NESTED = ("noise", "verdict", "outliers", "time", "allan")
 
 

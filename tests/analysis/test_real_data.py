@@ -84,7 +84,7 @@ def test_kalibr_yaml_of_the_adis16405_is_its_allan_terms_converted(tmp_path, cap
 
 def test_mtig_needs_a_gauss_markov_term_and_the_fit_says_how_close_it_is():
     # the five-term model cannot make the MTi-G's hump near 5-50 s (it lay 30 % below the curve
-    # there, about 7 interval half-widths); Akaike's criterion takes the Gauss-Markov term, and
+    # there, about 7 interval half-widths); the chi-square test takes the Gauss-Markov term, and
     # the model then lies within 2 half-widths at every tau
     from gyrocompass.core.allan import noise_terms as nt
 

@@ -268,3 +268,31 @@ def test_a_window_skips_the_warm_up_and_gaps_split_the_record(tmp_path, capsys):
                        (["--window", "2h:"], "holds no samples")):
         assert main(["allan", str(p), *bad]) == 2
         assert match in capsys.readouterr().err
+
+
+def test_gyro_and_accelerometer_axes_in_one_call(tmp_path, capsys):
+    # an accelerometer channel of 0.002 g white noise per sample at 100 Hz: N = 0.002 g / sqrt(100)
+    # in m/s^2/sqrt(Hz), a velocity random walk of N x 60 m/s/sqrt(h)
+    import yaml
+
+    rng = np.random.default_rng(0)
+    g, a = 0.01 * rng.normal(size=50_000), 0.002 * rng.normal(size=50_000)
+    p = tmp_path / "imu.csv"
+    with open(p, "w") as fh:
+        fh.write("time_s,gyro_x_deg_s,accel_x_g\n")
+        fh.writelines(f"{i / 100:.2f},{g[i]:.6f},{1 + a[i]:.7f}\n" for i in range(50_000))
+    assert main(["allan", str(p), "--json"]) == 0  # by default the gyro columns only
+    assert [d["column"] for d in json.loads(capsys.readouterr().out)] == ["gyro_x_deg_s"]
+    out_yaml = tmp_path / "imu.yaml"
+    assert main(["allan", str(p), "--column", "all", "--latitude", "45", "--kalibr", str(out_yaml), "--json"]) == 0
+    cap = capsys.readouterr()
+    gyro, accel = json.loads(cap.out)
+    assert accel["units"] == "g" and accel["verdict"] is None and "no gyrocompassing verdict" in cap.err
+    n_si = 0.002 * 9.80665 / 10
+    assert accel["noise"]["vrw_m_s_rth"] == pytest.approx(n_si * 60, rel=0.05)
+    assert "arw_deg_rth" not in accel["noise"] and gyro["verdict"] is not None
+    doc = yaml.safe_load(out_yaml.read_text())
+    assert doc["accelerometer_noise_density"] == pytest.approx(n_si, rel=0.05)
+    assert doc["gyroscope_noise_density"] == pytest.approx(np.radians(0.01 / 10), rel=0.05)
+    assert main(["allan", str(p), "--column", "all", "--plot", str(tmp_path / "x.png")]) == 2
+    assert "leave the accelerometer columns out" in capsys.readouterr().err

@@ -67,7 +67,7 @@ class Characterization:
             noise["misfit_max_sd"] = self.noise.misfit_max
             noise["misfit_at_tau_s"] = self.noise.misfit_tau_s
             noise["misfit_rms_sd"] = self.noise.misfit_rms
-            out["noise"] = noise
+            out["noise"] = accel_noise_names(noise) if rec.quantity == "acceleration" else noise
         else:
             out["noise"] = None
         out["verdict"] = self.verdict.as_dict() if self.verdict is not None else None
@@ -75,6 +75,38 @@ class Characterization:
         out["time"] = rec.time.as_dict()
         out["warnings"] = list(self.warnings)
         return json_safe(out)
+
+
+#: The accelerometer's names for the terms the same analysis finds (its values in m/s^2): each
+#: gyro name, its accelerometer name, and the factor from the one to the other.
+ACCEL_TERMS = {
+    "arw_deg_rth": ("vrw_m_s_rth", 1.0),  # N [m/s^2 sqrt(s)] x 60: velocity random walk, m/s/sqrt(h)
+    "bias_instability_deg_h": ("bias_instability_ug", 1.0 / (3600.0 * 9.80665e-6)),  # B x 3600 -> micro-g
+    "rrw_deg_h_rth": ("accel_random_walk_m_s2_rth", 1.0 / 3600.0),  # K x 216000 -> m/s^2/sqrt(h)
+    "quantization_deg": ("velocity_quantization_m_s", 1.0),
+    "rate_ramp_deg_h2": ("accel_ramp_m_s2_h", 1.0 / 3600.0),
+    "gm_bias_sd_deg_s": ("gm_bias_sd_m_s2", 1.0),
+    "gm_bias_tau_s": ("gm_bias_tau_s", 1.0),
+    "floor_deg_s": ("floor_m_s2", 1.0),
+}
+
+
+def accel_noise_names(noise: dict) -> dict:
+    """A noise-term object of an accelerometer channel under the accelerometer's names."""
+    def term(name, value):
+        new, f = ACCEL_TERMS.get(name, (name, None))
+        if f is None:
+            return name, value
+        if isinstance(value, dict):
+            return new, {k: (v * f if isinstance(v, (int, float)) and k in ("value", "low", "high") else v)
+                         for k, v in value.items()}
+        return new, (value * f if isinstance(value, (int, float)) and not isinstance(value, bool) else value)
+
+    out = dict(term(k, v) for k, v in noise.items() if k not in ("readoff", "fit"))
+    for part in ("readoff", "fit"):
+        if part in noise:
+            out[part] = dict(term(k, v) for k, v in noise[part].items())
+    return out
 
 
 #: A fitted model further than this from the curve (in units of the points' spreads) is said so.
@@ -155,7 +187,9 @@ def characterize_recording(
                          f"measured curve at tau {noise.misfit_tau_s:g} s: there its terms do not describe this sensor")
     except ValueError as exc:
         notes.append(f"noise terms not estimated: {exc}")
-    if latitude_deg is not None:
+    if latitude_deg is not None and recording.quantity != "rate":
+        notes.append("no gyrocompassing verdict for an accelerometer channel")
+    elif latitude_deg is not None:
         verdict = gyrocompass_verdict(result.taus_s, dev.value * to_deg_s, latitude_deg=latitude_deg,
                                       ci_low_deg_s=dev.ci_low * to_deg_s, ci_high_deg_s=dev.ci_high * to_deg_s,
                                       record_s=recording.n_samples / recording.rate_hz)

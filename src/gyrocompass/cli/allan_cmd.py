@@ -58,6 +58,17 @@ TERM_LABELS = {
 }
 
 
+ACCEL_LABELS = {
+    "arw_deg_rth": "velocity random walk (m/s/sqrt(h))",
+    "bias_instability_deg_h": "bias instability (micro-g)",
+    "rrw_deg_h_rth": "acceleration random walk (m/s^2/sqrt(h))",
+    "quantization_deg": "velocity quantisation (m/s)",
+    "rate_ramp_deg_h2": "acceleration ramp (m/s^2/h)",
+    "gm_bias_sd_deg_s": "Gauss-Markov bias sigma (m/s^2)",
+    "gm_bias_tau_s": "its correlation time (s)",
+}
+
+
 def _sci(v) -> str:
     """A deviation in four significant figures, the same width in every row."""
     return "-" if v is None or not math.isfinite(v) else f"{v:.3e}"
@@ -167,17 +178,29 @@ def _print_table(res) -> None:
             r = res.noise.readoff.get(name)
             f = res.noise.fit[name]
             if name == "gm_bias_tau_s":
-                click.echo(f"  {TERM_LABELS[name]:34s} {'(fit only)':48s} | {_fmt(f.value)}")
+                click.echo(f"  {TERM_LABELS[name]:42s} {'(fit only)':48s} | {_fmt(f.value)}")
                 continue
             left = f"{_fmt(r.value)} [{_fmt(r.low)}, {_fmt(r.high)}] at tau {r.tau_s:g} s" if r else "no matching slope"
             if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
                 left = f"< {_fmt(r.value)} (upper bound) at tau {r.tau_s:g} s"
             right = f"{_fmt(f.value)} [{_fmt(f.low)}, {_fmt(f.high)}]"
-            click.echo(f"  {TERM_LABELS[name]:34s} {left:48s} | {right}")
-        click.echo(f"  model: {res.noise.model} (Akaike's criterion); it lies within {res.noise.misfit_max:.1f} interval "
+            label = ACCEL_LABELS[name] if rec.quantity == "acceleration" else TERM_LABELS[name]
+            if rec.quantity == "acceleration":  # the same analysis in m/s^2, under the accelerometer's names
+                from gyrocompass.analysis.characterize import ACCEL_TERMS
+
+                k = ACCEL_TERMS[name][1]
+                left = (f"{_fmt(r.value * k)} [{_fmt(r.low * k)}, {_fmt(r.high * k)}] at tau {r.tau_s:g} s" if r
+                        else "no matching slope")
+                right = f"{_fmt(f.value * k)} [{_fmt(f.low * k)}, {_fmt(f.high * k)}]"
+                if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
+                    left = f"< {_fmt(r.value * k)} (upper bound) at tau {r.tau_s:g} s"
+            click.echo(f"  {label:42s} {left:48s} | {right}")
+        click.echo(f"  model: {res.noise.model} (chi-square test, 99.9 %); it lies within {res.noise.misfit_max:.1f} interval "
                    f"half-widths of the curve (rms {res.noise.misfit_rms:.1f}, worst at tau {res.noise.misfit_tau_s:g} s)")
         reached = "" if res.noise.floor_reached else " (floor not reached: the curve still falls at the longest tau)"
-        click.echo(f"  best bias averaging time {res.noise.floor_tau_s:g} s, Allan floor {res.noise.floor_deg_s:.3g} deg/s{reached}")
+        floor_unit = "m/s^2" if rec.quantity == "acceleration" else "deg/s"
+        click.echo(f"  best bias averaging time {res.noise.floor_tau_s:g} s, Allan floor {res.noise.floor_deg_s:.3g} "
+                   f"{floor_unit}{reached}")
     if res.verdict is not None:
         v = res.verdict
         word = {"can": "CAN gyrocompass", "cannot": "CANNOT gyrocompass",
@@ -202,7 +225,8 @@ def _print_table(res) -> None:
 @click.command()
 @click.argument("paths", nargs=-1, required=True, type=click.Path())
 @click.option("--column", default=None,
-              help="Rate column(s), by name or 0-based index, comma-separated for several [default: every column whose name declares a rate unit].")
+              help="Rate column(s), by name or 0-based index, comma-separated for several, or 'all' for every gyro and "
+                   "accelerometer column [default: every column whose name declares a rate unit].")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Sampling rate in Hz (when there is no time column).")
 @click.option("--units", default=None, help="Rate unit: deg/s, rad/s, deg/h or mdeg/s (default: from the column name).")
 @click.option("--input", "input_kind", type=click.Choice(["rate", "phase"]), default="rate", show_default=True,
@@ -239,7 +263,9 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     results = []
     jobs = []
     for path in paths:
-        if column is not None and "," in column:
+        if column == "all":  # every gyro and accelerometer column
+            jobs += [(path, c) for c in list_rate_columns(path, accelerometers=True)]
+        elif column is not None and "," in column:
             jobs += [(path, c.strip()) for c in column.split(",") if c.strip()]
         elif column is None and len(list_rate_columns(path)) > 1:
             jobs += [(path, c) for c in list_rate_columns(path)]  # every rate column, one analysis each
@@ -290,6 +316,9 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         except OSError as exc:
             raise InputError(f"--kalibr {kalibr_path}: cannot write ({exc.strerror})") from None
         click.echo(f"Kalibr IMU YAML written to {kalibr_path}", err=True)
+    if plot_path and any(r.recording.quantity != "rate" for r in results):
+        raise InputError("--plot draws gyro deviations; leave the accelerometer columns out of a plotted call "
+                         "(the results above are complete)")
     if plot_path:
         from gyrocompass.plots.allan_plot import plot_allan
 

@@ -39,8 +39,20 @@ RATE_UNITS_TO_DEG_S: dict[str, float] = {
     "mdeg/s": 1.0 / MDEG_PER_DEG,
 }
 
+#: Accelerometer units, to m/s^2 (standard gravity 9.80665 m/s^2).
+STANDARD_GRAVITY_M_S2 = 9.80665
+ACCEL_UNITS_TO_M_S2: dict[str, float] = {"m/s^2": 1.0, "g": STANDARD_GRAVITY_M_S2, "mg": 1e-3 * STANDARD_GRAVITY_M_S2}
+
+#: Column-name suffixes that declare an acceleration unit (``accel_x_g`` is in g).
+ACCEL_UNIT_SUFFIXES: dict[str, str] = {
+    "_m_s2": "m/s^2", "_g": "g", "_mg": "mg",
+    # sensor_msgs/Imu fields as ROS CSV exports name them: m/s^2 by REP 103
+    "linear_acceleration.x": "m/s^2", "linear_acceleration.y": "m/s^2", "linear_acceleration.z": "m/s^2",
+}
+
 #: The angle unit of each rate unit times seconds (TDEV's unit).
-ANGLE_UNIT_OF_RATE: dict[str, str] = {"deg/s": "deg", "rad/s": "rad", "deg/h": "deg s/h", "mdeg/s": "mdeg"}
+ANGLE_UNIT_OF_RATE: dict[str, str] = {"deg/s": "deg", "rad/s": "rad", "deg/h": "deg s/h", "mdeg/s": "mdeg",
+                                      "m/s^2": "m/s", "g": "g s", "mg": "mg s"}
 
 #: Column-name suffixes that declare a rate unit (``gyro_x_rad_s`` is in rad/s).
 RATE_UNIT_SUFFIXES: dict[str, str] = {

@@ -44,7 +44,7 @@ def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool 
             bias_instability_deg_h=float(noise["bias_instability_deg_h"]),
             rrw_deg_h_rth=float(noise["rrw_deg_h_rth"] or 0.0),
             sample_rate_hz=float(doc["rate_hz"]),
-            # the Gauss-Markov bias the fit took (allan's Akaike criterion), if any
+            # the Gauss-Markov bias the fit took (allan's chi-square test), if any
             gm_bias_sd_deg_s=float(((noise.get("fit") or {}).get("gm_bias_sd_deg_s") or {}).get("value") or 0.0),
             gm_bias_tau_s=float(((noise.get("fit") or {}).get("gm_bias_tau_s") or {}).get("value") or base.gm_bias_tau_s),
             bandwidth_hz=min(base.bandwidth_hz, float(doc["rate_hz"]) / 2),

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gyrocompass.core.conventions import RATE_UNIT_SUFFIXES, RATE_UNITS_TO_DEG_S
+from gyrocompass.core.conventions import (ACCEL_UNIT_SUFFIXES, ACCEL_UNITS_TO_M_S2, RATE_UNIT_SUFFIXES,
+                                          RATE_UNITS_TO_DEG_S)
 from gyrocompass.core.sources import ArraySource, RateSource, SegmentedSource
 from gyrocompass.core.errors import InputError
 
@@ -114,8 +115,16 @@ class Recording:
         return int(self.source.n_samples)
 
     @property
+    def quantity(self) -> str:
+        """``"rate"`` (a gyro channel) or ``"acceleration"`` (an accelerometer channel)."""
+        return "acceleration" if self.units in ACCEL_UNITS_TO_M_S2 else "rate"
+
+    @property
     def to_deg_s(self) -> float:
-        """Factor from the recording's unit to deg/s."""
+        """Factor from the recording's unit to deg/s (a rate channel), or to m/s^2 (an
+        accelerometer channel: the analyses are the same, only the names of the terms differ)."""
+        if self.units in ACCEL_UNITS_TO_M_S2:
+            return ACCEL_UNITS_TO_M_S2[self.units]
         return RATE_UNITS_TO_DEG_S[self.units]
 
 
@@ -131,6 +140,15 @@ def units_from_name(name: str) -> str | None:
     """The rate unit a column name declares by its suffix, or None."""
     low = name.lower()
     for suffix, unit in sorted(RATE_UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
+        if low.endswith(suffix):
+            return unit
+    return None
+
+
+def accel_units_from_name(name: str) -> str | None:
+    """The acceleration unit a column name declares by its suffix, or None."""
+    low = name.lower()
+    for suffix, unit in sorted(ACCEL_UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
         if low.endswith(suffix):
             return unit
     return None
@@ -158,10 +176,11 @@ def _choose_column(path: str, names: list[str], column: str | int | None) -> str
 
 
 def _resolve_units(path: str, column: str, units: str | None) -> str:
-    found = units_from_name(column)
+    found = units_from_name(column) or accel_units_from_name(column)
     if units is not None:
-        if units not in RATE_UNITS_TO_DEG_S:
-            raise _fail(path, f"unit {units!r} is not a rate unit; allowed: {', '.join(RATE_UNITS_TO_DEG_S)}")
+        if units not in RATE_UNITS_TO_DEG_S and units not in ACCEL_UNITS_TO_M_S2:
+            raise _fail(path, f"unit {units!r} is not a rate unit; allowed: {', '.join(RATE_UNITS_TO_DEG_S)} "
+                              f"(or, for an accelerometer, {', '.join(ACCEL_UNITS_TO_M_S2)})")
         if found is not None and found != units:
             raise InputError(f"--units {units} contradicts column {column!r} of {path}, whose name says {found}: "
                              "leave --units out (or rename the column)")
@@ -441,8 +460,9 @@ def _text_layout(path: str) -> _TextLayout:
     return _TextLayout(delimiter, comments, header)
 
 
-def list_rate_columns(path: str | os.PathLike) -> list[str]:
-    """The columns of a file whose names declare a rate unit, in file order (none for .npy)."""
+def list_rate_columns(path: str | os.PathLike, *, accelerometers: bool = False) -> list[str]:
+    """The columns of a file whose names declare a rate unit (and with ``accelerometers`` an
+    acceleration unit), in file order (none for .npy)."""
     path = os.fspath(path)
     low = path.lower()
     from gyrocompass.io import rosbags_input
@@ -476,7 +496,8 @@ def list_rate_columns(path: str | os.PathLike) -> list[str]:
         if not layout.header or len(lines) <= layout.comment_lines:
             return []
         names = [c.strip().strip('"') for c in lines[layout.comment_lines].split(layout.delimiter)]
-    return [n for n in names if n.lower() not in TIME_COLUMN_SCALES and units_from_name(n) is not None]
+    return [n for n in names if n.lower() not in TIME_COLUMN_SCALES
+            and (units_from_name(n) is not None or (accelerometers and accel_units_from_name(n) is not None))]
 
 
 def _numeric_column(path: str, table, name: str, *, decimal_comma: bool = False) -> np.ndarray:

@@ -23,9 +23,13 @@ white and flicker regions, which no sum of the five can make):
 
 ``AVAR_GM(tau) = (sigma^2 T^2 / tau^2) (2 tau / T - 3 + 4 e^{-tau/T} - e^{-2 tau/T})``.
 
-The criterion: Akaike's, chi-square plus two per free parameter (the Gauss-Markov term brings
-two: sigma and T, scanned over the record's taus); the six-term model is taken when it lowers
-that sum.  Either way the fit reports how far its model lies from the measured curve, in units
+The criterion: a likelihood-ratio test.  The six-term model is taken when it lowers the fit's
+chi-square by more than :data:`GM_CHI2_DROP` = 13.8, the 99.9 % point of chi-square with two
+degrees of freedom (the term brings two, sigma and T, the latter scanned over the record's taus;
+the strict level pays for that scan).  On white noise it then picks the term in none of 30
+records of 50,000 samples, where Akaike's criterion picked it in 7 %.
+
+Either way the fit reports how far its model lies from the measured curve, in units
 of each point's relative spread (about the half width of its 68 % interval): a model several
 such units off is not the sensor's, whatever its terms say.
 
@@ -52,6 +56,9 @@ FLICKER_FLOOR_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 
 #: Relative accuracy below which the five-term model is not trusted to describe a real sensor.
 MODEL_ERROR_FLOOR = 0.05
+
+#: The drop of chi-square a Gauss-Markov term must buy (chi-square, 2 dof, 99.9 %).
+GM_CHI2_DROP = 13.8
 
 #: Slope read-offs are accepted where the log-log slope is within this of the term's slope.
 SLOPE_TOLERANCE = 0.15
@@ -267,7 +274,6 @@ def estimate_noise_terms(
     t_fit, v_fit, e_fit = taus[start:], dev[start:] ** 2, edf[start:]
     fit, chi2, resid, k = _fit(t_fit, v_fit, e_fit, confidence)
     model = "five-term"
-    aic = chi2 + 2 * k
     # the Gauss-Markov term, its correlation time scanned over the fitted taus (module notes)
     if t_fit.size >= 6:
         best = None
@@ -275,7 +281,7 @@ def estimate_noise_terms(
             f6, c6, r6, k6 = _fit(t_fit, v_fit, e_fit, confidence, gm_tau_s=float(T))
             if f6["gm_bias_sd_deg_s"].value > 0 and (best is None or c6 < best[1]):
                 best = (f6, c6, r6, k6, float(T))
-        if best is not None and best[1] + 2 * (best[3] + 1) < aic:
+        if best is not None and chi2 - best[1] > GM_CHI2_DROP:
             fit, chi2, resid, k, T = best
             fit["gm_bias_tau_s"] = NoiseTerm("gm_bias_tau_s", T, math.nan, math.nan,
                                              note="correlation time, scanned on a grid of the record's taus")
