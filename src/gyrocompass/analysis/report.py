@@ -286,15 +286,16 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         figures.append(_img(session_plots.heading_figure(
             [x["t_s"] for x in h], [x["heading_deg"] for x in h], [x["heading_sd_deg"] for x in h],
             truth.heading_of_zero_deg if truth else None), caption))
-        multi = [x for x in h if isinstance(x.get("estimates"), dict)]
-        if multi:
-            names = list(multi[-1]["estimates"])
-            by = {n: ([x["estimates"][n][0] for x in multi if n in x["estimates"]],
-                      [x["estimates"][n][1] for x in multi if n in x["estimates"]]) for n in names}
-            times = {n: [x["t_s"] for x in multi if n in x["estimates"]] for n in names}
-            if len({len(v) for v in times.values()}) == 1:
-                figures.append(_img(session_plots.estimators_figure(times[names[0]], by, truth.heading_of_zero_deg if truth else None),
-                                    "The paper EKF and the refits side by side, each with its own 2-sigma"))
+        multi = [x for x in est if isinstance(x.get("estimates"), dict)]
+        names = list(dict.fromkeys(n for x in multi for n in x["estimates"]))
+        by = {}
+        for n in names:  # an estimator without a heading yet (one pair, say) is null there
+            got = [(x["t_s"], *x["estimates"][n]) for x in multi if x["estimates"].get(n) is not None]
+            if got:
+                by[n] = tuple(map(list, zip(*got)))
+        if len(by) > 1:
+            figures.append(_img(session_plots.estimators_figure(by, truth.heading_of_zero_deg if truth else None),
+                                "The paper EKF and the refits side by side, each with its own 2-sigma"))
         nis = [x for x in est if isinstance(x.get("nis"), (int, float))]
         if nis:
             from scipy.stats import chi2

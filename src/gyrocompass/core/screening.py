@@ -185,7 +185,7 @@ class OutlierScreen:
 
 
 @njit(cache=True)
-def _spike_pass(w, lo, hi, limit, room):  # pragma: no cover - compiled
+def _spike_pass(w, lo, hi, limit, room):
     """Over local positions lo .. hi of w: residuals |w[q] - (w[q-1] + w[q+1]) / 2| (zero at
     w's two ends, which are the record's ends whenever they are asked for), the peaks above
     limit (a position at least its neighbours'), their first indices into room, the largest."""

@@ -136,22 +136,22 @@ def _fail(path: str, message: str) -> InputError:
     return InputError(f"{path}: {message}")
 
 
-def units_from_name(name: str) -> str | None:
-    """The rate unit a column name declares by its suffix, or None."""
+def _unit_by_suffix(name: str, suffixes: dict[str, str]) -> str | None:
     low = name.lower()
-    for suffix, unit in sorted(RATE_UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
+    for suffix, unit in sorted(suffixes.items(), key=lambda kv: -len(kv[0])):
         if low.endswith(suffix):
             return unit
     return None
+
+
+def units_from_name(name: str) -> str | None:
+    """The rate unit a column name declares by its suffix, or None."""
+    return _unit_by_suffix(name, RATE_UNIT_SUFFIXES)
 
 
 def accel_units_from_name(name: str) -> str | None:
     """The acceleration unit a column name declares by its suffix, or None."""
-    low = name.lower()
-    for suffix, unit in sorted(ACCEL_UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
-        if low.endswith(suffix):
-            return unit
-    return None
+    return _unit_by_suffix(name, ACCEL_UNIT_SUFFIXES)
 
 
 def _choose_column(path: str, names: list[str], column: str | int | None) -> str:

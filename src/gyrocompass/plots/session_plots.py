@@ -122,13 +122,15 @@ def raw_rate_figure(times_s, rate_deg_s) -> bytes:
     return _finish(fig, ax, xlabel="time (h)", ylabel="rate (deg/s)", title="Raw rate (decimated)")
 
 
-def estimators_figure(times_s, by_estimator: dict, true_heading_deg=None) -> bytes:
+def estimators_figure(by_estimator: dict, true_heading_deg=None) -> bytes:
     """Every estimator's heading of the stage zero over time (the live one and the refits), with
-    its 2-sigma band; against the simulated truth where it is known (PNG bytes)."""
+    its 2-sigma band; against the simulated truth where it is known (PNG bytes).
+
+    ``by_estimator`` maps a name to its times (s), headings (deg) and 1-sigma (deg)."""
     plt = _fig()
-    t = np.asarray(times_s) / 3600.0
     fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
-    for name, (h, sd) in by_estimator.items():
+    for name, (times_s, h, sd) in by_estimator.items():
+        t = np.asarray(times_s) / 3600.0
         h, s = np.asarray(h, float), 2 * np.asarray(sd, float)
         if true_heading_deg is not None:
             h = (h - true_heading_deg + 180.0) % 360.0 - 180.0
