@@ -115,8 +115,9 @@ def _pieces(rec, window, split_gaps) -> list:
         if b - a < MIN_PIECE_SAMPLES:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
             continue
-        time = replace(rec.time, n_gaps=0, largest_gap_s=0.0, first_gap_at_s=None, gap_after=(),
-                       uniform=rec.time.uniform or split_gaps)
+        # a piece between gaps has none; a window alone keeps the record's report (its gaps may lie inside)
+        time = (replace(rec.time, n_gaps=0, largest_gap_s=0.0, first_gap_at_s=None, gap_after=(), uniform=True)
+                if split_gaps else rec.time)
         label = f"{rec.column} [samples {a}-{b}, t = {a / rec.rate_hz:g}-{b / rec.rate_hz:g} s]"
         out.append(replace(rec, source=SliceSource(rec.source, a, b), column=label, time=time))
     if not out:
