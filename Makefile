@@ -17,7 +17,7 @@ demo: $(STAMP)
 
 # the whole suite, what CI runs, on both cores
 test: $(STAMP)
-	$(PY) -m pytest -q -n 2
+	$(PY) -m pytest -q -n 3 --dist loadgroup
 
 # for iteration: everything but the tests marked slow (statistics over many seeds, kills, the wheel)
 test-fast: $(STAMP)

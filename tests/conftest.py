@@ -35,7 +35,17 @@ def pytest_addoption(parser):
                      help="run the tests marked 'hardware' against the real rig this file describes")
 
 
+#: Tests that wait on real time (emulated devices on ptys, a scheduler's timeout) and use little
+#: CPU: under `make test` they share one worker of their own (xdist group "realtime"), beside the
+#: two that the CPU-bound tests keep busy.
+REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py::test_emulated_lab",
+            "tests/campaigns/test_montecarlo.py::test_an_unreachable_scheduler")
+
+
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.nodeid.startswith(REALTIME):
+            item.add_marker(pytest.mark.xdist_group("realtime"))
     if config.getoption("--hardware"):
         return
     skip = pytest.mark.skip(reason="needs real hardware: pytest --hardware RIG.toml")

@@ -125,8 +125,8 @@ def test_earth_rate_and_characterize_end_to_end_on_the_emulated_lab(lab, tmp_pat
     # the other protocols through the same drivers: N, E, S, W dwells turned back and forth by
     # the VXM, and a static recording, each recorded, then replayed from its samples
     rig = str(tmp_path / "lab.toml")
-    for protocol, extra in (("earth-rate", ["--dwell", "1.5s", "--settle", "0.2s", "--duration", "16s"]),
-                            ("characterize", ["--duration", "8s"])):
+    for protocol, extra in (("earth-rate", ["--dwell", "1s", "--settle", "0.2s", "--duration", "11s"]),
+                            ("characterize", ["--duration", "5s"])):
         session = str(tmp_path / protocol)
         code = main(["run", protocol, "--rig", rig, "--known-heading", "137", *extra, "--session", session, "--json"])
         out = capsys.readouterr()
@@ -137,12 +137,12 @@ def test_earth_rate_and_characterize_end_to_end_on_the_emulated_lab(lab, tmp_pat
         replayed = json.loads(capsys.readouterr().out)
         if protocol == "earth-rate":
             assert res["dwells"] >= 6
-            # the lab's Earth rate at its latitude, within 3 sigma of a few quiet 1.5-s dwells
+            # the lab's Earth rate at its latitude, within 3 sigma of a few quiet 1-s dwells
             assert abs(res["earth_rate_deg_s"] - res["theoretical_earth_rate_deg_s"]) < 1.5 * res["earth_rate_two_sigma_deg_s"]
             assert replayed["earth_rate_deg_s"] == pytest.approx(res["earth_rate_deg_s"], abs=1e-12)
         else:
-            assert res["n_samples"] >= 0.95 * 1000 * 8
-            # the quiet gyro's white noise: ARW 0.0569 deg/sqrt(h), from 8 s of real-time samples
+            assert res["n_samples"] >= 0.95 * 1000 * 5
+            # the quiet gyro's white noise: ARW 0.0569 deg/sqrt(h), from 5 s of real-time samples
             arw = res["allan"]["noise"]["arw_deg_rth"]
             assert arw == pytest.approx(0.0569, rel=0.25)
             assert replayed["n_samples"] == res["n_samples"]
