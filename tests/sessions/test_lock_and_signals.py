@@ -63,8 +63,11 @@ def test_two_resumes_started_together_one_runs_the_other_names_the_holder(killed
         assert winner.poll() is None  # the other one is at work
         winner.send_signal(signal.SIGTERM)
         winner.communicate(timeout=60)
-        assert winner.returncode == 128 + signal.SIGTERM
         added = records(d)[before:]
+        # stopped by the signal, or (on a loaded machine the signal can come after the last
+        # step) completed: either way said in the end record, and the exit code matches it
+        status = added[-1]["status"]
+        assert (status, winner.returncode) in (("interrupted", 128 + signal.SIGTERM), ("completed", 0)), status
         assert [r["type"] for r in added if r["type"] != "step"] == ["resume", "end"]  # the loser wrote nothing
 
 

@@ -52,13 +52,24 @@ def stop_signals_as_interrupts() -> Iterator[None]:
         yield
         return
 
+    from gyrocompass.sessions import store as session_store
+
     def handler(signum: int, frame: object) -> None:
+        if session_store.in_critical_section():  # a record is being written and counted
+            session_store.defer_signal(signum)
+            return
         raise Interrupted(signum)
 
+    def int_handler(signum: int, frame: object) -> None:
+        if session_store.in_critical_section():
+            session_store.defer_signal(signum)
+            return
+        raise KeyboardInterrupt
+
     old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    # Ctrl-C (SIGINT) is Python's KeyboardInterrupt, also where the process was started with it
-    # ignored (a background job of a script, a test runner's worker): a run must always stop on it
-    old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # Ctrl-C (SIGINT) is a KeyboardInterrupt, also where the process was started with it ignored
+    # (a background job of a script, a test runner's worker): a run must always stop on it
+    old[signal.SIGINT] = signal.signal(signal.SIGINT, int_handler)
     try:
         yield
     finally:

@@ -108,17 +108,44 @@ def _fsync_dir(path: Path) -> None:
 _DEFERRED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
 
 
+_CRITICAL = 0
+_PENDING: list[int] = []
+
+
+def in_critical_section() -> bool:
+    """Whether the main thread is inside a write whose bookkeeping a stop signal must not cut."""
+    return _CRITICAL > 0
+
+
+def defer_signal(signum: int) -> None:
+    """Keep a stop signal for the end of the critical section (a handler's first step)."""
+    _PENDING.append(signum)
+
+
 @contextmanager
 def _stop_signals_deferred() -> Iterator[None]:
-    """Hold back stop signals for the block (main thread); they are delivered when it ends."""
+    """Hold back stop signals for the block (main thread); they are delivered when it ends.
+
+    Two holds: the main thread's signal mask, and, for a signal the kernel hands to another
+    thread (pyarrow's pool, say; Python then runs the handler in the main thread at once), the
+    handlers' own check of :func:`in_critical_section`, which keeps the signal here and raises it
+    again when the block is done.
+    """
+    global _CRITICAL
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     old = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    _CRITICAL += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a blocked signal's handler defers it, too
+        _CRITICAL -= 1
+        if _CRITICAL == 0 and _PENDING:
+            signum = _PENDING[0]
+            _PENDING.clear()
+            signal.raise_signal(signum)  # now outside: its handler acts
 
 
 def _lock_holder(fd: int) -> str:
