@@ -55,7 +55,6 @@ RESULT_ROWS: tuple[tuple[str, str, str, int], ...] = (
     ("ekf_heading_two_sigma_deg", "paper EKF: 2-sigma", "deg", 2),
     ("batch_gn_heading_deg", "batch refit (eqs. 11-12): heading", "deg", 2),
     ("batch_gn_heading_two_sigma_deg", "batch refit: 2-sigma", "deg", 2),
-    ("batch_gn_two_sigma_deg", "batch refit: 2-sigma", "deg", 2),  # the name in sessions before 0.1
     ("noise_two_sigma_deg", "2-sigma budget: gyro noise", "deg", 2),
     ("temperature_two_sigma_deg", "2-sigma budget: temperature", "deg", 2),
     ("stage_two_sigma_deg", "2-sigma budget: stage positioning", "deg", 3),
@@ -65,7 +64,6 @@ RESULT_ROWS: tuple[tuple[str, str, str, int], ...] = (
     ("ekf_nis_bound", "EKF NIS bound (99.9 %)", "", 2),
     ("quadrant_ambiguous", "quadrant ambiguous", "", 0),
     ("residual_sd_deg_s", "sine-fit residual", "deg/s", 6),
-    ("residual_sd_rad_s", "sine-fit residual", "deg/s", 6),  # the name in sessions before 0.1
 )
 
 
@@ -96,15 +94,21 @@ def _table(rows: list[tuple[str, str, str]], cls: str) -> str:
     return f'<table class="{cls}">{body}</table>'
 
 
+def _current_names(result: dict[str, Any]) -> dict[str, Any]:
+    """A result recorded before the JSON naming rule, under today's names (and units)."""
+    out = dict(result)
+    if "batch_gn_two_sigma_deg" in out:
+        out.setdefault("batch_gn_heading_two_sigma_deg", out.pop("batch_gn_two_sigma_deg"))
+    if isinstance(out.get("residual_sd_rad_s"), (int, float)):
+        out.setdefault("residual_sd_deg_s", math.degrees(out.pop("residual_sd_rad_s")))
+    return out
+
+
 def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
     rows = []
     for key, label, unit, digits in RESULT_ROWS:
-        if key not in result or result[key] is None:
-            continue
-        value = result[key]
-        if key == "residual_sd_rad_s" and isinstance(value, float):
-            value = math.degrees(value)
-        rows.append((label, _fmt(value, unit, digits), unit))
+        if result.get(key) is not None:
+            rows.append((label, _fmt(result[key], unit, digits), unit))
     return rows
 
 
@@ -270,7 +274,7 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         "versions": data.header.get("versions", {}), "argv": data.header.get("argv", []),
     }
     if data.end and data.end.get("result"):
-        summary["result"] = score(data.end["result"], data.truth)
+        summary["result"] = score(_current_names(data.end["result"]), data.truth)
     if data.end and data.end.get("acquisition"):
         summary["acquisition"] = data.end["acquisition"]
     rig = data.header.get("rig_description", {})

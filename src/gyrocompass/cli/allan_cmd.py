@@ -87,70 +87,11 @@ def _parse_window(text: str | None) -> tuple[float, float | None] | None:
     return start, end
 
 
-#: A piece shorter than this many samples is left out of --split-gaps (and said so).
-MIN_PIECE_SAMPLES = 100
-
-
-def _pieces(rec, window, split_gaps) -> list:
-    """The recording itself, or its window, or the pieces between its gaps (within the window)."""
-    from dataclasses import replace
-
-    from gyrocompass.core.sources import SliceSource
-
-    n = rec.n_samples
-    lo, hi = 0, n
-    if window is not None:
-        lo = int(round(window[0] * rec.rate_hz))
-        hi = n if window[1] is None else min(n, int(round(window[1] * rec.rate_hz)))
-        if lo >= n or hi - lo < 4:
-            raise InputError(f"{rec.path}: --window holds no samples of its {n / rec.rate_hz:g} s")
-    cuts = [lo]
-    if split_gaps:
-        cuts += [g + 1 for g in rec.time.gap_after if lo < g + 1 < hi]
-    cuts.append(hi)
-    if cuts == [0, n]:
-        return [rec]
-    out = []
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        if b - a < MIN_PIECE_SAMPLES:
-            click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
-            continue
-        # a piece between gaps has none; a window alone keeps the record's report (its gaps may lie inside)
-        time = (replace(rec.time, n_gaps=0, largest_gap_s=0.0, first_gap_at_s=None, gap_after=(), uniform=True)
-                if split_gaps else rec.time)
-        label = f"{rec.column} [samples {a}-{b}, t = {a / rec.rate_hz:g}-{b / rec.rate_hz:g} s]"
-        out.append(replace(rec, source=SliceSource(rec.source, a, b), column=label, time=time))
-    if not out:
-        raise InputError(f"{rec.path}: no piece between the gaps holds {MIN_PIECE_SAMPLES} samples")
-    return out
-
-
 def _write_csv(path: str, results) -> None:
-    """The deviation table of every input as CSV (comma, decimal point, a header line)."""
-    import csv
+    from gyrocompass.io.allan_results import write_deviation_csv
 
-    kinds = list(dict.fromkeys(k for r in results for k in r.kinds))
-    header = ["input", "column", "units", "tau_s", "m", "noise_type_alpha"]
-    for k in kinds:
-        header += [k, f"{k}_ci_low", f"{k}_ci_high", f"{k}_edf", f"{k}_units"]
     try:
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            for r in results:
-                a = r.allan
-                for i, tau in enumerate(a.taus_s):
-                    row = [r.recording.path, r.recording.column, r.recording.units, repr(float(tau)), int(a.m[i]),
-                           int(a.alpha[i])]
-                    for k in kinds:
-                        if k not in r.kinds:
-                            row += ["", "", "", "", ""]
-                            continue
-                        d = a[k]
-                        cells = [float(d.value[i]), float(d.ci_low[i]), float(d.ci_high[i]), float(d.edf[i])]
-                        row += ["" if not math.isfinite(c) else repr(c) for c in cells]
-                        row.append(ANGLE_UNIT_OF_RATE[r.recording.units] if k in ANGLE_KINDS else r.recording.units)
-                    w.writerow(row)
+        write_deviation_csv(path, results)
     except OSError as exc:
         raise InputError(f"--csv {path}: cannot write ({exc.strerror})") from None
 
@@ -251,7 +192,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
     from gyrocompass.analysis.characterize import characterize_recording
     from gyrocompass.cli.progress import progress_bar
-    from gyrocompass.io.recordings import list_rate_columns, open_recording
+    from gyrocompass.io.recordings import list_rate_columns, open_recording, recording_pieces
 
     kinds = _parse_kinds(deviation)
     tau_spec = _parse_taus(taus)
@@ -279,7 +220,14 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             from gyrocompass.core.sources import PhaseToRateSource
 
             rec.source = PhaseToRateSource(rec.source, rec.rate_hz)
-        pieces += _pieces(rec, window, split_gaps)
+        start_s, end_s = window if window is not None else (0.0, None)
+        try:
+            kept, skipped = recording_pieces(rec, start_s=start_s, end_s=end_s, split_gaps=split_gaps)
+        except ValueError as exc:
+            raise InputError(f"{rec.path}: {exc}") from None
+        for a, b in skipped:
+            click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
+        pieces += kept
     for rec in pieces:
         path = rec.path
         # the analysis reports its two passes over the samples: the bar counts samples

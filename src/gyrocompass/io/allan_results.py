@@ -1,11 +1,14 @@
-"""Reading back what ``gyrocompass allan --json`` wrote, as a noise model for ``predict``."""
+"""The JSON that ``gyrocompass allan --json`` wrote, read back as a noise model for ``predict``; and
+the deviation table as CSV (``allan --csv``)."""
 
 from __future__ import annotations
 
 import json
+import math
 import os
 
-from gyrocompass.core.conventions import RATE_UNITS_TO_DEG_S
+from gyrocompass.core.allan.kinds import ANGLE_KINDS
+from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE, RATE_UNITS_TO_DEG_S
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.gyro_model import GyroSpec
 from gyrocompass.core.errors import InputError
@@ -52,3 +55,31 @@ def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool 
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: not the JSON of 'gyrocompass allan --json' (missing or bad {exc})") from None
     return NoiseModel(spec, tuple(taus), tuple(devs))
+
+
+def write_deviation_csv(path: str, results) -> None:
+    """The deviation table of characterizations as CSV (comma, decimal point, a header line):
+    one row per input and tau, each deviation with its interval, EDF and unit.  OSError as raised."""
+    import csv
+
+    kinds = list(dict.fromkeys(k for r in results for k in r.kinds))
+    header = ["input", "column", "units", "tau_s", "m", "noise_type_alpha"]
+    for k in kinds:
+        header += [k, f"{k}_ci_low", f"{k}_ci_high", f"{k}_edf", f"{k}_units"]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in results:
+            a = r.allan
+            for i, tau in enumerate(a.taus_s):
+                row = [r.recording.path, r.recording.column, r.recording.units, repr(float(tau)), int(a.m[i]),
+                       int(a.alpha[i])]
+                for k in kinds:
+                    if k not in r.kinds:
+                        row += ["", "", "", "", ""]
+                        continue
+                    d = a[k]
+                    cells = [float(d.value[i]), float(d.ci_low[i]), float(d.ci_high[i]), float(d.edf[i])]
+                    row += ["" if not math.isfinite(c) else repr(c) for c in cells]
+                    row.append(ANGLE_UNIT_OF_RATE[r.recording.units] if k in ANGLE_KINDS else r.recording.units)
+                w.writerow(row)

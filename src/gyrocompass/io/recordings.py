@@ -708,3 +708,47 @@ def _open_rosbag(path, column, units, rate_hz) -> Recording:
     checker.feed(stamps)
     time = checker.report(rate_hz)
     return Recording(path, name, unit, ArraySource(values), time.rate_hz, time)
+
+
+#: A piece shorter than this many samples is left out of a split (and listed as such).
+MIN_PIECE_SAMPLES = 100
+
+
+def recording_pieces(rec: Recording, *, start_s: float = 0.0, end_s: float | None = None,
+                     split_gaps: bool = False) -> tuple[list[Recording], list[tuple[int, int]]]:
+    """The recording itself, or its window ``start_s .. end_s`` (counted in samples from the
+    first), or the pieces between its time column's gaps within the window; and the pieces
+    left out for holding fewer than :data:`MIN_PIECE_SAMPLES` samples (first and last index).
+
+    Raises
+    ------
+    ValueError
+        If the window holds no samples, or no piece is long enough.
+    """
+    from dataclasses import replace
+
+    from gyrocompass.core.sources import SliceSource
+
+    n = rec.n_samples
+    if start_s == 0.0 and end_s is None and not split_gaps:
+        return [rec], []
+    lo = int(round(start_s * rec.rate_hz))
+    hi = n if end_s is None else min(n, int(round(end_s * rec.rate_hz)))
+    if lo >= n or hi - lo < 4:
+        raise ValueError(f"the window holds no samples of its {n / rec.rate_hz:g} s")
+    cuts = [lo] + ([g + 1 for g in rec.time.gap_after if lo < g + 1 < hi] if split_gaps else []) + [hi]
+    if cuts == [0, n]:
+        return [rec], []
+    kept, skipped = [], []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if b - a < MIN_PIECE_SAMPLES:
+            skipped.append((a, b))
+            continue
+        # a piece between gaps has none; a window alone keeps the record's report (its gaps may lie inside)
+        time = (replace(rec.time, n_gaps=0, largest_gap_s=0.0, first_gap_at_s=None, gap_after=(), uniform=True)
+                if split_gaps else rec.time)
+        label = f"{rec.column} [samples {a}-{b}, t = {a / rec.rate_hz:g}-{b / rec.rate_hz:g} s]"
+        kept.append(replace(rec, source=SliceSource(rec.source, a, b), column=label, time=time))
+    if not kept:
+        raise ValueError(f"no piece between the gaps holds {MIN_PIECE_SAMPLES} samples")
+    return kept, skipped

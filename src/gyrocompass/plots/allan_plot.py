@@ -24,30 +24,31 @@ from gyrocompass.core.conventions import (
 from gyrocompass.core.earth import horizontal_earth_rate_deg_s
 
 
-def _model_deg_s(taus: np.ndarray, fit: dict) -> np.ndarray:
-    gm = 0.0
+def _term_avars(taus: np.ndarray, fit: dict) -> dict[str, np.ndarray]:
+    """Each fitted term's own Allan variance, (deg/s)^2, from the model's one formula
+    (:func:`five_term_avar` with the other terms at zero, and the Gauss-Markov shape)."""
+    coef = {"quantization_deg": fit["quantization_deg"].value,
+            "arw_deg_rts": deg_rth_to_deg_rts(fit["arw_deg_rth"].value),
+            "bias_instability_deg_s": deg_h_to_deg_s(fit["bias_instability_deg_h"].value),
+            "rrw_deg_s_rts": deg_h_rth_to_deg_s_rts(fit["rrw_deg_h_rth"].value),
+            "rate_ramp_deg_s2": fit["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2}
+    labels = {"quantization_deg": "quantisation", "arw_deg_rts": "ARW", "bias_instability_deg_s": "flicker",
+              "rrw_deg_s_rts": "RRW", "rate_ramp_deg_s2": "ramp"}
+    out = {labels[k]: five_term_avar(taus, **{name: (v if name == k else 0.0) for name, v in coef.items()})
+           for k in coef}
     if "gm_bias_tau_s" in fit and fit["gm_bias_sd_deg_s"].value > 0:
-        gm = fit["gm_bias_sd_deg_s"].value ** 2 * gauss_markov_avar_shape(taus, fit["gm_bias_tau_s"].value)
-    return np.sqrt(gm + five_term_avar(
-        taus, quantization_deg=fit["quantization_deg"].value, arw_deg_rts=deg_rth_to_deg_rts(fit["arw_deg_rth"].value),
-        bias_instability_deg_s=deg_h_to_deg_s(fit["bias_instability_deg_h"].value),
-        rrw_deg_s_rts=deg_h_rth_to_deg_s_rts(fit["rrw_deg_h_rth"].value),
-        rate_ramp_deg_s2=fit["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2))
+        out["Gauss-Markov"] = fit["gm_bias_sd_deg_s"].value ** 2 * gauss_markov_avar_shape(taus, fit["gm_bias_tau_s"].value)
+    return out
+
+
+def _model_deg_s(taus: np.ndarray, fit: dict) -> np.ndarray:
+    return np.sqrt(sum(_term_avars(taus, fit).values()))
 
 
 def _draw_terms(ax, noise, taus) -> None:
-    """Each fitted term's own Allan deviation, thin and grey, labelled at its right end."""
+    """Each fitted term's own Allan deviation, thin and grey, labelled where it matters most."""
     fine = np.logspace(np.log10(taus[0]), np.log10(taus[-1]), 200)
-    f = noise.fit
-    terms = {
-        "quantisation": 3.0 * f["quantization_deg"].value ** 2 / fine**2,
-        "ARW": deg_rth_to_deg_rts(f["arw_deg_rth"].value) ** 2 / fine,
-        "flicker": np.full(fine.size, (0.6643 * deg_h_to_deg_s(f["bias_instability_deg_h"].value)) ** 2),
-        "RRW": deg_h_rth_to_deg_s_rts(f["rrw_deg_h_rth"].value) ** 2 * fine / 3.0,
-        "ramp": (f["rate_ramp_deg_h2"].value / SECONDS_PER_HOUR**2) ** 2 * fine**2 / 2.0,
-    }
-    if "gm_bias_tau_s" in f:
-        terms["Gauss-Markov"] = f["gm_bias_sd_deg_s"].value ** 2 * gauss_markov_avar_shape(fine, f["gm_bias_tau_s"].value)
+    terms = _term_avars(fine, noise.fit)
     total = np.sqrt(sum(terms.values()))
     for name, avar in terms.items():
         dev = np.sqrt(avar)

@@ -171,21 +171,20 @@ class VXMStage:
         if got != 0:
             raise DeviceError(f"VXM on {self.port}: the count reads {got} after N, not 0")
 
-    def stop(self) -> None:
-        """Decelerate to a stop (``D``); never raises."""
+    def _halt(self, command: bytes) -> None:
         try:
-            self._link.write(b"D")
+            self._link.write(command)
         except DeviceError:
             pass
         self._moving = False
 
+    def stop(self) -> None:
+        """Decelerate to a stop (``D``); never raises."""
+        self._halt(b"D")
+
     def kill(self) -> None:
         """Stop now (``K``, no deceleration); never raises."""
-        try:
-            self._link.write(b"K")
-        except DeviceError:
-            pass
-        self._moving = False
+        self._halt(b"K")
 
     def describe(self) -> dict[str, Any]:
         """Driver, port and settings."""
