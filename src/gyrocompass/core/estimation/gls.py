@@ -44,10 +44,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import linalg, special
+from scipy import special
 
 from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.earth import EARTH_RATE_RAD_S
+from gyrocompass.core.estimation._gls_kernel import append_dwell
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
@@ -60,6 +61,7 @@ NU0 = 1.0
 #: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
 QUADRANT_DELTA_CHI2 = 16.0
 _GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+_GRID_COS, _GRID_SIN = np.cos(_GRID), np.sin(_GRID)
 _BEFORE = np.roll(np.arange(_GRID.size), 1)
 _AFTER = np.roll(np.arange(_GRID.size), -1)
 
@@ -120,6 +122,7 @@ class GLSEstimator(HeadingEstimator):
         self._rows = DwellCovarianceRows(self.noise)
         self._L = np.zeros((16, 16))  # the Cholesky factor of the dwells' covariance (grown by doubling)
         self._W = np.zeros((16, 5))  # whitened columns: cos, sin, 1, T, mu
+        self._G = np.zeros((5, 5))  # their Gram matrix, a dwell's outer product at a time
         self.moves = 0
         self._angles: set[float] = set()
         self._fit: GLSFit | None = None
@@ -155,17 +158,13 @@ class GLSEstimator(HeadingEstimator):
         n = len(self.dwells)
         v = np.array([math.cos(angle), math.sin(angle), 1.0, temp - self.noise.spec.temp_ref_c, mean])
         cross, var = self._rows.add(start, duration)
-        row = linalg.solve_triangular(self._L[:n, :n], cross, lower=True, check_finite=False) if n else np.zeros(0)
-        diag = math.sqrt(max(var - float(row @ row), var * 1e-12))
         if n == self._L.shape[0]:
             L = np.zeros((2 * n, 2 * n))
             L[:n, :n] = self._L
             W = np.zeros((2 * n, 5))
             W[:n] = self._W
             self._L, self._W = L, W
-        self._L[n, :n] = row
-        self._L[n, n] = diag
-        self._W[n] = (v - row @ self._W[:n]) / diag
+        append_dwell(self._L, self._W, self._G, n, cross, var, v)
         self.dwells.append(list(dwell))
         self._angles.add(round(angle % (2 * math.pi), 6))
 
@@ -225,21 +224,29 @@ class GLSEstimator(HeadingEstimator):
             return None
         if len(self._angles) < 3:
             return None
-        W = self._W[:n]
-        G = W.T @ W  # Gram of the whitened cos, sin, 1, T, mu
+        # the Gram matrix of the whitened cos, sin, 1, T, mu, as plain floats: every matrix below
+        # is at most 3 x 3, and written out it costs a fraction of NumPy's small-array calls
+        G = self._G.tolist()
         # the nuisances: the bias, and the temperature coefficient where the temperature varied
         # enough beside the bias to be told from it
-        nuis = [2, 3] if G[3, 3] - G[2, 3] ** 2 / G[2, 2] > 1e-9 * max(G[3, 3], 1e-300) else [2]
-        Gnn_inv = np.linalg.inv(G[np.ix_(nuis, nuis)])
-        keep = [0, 1, 4]
-        Gkn = G[np.ix_(keep, nuis)]
-        P = G[np.ix_(keep, keep)] - Gkn @ Gnn_inv @ Gkn.T
-        cc, cs, cm = P[0, 0], P[0, 1], P[0, 2]
-        ss, sm, mm = P[1, 1], P[1, 2], P[2, 2]
+        g22, g23, g33 = G[2][2], G[2][3], G[3][3]
+        with_temp = g33 - g23 * g23 / g22 > 1e-9 * max(g33, 1e-300)
+        det_n = g22 * g33 - g23 * g23
+
+        def profiled(x: list[float], y: list[float]) -> float:
+            """``x_k y_k - x_n Gnn^-1 y_n``: the nuisances profiled out of one Gram entry."""
+            if with_temp:
+                return (x[0] - (x[2] * (g33 * y[2] - g23 * y[3]) + x[3] * (g22 * y[3] - g23 * y[2])) / det_n)
+            return x[0] - x[2] * y[2] / g22
+
+        def entry(i: int, j: int) -> float:
+            return profiled([G[i][j], 0.0, G[i][2], G[i][3]], [0.0, 0.0, G[j][2], G[j][3]])
+
+        cc, cs, cm = entry(0, 0), entry(0, 1), entry(0, 4)
+        ss, sm, mm = entry(1, 1), entry(1, 4), entry(4, 4)
         a = self.tuning.amplitude_rad_s
 
-        def cost(psi):
-            c, s = np.cos(psi), np.sin(psi)
+        def cost(c, s):
             return mm - 2 * a * (c * cm - s * sm) + a * a * (c * c * cc - 2 * c * s * cs + s * s * ss)
 
         def d1(psi: float) -> float:
@@ -251,7 +258,7 @@ class GLSEstimator(HeadingEstimator):
             return 2 * a * (c * cm - s * sm) + a * a * (-2 * (c * c - s * s) * cc + 8 * c * s * cs
                                                        + 2 * (c * c - s * s) * ss)
 
-        grid = cost(_GRID)
+        grid = cost(_GRID_COS, _GRID_SIN)
         minima = []
         for start in _GRID[(grid <= grid[_BEFORE]) & (grid <= grid[_AFTER])].tolist():
             psi = start
@@ -261,7 +268,7 @@ class GLSEstimator(HeadingEstimator):
                 psi += max(-0.3, min(0.3, step))
                 if abs(step) < 1e-13:
                     break
-            minima.append((float(cost(psi)), float(wrap_rad_pi(psi))))
+            minima.append((cost(math.cos(psi), math.sin(psi)), float(wrap_rad_pi(psi))))
         minima.sort()
         best_cost, psi = minima[0]
         # the variance factor: the residuals' own, pooled with the noise model's word
@@ -273,36 +280,32 @@ class GLSEstimator(HeadingEstimator):
                 other = p2
                 ambiguous = (c2 - best_cost) / factor < QUADRANT_DELTA_CHI2
                 break
-        # the information on psi, with c and the temperature coefficient as nuisances (and known)
+        # the information on psi, with c and the temperature coefficient as nuisances (and known):
+        # the [psi, psi] element of the inverse of [[gg, gn], [gn, Gnn]] is 1 / (gg - gn Gnn^-1 gn)
         c, s = math.cos(psi), math.sin(psi)
-        g = np.array([-a * s, -a * c])  # d mean / d psi along the cos and sin columns
-        gg = float(g @ G[:2, :2] @ g)
-        gn = G[nuis, :2] @ g
-        X = np.block([[np.array([[gg]]), gn[None, :]], [gn[:, None], G[np.ix_(nuis, nuis)]]])
-        try:
-            var_all = float(np.linalg.inv(X)[0, 0])
-            var_t_known = 1.0 / (gg - gn[0] ** 2 / G[2, 2])
-        except (np.linalg.LinAlgError, ZeroDivisionError):
+        g0, g1 = -a * s, -a * c  # d mean / d psi along the cos and sin columns
+        gg = g0 * g0 * G[0][0] + 2 * g0 * g1 * G[0][1] + g1 * g1 * G[1][1]
+        gn = [gg, 0.0, g0 * G[2][0] + g1 * G[2][1], g0 * G[3][0] + g1 * G[3][1]]
+        info_all = profiled(gn, gn)
+        info_t_known = gg - gn[2] ** 2 / g22
+        if not (info_all > 0 and info_t_known > 0 and math.isfinite(info_all) and math.isfinite(info_t_known)):
             return None
-        if not (math.isfinite(var_all) and var_all > 0):
-            return None
+        var_all, var_t_known = 1.0 / info_all, 1.0 / info_t_known
         var_noise = min(var_t_known, var_all)
         var_temp = max(var_all - var_noise, 0.0)
         # the stage: the shaft's true angle walks by sd per move; the fit through all dwells
         # carries about the mean of that walk, of a third of its last variance
         var_stage = self.stage_var_per_move_rad2 * self.moves / 3.0
         amp, amp_sd = math.nan, math.nan
-        try:
+        det_a = cc * ss - cs * cs
+        if det_a > 0 and math.isfinite(det_a):
             # the amplitude free: its own residuals scale its uncertainty (with the latitude wrong,
             # the fit above misfits and its factor says so; this one does not)
-            Pa = P[:2, :2]
-            coef = np.linalg.solve(Pa, P[:2, 2])
-            amp = float(math.hypot(coef[0], coef[1]))
-            free_factor = (NU0 + max(float(P[2, 2] - P[:2, 2] @ coef), 0.0)) / (NU0 + max(n - 4, 0))
-            grad = coef / amp if amp > 0 else np.zeros(2)
-            amp_sd = float(math.sqrt(max(free_factor * float(grad @ np.linalg.inv(Pa) @ grad), 0.0)))
-        except np.linalg.LinAlgError:
-            pass
+            coef0, coef1 = (ss * cm - cs * sm) / det_a, (cc * sm - cs * cm) / det_a
+            amp = math.hypot(coef0, coef1)
+            free_factor = (NU0 + max(mm - (cm * coef0 + sm * coef1), 0.0)) / (NU0 + max(n - 4, 0))
+            u0, u1 = (coef0 / amp, coef1 / amp) if amp > 0 else (0.0, 0.0)
+            amp_sd = math.sqrt(max(free_factor * (u0 * u0 * ss - 2 * u0 * u1 * cs + u1 * u1 * cc) / det_a, 0.0))
         return GLSFit(psi, factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp,
                       var_stage, factor, NU0 + dof_res, ambiguous, other, amp, amp_sd)
 

@@ -132,27 +132,44 @@ class DwellCovarianceRows:
         self._n = 0
         self._t_ref = 0.0
         self._s0 = 0.0
+        self._per_length: dict[float, tuple] = {}
+        self._per_gap: dict[float, np.ndarray] = {}
 
     def add(self, start_s: float, duration_s: float) -> tuple[np.ndarray, float]:
         """The new dwell's covariances with the earlier ones, and its variance, (rad/s)^2."""
         n, T = self._n, float(duration_s)
         if n == 0:
             self._s0 = float(start_s)
-        shape = (1.0 - np.exp(-T / self.tau)) / T
+        # what depends on the dwell's length alone (a run's dwells mostly share one): the terms'
+        # averaging shape, their summed variance of one mean, their decay over the dwell
+        per_T = self._per_length.get(T)
+        if per_T is None:
+            r = self.tau / T
+            decay = np.exp(-T / self.tau)
+            shape = (1.0 - decay) / T
+            gm = float(np.sum(self.var * 2.0 * r * (1.0 - r * (1.0 - decay))))
+            per_T = self._per_length[T] = (shape, decay, float(self.model.white_mean_var_deg2_s2(T)) + gm,
+                                           self.var * self.tau * self.tau * shape)
+        shape, decay, own, fresh = per_T
         if n:
-            self._V[:n] *= np.exp(-(start_s - self._t_ref) / self.tau)
-            row = (self._V[:n] @ shape + self.k2 * self._walk[:n]) * RAD_PER_DEG**2
+            gap = float(start_s) - self._t_ref
+            to_start = self._per_gap.get(gap)
+            if to_start is None:
+                to_start = self._per_gap[gap] = np.exp(-gap / self.tau)
+            V = self._V[:n]
+            V *= to_start
+            row = V @ shape
+            if self.k2:
+                row += self.k2 * self._walk[:n]
+            row *= RAD_PER_DEG**2
+            V *= decay  # to the new dwell's end
         else:
             row = np.zeros(0)
-        r = self.tau / T
-        gm = float(np.sum(self.var * 2.0 * r * (1.0 - r * (1.0 - np.exp(-T / self.tau)))))
-        variance = (float(self.model.white_mean_var_deg2_s2(T)) + gm + self.k2 * (start_s - self._s0 + T / 3.0)) * RAD_PER_DEG**2
+        variance = (own + self.k2 * (start_s - self._s0 + T / 3.0)) * RAD_PER_DEG**2
         if n == self._V.shape[0]:
             self._V = np.vstack([self._V, np.zeros_like(self._V)])
             self._walk = np.concatenate([self._walk, np.zeros_like(self._walk)])
-        if n:
-            self._V[:n] *= np.exp(-T / self.tau)  # to the new dwell's end
-        self._V[n] = self.var * self.tau * self.tau * shape
+        self._V[n] = fresh
         self._walk[n] = start_s - self._s0 + T / 2.0
         self._t_ref = float(start_s) + T
         self._n = n + 1

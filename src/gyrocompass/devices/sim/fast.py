@@ -54,6 +54,7 @@ class DwellMeanGyro:
         self._sf_neg = (spec.scale_factor_error_ppm + spec.scale_factor_asymmetry_ppm) * 1e-6
         self._nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
         self._dwell_moments: dict[float, tuple] = {}  # per dwell length: the coefficients repeat
+        self._gap_moments: dict[float, tuple] = {}  # per gap between dwells
 
     def read(self) -> GyroBlock:
         """No samples: this gyro only summarises dwells."""
@@ -83,17 +84,22 @@ class DwellMeanGyro:
         key = round(T, 9)
         moments = self._dwell_moments.get(key)
         if moments is None:
-            moments = self._dwell_moments[key] = ou_dwell(self._tau, self._var, T)
-        a, c, l11, l21, l22 = moments
+            moments = self._dwell_moments[key] = (ou_dwell(self._tau, self._var, T), walk_dwell(self._k2, T))
+        (a, c, l11, l21, l22), (w11, w21, w22) = moments
         # from the end of the last dwell to this one's start (moves, settling), then over the dwell
         gap = max(t1 - self._t_state, 0.0)
-        a_gap, innov_gap = ou_gap(self._tau, self._var, gap)
+        gap_key = round(gap, 9)
+        over_gap = self._gap_moments.get(gap_key)
+        if over_gap is None:  # a run's gaps repeat too (the same moves and settling)
+            over_gap = self._gap_moments[gap_key] = ou_gap(self._tau, self._var, gap_key)
+            if len(self._gap_moments) > 256:
+                self._gap_moments.clear()
+        a_gap, innov_gap = over_gap
         from gyrocompass.devices.sim import _kernel  # numba: only a simulation needs it
 
         noise = _kernel.ou_dwell_step(self._x, a_gap, innov_gap, z[:k], a, c, l11, l21, l22, z[k : 2 * k],
                                       z[2 * k : 3 * k])
         self._b += math.sqrt(self._k2 * gap) * z[3 * k]
-        w11, w21, w22 = walk_dwell(self._k2, T)
         noise += self._b + w11 * z[3 * k + 1]
         self._b += w21 * z[3 * k + 1] + w22 * z[3 * k + 2]
         self._t_state = t2
