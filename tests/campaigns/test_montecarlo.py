@@ -140,11 +140,17 @@ def test_a_killed_campaign_resumes_and_skips_finished_runs(reference, tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and len(list((d / "finals").glob("chunk-*.parquet"))) < 3:
         time.sleep(0.02)
+    import psutil
+
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    assert workers
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done_before = {p.name: p.stat().st_mtime_ns for p in (d / "finals").glob("chunk-*.parquet")}
     assert 0 < len(done_before) < 12
-    time.sleep(1.0)  # let the killed pool's orphaned workers finish or die
+    # the killed campaign's workers notice their parent is gone and end: none is left waiting
+    _, alive = psutil.wait_procs(workers, timeout=20)
+    assert not alive, [p.pid for p in alive]
     assert main(BASE + ["--runs", "60", "--chunk", "5", "--workers", "2", "--out", str(d)]) == 0
     after = {p.name: p.stat().st_mtime_ns for p in (d / "finals").glob("chunk-*.parquet")}
     assert all(after[k] == v for k, v in done_before.items())  # finished chunks were not run again

@@ -148,6 +148,32 @@ def run_one(spec: RunSpec) -> RunResult:
     return RunResult(spec.index, spec.rig.seed, truth.heading_of_zero_deg, finals, series, time.perf_counter() - start)
 
 
+def warm_worker(parent_pid: int | None = None) -> None:
+    """Start a worker process: load the compiled kernels a run calls (from numba's cache, so the
+    first chunk does not pay for it), and, given the pid of the process that started it, end
+    this worker when that process is gone (a campaign killed with SIGKILL leaves no worker
+    behind, waiting forever for work).  The initializer of the process pool of ``gyrocompass
+    montecarlo``."""
+    import os
+    import threading
+
+    from gyrocompass.core.estimation._gls_kernel import append_dwell
+    from gyrocompass.devices.sim._kernel import ou_dwell_step
+
+    one = np.zeros(1)
+    ou_dwell_step(np.zeros(1), one, one, one, one, one, one, one, one, one, one)
+    append_dwell(np.zeros((1, 1)), np.zeros((1, 5)), np.zeros((5, 5)), 0, np.zeros(0), 1.0, np.zeros(5))
+    if parent_pid is None:
+        return
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="gyrocompass-parent-watch", daemon=True).start()
+
+
 def run_chunk(specs: Sequence[RunSpec]) -> list[RunResult]:
     """Run a chunk of specs in one task (one worker, one scheduling round trip)."""
     return [run_one(s) for s in specs]

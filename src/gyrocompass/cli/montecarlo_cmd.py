@@ -30,7 +30,10 @@ def _executor(workers: int | None, scheduler: str | None):
         return client.get_executor(), client.close
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+    from gyrocompass.campaigns.runs import warm_worker
+
+    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=warm_worker,
+                               initargs=(os.getpid(),))
     return pool, lambda: pool.shutdown(cancel_futures=True)
 
 
