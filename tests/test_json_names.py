@@ -12,7 +12,7 @@ README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 SECTION = README.split("## JSON outputs", 1)[1].split("\n## ", 1)[0]
 UNITS = ("_deg", "_deg_s", "_s", "_h", "_hz", "_deg_h", "_deg_rth", "_deg_h_rth", "_deg_h2", "_c", "_sd",
          "_rth", "_ug", "_m_s", "_m_s2")
-NESTED = ("noise", "verdict", "outliers", "time", "allan")
+NESTED = ("noise", "verdict", "outliers", "time", "allan", "tilt")
 
 
 def _documented(command: str) -> set[str]:
@@ -71,7 +71,7 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
                 "pairs", "dwells", "estimator", "quadrant_ambiguous", "variance_factor", "relative_error", "warning",
                 "note", "sweep_prior", "ekf_mean_nis", "ekf_nis_bound", "allan", "noise", "verdict", "outliers", "time",
                 "oadev", "oadev_ci", "oadev_edf", "oadev_n", "mdev", "mdev_ci", "mdev_edf", "mdev_n",
-                "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s"}
+                "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells"}
     for command in ("allan", "predict", "run seek", "run earth-rate", "run sweep", "run characterize"):
         for k in _documented(command) - unitless:
             assert k.endswith(UNITS), (command, k)

@@ -40,7 +40,8 @@ temperature_resolution_c = 0.0
 @pytest.fixture
 def lab(tmp_path):
     (tmp_path / "quiet.toml").write_text(QUIET)
-    with EmulatedLab(heading_of_zero_deg=137.0, seed=5) as lab:
+    # the table's axis leans 0.3 deg toward heading 50: the bridge streams the part's accelerometer
+    with EmulatedLab(heading_of_zero_deg=137.0, seed=5, stage_tilt_deg=0.3, stage_tilt_azimuth_deg=50.0) as lab:
         (tmp_path / "lab.toml").write_text(lab.rig_toml(sensor=str(tmp_path / "quiet.toml")))
         yield lab
 
@@ -58,6 +59,12 @@ def test_seek_end_to_end_on_the_emulated_lab(lab, tmp_path, capsys):
     # the same kind of result as the simulated rig, and right: the error from the lab's truth
     err = (res["heading_deg"] - 137.0 + 180.0) % 360.0 - 180.0
     assert abs(err) < 1.5 * res["heading_two_sigma_deg"], (err, res["heading_two_sigma_deg"])
+    # every dwell kept the accelerometer's means, from which the session fitted the tilt (toward
+    # stage angle 50 - 137 = -87 deg), and compensated it
+    tilt = res["tilt"]
+    assert tilt["compensated"] and tilt["n_dwells"] == 2 * res["pairs"]
+    assert tilt["tilt_deg"] == pytest.approx(0.3, abs=0.02)
+    assert (tilt["toward_stage_deg"] - 273.0 + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=5.0)
     # replay recomputes it from the recorded samples; the report reads it, with the acquisition figures
     assert main(["replay", session, "--json"]) == 0
     replayed = json.loads(capsys.readouterr().out)

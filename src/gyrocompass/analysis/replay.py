@@ -62,7 +62,8 @@ def _sweep_with(data: SessionData, state: Any, estimator: str) -> dict[str, Any]
 
 
 def replay_session(directory: str | os.PathLike[str], *, estimator: str | None = None, extra_settle_s: float = 0.0,
-                   sensor: GyroSpec | None = None, stored_means: bool = False) -> dict[str, Any]:
+                   sensor: GyroSpec | None = None, stored_means: bool = False,
+                   tilt_compensation: bool | None = None) -> dict[str, Any]:
     """Re-run a session's estimation (see the module notes); returns the result's JSON object.
 
     Raises
@@ -86,6 +87,8 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     config = data.experiment.config
     if sensor is not None:
         config = config.replace(sensor=sensor)
+    if tilt_compensation is not None:
+        config = config.replace(tilt_compensation=tilt_compensation)
     if name == "seek" and estimator is not None:
         config = config.replace(estimator=estimator)
     elif name == "earth-rate" and estimator not in (None, "paper-ekf"):

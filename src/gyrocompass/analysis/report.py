@@ -109,6 +109,15 @@ def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
     for key, label, unit, digits in RESULT_ROWS:
         if result.get(key) is not None:
             rows.append((label, _fmt(result[key], unit, digits), unit))
+    tilt = result.get("tilt")
+    if isinstance(tilt, dict) and isinstance(tilt.get("tilt_deg"), (int, float)):
+        two = tilt.get("tilt_two_sigma_deg")
+        text = f"{tilt['tilt_deg']:.3f}" + (f" +- {two:.3f}" if isinstance(two, (int, float)) else "")
+        rows.append(("rotation axis tilt (accelerometer, 2-sigma)", f"{text}, toward stage angle "
+                     f"{tilt.get('toward_stage_deg', math.nan):.0f} deg", "deg"))
+        rows.append(("heading error the tilt causes uncompensated (up to)",
+                     _fmt(float(tilt.get("heading_error_bound_deg", math.nan)), "deg", 2), "deg"))
+        rows.append(("tilt compensated", _fmt(bool(tilt.get("compensated")), "", 0), ""))
     return rows
 
 

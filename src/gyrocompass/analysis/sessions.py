@@ -123,10 +123,14 @@ def recorded_dwells(data: SessionData, *, skip_s: float = 0.0, from_samples: boo
     for step in data.steps:
         for d in step["dwells"]:
             role = str(d.get("role", ""))
+            stored = Dwell.from_dict(d)
             if not from_samples:
-                yield role, Dwell.from_dict(d)
+                yield role, stored
                 continue
-            yield role, dwell_from_rows(step_rows(data, step), stage_angle_deg=float(d["stage_angle_deg"]), skip_s=skip_s)
+            # the accelerometer's means are not among the rows: they come from the record
+            accel = (stored.accel_x_g, stored.accel_y_g, stored.accel_z_g) if stored.has_accel else None
+            yield role, dwell_from_rows(step_rows(data, step), stage_angle_deg=stored.stage_angle_deg,
+                                        skip_s=skip_s).with_accel(accel)
 
 
 class SessionSource(SegmentedSource):

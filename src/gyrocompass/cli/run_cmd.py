@@ -160,12 +160,15 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--stage-position-sd", "stage_position_sd_deg", type=float, default=None,
               help="The stage's random positioning error per move, deg, for the filter (default: the rig's).")
 @click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None, help="Seek: stop at this 2-sigma, deg.")
+@click.option("--tilt-compensation/--no-tilt-compensation", default=None,
+              help="Remove what the rotation axis' tilt adds to each dwell, from the accelerometer's means "
+                   "(default on where the rig has an accelerometer).")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Simulation seed (default 0).")
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
         turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
-        target_two_sigma_deg, seed, session_dir, as_json):
+        target_two_sigma_deg, tilt_compensation, seed, session_dir, as_json):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
                                           is_hardware_rig, sim_rig_config)
@@ -203,7 +206,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     values: dict[str, Any] = {**times, "latitude_deg": latitude_deg, "prior": prior, "prior_heading_deg": prior_heading_deg,
                               "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
                               "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg,
-                              "turns": turns}
+                              "turns": turns, "tilt_compensation": tilt_compensation}
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.with_changes(sample_rate_hz=rig_config.sensor.sample_rate_hz,
@@ -248,8 +251,10 @@ def resume(session_dir, set_aside, as_json):
 @click.option("--sensor", default=None, help="Tune the estimators with this sensor's noise model instead.")
 @click.option("--stored-means", is_flag=True,
               help="Use the dwell means stored in the records instead of recomputing them from the samples (fast).")
+@click.option("--tilt-compensation/--no-tilt-compensation", default=None,
+              help="Compensate the rotation axis' tilt or not (default: as the session did).")
 @click.option("--json", "as_json", is_flag=True)
-def replay(session_dir, estimator, settle, sensor, stored_means, as_json):
+def replay(session_dir, estimator, settle, sensor, stored_means, tilt_compensation, as_json):
     """Re-run the estimation on a session's recorded samples, without hardware."""
     from gyrocompass.analysis.replay import replay_session
     from gyrocompass.io.sensor_files import load_sensor
@@ -258,7 +263,8 @@ def replay(session_dir, estimator, settle, sensor, stored_means, as_json):
     spec = None
     if sensor is not None:
         spec = load_sensor(sensor)
-    res = replay_session(session_dir, estimator=estimator, extra_settle_s=extra, sensor=spec, stored_means=stored_means)
+    res = replay_session(session_dir, estimator=estimator, extra_settle_s=extra, sensor=spec, stored_means=stored_means,
+                         tilt_compensation=tilt_compensation)
     if res.get("warning"):
         click.echo(f"gyrocompass: warning: {res['warning']}", err=True)
     if as_json:

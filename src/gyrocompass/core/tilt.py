@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
+from gyrocompass.core.earth import EARTH_RATE_DEG_S
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,79 @@ class TiltFit:
     offsets_g: tuple[float, float]
 
 
+class TiltSums:
+    """The least-squares sums of the model in the module notes, a reading at a time.
+
+    The fit needs only ``A^T A`` (4 x 4), ``A^T y``, ``y^T y`` and the count, so an experiment
+    that fits the tilt from every dwell's accelerometer mean keeps a few numbers in its state,
+    however long it runs.  Angles are kept until three distinct ones were seen.
+    """
+
+    def __init__(self) -> None:
+        self.ata = np.zeros((4, 4))
+        self.aty = np.zeros(4)
+        self.yty = 0.0
+        self.n = 0
+        self.angles: list[float] = []  # the first three distinct angles, deg mod 360
+
+    def add(self, stage_angle_deg: float, accel_x_g: float, accel_y_g: float) -> None:
+        """Take the mean accelerations along and across the sensing axis at one stage angle, g."""
+        th = float(stage_angle_deg) * RAD_PER_DEG
+        c, s = math.cos(th), math.sin(th)
+        # rows: a_x = c_x - u cos - v sin ; a_y = c_y + u sin - v cos
+        for row, y in (((1.0, 0.0, -c, -s), float(accel_x_g)), ((0.0, 1.0, s, -c), float(accel_y_g))):
+            r = np.array(row)
+            self.ata += np.outer(r, r)
+            self.aty += r * y
+            self.yty += y * y
+        self.n += 1
+        a = round(float(stage_angle_deg) % 360.0, 6)
+        if len(self.angles) < 3 and a not in self.angles:
+            self.angles.append(a)
+
+    def fit(self) -> TiltFit:
+        """The fit of the readings so far.
+
+        Raises
+        ------
+        ValueError
+            Before three distinct stage angles.
+        """
+        if len(self.angles) < 3:
+            raise ValueError("the tilt needs the stage at three or more distinct angles (four a quarter turn apart)")
+        inv = np.linalg.inv(self.ata)
+        p = inv @ self.aty
+        u, v = float(p[2]), float(p[3])
+        dof = 2 * self.n - 4
+        if dof > 0:
+            s2 = max(self.yty - float(p @ self.aty), 0.0) / dof
+            # u and v have the same variance in a balanced design; the tilt's is theirs
+            sd = math.sqrt(max(0.0, s2 * (inv[2, 2] + inv[3, 3]) / 2))
+        else:
+            sd = math.nan
+        return TiltFit(float(math.hypot(u, v) * DEG_PER_RAD), float(math.degrees(math.atan2(v, u)) % 360.0),
+                       float(sd * DEG_PER_RAD), (float(p[0]), float(p[1])))
+
+    def to_list(self) -> list:
+        """The sums as plain JSON values."""
+        return [self.n, self.yty, self.aty.tolist(), self.ata.tolist(), list(self.angles)]
+
+    @staticmethod
+    def from_list(v: list) -> TiltSums:
+        """The sums :meth:`to_list` wrote; ValueError when malformed."""
+        try:
+            n, yty, aty, ata, angles = v
+            out = TiltSums()
+            out.n, out.yty = int(n), float(yty)
+            out.aty, out.ata = np.asarray(aty, dtype=float).reshape(4), np.asarray(ata, dtype=float).reshape(4, 4)
+            out.angles = [float(a) for a in angles][:3]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"malformed tilt sums ({exc})") from None
+        if out.n < 0 or not (np.all(np.isfinite(out.ata)) and np.all(np.isfinite(out.aty)) and math.isfinite(out.yty)):
+            raise ValueError("malformed tilt sums")
+        return out
+
+
 def fit_axis_tilt(stage_angle_deg, accel_x_g, accel_y_g) -> TiltFit:
     """Least-squares fit of the model in the module notes.
 
@@ -62,34 +136,31 @@ def fit_axis_tilt(stage_angle_deg, accel_x_g, accel_y_g) -> TiltFit:
     ValueError
         Fewer than three distinct angles (mod 360), non-finite values, or mismatched lengths.
     """
-    th = np.asarray(stage_angle_deg, dtype=float) * RAD_PER_DEG
+    th = np.asarray(stage_angle_deg, dtype=float)
     ax, ay = np.asarray(accel_x_g, dtype=float), np.asarray(accel_y_g, dtype=float)
     if not (th.shape == ax.shape == ay.shape) or th.ndim != 1:
         raise ValueError("the stage angles and the two accelerations must be arrays of one length")
     if not (np.all(np.isfinite(th)) and np.all(np.isfinite(ax)) and np.all(np.isfinite(ay))):
         raise ValueError("the stage angles and accelerations must be finite")
-    if np.unique(np.round(np.mod(th * DEG_PER_RAD, 360.0), 6)).size < 3:
-        raise ValueError("the tilt needs the stage at three or more distinct angles (four a quarter turn apart)")
-    n = th.size
-    c, s = np.cos(th), np.sin(th)
-    one, zero = np.ones(n), np.zeros(n)
-    # rows: a_x = c_x - u cos - v sin ; a_y = c_y + u sin - v cos
-    a = np.vstack([np.column_stack([one, zero, -c, -s]), np.column_stack([zero, one, s, -c])])
-    y = np.concatenate([ax, ay])
-    p, *_ = np.linalg.lstsq(a, y, rcond=None)
-    u, v = p[2], p[3]
-    tilt = math.hypot(u, v)
-    dof = 2 * n - 4
-    if dof > 0:
-        resid = y - a @ p
-        s2 = float(resid @ resid) / dof
-        cov = s2 * np.linalg.inv(a.T @ a)
-        # u and v have the same variance in a balanced design; the tilt's is theirs
-        sd = math.sqrt(max(0.0, (cov[2, 2] + cov[3, 3]) / 2))
-    else:
-        sd = math.nan
-    return TiltFit(float(tilt * DEG_PER_RAD), float(math.degrees(math.atan2(v, u)) % 360.0), float(sd * DEG_PER_RAD),
-                   (float(p[0]), float(p[1])))
+    sums = TiltSums()
+    for a, x, y in zip(th.tolist(), ax.tolist(), ay.tolist()):
+        sums.add(a, x, y)
+    return sums.fit()
+
+
+def tilt_pickup_deg_s_per_g(latitude_deg: float, g_sensitivity_deg_s_per_g: float = 0.0) -> float:
+    """What the gyro adds per g of gravity along its sensing axis, as the accelerometer reads it
+    (``a_x = -sin e`` in this package's convention, see the module notes), deg/s per g.
+
+    Two terms follow the sensing axis' elevation ``e``: the vertical Earth rate
+    ``Omega_e sin(lat) sin e`` (eq. 2a with the axis out of the horizontal) and the gyro's
+    g-sensitivity ``k_g`` times the gravity along the axis, ``k_g (-sin e) = k_g a_x``.  With
+    ``sin e = -a_x`` the gyro reads ``... + (k_g - Omega_e sin lat) a_x``, and subtracting this
+    coefficient times each dwell's mean ``a_x`` removes what the tilt adds.  The constant part of
+    ``a_x`` (the mount, the accelerometer's bias) then shifts every dwell alike, which the
+    differences of eq. 3 cancel and a fitted bias absorbs.
+    """
+    return float(g_sensitivity_deg_s_per_g) - EARTH_RATE_DEG_S * math.sin(float(latitude_deg) * RAD_PER_DEG)
 
 
 def heading_error_bound_deg(tilt_deg: float, latitude_deg: float) -> float:

@@ -25,6 +25,7 @@ from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.gyro_model import GyroSpec
+from gyrocompass.core.tilt import TiltSums, heading_error_bound_deg, tilt_pickup_deg_s_per_g
 from gyrocompass.devices.interfaces import Rig
 
 
@@ -77,6 +78,11 @@ class ExperimentConfig:
         Time budget, s; at least the dwells one estimate needs.
     stage_position_sd_deg : float
         The stage's random positioning error per move, deg, for the filters' Q.
+    tilt_compensation : bool
+        Remove from every dwell mean what the rotation axis' tilt adds (the vertical Earth rate
+        and the g-sensitivity through the sensing axis' elevation, from the dwell's accelerometer
+        mean: :func:`~gyrocompass.core.tilt.tilt_pickup_deg_s_per_g`) before the estimation; it
+        acts only on dwells that carry the accelerometer's means.
     """
 
     #: Dwells in the shortest run that gives an estimate.
@@ -89,6 +95,7 @@ class ExperimentConfig:
     settle_s: float = 10.0
     duration_s: float = 8 * SECONDS_PER_HOUR
     stage_position_sd_deg: float = 0.005
+    tilt_compensation: bool = True
 
     def __post_init__(self) -> None:
         try:
@@ -102,6 +109,8 @@ class ExperimentConfig:
         _finite("settle_s", self.settle_s, low=0.0, unit="s")
         _finite("duration_s", self.duration_s, low=0.0, low_open=True, unit="s")
         _finite("stage_position_sd_deg", self.stage_position_sd_deg, low=0.0, unit="deg")
+        if not isinstance(self.tilt_compensation, bool):
+            raise ConfigError("tilt_compensation", self.tilt_compensation, "must be true or false")
         need = self.min_dwells
         if self.duration_s < need * self.dwell_s:
             raise ConfigError("duration_s", self.duration_s,
@@ -150,12 +159,13 @@ class RunState:
     last_temperature_c: float = math.nan
     flagged_samples: int = 0
     flagged_dwells: int = 0
+    tilt: TiltSums = field(default_factory=TiltSums)
 
     def run_dict(self) -> dict[str, Any]:
         """These fields as plain values."""
         return {"t0_s": self.t0_s, "now_s": self.now_s, "step": self.step, "done": self.done,
                 "last_temperature_c": self.last_temperature_c, "flagged_samples": self.flagged_samples,
-                "flagged_dwells": self.flagged_dwells}
+                "flagged_dwells": self.flagged_dwells, "tilt": self.tilt.to_list()}
 
     @staticmethod
     def run_fields(d: dict[str, Any]) -> dict[str, Any]:
@@ -164,6 +174,8 @@ class RunState:
             out = {"t0_s": float(d["t0_s"]), "now_s": float(d["now_s"]), "step": d["step"], "done": d["done"],
                    "last_temperature_c": float(d["last_temperature_c"]), "flagged_samples": d["flagged_samples"],
                    "flagged_dwells": d["flagged_dwells"]}
+            # a state written before the accelerometer was recorded has no tilt sums
+            out["tilt"] = TiltSums.from_list(d["tilt"]) if "tilt" in d else TiltSums()
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"malformed state ({exc})") from None
         for key in ("flagged_samples", "flagged_dwells"):
@@ -246,17 +258,40 @@ class Experiment(ABC, Generic[C, S]):
         """The estimation: take one dwell in its role; returns what it added to the estimate."""
 
     def take(self, state: S, dwell: Dwell, role: str) -> dict[str, Any] | None:
-        """Count the dwell's flagged samples, then :meth:`consume` it (live and in a replay)."""
+        """Count the dwell's flagged samples, add its accelerometer means to the tilt fit and,
+        with ``tilt_compensation``, remove the tilt's share from its mean; then :meth:`consume`
+        it (live and in a replay)."""
         if dwell.n_flagged:
             state.flagged_samples += dwell.n_flagged
             state.flagged_dwells += 1
+        if dwell.has_accel:
+            state.tilt.add(dwell.stage_angle_deg, dwell.accel_x_g, dwell.accel_y_g)
+            if self.config.tilt_compensation:
+                k = tilt_pickup_deg_s_per_g(self.config.latitude_deg, self.config.sensor.g_sensitivity_deg_s_per_g)
+                dwell = dataclasses.replace(dwell, rate_deg_s=dwell.rate_deg_s - k * dwell.accel_x_g)
         return self.consume(state, dwell, role)
+
+    def tilt_summary(self, state: S) -> dict[str, Any] | None:
+        """The rotation axis' tilt fitted from the dwells' accelerometer means, the heading error it
+        would cause uncompensated, and whether it was compensated; None without three stage angles."""
+        try:
+            fit = state.tilt.fit()
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        return {"tilt_deg": fit.tilt_deg, "toward_stage_deg": fit.toward_stage_deg,
+                "tilt_two_sigma_deg": 2 * fit.tilt_sd_deg if math.isfinite(fit.tilt_sd_deg) else None,
+                "heading_error_bound_deg": heading_error_bound_deg(fit.tilt_deg, self.config.latitude_deg),
+                "compensated": self.config.tilt_compensation, "n_dwells": state.tilt.n}
 
     def finish(self, state: S) -> tuple[Any, dict[str, Any]]:
         """The typed result and its JSON object, which also says how many samples were flagged
-        (saturated or faulty, left out of the means) and warns in one line when any were."""
+        (saturated or faulty, left out of the means) and warns in one line when any were, and
+        gives the rotation axis' tilt where the dwells carry the accelerometer's means."""
         typed = self.result(state)
         out = typed.as_dict()
+        tilt = self.tilt_summary(state)
+        if tilt is not None:
+            out["tilt"] = tilt
         if state.flagged_samples:
             out["flagged_samples"] = state.flagged_samples
             out["flagged_dwells"] = state.flagged_dwells

@@ -17,7 +17,7 @@ import numpy as np
 
 from gyrocompass.core.estimation.measurements import Dwell, summarize_dwell
 from gyrocompass.core.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE, PHASE_DWELL, PHASE_MOVING, PHASE_SETTLING, STEP_COLUMNS
-from gyrocompass.devices.interfaces import GyroBlock, Rig
+from gyrocompass.devices.interfaces import Accelerometer, DeviceError, GyroBlock, Rig
 
 #: Longest wait between two reads of the gyro while dwelling or settling, s.
 READ_BLOCK_S = 60.0
@@ -130,13 +130,29 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
         d = summarize(dwell_s)
         rec.dwells.append(d.as_dict())
         return d
+    accel: Accelerometer | None = getattr(rig, "accelerometer", None)
     angle = rig.stage.angle_deg()
     t_end = rig.clock.now_s() + dwell_s
     mark = rec.n_parts()
+    accel_sum, accel_s = np.zeros(3), 0.0
     while rig.clock.now_s() < t_end - 1e-9:
-        rig.clock.sleep(min(block_s, t_end - rig.clock.now_s()))
+        span = min(block_s, t_end - rig.clock.now_s())
+        if accel is None:
+            rig.clock.sleep(span)
+        else:
+            # the accelerometer's mean over the block is the wait itself
+            before = rig.clock.now_s()
+            try:
+                accel_sum += span * np.asarray(accel.mean_g(span), dtype=float)
+                accel_s += span
+            except DeviceError:
+                pass  # no reading in this block: the dwell's mean comes from the others
+            if rig.clock.now_s() < before + span - 1e-9:
+                rig.clock.sleep(before + span - rig.clock.now_s())
         rec.add_block(rig.gyro.read(), angle, PHASE_DWELL)
     d = rec.dwell_since(mark, angle)
+    if accel_s > 0:
+        d = d.with_accel(tuple((accel_sum / accel_s).tolist()))
     rec.dwells.append(d.as_dict())
     return d
 

@@ -6,6 +6,7 @@ measured in its own units (deg/s at the device edge); :func:`difference_pair` co
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -21,7 +22,10 @@ class Dwell:
     """One dwell: the stage held at ``stage_angle_deg`` while the gyro was averaged.
 
     ``rate_deg_s`` and ``temperature_c`` are the means over the kept samples (after the
-    settling time was discarded), ``n`` and ``n_temperature`` their counts.
+    settling time was discarded), ``n`` and ``n_temperature`` their counts.  Where the rig has an
+    accelerometer, ``accel_x_g``, ``accel_y_g`` and ``accel_z_g`` are its mean readings over the
+    dwell (x along the sensing axis, y to its left, z up; NaN without one): the tilt of the
+    rotation axis comes from them (:mod:`gyrocompass.core.tilt`).
     """
 
     t_start_s: float
@@ -32,21 +36,40 @@ class Dwell:
     n: int
     n_temperature: int
     n_flagged: int = 0
+    accel_x_g: float = math.nan
+    accel_y_g: float = math.nan
+    accel_z_g: float = math.nan
+
+    @property
+    def has_accel(self) -> bool:
+        """Whether the dwell carries the accelerometer's means."""
+        return math.isfinite(self.accel_x_g) and math.isfinite(self.accel_y_g)
 
     def as_dict(self) -> dict:
-        """The fields as a plain dict."""
-        return {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "stage_angle_deg": self.stage_angle_deg,
-                "rate_deg_s": self.rate_deg_s, "temperature_c": self.temperature_c, "n": self.n,
-                "n_temperature": self.n_temperature, "n_flagged": self.n_flagged}
+        """The fields as a plain dict (the accelerometer's only where there are)."""
+        out = {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "stage_angle_deg": self.stage_angle_deg,
+               "rate_deg_s": self.rate_deg_s, "temperature_c": self.temperature_c, "n": self.n,
+               "n_temperature": self.n_temperature, "n_flagged": self.n_flagged}
+        if self.has_accel:
+            out.update(accel_x_g=self.accel_x_g, accel_y_g=self.accel_y_g, accel_z_g=self.accel_z_g)
+        return out
 
     @staticmethod
     def from_dict(d: dict) -> Dwell:
         """The dwell :meth:`as_dict` wrote (extra keys ignored); ValueError when malformed."""
         try:
             return Dwell(float(d["t_start_s"]), float(d["t_end_s"]), float(d["stage_angle_deg"]), float(d["rate_deg_s"]),
-                         float(d["temperature_c"]), int(d["n"]), int(d["n_temperature"]), int(d.get("n_flagged", 0)))
+                         float(d["temperature_c"]), int(d["n"]), int(d["n_temperature"]), int(d.get("n_flagged", 0)),
+                         *(float(d.get(k, math.nan)) for k in ("accel_x_g", "accel_y_g", "accel_z_g")))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"malformed dwell ({exc})") from None
+
+    def with_accel(self, accel_g: tuple[float, float, float] | None) -> Dwell:
+        """This dwell with the accelerometer's means (unchanged for None)."""
+        if accel_g is None:
+            return self
+        return dataclasses.replace(self, accel_x_g=float(accel_g[0]), accel_y_g=float(accel_g[1]),
+                                   accel_z_g=float(accel_g[2]))
 
 
 #: A dwell with more of its samples flagged than this is refused: the rest would not be the

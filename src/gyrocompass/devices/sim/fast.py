@@ -6,7 +6,8 @@ average from the gyro model's joint distribution (:mod:`gyrocompass.core.dwell_n
 of producing every sample: white noise and dithered quantisation, every flicker component and
 the Gauss-Markov wander, the rate random walk, the rate ramp, the turn-on bias, the temperature
 coefficient over the thermal environment, the Earth rate at the stage's true angle and tilt, scale
-factor and nonlinearity, g-sensitivity.  What it leaves out: samples (a session of it has
+factor and nonlinearity, g-sensitivity; and the accelerometer's mean over each dwell (gravity
+through the stage's tilt, the readings' noise averaged).  What it leaves out: samples (a session of it has
 none), the sensor's bandwidth (it shapes nothing a dwell mean sees once the dwell is much longer
 than the filter's time constant), saturation and quantisation without dithering noise.
 
@@ -26,6 +27,7 @@ from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.gyro_model import flicker_components
 from gyrocompass.core.jsonable import decode_array, encode_array, generator_state, set_generator_state
 from gyrocompass.devices.interfaces import GyroBlock
+from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ, SimAccelerometer
 from gyrocompass.devices.sim.rig import SimRigConfig
 from gyrocompass.devices.sim.stage import SimStage
 from gyrocompass.devices.sim.world import SimClock, SimWorld, Truth
@@ -149,11 +151,14 @@ class FastSimRig:
 
     def __init__(self, config: SimRigConfig) -> None:
         self.config = config
-        g_seed, s_seed = np.random.SeedSequence(config.seed).spawn(2)
+        # the first two children are the full-rate rig's (the same stage errors for a seed)
+        g_seed, s_seed, a_seed = np.random.SeedSequence(config.seed).spawn(3)
         self.world = SimWorld(config.truth, config.environment, SimClock())
         self.clock = self.world.clock
         self.gyro = DwellMeanGyro(config, self.world, g_seed)
         self.stage = SimStage(config.stage, self.world, s_seed)
+        self.accelerometer = SimAccelerometer(self.world, config.seed)
+        self._accel_rng = np.random.default_rng(a_seed)
 
     @property
     def truth(self) -> Truth:
@@ -165,7 +170,13 @@ class FastSimRig:
         t0 = self.clock.now_s()
         self.clock.sleep(dwell_s)
         angle = self.stage.angle_deg()
-        return self.gyro.summary(t0, t0 + dwell_s, angle, self.world.actual_angle_deg(t0))
+        true_angle = self.world.actual_angle_deg(t0)
+        d = self.gyro.summary(t0, t0 + dwell_s, angle, true_angle)
+        # the accelerometer's mean over the dwell: gravity through the tilt, its readings' noise
+        n = max(1, int(dwell_s * ACCEL_RATE_HZ))
+        noise = (ACCEL_NOISE_G / math.sqrt(n)) * self._accel_rng.standard_normal(3)
+        g = self.accelerometer.gravity_g(true_angle)
+        return d.with_accel((g[0] + float(noise[0]), g[1] + float(noise[1]), g[2] + float(noise[2])))
 
     def describe(self) -> dict[str, Any]:
         """Kind, devices, truth and environment."""
@@ -175,7 +186,7 @@ class FastSimRig:
     def state_dict(self) -> dict[str, Any]:
         """World, gyro and stage states."""
         return {"kind": "sim-dwell-means", "world": self.world.state_dict(), "gyro": self.gyro.state_dict(),
-                "stage": self.stage.state_dict()}
+                "stage": self.stage.state_dict(), "accel_rng": generator_state(self._accel_rng)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue exactly from :meth:`state_dict`."""
@@ -184,6 +195,11 @@ class FastSimRig:
         self.world.load_state_dict(state["world"])
         self.gyro.load_state_dict(state["gyro"])
         self.stage.load_state_dict(state["stage"])
+        if "accel_rng" in state:
+            try:
+                set_generator_state(self._accel_rng, state["accel_rng"])
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ValueError(f"dwell-mean rig: malformed accelerometer state ({exc})") from None
 
     def prepare(self, *, timeout_s: float = 600.0) -> None:
         """Nothing to do: the simulated stage starts at its zero."""
