@@ -128,21 +128,31 @@ def test_resume_rehomes_and_returns_the_stage(lab, tmp_path, capsys):
 
 
 @pytest.mark.slow  # real-time: waits on the emulated devices
-def test_earth_rate_and_characterize_end_to_end_on_the_emulated_lab(lab, tmp_path, capsys):
+def test_earth_rate_characterize_and_sweep_end_to_end_on_the_emulated_lab(lab, tmp_path, capsys):
     # the other protocols through the same drivers: N, E, S, W dwells turned back and forth by
-    # the VXM, and a static recording, each recorded, then replayed from its samples
+    # the VXM, a static recording, and a short sweep (fig. 6 with four positions), each
+    # recorded, then replayed from its samples
     rig = str(tmp_path / "lab.toml")
     for protocol, extra in (("earth-rate", ["--dwell", "1s", "--settle", "0.2s", "--duration", "11s"]),
-                            ("characterize", ["--duration", "5s"])):
+                            ("characterize", ["--duration", "5s"]),
+                            ("sweep", ["--dwell", "1.5s", "--settle", "0.2s", "--step", "90", "--span", "270",
+                                       "--duration", "60s"])):
         session = str(tmp_path / protocol)
-        code = main(["run", protocol, "--rig", rig, "--known-heading", "137", *extra, "--session", session, "--json"])
+        known = [] if protocol == "sweep" else ["--known-heading", "137"]
+        code = main(["run", protocol, "--rig", rig, *known, *extra, "--session", session, "--json"])
         out = capsys.readouterr()
         assert code == 0, out.err
         res = json.loads(out.out.strip().splitlines()[-1])
         assert res["status"] == "completed"
         assert main(["replay", session, "--json"]) == 0
         replayed = json.loads(capsys.readouterr().out)
-        if protocol == "earth-rate":
+        if protocol == "sweep":
+            # four positions a quarter turn apart, each a pair: the sine fit finds the lab's zero
+            assert res["pairs"] == 4 and replayed["heading_deg"] == pytest.approx(res["heading_deg"], abs=1e-9)
+            err = (res["heading_deg"] - 137.0 + 180.0) % 360.0 - 180.0
+            assert abs(err) < 1.5 * res["heading_two_sigma_deg"], (err, res["heading_two_sigma_deg"])
+            assert res["tilt"]["tilt_deg"] == pytest.approx(0.3, abs=0.02)
+        elif protocol == "earth-rate":
             assert res["dwells"] >= 6
             # the lab's Earth rate at its latitude, within 3 sigma of a few quiet 1-s dwells
             assert abs(res["earth_rate_deg_s"] - res["theoretical_earth_rate_deg_s"]) < 1.5 * res["earth_rate_two_sigma_deg_s"]

@@ -27,6 +27,7 @@ FLAGS = {
     "stage_position_sd_deg": "--stage-position-sd", "prior": "--prior", "prior_heading_deg": "--prior-heading",
     "prior_sd_deg": "--prior-sd", "estimator": "--estimator", "target_two_sigma_deg": "--target-two-sigma",
     "known_heading_deg": "--known-heading", "sensor": "--filter-sensor", "seed": "--seed", "turns": "--turns",
+    "step_deg": "--step", "span_deg": "--span", "tilt_compensation": "--tilt-compensation",
 }
 DEFAULT_SENSOR = "scc1300-d02"
 DEFAULT_LATITUDE_DEG = 61.449

@@ -160,6 +160,9 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--stage-position-sd", "stage_position_sd_deg", type=float, default=None,
               help="The stage's random positioning error per move, deg, for the filter (default: the rig's).")
 @click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None, help="Seek: stop at this 2-sigma, deg.")
+@click.option("--step", "step_deg", type=float, default=None, help="Sweep: between positions, deg (default 10).")
+@click.option("--span", "span_deg", type=float, default=None,
+              help="Sweep: from the first position to the last, deg (default 450, the paper's).")
 @click.option("--tilt-compensation/--no-tilt-compensation", default=None,
               help="Remove what the rotation axis' tilt adds to each dwell, from the accelerometer's means "
                    "(default on where the rig has an accelerometer).")
@@ -168,7 +171,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
         turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
-        target_two_sigma_deg, tilt_compensation, seed, session_dir, as_json):
+        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, session_dir, as_json):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
                                           is_hardware_rig, sim_rig_config)
@@ -180,7 +183,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
 
     for value, flag in ((true_heading_deg, "--true-heading"), (initial_offset_deg, "--initial-offset"),
                         (prior_heading_deg, "--prior-heading"), (known_heading_deg, "--known-heading"),
-                        (prior_sd_deg, "--prior-sd"), (stage_position_sd_deg, "--stage-position-sd")):
+                        (prior_sd_deg, "--prior-sd"), (stage_position_sd_deg, "--stage-position-sd"),
+                        (step_deg, "--step"), (span_deg, "--span")):
         check_finite_deg(value, flag)
     if true_heading_deg is not None and initial_offset_deg is not None:
         raise InputError("--true-heading and --initial-offset both set the true heading; give one")
@@ -206,7 +210,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     values: dict[str, Any] = {**times, "latitude_deg": latitude_deg, "prior": prior, "prior_heading_deg": prior_heading_deg,
                               "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
                               "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg,
-                              "turns": turns, "tilt_compensation": tilt_compensation}
+                              "turns": turns, "tilt_compensation": tilt_compensation, "step_deg": step_deg,
+                              "span_deg": span_deg}
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.with_changes(sample_rate_hz=rig_config.sensor.sample_rate_hz,
