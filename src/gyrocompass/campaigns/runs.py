@@ -98,14 +98,19 @@ class _DwellKeeper:
     wants_status = False
 
     def __init__(self) -> None:
-        self.dwells: list[tuple[str, Dwell]] = []
+        self._dwells: list[dict[str, Any]] = []
         self.estimates: list[dict[str, Any]] = []
 
     def __call__(self, doc: Document) -> None:
         if isinstance(doc, StepDone):
-            self.dwells += [(str(d.get("role", "")), Dwell.from_dict(d)) for d in doc.dwells]
+            self._dwells += doc.dwells
             if doc.estimate is not None:
                 self.estimates.append(doc.estimate)
+
+    @property
+    def dwells(self) -> list[tuple[str, Dwell]]:
+        """Every dwell with its role (read back only when a further estimator needs them)."""
+        return [(str(d.get("role", "")), Dwell.from_dict(d)) for d in self._dwells]
 
 
 def _series(experiment: str, estimates: Iterable[dict[str, Any]], names: Sequence[str]) -> dict[str, list[list[float]]]:
@@ -128,19 +133,25 @@ def run_one(spec: RunSpec) -> RunResult:
     cls = experiment_class(spec.experiment)
     keeper = _DwellKeeper()
     rig = SimRig(spec.rig) if spec.full_rate else FastSimRig(spec.rig)
-    outcome = run_experiment(cls(spec.config), rig, [keeper])
-    truth = spec.rig.truth
     live = getattr(spec.config, "estimator", spec.experiment)
-    finals = {live: score(outcome.result, truth)}
     names = [live] + [n for n in spec.estimators if n != live]
+
+    def experiment(config: ExperimentConfig, scored: Sequence[str]) -> Any:
+        # a seek's pairs carry only the scored estimators' estimates (the others answer at the end)
+        return cls(config, every_pair=scored) if spec.experiment == "seek" else cls(config)
+
+    outcome = run_experiment(experiment(spec.config, names), rig, [keeper])
+    truth = spec.rig.truth
+    finals = {live: score(outcome.result, truth)}
     tracked = set((keeper.estimates[-1].get("estimates") or {}) if keeper.estimates else ()) | {live}
     series = _series(spec.experiment, keeper.estimates, [n for n in names if n in tracked] if spec.experiment == "seek"
                      else names[:1])
+    dwells = keeper.dwells if len(names) > 1 else []
     for name in names[1:]:
         # the same dwells through the experiment's estimation with this estimator reported
-        other = cls(spec.config.replace(estimator=name))
+        other = experiment(spec.config.replace(estimator=name), [name])
         state = other.initial_state(0.0)
-        added = [other.take(state, d, role) for role, d in keeper.dwells]
+        added = [other.take(state, d, role) for role, d in dwells]
         state.now_s = state.t0_s + float(outcome.result.get("elapsed_s", 0.0))
         finals[name] = score(other.finish(state)[1], truth)
         if name not in series:

@@ -59,26 +59,40 @@ class TiltSums:
     """
 
     def __init__(self) -> None:
-        self.ata = np.zeros((4, 4))
-        self.aty = np.zeros(4)
-        self.yty = 0.0
+        # the rows are (1, 0, -cos, -sin) for a_x and (0, 1, sin, -cos) for a_y, so A^T A is
+        # [[n, 0, -C, -S], [0, n, S, -C], [-C, S, n, 0], [-S, -C, 0, n]] with C, S the sums of the
+        # angles' cosines and sines: kept as n, C, S, and A^T y as four sums
         self.n = 0
+        self.cos_sum = 0.0
+        self.sin_sum = 0.0
+        self.aty = [0.0, 0.0, 0.0, 0.0]
+        self.yty = 0.0
         self.angles: list[float] = []  # the first three distinct angles, deg mod 360
 
     def add(self, stage_angle_deg: float, accel_x_g: float, accel_y_g: float) -> None:
         """Take the mean accelerations along and across the sensing axis at one stage angle, g."""
         th = float(stage_angle_deg) * RAD_PER_DEG
         c, s = math.cos(th), math.sin(th)
-        # rows: a_x = c_x - u cos - v sin ; a_y = c_y + u sin - v cos
-        for row, y in (((1.0, 0.0, -c, -s), float(accel_x_g)), ((0.0, 1.0, s, -c), float(accel_y_g))):
-            r = np.array(row)
-            self.ata += np.outer(r, r)
-            self.aty += r * y
-            self.yty += y * y
+        x, y = float(accel_x_g), float(accel_y_g)
         self.n += 1
-        a = round(float(stage_angle_deg) % 360.0, 6)
-        if len(self.angles) < 3 and a not in self.angles:
-            self.angles.append(a)
+        self.cos_sum += c
+        self.sin_sum += s
+        aty = self.aty
+        aty[0] += x
+        aty[1] += y
+        aty[2] += -c * x + s * y
+        aty[3] += -s * x - c * y
+        self.yty += x * x + y * y
+        if len(self.angles) < 3:
+            a = round(float(stage_angle_deg) % 360.0, 6)
+            if a not in self.angles:
+                self.angles.append(a)
+
+    @property
+    def ata(self) -> np.ndarray:
+        """``A^T A`` of the readings so far (4 x 4)."""
+        n, C, S = float(self.n), self.cos_sum, self.sin_sum
+        return np.array([[n, 0.0, -C, -S], [0.0, n, S, -C], [-C, S, n, 0.0], [-S, -C, 0.0, n]])
 
     def fit(self) -> TiltFit:
         """The fit of the readings so far.
@@ -91,11 +105,12 @@ class TiltSums:
         if len(self.angles) < 3:
             raise ValueError("the tilt needs the stage at three or more distinct angles (four a quarter turn apart)")
         inv = np.linalg.inv(self.ata)
-        p = inv @ self.aty
+        aty = np.array(self.aty)
+        p = inv @ aty
         u, v = float(p[2]), float(p[3])
         dof = 2 * self.n - 4
         if dof > 0:
-            s2 = max(self.yty - float(p @ self.aty), 0.0) / dof
+            s2 = max(self.yty - float(p @ aty), 0.0) / dof
             # u and v have the same variance in a balanced design; the tilt's is theirs
             sd = math.sqrt(max(0.0, s2 * (inv[2, 2] + inv[3, 3]) / 2))
         else:
@@ -105,20 +120,21 @@ class TiltSums:
 
     def to_list(self) -> list:
         """The sums as plain JSON values."""
-        return [self.n, self.yty, self.aty.tolist(), self.ata.tolist(), list(self.angles)]
+        return [self.n, self.cos_sum, self.sin_sum, list(self.aty), self.yty, list(self.angles)]
 
     @staticmethod
     def from_list(v: list) -> TiltSums:
         """The sums :meth:`to_list` wrote; ValueError when malformed."""
         try:
-            n, yty, aty, ata, angles = v
+            n, c, s, aty, yty, angles = v
             out = TiltSums()
-            out.n, out.yty = int(n), float(yty)
-            out.aty, out.ata = np.asarray(aty, dtype=float).reshape(4), np.asarray(ata, dtype=float).reshape(4, 4)
+            out.n, out.cos_sum, out.sin_sum, out.yty = int(n), float(c), float(s), float(yty)
+            out.aty = [float(a) for a in aty]
             out.angles = [float(a) for a in angles][:3]
         except (TypeError, ValueError) as exc:
             raise ValueError(f"malformed tilt sums ({exc})") from None
-        if out.n < 0 or not (np.all(np.isfinite(out.ata)) and np.all(np.isfinite(out.aty)) and math.isfinite(out.yty)):
+        values = [out.cos_sum, out.sin_sum, out.yty, *out.aty]
+        if out.n < 0 or len(out.aty) != 4 or not all(math.isfinite(x) for x in values):
             raise ValueError("malformed tilt sums")
         return out
 

@@ -268,7 +268,7 @@ class Experiment(ABC, Generic[C, S]):
             state.tilt.add(dwell.stage_angle_deg, dwell.accel_x_g, dwell.accel_y_g)
             if self.config.tilt_compensation:
                 k = tilt_pickup_deg_s_per_g(self.config.latitude_deg, self.config.sensor.g_sensitivity_deg_s_per_g)
-                dwell = dataclasses.replace(dwell, rate_deg_s=dwell.rate_deg_s - k * dwell.accel_x_g)
+                dwell = dwell.with_rate(dwell.rate_deg_s - k * dwell.accel_x_g)
         return self.consume(state, dwell, role)
 
     def tilt_summary(self, state: S) -> dict[str, Any] | None:

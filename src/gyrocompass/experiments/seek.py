@@ -16,6 +16,7 @@ put a one-line warning in the result when they doubt the reported 2-sigma.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Any
 
@@ -140,9 +141,12 @@ class Seek(Experiment[SeekConfig, SeekState]):
     name = "seek"
     config_type = SeekConfig
 
-    def __init__(self, config: SeekConfig) -> None:
+    def __init__(self, config: SeekConfig, *, every_pair: Collection[str] | None = None) -> None:
         super().__init__(config)
         c = config
+        # whose estimate each pair's record carries (None: every estimator's, as a session keeps
+        # them); a campaign names the ones it scores, the others answer only at the end
+        self.every_pair = None if every_pair is None else set(every_pair) | {c.estimator, "paper-ekf"}
         self.tuning: FilterTuning = paper_ekf_tuning(c.noise_model, latitude_rad=c.latitude_deg * RAD_PER_DEG,
                                                      dwell_s=c.dwell_s, stage_position_sd_deg=c.stage_position_sd_deg)
         names = list(BASELINES) + ([c.estimator] if c.estimator not in BASELINES else [])
@@ -154,7 +158,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         c = self.config
         return SeekTracker({n: make_estimator(n, self.tuning, model=c.noise_model,
                                               stage_position_sd_deg=c.stage_position_sd_deg)
-                            for n in self.estimator_names})
+                            for n in self.estimator_names}, every_pair=self.every_pair)
 
     def _tracker(self, state: SeekState) -> SeekTracker:
         if state.tracker is None:

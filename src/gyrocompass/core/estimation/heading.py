@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from collections.abc import Collection
 from typing import Any, ClassVar
 
 from gyrocompass.core.conventions import RAD_PER_DEG, wrap_deg_180
@@ -155,10 +156,15 @@ class SeekTracker:
     ----------
     estimators : dict of str to HeadingEstimator
         The estimators to run, by name.
+    every_pair : collection of str, optional
+        The estimators whose estimate :meth:`add_pair` returns (default: all); the others take
+        every pair but are asked only when someone needs them (a batch fit's search is most of
+        its cost).
     """
 
-    def __init__(self, estimators: dict[str, HeadingEstimator]) -> None:
+    def __init__(self, estimators: dict[str, HeadingEstimator], *, every_pair: Collection[str] | None = None) -> None:
         self.estimators = estimators
+        self.every_pair = None if every_pair is None else frozenset(every_pair)
         self.reference_deg = 0.0
 
     def start(self, heading_of_zero_rad: float, var_rad2: float, stage_angle_deg: float) -> None:
@@ -170,7 +176,7 @@ class SeekTracker:
     def add_pair(self, pair: DifferencedRate, plus_stage_angle_deg: float) -> dict[str, HeadingReport | None]:
         """Predict with the rotation to the pair's omega+ angle (as read back), then update.
 
-        Returns the estimates after the pair, by estimator name.
+        Returns the estimates after the pair, by estimator name (those of ``every_pair``).
         """
         rotation_rad = float(wrap_deg_180(plus_stage_angle_deg - self.reference_deg)) * RAD_PER_DEG
         self.reference_deg = float(plus_stage_angle_deg)
@@ -178,7 +184,8 @@ class SeekTracker:
         for name, est in self.estimators.items():
             est.predict(rotation_rad)
             est.update(pair)
-            out[name] = est.estimate()
+            if self.every_pair is None or name in self.every_pair:
+                out[name] = est.estimate()
         return out
 
     def state_dict(self) -> dict[str, Any]:

@@ -6,7 +6,6 @@ measured in its own units (deg/s at the device edge); :func:`difference_pair` co
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -60,7 +59,8 @@ class Dwell:
         try:
             return Dwell(float(d["t_start_s"]), float(d["t_end_s"]), float(d["stage_angle_deg"]), float(d["rate_deg_s"]),
                          float(d["temperature_c"]), int(d["n"]), int(d["n_temperature"]), int(d.get("n_flagged", 0)),
-                         *(float(d.get(k, math.nan)) for k in ("accel_x_g", "accel_y_g", "accel_z_g")))
+                         float(d.get("accel_x_g", math.nan)), float(d.get("accel_y_g", math.nan)),
+                         float(d.get("accel_z_g", math.nan)))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"malformed dwell ({exc})") from None
 
@@ -68,8 +68,13 @@ class Dwell:
         """This dwell with the accelerometer's means (unchanged for None)."""
         if accel_g is None:
             return self
-        return dataclasses.replace(self, accel_x_g=float(accel_g[0]), accel_y_g=float(accel_g[1]),
-                                   accel_z_g=float(accel_g[2]))
+        return Dwell(self.t_start_s, self.t_end_s, self.stage_angle_deg, self.rate_deg_s, self.temperature_c, self.n,
+                     self.n_temperature, self.n_flagged, float(accel_g[0]), float(accel_g[1]), float(accel_g[2]))
+
+    def with_rate(self, rate_deg_s: float) -> Dwell:
+        """This dwell with another mean rate (a correction), deg/s."""
+        return Dwell(self.t_start_s, self.t_end_s, self.stage_angle_deg, float(rate_deg_s), self.temperature_c, self.n,
+                     self.n_temperature, self.n_flagged, self.accel_x_g, self.accel_y_g, self.accel_z_g)
 
 
 #: A dwell with more of its samples flagged than this is refused: the rest would not be the

@@ -29,7 +29,7 @@ class SimAccelerometer:
         """The noiseless reading at a shaft angle, g."""
         tr = self.world.truth
         h = tr.heading_of_zero_deg + stage_angle_deg
-        along = float(self.world.elevation_deg(stage_angle_deg)) * RAD_PER_DEG
+        along = self.world.elevation_deg(float(stage_angle_deg)) * RAD_PER_DEG
         across = tr.stage_tilt_deg * math.sin((h - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG) * RAD_PER_DEG
         return -math.sin(along), math.sin(across), math.cos(along) * math.cos(across)
 

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.conventions import RAD_PER_DEG
-from gyrocompass.core.earth import check_latitude_deg, observable_rate_deg_s
+from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
+from gyrocompass.core.earth import check_latitude_deg, observable_rate_deg_s, observable_rate_rad_s
 from gyrocompass.core.gyro_model import EnvironmentSpec
 
 
@@ -245,22 +245,33 @@ class SimWorld:
 
     # --- physics of the sensing axis
     def elevation_deg(self, stage_angle_deg):
-        """Elevation of the sensing axis above the horizontal at a stage angle (the stage's tilt and the mount's), deg."""
+        """Elevation of the sensing axis above the horizontal at a stage angle (the stage's tilt and
+        the mount's), deg: a float for a float (in plain floats, for one dwell), else an array."""
         tr = self.truth
-        heading = tr.heading_of_zero_deg + np.asarray(stage_angle_deg)
-        return tr.mount_elevation_deg + tr.stage_tilt_deg * np.cos((heading - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG)
+        xp, angle = (math, stage_angle_deg) if isinstance(stage_angle_deg, float) else (np, np.asarray(stage_angle_deg))
+        heading = tr.heading_of_zero_deg + angle
+        return tr.mount_elevation_deg + tr.stage_tilt_deg * xp.cos((heading - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG)
 
     def input_rate_deg_s(self, stage_angle_deg, stage_rate_deg_s, cross_axis: float, g_sens: float):
         """True rate about the sensing axis (deg/s) plus the g-sensitivity term.
 
         Earth rate at the axis' heading and elevation (eq. 2a plus the vertical pickup), the stage
         rotation seen through the axis' elevation and the gyro's cross-axis sensitivity, and
-        ``g_sens`` times the gravity along the axis (``-g sin(e)``: gravity points down).
+        ``g_sens`` times the gravity along the axis (``-g sin(e)``: gravity points down).  Floats
+        in, a float out (a dwell of the dwell-mean simulator); arrays otherwise.
         """
-        elevation_deg = self.elevation_deg(stage_angle_deg)
-        earth = observable_rate_deg_s(self.truth.heading_of_zero_deg + np.asarray(stage_angle_deg), self.truth.latitude_deg,
-                                      elevation_deg=elevation_deg)
-        e = elevation_deg * RAD_PER_DEG
-        slew = np.asarray(stage_rate_deg_s) * (np.sin(e) + cross_axis)
-        gterm = -g_sens * self.environment.gravity_g * np.sin(e)
+        tr = self.truth
+        if isinstance(stage_angle_deg, float) and isinstance(stage_rate_deg_s, float):
+            e = self.elevation_deg(stage_angle_deg) * RAD_PER_DEG
+            earth = DEG_PER_RAD * float(observable_rate_rad_s((tr.heading_of_zero_deg + stage_angle_deg) * RAD_PER_DEG,
+                                                              tr.latitude_deg * RAD_PER_DEG, elevation_rad=e))
+            sin_e = math.sin(e)
+        else:
+            elevation_deg = self.elevation_deg(stage_angle_deg)
+            earth = observable_rate_deg_s(tr.heading_of_zero_deg + np.asarray(stage_angle_deg), tr.latitude_deg,
+                                          elevation_deg=elevation_deg)
+            sin_e = np.sin(elevation_deg * RAD_PER_DEG)
+            stage_rate_deg_s = np.asarray(stage_rate_deg_s)
+        slew = stage_rate_deg_s * (sin_e + cross_axis)
+        gterm = -g_sens * self.environment.gravity_g * sin_e
         return earth + slew + gterm
