@@ -27,6 +27,9 @@ def _executor(workers: int | None, scheduler: str | None):
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise InputError(f"--scheduler {scheduler}: no scheduler answered within {SCHEDULER_TIMEOUT_S:g} s "
                              f"({reason[:120]})") from None
+        from gyrocompass.campaigns.runs import warm_worker
+
+        client.run(warm_worker)  # the compiled kernels loaded once on every worker there is
         return client.get_executor(), client.close
     from concurrent.futures import ProcessPoolExecutor
 
