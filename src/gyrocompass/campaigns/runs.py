@@ -33,6 +33,7 @@ from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.base import ExperimentConfig
 from gyrocompass.experiments.registry import experiment_class
+from gyrocompass.experiments.seek import Seek, SeekConfig
 from gyrocompass.sessions.documents import Document, StepDone
 from gyrocompass.sessions.runner import run_experiment
 
@@ -138,7 +139,7 @@ def run_one(spec: RunSpec) -> RunResult:
 
     def experiment(config: ExperimentConfig, scored: Sequence[str]) -> Any:
         # a seek's pairs carry only the scored estimators' estimates (the others answer at the end)
-        return cls(config, every_pair=scored) if spec.experiment == "seek" else cls(config)
+        return Seek(config, every_pair=scored) if isinstance(config, SeekConfig) else cls(config)
 
     outcome = run_experiment(experiment(spec.config, names), rig, [keeper])
     truth = spec.rig.truth
