@@ -61,6 +61,11 @@ def test_two_resumes_started_together_one_runs_the_other_names_the_holder(killed
         assert procs[loser].returncode == 2, err
         assert len(err.splitlines()) == 1 and f"in use by process {winner.pid}" in err, err
         assert winner.poll() is None  # the other one is at work
+        # once it has said so in the session (a signal before that finds nothing begun: the
+        # process ends and the session is as it was, which the loser's refusal already showed)
+        while (time.time() < deadline and winner.poll() is None
+               and (d / "manifest.jsonl").read_bytes().count(b"\n") == before):  # whole lines only
+            time.sleep(0.01)
         winner.send_signal(signal.SIGTERM)
         winner.communicate(timeout=60)
         added = records(d)[before:]
