@@ -100,3 +100,18 @@ def test_a_session_records_the_tilt_and_a_replay_reproduces_and_undoes_the_compe
     k, a = math.tan(math.radians(LAT)) * math.radians(0.4), math.radians(30.0)
     shift_deg = -math.degrees(math.atan2(k * math.sin(a), 1.0 + k * math.cos(a)))
     assert (raw["heading_deg"] - live["heading_deg"]) == pytest.approx(shift_deg, rel=0.3)
+
+
+@pytest.mark.slow
+def test_montecarlo_shows_the_tilt_with_the_compensation_off(tmp_path, capsys):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(f'[rig]\nkind = "sim"\n[truth]\nstage_tilt_deg = {TILT_DEG}\nstage_tilt_azimuth_deg = 90\n')
+    shift_deg = -math.degrees(math.atan(math.tan(math.radians(LAT)) * math.radians(TILT_DEG)))
+    biases = {}
+    for flag in ("--tilt-compensation", "--no-tilt-compensation"):
+        assert main(["montecarlo", "--runs", str(RUNS), "--rig", str(rig), "--workers", "2", flag, "--seed", "3",
+                     "--out", str(tmp_path / flag), "--json"]) == 0
+        e = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["estimators"]["best"]
+        biases[flag] = e["bias_deg"], e["rms_error_deg"] / math.sqrt(RUNS)
+    (on, se_on), (off, se_off) = biases["--tilt-compensation"], biases["--no-tilt-compensation"]
+    assert abs(on) < 3 * se_on and abs(off - shift_deg) < 3 * se_off, biases

@@ -111,3 +111,51 @@ def test_stop_signals_stop_the_run_record_it_and_it_resumes(tmp_path, signame):
     res = _gc("resume", str(d), "--json")
     out, err = res.communicate(timeout=300)
     assert res.returncode == 0 and json.loads(out.strip().splitlines()[-1])["status"] == "completed", err
+
+
+class _SignalOn:
+    """A lossy sink that sends this process a SIGTERM when it receives a document of one kind."""
+
+    critical = False
+    wants_checkpoints = False
+    wants_status = False
+
+    def __init__(self, kind: type) -> None:
+        self.kind, self.docs = kind, []
+
+    def __call__(self, doc) -> None:
+        self.docs.append(doc)
+        if isinstance(doc, self.kind):
+            os.kill(os.getpid(), signal.SIGTERM)
+
+
+@pytest.mark.parametrize("when", ["start", "end"])
+def test_a_stop_signal_as_a_run_starts_or_ends_still_gives_its_end_record(when):
+    # the two edges of a run: just after its first record (the handlers must already stand) and
+    # while its end record goes out (the end is said whole, the signal changes nothing)
+    from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+    from gyrocompass.devices.sim.world import Truth
+    from gyrocompass.experiments.registry import experiment_class
+    from gyrocompass.experiments.earth_rate import EarthRateConfig
+    from gyrocompass.io.sensor_files import load_sensor
+    from gyrocompass.sessions.documents import RunStart, RunStop
+    from gyrocompass.sessions.runner import Interrupted, run_experiment
+
+    spec = load_sensor("scc1300-d02").with_changes(sample_rate_hz=20.0, bandwidth_hz=10.0)
+    config = EarthRateConfig(latitude_deg=61.449, sensor=spec, dwell_s=60.0, settle_s=5.0, duration_s=600.0,
+                             known_heading_deg=0.0)
+    rig = SimRigConfig(sensor=spec, truth=Truth(61.449, 0.0))
+    sink = _SignalOn(RunStart if when == "start" else RunStop)
+    fallback = signal.signal(signal.SIGTERM, lambda *_: sink.docs.append("killed"))  # a regression must not end pytest
+    try:
+        if when == "start":
+            with pytest.raises(Interrupted):
+                run_experiment(experiment_class("earth-rate")(config), SimRig(rig), [sink])
+        else:
+            outcome = run_experiment(experiment_class("earth-rate")(config), SimRig(rig), [sink])
+            assert outcome.status == "completed"
+    finally:
+        signal.signal(signal.SIGTERM, fallback)
+    assert "killed" not in sink.docs  # the runner's handlers, not the default action, took the signal
+    stops = [d for d in sink.docs if isinstance(d, RunStop)]
+    assert len(stops) == 1 and stops[0].status == ("interrupted" if when == "start" else "completed")

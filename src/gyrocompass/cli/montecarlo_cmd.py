@@ -59,6 +59,8 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None,
               help="Seek: each run stops once its reported 2-sigma is down to this, deg.")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's); below twice the sensor's bandwidth the bandwidth is lowered to the new Nyquist frequency, with a warning.")
+@click.option("--tilt-compensation/--no-tilt-compensation", default=True, show_default=True,
+              help="Remove what the rig file's stage tilt adds to each dwell, from the simulated accelerometer.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Root seed of the campaign.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: one per core).")
 @click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler (tcp://HOST:PORT).")
@@ -68,7 +70,7 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
-               prior, target_two_sigma_deg, rate_hz, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
+               prior, target_two_sigma_deg, rate_hz, tilt_compensation, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
     from gyrocompass.campaigns.runs import campaign, make_specs
@@ -105,7 +107,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                          heading_of_zero_deg=0.0)
     duration_s = parse_duration_s(duration) if duration else experiment_class(protocol).default_duration_s
     values: dict[str, Any] = {"dwell_s": parse_duration_s(dwell, "--dwell"),
-                              "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s}
+                              "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s,
+                              "tilt_compensation": tilt_compensation}
     if protocol == "seek":
         values.update(estimator=names[0], prior=prior, target_two_sigma_deg=target_two_sigma_deg)
     else:

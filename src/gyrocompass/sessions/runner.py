@@ -45,22 +45,43 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+class SignalGuard:
+    """What :func:`stop_signals_as_interrupts` yields: :meth:`hold` ends the block's raising."""
+
+    def __init__(self) -> None:
+        self.holding = False
+        self.held: list[int] = []
+
+    def hold(self) -> None:
+        """From now on a stop signal is remembered (:attr:`held`) instead of raised: the run is
+        ending anyway, and its end record must be written whole."""
+        self.holding = True
+
+
 @contextmanager
-def stop_signals_as_interrupts() -> Iterator[None]:
-    """Within the block, a stop signal raises :class:`Interrupted` (main thread only)."""
+def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
+    """Within the block, a stop signal raises :class:`Interrupted` (main thread only), until the
+    guard it yields is told to :meth:`~SignalGuard.hold`."""
+    guard = SignalGuard()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield guard
         return
 
     from gyrocompass.sessions import store as session_store
 
     def handler(signum: int, frame: object) -> None:
+        if guard.holding:
+            guard.held.append(signum)
+            return
         if session_store.in_critical_section():  # a record is being written and counted
             session_store.defer_signal(signum)
             return
         raise Interrupted(signum)
 
     def int_handler(signum: int, frame: object) -> None:
+        if guard.holding:
+            guard.held.append(signum)
+            return
         if session_store.in_critical_section():
             session_store.defer_signal(signum)
             return
@@ -71,7 +92,7 @@ def stop_signals_as_interrupts() -> Iterator[None]:
     # (a background job of a script, a test runner's worker): a run must always stop on it
     old[signal.SIGINT] = signal.signal(signal.SIGINT, int_handler)
     try:
-        yield
+        yield guard
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -140,17 +161,19 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
         Whatever stopped the run, after the stage was stopped and the stop document emitted.
     """
     out = Dispatcher(sinks)
-    if state is None:
-        state = experiment.initial_state(rig.clock.now_s())
-        out.emit(RunStart({**(header or {}), "t0_s": state.t0_s}))
-    else:
-        out.emit(RunResume(first_step, tuple(resume_notes)))
     step = first_step
     status, message = "failed", ""
     result: dict[str, Any] = {}
     typed = None
-    try:
-        with stop_signals_as_interrupts():
+    # the handlers stand from before the first record to after the end record: a stop signal
+    # between them never ends the process with a run begun and no end record
+    with stop_signals_as_interrupts() as guard:
+        try:
+            if state is None:
+                state = experiment.initial_state(rig.clock.now_s())
+                out.emit(RunStart({**(header or {}), "t0_s": state.t0_s}))
+            else:
+                out.emit(RunResume(first_step, tuple(resume_notes)))
             while not experiment.done(state):
                 produced = experiment.step(rig, state)
                 checkpoint = ({"experiment": experiment.state_to_dict(state), "rig": rig.state_dict()}
@@ -164,33 +187,34 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                 step += 1
             typed, result = experiment.finish(state)
             status = "completed"
-    except Interrupted as exc:
-        status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"
-        raise
-    except KeyboardInterrupt:
-        status, message = "interrupted", "interrupted by the user"
-        raise
-    except Exception as exc:
-        status, message = "failed", f"{type(exc).__name__}: {exc}"
-        raise
-    finally:
-        try:
-            rig.stage.stop()
-        except Exception:  # a stage that cannot be stopped must not hide why the run ended
-            pass
-        pending = sys.exc_info()[1]
-        try:
-            report = getattr(rig, "acquisition", None)
-            acquisition = report() if report is not None else {}
-        except Exception:
-            acquisition = {}
-        try:
-            out.emit(RunStop(status, message, result, step, tuple(out.failures), acquisition))
-        except Exception:
-            if pending is None:
-                raise
+        except Interrupted as exc:
+            status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"
+            raise
+        except KeyboardInterrupt:
+            status, message = "interrupted", "interrupted by the user"
+            raise
+        except Exception as exc:
+            status, message = "failed", f"{type(exc).__name__}: {exc}"
+            raise
         finally:
-            rig.close()
+            guard.hold()  # what ends now ends with its end record; a signal now changes nothing
+            try:
+                rig.stage.stop()
+            except Exception:  # a stage that cannot be stopped must not hide why the run ended
+                pass
+            pending = sys.exc_info()[1]
+            try:
+                report = getattr(rig, "acquisition", None)
+                acquisition = report() if report is not None else {}
+            except Exception:
+                acquisition = {}
+            try:
+                out.emit(RunStop(status, message, result, step, tuple(out.failures), acquisition))
+            except Exception:
+                if pending is None:
+                    raise
+            finally:
+                rig.close()
     return RunOutcome(status, result, step, list(out.failures), typed=typed)
 
 
