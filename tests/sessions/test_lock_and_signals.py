@@ -159,3 +159,32 @@ def test_a_stop_signal_as_a_run_starts_or_ends_still_gives_its_end_record(when):
     assert "killed" not in sink.docs  # the runner's handlers, not the default action, took the signal
     stops = [d for d in sink.docs if isinstance(d, RunStop)]
     assert len(stops) == 1 and stops[0].status == ("interrupted" if when == "start" else "completed")
+
+
+def test_a_stop_signal_while_the_stage_homes_stops_it(tmp_path, monkeypatch):
+    # homing comes before the session's first record (a real stage can take a minute): a SIGTERM
+    # then must still tell the stage to stop and end in one line, not leave it running
+    from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+    from gyrocompass.devices.sim.world import Truth
+    from gyrocompass.experiments.earth_rate import EarthRateConfig
+    from gyrocompass.experiments.registry import experiment_class
+    from gyrocompass.io.sensor_files import load_sensor
+    from gyrocompass.sessions import runner
+
+    spec = load_sensor("scc1300-d02").with_changes(sample_rate_hz=20.0, bandwidth_hz=10.0)
+    rig_config = SimRigConfig(sensor=spec, truth=Truth(61.449, 0.0))
+    rig = SimRig(rig_config)
+    stops = []
+    monkeypatch.setattr(rig, "prepare", lambda **_: os.kill(os.getpid(), signal.SIGTERM))
+    monkeypatch.setattr(rig.stage, "stop", lambda: stops.append("stop"))
+    monkeypatch.setattr(runner, "build_rig", lambda _config: rig)
+    config = EarthRateConfig(latitude_deg=61.449, sensor=spec, dwell_s=60.0, settle_s=5.0, duration_s=600.0,
+                             known_heading_deg=0.0)
+    fallback = signal.signal(signal.SIGTERM, lambda *_: stops.append("killed"))  # a regression must not end pytest
+    try:
+        with pytest.raises(runner.Interrupted):
+            runner.run_session(experiment_class("earth-rate")(config), rig_config, tmp_path / "s")
+    finally:
+        signal.signal(signal.SIGTERM, fallback)
+    assert stops == ["stop"]
+    assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())  # nothing begun, nothing written

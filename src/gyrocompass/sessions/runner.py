@@ -270,15 +270,25 @@ def check_new_session(directory: str | os.PathLike[str]) -> None:
         raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
 
 
+def _stop_and_close(rig: Rig) -> None:
+    """Tell the stage to stop (it may be homing) and release the rig, whatever fails."""
+    try:
+        rig.stage.stop()
+    except Exception:  # a stage that cannot be stopped must not hide why the start failed
+        pass
+    rig.close()
+
+
 def run_session(experiment: Experiment[Any, Any], rig_config: RigConfig, directory: str | os.PathLike[str], *,
                 argv: list[str] | None = None, sinks: Iterable[Sink] = ()) -> RunOutcome:
     """Create a session, run the experiment on the rig the configuration describes, to its end."""
     check_new_session(directory)
     rig = build_rig(rig_config)
     try:
-        rig.prepare(timeout_s=REACQUIRE_TIMEOUT_S)
+        with stop_signals_as_interrupts():  # a stop signal while homing stops the stage, too
+            rig.prepare(timeout_s=REACQUIRE_TIMEOUT_S)
     except BaseException:
-        rig.close()
+        _stop_and_close(rig)
         raise
     outcome = run_experiment(experiment, rig, [SessionWriter(directory), *sinks],
                              header=_header(experiment, rig_config, rig, argv))
@@ -386,23 +396,24 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
         experiment = loaded.experiment
         rig = build_rig(loaded.rig_config)
         try:
-            if loaded.steps:
-                last = loaded.steps[-1]
-                ckpt = store.load_checkpoint(last)
-                try:
-                    state = experiment.state_from_dict(ckpt["experiment"])
-                    rig.load_state_dict(ckpt["rig"])
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
-                first = last["step"] + 1
-                moves = [m for s in loaded.steps for m in s["moves"]]
-                if moves:
-                    rig.reacquire(float(moves[-1]["read_back_after_deg"]), timeout_s=REACQUIRE_TIMEOUT_S)
-            else:
-                state = experiment.initial_state(float(loaded.header.get("t0_s", rig.clock.now_s())))
-                first = 0
+            with stop_signals_as_interrupts():  # a stop signal while re-homing stops the stage, too
+                if loaded.steps:
+                    last = loaded.steps[-1]
+                    ckpt = store.load_checkpoint(last)
+                    try:
+                        state = experiment.state_from_dict(ckpt["experiment"])
+                        rig.load_state_dict(ckpt["rig"])
+                    except (KeyError, TypeError, ValueError) as exc:
+                        raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
+                    first = last["step"] + 1
+                    moves = [m for s in loaded.steps for m in s["moves"]]
+                    if moves:
+                        rig.reacquire(float(moves[-1]["read_back_after_deg"]), timeout_s=REACQUIRE_TIMEOUT_S)
+                else:
+                    state = experiment.initial_state(float(loaded.header.get("t0_s", rig.clock.now_s())))
+                    first = 0
         except BaseException:
-            rig.close()
+            _stop_and_close(rig)
             raise
         # everything checked: now the writes, under the lock
         scan = store.scan_manifest()
