@@ -7,9 +7,10 @@ of producing every sample: white noise and dithered quantisation, every flicker 
 the Gauss-Markov wander, the rate random walk, the rate ramp, the turn-on bias, the temperature
 coefficient over the thermal environment, the Earth rate at the stage's true angle and tilt, scale
 factor and nonlinearity, g-sensitivity; and the accelerometer's mean over each dwell (gravity
-through the stage's tilt, the readings' noise averaged).  What it leaves out: samples (a session of it has
-none), the sensor's bandwidth (it shapes nothing a dwell mean sees once the dwell is much longer
-than the filter's time constant), saturation and quantisation without dithering noise.
+through the stage's tilt, the readings' noise averaged).  What it leaves out: samples (a
+session of it has none), the sensor's bandwidth (it shapes nothing a dwell mean sees once the
+dwell is much longer than the filter's time constant), saturation and quantisation without
+dithering noise.
 
 An experiment sees the difference only in :func:`gyrocompass.experiments.steps.dwell`, which asks
 a rig that has :meth:`FastSimRig.dwell_summary` for the summary instead of averaging samples.
