@@ -86,6 +86,19 @@ def test_a_session_records_the_tilt_and_a_replay_reproduces_and_undoes_the_compe
     # it leans toward heading 30, i.e. stage angle 30 - 100 = -70 deg
     assert (tilt["toward_stage_deg"] - 290.0 + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1.0)
     assert tilt["heading_error_bound_deg"] == pytest.approx(math.tan(math.radians(LAT)) * 0.4, rel=0.02)
+    # every accelerometer reading is in the segments, three rows each, and a dwell's recorded
+    # means are its readings' means
+    import pyarrow.parquet as pq
+
+    man = [json.loads(line) for line in (tmp_path / "s" / "manifest.jsonl").read_text().splitlines()]
+    step = next(r for r in man if r["type"] == "step" and r["dwells"])
+    t = pq.read_table(tmp_path / "s" / "segments" / step["segment"]["name"])
+    ch, ph, acc = (t[c].to_numpy() for c in ("channel", "phase", "accel_g"))
+    for axis, key in ((2, "accel_x_g"), (3, "accel_y_g"), (4, "accel_z_g")):
+        mine = acc[(ch == axis) & (ph == 2)]
+        assert mine.size >= 10 * 180 * 0.99  # 10 Hz over the 3-min dwell
+        assert step["dwells"][0][key] == pytest.approx(float(np.mean(mine)), abs=1e-15)
+    assert np.isnan(acc[ch <= 1]).all()  # the rate and temperature rows leave it empty
     # the dwells' accelerometer means are in the session: a replay gives the live heading to the bit
     assert main(["replay", session, "--json"]) == 0
     again = json.loads(capsys.readouterr().out)

@@ -127,10 +127,10 @@ def recorded_dwells(data: SessionData, *, skip_s: float = 0.0, from_samples: boo
             if not from_samples:
                 yield role, stored
                 continue
-            # the accelerometer's means are not among the rows: they come from the record
-            accel = (stored.accel_x_g, stored.accel_y_g, stored.accel_z_g) if stored.has_accel else None
-            yield role, dwell_from_rows(step_rows(data, step), stage_angle_deg=stored.stage_angle_deg,
-                                        skip_s=skip_s).with_accel(accel)
+            # the accelerometer's means come from its rows, as live (where the segment has them)
+            with_accel = "accel_g" in data.store.segment_columns(step["segment"]["name"])
+            rows = step_rows(data, step, ROW_COLUMNS + (("accel_g",) if with_accel else ()))
+            yield role, dwell_from_rows(rows, stage_angle_deg=stored.stage_angle_deg, skip_s=skip_s)
 
 
 class SessionSource(SegmentedSource):

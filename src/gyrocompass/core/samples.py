@@ -5,7 +5,11 @@ gyro rate samples (``channel`` :data:`CHANNEL_RATE`) and temperature readings (`
 :data:`CHANNEL_TEMPERATURE`, which come at their own rate, 2 Hz on the SCC1300-D02, section 3.2
 of Iozan et al. 2012).  ``phase`` says what the stage was doing: moving, settling (kept, but left
 out of the means) or dwelling (averaged).  Rate rows carry the latest temperature reading at
-or before them in ``temperature_c``; temperature rows carry NaN as their rate.
+or before them in ``temperature_c``; temperature rows carry NaN as their rate.  Where the rig has
+the part's accelerometer, each of its readings is three rows (``channel``
+:data:`CHANNEL_ACCEL_X`, ``_Y``, ``_Z``: along the sensing axis, to its left, up) with the
+acceleration in ``accel_g``, which every other row leaves NaN (and, as rate rows, the latest
+temperature reading in ``temperature_c``).
 
 Both the session store and the recording writer use these names; this module is below both.
 """
@@ -19,6 +23,10 @@ PHASE_NAMES = {PHASE_MOVING: "moving", PHASE_SETTLING: "settling", PHASE_DWELL: 
 
 CHANNEL_RATE = 0
 CHANNEL_TEMPERATURE = 1
+CHANNEL_ACCEL_X = 2
+CHANNEL_ACCEL_Y = 3
+CHANNEL_ACCEL_Z = 4
+CHANNELS_ACCEL = (CHANNEL_ACCEL_X, CHANNEL_ACCEL_Y, CHANNEL_ACCEL_Z)
 
 #: Columns of a step's rows, with their numpy dtypes, in order.
 STEP_COLUMNS: tuple[tuple[str, str], ...] = (
@@ -29,6 +37,7 @@ STEP_COLUMNS: tuple[tuple[str, str], ...] = (
     ("phase", "int8"),
     ("channel", "int8"),
     ("flags", "int16"),
+    ("accel_g", "float64"),
 )
 
 #: Columns of a static recording (``gyrocompass simulate``): rate samples only.

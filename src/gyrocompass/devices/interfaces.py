@@ -362,6 +362,21 @@ class Accelerometer(Protocol):
     """The gyro part's accelerometer, where a rig has one (``rig.accelerometer``); axes in the
     sensor's frame: x along the sensing axis, y to its left, z up."""
 
+    def readings_g(self, duration_s: float) -> np.ndarray:
+        """Hold still for ``duration_s`` (the rig's clock advances) and return the readings taken.
+
+        Returns
+        -------
+        ndarray, shape (m, 4)
+            ``(t_s, x_g, y_g, z_g)`` per reading, times on the rig's clock.
+
+        Raises
+        ------
+        DeviceError
+            If no reading came in that time.
+        """
+        ...
+
     def mean_g(self, duration_s: float) -> tuple[float, float, float]:
         """Hold still for ``duration_s`` (the rig's clock advances) and return the mean acceleration.
 

@@ -2,8 +2,8 @@
 
 Each step reads the gyro for everything that happened during it, so a session keeps every
 reading: the samples taken while the stage moved, while it settled (kept, left out of the means)
-and while it dwelt, and every temperature reading.  Every move is recorded as commanded and as
-read back.  A dwell's mean comes from :func:`~gyrocompass.core.estimation.measurements.summarize_dwell`
+and while it dwelt, every temperature reading and, where the rig has the part's accelerometer,
+its readings during the dwells.  Every move is recorded as commanded and as read back.  A dwell's mean comes from :func:`~gyrocompass.core.estimation.measurements.summarize_dwell`
 over the dwell's recorded rows, which a replay reads back to the same bits.
 """
 
@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.estimation.measurements import Dwell, summarize_dwell
-from gyrocompass.core.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE, PHASE_DWELL, PHASE_MOVING, PHASE_SETTLING, STEP_COLUMNS
+from gyrocompass.core.samples import (CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL, PHASE_MOVING,
+                                      PHASE_SETTLING, STEP_COLUMNS)
 from gyrocompass.devices.interfaces import Accelerometer, DeviceError, GyroBlock, Rig
 
 #: Longest wait between two reads of the gyro while dwelling or settling, s.
@@ -53,6 +54,25 @@ class StepRecorder:
             "phase": np.full(n + m, phase, dtype=np.int8),
             "channel": np.concatenate((np.full(n, CHANNEL_RATE, np.int8), np.full(m, CHANNEL_TEMPERATURE, np.int8))),
             "flags": np.concatenate((block.sample_flags(), np.zeros(m, np.int16))),
+            "accel_g": np.full(n + m, math.nan),
+        })
+
+    def add_accel(self, readings: np.ndarray, stage_angle_deg: float, phase: int) -> None:
+        """Record accelerometer readings ``(t_s, x_g, y_g, z_g)``, shape (m, 4), taken in
+        ``phase`` at ``stage_angle_deg``: three rows each (:data:`~gyrocompass.core.samples.CHANNELS_ACCEL`)."""
+        r = np.asarray(readings, dtype=float).reshape(-1, 4)
+        m = r.shape[0]
+        if m == 0:
+            return
+        self._parts.append({
+            "time_s": np.repeat(r[:, 0], 3),
+            "rate_deg_s": np.full(3 * m, math.nan),
+            "temperature_c": np.full(3 * m, self.last_temperature_c),  # the latest reading, as rate rows
+            "stage_angle_deg": np.full(3 * m, float(stage_angle_deg)),
+            "phase": np.full(3 * m, phase, dtype=np.int8),
+            "channel": np.tile(np.array(CHANNELS_ACCEL, dtype=np.int8), m),
+            "flags": np.zeros(3 * m, np.int16),
+            "accel_g": r[:, 1:].reshape(-1),
         })
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -69,7 +89,7 @@ class StepRecorder:
         """The dwell made of the blocks recorded after ``mark``."""
         parts = self._parts[mark:]
         return dwell_from_rows({k: np.concatenate([p[k] for p in parts]) if parts else np.empty(0)
-                                for k in ("time_s", "rate_deg_s", "temperature_c", "phase", "channel", "flags")},
+                                for k in ("time_s", "rate_deg_s", "temperature_c", "phase", "channel", "flags", "accel_g")},
                                stage_angle_deg=stage_angle_deg)
 
 
@@ -79,21 +99,30 @@ def dwell_from_rows(rows: dict[str, np.ndarray], *, stage_angle_deg: float, skip
     Parameters
     ----------
     rows : dict of str to ndarray
-        Columns ``time_s``, ``rate_deg_s``, ``temperature_c``, ``phase``, ``channel``, ``flags``.
+        Columns ``time_s``, ``rate_deg_s``, ``temperature_c``, ``phase``, ``channel``, ``flags``,
+        and ``accel_g`` where the accelerometer was recorded (its means then join the dwell's).
     stage_angle_deg : float
         The stage angle during the dwell.
     skip_s : float
         Leave out this much more of the dwell's start (a replay's extra settling), s.
     """
     dwelling = rows["phase"] == PHASE_DWELL
-    rate = dwelling & (rows["channel"] == CHANNEL_RATE)
-    temp = dwelling & (rows["channel"] == CHANNEL_TEMPERATURE)
+    channel = rows["channel"]
+    rate = dwelling & (channel == CHANNEL_RATE)
+    temp = dwelling & (channel == CHANNEL_TEMPERATURE)
+    kept = dwelling
     if skip_s > 0 and np.any(rate):
         t0 = float(rows["time_s"][rate][0]) + skip_s - 1e-9
-        rate &= rows["time_s"] >= t0
-        temp &= rows["time_s"] >= t0
-    return summarize_dwell(rows["time_s"][rate], rows["rate_deg_s"][rate], rows["flags"][rate],
-                           rows["time_s"][temp], rows["temperature_c"][temp], stage_angle_deg=stage_angle_deg)
+        kept = dwelling & (rows["time_s"] >= t0)
+        rate &= kept
+        temp &= kept
+    d = summarize_dwell(rows["time_s"][rate], rows["rate_deg_s"][rate], rows["flags"][rate],
+                        rows["time_s"][temp], rows["temperature_c"][temp], stage_angle_deg=stage_angle_deg)
+    if "accel_g" in rows:
+        axes = [rows["accel_g"][kept & (channel == c)] for c in CHANNELS_ACCEL]
+        if all(a.size for a in axes):
+            d = d.with_accel((float(np.mean(axes[0])), float(np.mean(axes[1])), float(np.mean(axes[2]))))
+    return d
 
 
 def turn_to(rig: Rig, rec: StepRecorder, angle_deg: float, *, timeout_s: float = 600.0) -> None:
@@ -134,25 +163,21 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
     angle = rig.stage.angle_deg()
     t_end = rig.clock.now_s() + dwell_s
     mark = rec.n_parts()
-    accel_sum, accel_s = np.zeros(3), 0.0
     while rig.clock.now_s() < t_end - 1e-9:
         span = min(block_s, t_end - rig.clock.now_s())
         if accel is None:
             rig.clock.sleep(span)
         else:
-            # the accelerometer's mean over the block is the wait itself
+            # the accelerometer's readings over the block are the wait itself
             before = rig.clock.now_s()
             try:
-                accel_sum += span * np.asarray(accel.mean_g(span), dtype=float)
-                accel_s += span
+                rec.add_accel(accel.readings_g(span), angle, PHASE_DWELL)
             except DeviceError:
-                pass  # no reading in this block: the dwell's mean comes from the others
+                pass  # no reading in this block: the dwell's means come from the others
             if rig.clock.now_s() < before + span - 1e-9:
                 rig.clock.sleep(before + span - rig.clock.now_s())
         rec.add_block(rig.gyro.read(), angle, PHASE_DWELL)
-    d = rec.dwell_since(mark, angle)
-    if accel_s > 0:
-        d = d.with_accel(tuple((accel_sum / accel_s).tolist()))
+    d = rec.dwell_since(mark, angle)  # the accelerometer's means too, from its rows
     rec.dwells.append(d.as_dict())
     return d
 

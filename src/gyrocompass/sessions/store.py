@@ -673,6 +673,13 @@ class SessionStore:
             raise SessionError(f"segment name {name!r} is not a plain segment name")
         return pq.read_table(self.segments_dir / name, columns=columns)
 
+    def segment_columns(self, name: str) -> list[str]:
+        """The columns a segment has (a session recorded before the accelerometer's rows came in
+        has no ``accel_g``)."""
+        if not _SEGMENT_NAME.match(name):
+            raise SessionError(f"segment name {name!r} is not a plain segment name")
+        return list(pq.read_schema(self.segments_dir / name).names)
+
 
 def _check_step_fields(rec: dict[str, Any]) -> str | None:
     seg, ck = rec.get("segment"), rec.get("checkpoint")

@@ -224,15 +224,18 @@ class StreamAccelerometer:
     def __init__(self, source: Any, clock: HardwareClock) -> None:
         self.source, self.clock = source, clock
 
-    def mean_g(self, duration_s: float) -> tuple[float, float, float]:
-        """The mean of the readings over the next ``duration_s``."""
+    def readings_g(self, duration_s: float) -> np.ndarray:
+        """The readings over the next ``duration_s``, ``(t_s, x, y, z)`` per row."""
         self.source.take_accel()
         self.clock.sleep(duration_s)
         got = self.source.take_accel()
         if not got:
             raise DeviceError(f"no accelerometer reading in {duration_s:g} s (is the accelerometer wired?)")
-        a = np.asarray(got, dtype=float)[:, 1:]
-        x, y, z = a.mean(axis=0)
+        return np.asarray(got, dtype=float).reshape(-1, 4)
+
+    def mean_g(self, duration_s: float) -> tuple[float, float, float]:
+        """The mean of :meth:`readings_g` over ``duration_s``."""
+        x, y, z = self.readings_g(duration_s)[:, 1:].mean(axis=0)
         return float(x), float(y), float(z)
 
 
