@@ -163,3 +163,47 @@ def test_a_transport_that_fails_mid_stream_ends_reads_in_one_line():
     with pytest.raises(DeviceError, match="transfer failed"):
         g.read()
     g.close()
+
+
+@pytest.mark.slow  # real time: the polling thread
+def test_the_polled_accelerometer_hands_its_readings_to_a_dwell():
+    # the part's accelerometer on its own SPI port, polled at 10 Hz beside the rate: a dwell's
+    # block gets every reading taken during it, time-stamped on the rig's clock
+    from gyrocompass.devices.hardware.acquisition import StreamAccelerometer
+
+    emu = _emu()
+
+    class AccelPort:  # the part's second SPI port: its accelerometer's frames
+        exchange = staticmethod(emu.exchange_accel)
+
+    part = SCC1300(SpidevPort("/dev/spidev0.0", spidev_module=FakeSpidev(emu)),
+                   SpidevPort("/dev/spidev0.1", spidev_module=FakeSpidev(AccelPort())))
+    part.start(power_up_s=0.0)
+    clock = HardwareClock()
+    g = PolledGyro(part.read_rate, part.read_temperature, clock, rate_hz=200.0, range_deg_s=100.0,
+                   describe=part.describe, close=part.close, read_accel=part.read_accel_g, accel_rate_hz=10.0)
+    try:
+        accel = StreamAccelerometer(g, clock)
+        t0 = clock.now_s()
+        got = accel.readings_g(1.0)
+        t1 = clock.now_s()
+    finally:
+        g.close()
+    assert got.shape[1] == 4 and 8 <= got.shape[0] <= 12  # 10 Hz for a second
+    assert np.all((got[:, 0] >= t0) & (got[:, 0] <= t1)) and np.all(np.diff(got[:, 0]) > 0)
+    assert got[:, 1:] == pytest.approx(np.tile([0.0, 0.0, 1.0], (got.shape[0], 1)), abs=1e-3)  # level, at rest
+
+
+def test_an_accelerometer_that_sends_nothing_is_one_line():
+    from gyrocompass.devices.hardware.acquisition import StreamAccelerometer
+
+    class Silent:
+        def take_accel(self):
+            return []
+
+    class Clock:
+        def sleep(self, _s):
+            pass
+
+    with pytest.raises(DeviceError, match=r"^no accelerometer reading in 0.5 s \(is the accelerometer wired\?\)$"):
+        StreamAccelerometer(Silent(), Clock()).readings_g(0.5)
