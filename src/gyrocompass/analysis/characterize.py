@@ -7,6 +7,7 @@ IEEE Std 952 noise terms and, given a latitude, tells whether the gyro can find 
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -107,6 +108,49 @@ def accel_noise_names(noise: dict) -> dict:
         if part in noise:
             out[part] = dict(term(k, v) for k, v in noise[part].items())
     return out
+
+
+#: The noise terms as a reader names them, with their units, under the keys of the JSON's
+#: ``noise`` object (an accelerometer channel's terms come under its own names and units).
+NOISE_TERM_LABELS = {
+    "arw_deg_rth": "angle random walk (deg/sqrt(h))",
+    "bias_instability_deg_h": "bias instability (deg/h)",
+    "rrw_deg_h_rth": "rate random walk (deg/h/sqrt(h))",
+    "quantization_deg": "quantisation (deg)",
+    "rate_ramp_deg_h2": "rate ramp (deg/h^2)",
+    "gm_bias_sd_deg_s": "Gauss-Markov bias sigma (deg/s)",
+    "gm_bias_tau_s": "its correlation time (s)",
+    "vrw_m_s_rth": "velocity random walk (m/s/sqrt(h))",
+    "bias_instability_ug": "bias instability (micro-g)",
+    "accel_random_walk_m_s2_rth": "acceleration random walk (m/s^2/sqrt(h))",
+    "velocity_quantization_m_s": "velocity quantisation (m/s)",
+    "accel_ramp_m_s2_h": "acceleration ramp (m/s^2/h)",
+    "gm_bias_sd_m_s2": "Gauss-Markov bias sigma (m/s^2)",
+}
+
+
+def _num(v: object) -> str:
+    return format(v, ".4g") if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+
+
+def noise_term_rows(noise: dict) -> list[tuple[str, str, str]]:
+    """What the command line and the report show of a characterization's JSON ``noise`` object:
+    per term its label, the read-off from the OADEV slopes (with its interval and tau; an upper
+    bound for the bias instability while the floor is not in the record) and the model fit."""
+    rows = []
+    for name, label in NOISE_TERM_LABELS.items():
+        f = (noise.get("fit") or {}).get(name)
+        if f is None:
+            continue
+        if name == "gm_bias_tau_s":
+            rows.append((label, "(fit only)", _num(f["value"])))
+            continue
+        r = (noise.get("readoff") or {}).get(name)
+        left = f"{_num(r['value'])} [{_num(r['low'])}, {_num(r['high'])}] at tau {r['tau_s']:g} s" if r else "no matching slope"
+        if r and name.startswith("bias_instability") and not noise.get("floor_reached", True):
+            left = f"< {_num(r['value'])} (upper bound) at tau {r['tau_s']:g} s"
+        rows.append((label, left, f"{_num(f['value'])} [{_num(f['low'])}, {_num(f['high'])}]"))
+    return rows
 
 
 #: A fitted model further than this from the curve (in units of the points' spreads) is said so.

@@ -122,23 +122,9 @@ def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
 
 
 def _allan_rows(allan: dict[str, Any]) -> list[tuple[str, str, str]]:
-    rows = []
-    noise = allan.get("noise") or {}
-    names = {"arw_deg_rth": ("angle random walk", "deg/sqrt(h)"), "bias_instability_deg_h": ("bias instability", "deg/h"),
-             "rrw_deg_h_rth": ("rate random walk", "deg/h/sqrt(h)")}
-    readoff = noise.get("readoff") or {}
-    for key, (label, unit) in names.items():
-        r = readoff.get(key)
-        v = noise.get(key)
-        if r:
-            text = f"{r['value']:.3g} [{r['low']:.3g}, {r['high']:.3g}] at tau {r['tau_s']:g} s"
-            if key == "bias_instability_deg_h" and not noise.get("floor_reached", True):
-                text = f"< {r['value']:.3g} (upper bound: the floor is not in the record)"
-        elif isinstance(v, (int, float)):
-            text = f"{v:.3g} (fit)"
-        else:
-            continue
-        rows.append((label, text, unit))
+    from gyrocompass.analysis.characterize import noise_term_rows
+
+    rows = [(label, f"{left} (fit: {right})", "") for label, left, right in noise_term_rows(allan.get("noise") or {})]
     verdict = allan.get("verdict")
     if verdict:
         rows.append(("verdict", f"{verdict.get('status', '').upper()}: {verdict.get('reason', '')}", ""))

@@ -46,29 +46,6 @@ def _duration_text(seconds: float) -> str:
     return f"{seconds / 60:.3g} min"
 
 
-#: The noise terms as a reader names them, with their units.
-TERM_LABELS = {
-    "arw_deg_rth": "angle random walk (deg/sqrt(h))",
-    "bias_instability_deg_h": "bias instability (deg/h)",
-    "rrw_deg_h_rth": "rate random walk (deg/h/sqrt(h))",
-    "quantization_deg": "quantisation (deg)",
-    "rate_ramp_deg_h2": "rate ramp (deg/h^2)",
-    "gm_bias_sd_deg_s": "Gauss-Markov bias sigma (deg/s)",
-    "gm_bias_tau_s": "its correlation time (s)",
-}
-
-
-ACCEL_LABELS = {
-    "arw_deg_rth": "velocity random walk (m/s/sqrt(h))",
-    "bias_instability_deg_h": "bias instability (micro-g)",
-    "rrw_deg_h_rth": "acceleration random walk (m/s^2/sqrt(h))",
-    "quantization_deg": "velocity quantisation (m/s)",
-    "rate_ramp_deg_h2": "acceleration ramp (m/s^2/h)",
-    "gm_bias_sd_deg_s": "Gauss-Markov bias sigma (m/s^2)",
-    "gm_bias_tau_s": "its correlation time (s)",
-}
-
-
 def _sci(v) -> str:
     """A deviation in four significant figures, the same width in every row."""
     return "-" if v is None or not math.isfinite(v) else f"{v:.3e}"
@@ -113,36 +90,19 @@ def _print_table(res) -> None:
             row += f"  {_sci(float(dev.value[i])):>16} {_sci(float(dev.ci_low[i])):>10} {_sci(float(dev.ci_high[i])):>10}"
         click.echo(row)
     click.echo(f"intervals: {100 * res.allan.confidence:.1f} % chi-square with Greenhall's equivalent degrees of freedom")
-    if res.noise is not None:
-        click.echo(f"noise terms (read-off from the OADEV slopes | weighted fit of the {res.noise.model} model):")
-        names = ["arw_deg_rth", "bias_instability_deg_h", "rrw_deg_h_rth", "quantization_deg", "rate_ramp_deg_h2"]
-        for name in names + [n for n in ("gm_bias_sd_deg_s", "gm_bias_tau_s") if n in res.noise.fit]:
-            r = res.noise.readoff.get(name)
-            f = res.noise.fit[name]
-            if name == "gm_bias_tau_s":
-                click.echo(f"  {TERM_LABELS[name]:42s} {'(fit only)':48s} | {_fmt(f.value)}")
-                continue
-            left = f"{_fmt(r.value)} [{_fmt(r.low)}, {_fmt(r.high)}] at tau {r.tau_s:g} s" if r else "no matching slope"
-            if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
-                left = f"< {_fmt(r.value)} (upper bound) at tau {r.tau_s:g} s"
-            right = f"{_fmt(f.value)} [{_fmt(f.low)}, {_fmt(f.high)}]"
-            label = ACCEL_LABELS[name] if rec.quantity == "acceleration" else TERM_LABELS[name]
-            if rec.quantity == "acceleration":  # the same analysis in m/s^2, under the accelerometer's names
-                from gyrocompass.analysis.characterize import ACCEL_TERMS
+    noise = d["noise"]  # in the channel's own names and units (an accelerometer's in m/s^2)
+    if noise is not None:
+        click.echo(f"noise terms (read-off from the OADEV slopes | weighted fit of the {noise['model']} model):")
+        from gyrocompass.analysis.characterize import noise_term_rows
 
-                k = ACCEL_TERMS[name][1]
-                left = (f"{_fmt(r.value * k)} [{_fmt(r.low * k)}, {_fmt(r.high * k)}] at tau {r.tau_s:g} s" if r
-                        else "no matching slope")
-                right = f"{_fmt(f.value * k)} [{_fmt(f.low * k)}, {_fmt(f.high * k)}]"
-                if r and name == "bias_instability_deg_h" and not res.noise.floor_reached:
-                    left = f"< {_fmt(r.value * k)} (upper bound) at tau {r.tau_s:g} s"
+        for label, left, right in noise_term_rows(noise):
             click.echo(f"  {label:42s} {left:48s} | {right}")
-        click.echo(f"  model: {res.noise.model} (chi-square test, 99.9 %); it lies within {res.noise.misfit_max:.1f} interval "
-                   f"half-widths of the curve (rms {res.noise.misfit_rms:.1f}, worst at tau {res.noise.misfit_tau_s:g} s)")
-        reached = "" if res.noise.floor_reached else " (floor not reached: the curve still falls at the longest tau)"
-        floor_unit = "m/s^2" if rec.quantity == "acceleration" else "deg/s"
-        click.echo(f"  best bias averaging time {res.noise.floor_tau_s:g} s, Allan floor {res.noise.floor_deg_s:.3g} "
-                   f"{floor_unit}{reached}")
+        click.echo(f"  model: {noise['model']} (chi-square test, 99.9 %); it lies within {noise['misfit_max_sd']:.1f} "
+                   f"interval half-widths of the curve (rms {noise['misfit_rms_sd']:.1f}, worst at tau "
+                   f"{noise['misfit_at_tau_s']:g} s)")
+        reached = "" if noise["floor_reached"] else " (floor not reached: the curve still falls at the longest tau)"
+        floor = (noise["floor_m_s2"], "m/s^2") if "floor_m_s2" in noise else (noise["floor_deg_s"], "deg/s")
+        click.echo(f"  best bias averaging time {noise['tau_min_s']:g} s, Allan floor {floor[0]:.3g} {floor[1]}{reached}")
     if res.verdict is not None:
         v = res.verdict
         word = {"can": "CAN gyrocompass", "cannot": "CANNOT gyrocompass",

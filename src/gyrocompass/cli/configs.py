@@ -47,26 +47,21 @@ def check_finite_deg(value: float | None, flag: str) -> None:
 
 
 def sensor_at_rate(spec, rate_hz: float):
-    """The sensor sampled at ``--rate``: the one rule of ``run`` and ``simulate``.
-
-    Below twice the sensor's bandwidth the samples would alias, so the bandwidth is lowered to
-    the new Nyquist frequency, as a digital gyro's decimation filter does when it is set to a
-    lower output rate, and a one-line warning says so.
-    """
+    """The sensor sampled at ``--rate`` (:meth:`~gyrocompass.core.gyro_model.GyroSpec.at_rate`),
+    with a one-line warning where its bandwidth had to be lowered: ``run`` and ``simulate``."""
     import click
 
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise InputError(f"--rate {rate_hz} Hz must be > 0")
-    bandwidth = spec.bandwidth_hz
-    if rate_hz < 2 * bandwidth:
-        bandwidth = rate_hz / 2
-        click.echo(f"gyrocompass: warning: --rate {rate_hz:g} Hz is below twice {spec.name}'s {spec.bandwidth_hz:g} Hz "
-                   f"bandwidth: its bandwidth is lowered to {bandwidth:g} Hz (as its decimation filter would), which "
-                   "lowers the noise of each sample but not the angle random walk", err=True)
     try:
-        return spec.with_changes(sample_rate_hz=rate_hz, bandwidth_hz=bandwidth)
+        out = spec.at_rate(rate_hz)
     except ValueError as exc:
         raise InputError(f"--rate {rate_hz:g} Hz: {exc}") from None
+    if out.bandwidth_hz < spec.bandwidth_hz:
+        click.echo(f"gyrocompass: warning: --rate {rate_hz:g} Hz is below twice {spec.name}'s {spec.bandwidth_hz:g} Hz "
+                   f"bandwidth: its bandwidth is lowered to {out.bandwidth_hz:g} Hz (as its decimation filter would), "
+                   "which lowers the noise of each sample but not the angle random walk", err=True)
+    return out
 
 
 def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latitude_deg: float | None, seed: int | None,

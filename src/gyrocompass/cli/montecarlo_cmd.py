@@ -115,8 +115,7 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
         values["known_heading_deg"] = 0.0
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
-        values["sensor"] = spec.with_changes(sample_rate_hz=rig.sensor.sample_rate_hz,
-                                             bandwidth_hz=min(spec.bandwidth_hz, rig.sensor.sample_rate_hz / 2))
+        values["sensor"] = spec.at_rate(rig.sensor.sample_rate_hz)
     config = experiment_config(protocol, rig, values, {"duration_s": f"{duration_s:g} s"})
     definition = {"gyrocompass": __version__, "runs": runs, "protocol": protocol, "estimators": names,
                   "config": config.as_dict(), "rig": rig.as_dict(), "initial_offset_deg": offset, "seed": seed,

@@ -214,8 +214,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                               "span_deg": span_deg}
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
-        values["sensor"] = spec.with_changes(sample_rate_hz=rig_config.sensor.sample_rate_hz,
-                                             bandwidth_hz=min(spec.bandwidth_hz, rig_config.sensor.sample_rate_hz / 2))
+        values["sensor"] = spec.at_rate(rig_config.sensor.sample_rate_hz)
     if experiment in ("earth-rate", "characterize") and known_heading_deg is None:
         truth = rig_truth(rig_config)
         values["known_heading_deg"] = truth.heading_of_zero_deg if truth is not None else None

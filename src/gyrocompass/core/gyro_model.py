@@ -175,6 +175,13 @@ class GyroSpec:
         data.update(changes)
         return GyroSpec(**data)
 
+    def at_rate(self, sample_rate_hz: float, **changes) -> GyroSpec:
+        """The same gyro sampled at another rate: below twice its bandwidth the bandwidth is lowered
+        to the new Nyquist frequency (as a digital gyro's decimation filter does when set to a
+        lower output rate), so that the samples do not alias.  ``changes`` as :meth:`with_changes`."""
+        rate = float(sample_rate_hz)
+        return self.with_changes(sample_rate_hz=rate, bandwidth_hz=min(self.bandwidth_hz, rate / 2), **changes)
+
     def as_dict(self) -> dict:
         """The fields as plain JSON values."""
         d = asdict(self)

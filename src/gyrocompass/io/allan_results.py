@@ -39,18 +39,17 @@ def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool 
         taus = [float(t) for t, v in zip(doc["taus_s"], doc["oadev"]) if v is not None]
         devs = [float(v) * to_deg_s for v in doc["oadev"] if v is not None]
         name = os.path.basename(path)
-        spec = base.with_changes(
+        spec = base.at_rate(
+            float(doc["rate_hz"]),
             name=f"{name} (temperature coefficient of {base.name})" if base_chosen else name,
             quantization_deg_s=0.0,
             temp_coeff_deg_s_per_c=base.temp_coeff_deg_s_per_c if base_chosen else 0.0,
             arw_deg_rth=float(noise["arw_deg_rth"]),
             bias_instability_deg_h=float(noise["bias_instability_deg_h"]),
             rrw_deg_h_rth=float(noise["rrw_deg_h_rth"] or 0.0),
-            sample_rate_hz=float(doc["rate_hz"]),
             # the Gauss-Markov bias the fit took (allan's chi-square test), if any
             gm_bias_sd_deg_s=float(((noise.get("fit") or {}).get("gm_bias_sd_deg_s") or {}).get("value") or 0.0),
             gm_bias_tau_s=float(((noise.get("fit") or {}).get("gm_bias_tau_s") or {}).get("value") or base.gm_bias_tau_s),
-            bandwidth_hz=min(base.bandwidth_hz, float(doc["rate_hz"]) / 2),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: not the JSON of 'gyrocompass allan --json' (missing or bad {exc})") from None

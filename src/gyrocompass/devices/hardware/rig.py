@@ -246,8 +246,7 @@ def hardware_rig_config(tables: dict[str, Any], origin: str, *, sensor: GyroSpec
         assert load_sensor is not None
         sensor = load_sensor(rig.sensor)
     if gyro is not None:
-        rate = float(gyro["rate_hz"])
-        sensor = sensor.with_changes(sample_rate_hz=rate, bandwidth_hz=min(sensor.bandwidth_hz, rate / 2))
+        sensor = sensor.at_rate(float(gyro["rate_hz"]))
     return HardwareRigConfig(sensor, float(lat), stage, gyro, origin)
 
 
