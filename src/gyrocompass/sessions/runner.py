@@ -50,11 +50,10 @@ class SignalGuard:
 
     def __init__(self) -> None:
         self.holding = False
-        self.held: list[int] = []
 
     def hold(self) -> None:
-        """From now on a stop signal is remembered (:attr:`held`) instead of raised: the run is
-        ending anyway, and its end record must be written whole."""
+        """From now on a stop signal is ignored instead of raised: the run is ending anyway, and
+        its end record must be written whole."""
         self.holding = True
 
 
@@ -71,26 +70,16 @@ def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
 
     def handler(signum: int, frame: object) -> None:
         if guard.holding:
-            guard.held.append(signum)
             return
         if session_store.in_critical_section():  # a record is being written and counted
             session_store.defer_signal(signum)
             return
-        raise Interrupted(signum)
+        # Ctrl-C is a KeyboardInterrupt, the other stop signals say which they were
+        raise KeyboardInterrupt if signum == signal.SIGINT else Interrupted(signum)
 
-    def int_handler(signum: int, frame: object) -> None:
-        if guard.holding:
-            guard.held.append(signum)
-            return
-        if session_store.in_critical_section():
-            session_store.defer_signal(signum)
-            return
-        raise KeyboardInterrupt
-
-    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    # Ctrl-C (SIGINT) is a KeyboardInterrupt, also where the process was started with it ignored
-    # (a background job of a script, a test runner's worker): a run must always stop on it
-    old[signal.SIGINT] = signal.signal(signal.SIGINT, int_handler)
+    # SIGINT too where the process was started with it ignored (a background job of a script, a
+    # test runner's worker): a run must always stop on Ctrl-C
+    old = {s: signal.signal(s, handler) for s in (*STOP_SIGNALS, signal.SIGINT)}
     try:
         yield guard
     finally:
