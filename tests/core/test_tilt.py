@@ -13,19 +13,35 @@ from gyrocompass.core.tilt import fit_axis_tilt, heading_error_bound_deg
 
 
 def _readings(tilt_deg, toward_deg, angles_deg, offsets=(0.003, -0.002), noise_g=0.0, seed=0):
-    """Gravity seen by an accelerometer on a tilted turntable, by rotating the gravity vector."""
+    """Specific force on an accelerometer on a tilted turntable, from rotated vectors.
+
+    The plate's frame at table angle ``th`` (x along the sensing axis, y to its left, z up) is the
+    level frame turned by ``th``; the table's axis leans by ``t`` toward the sensing axis'
+    direction at table angle ``phi``, i.e. the plate is rotated by ``t`` about the horizontal axis
+    ``up x lean``.  At rest the accelerometer reads the reaction to gravity, ``(0, 0, +1)`` g in
+    the level frame, along each of the plate's axes (clockwise table angles: the level frame's
+    x at ``th`` is ``(sin th, cos th, 0)`` in east-north-up terms, with ``phi`` measured alike)."""
     rng = np.random.default_rng(seed)
     t, phi = math.radians(tilt_deg), math.radians(toward_deg)
+    lean = np.array([math.sin(phi), math.cos(phi), 0.0])
+    k = np.cross([0.0, 0.0, 1.0], lean)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    rot = np.eye(3) + math.sin(t) * kx + (1 - math.cos(t)) * kx @ kx
     xs, ys = [], []
     for a in angles_deg:
         th = math.radians(a)
-        # the table's axis leans by t toward table angle phi: the sensing axis at table angle th,
-        # in the level frame, rises by asin(sin t cos(th - phi)); across it, by asin(sin t sin(th - phi))
-        up = math.sin(t) * math.cos(th - phi)
-        left = -math.sin(t) * math.sin(th - phi)
-        xs.append(offsets[0] - up + noise_g * rng.standard_normal())
-        ys.append(offsets[1] - left + noise_g * rng.standard_normal())
+        x_axis = rot @ np.array([math.sin(th), math.cos(th), 0.0])
+        y_axis = rot @ np.array([-math.cos(th), math.sin(th), 0.0])
+        xs.append(offsets[0] + x_axis[2] + noise_g * rng.standard_normal())
+        ys.append(offsets[1] + y_axis[2] + noise_g * rng.standard_normal())
     return xs, ys
+
+
+def test_a_raised_sensing_axis_reads_positive():
+    """Specific force: leaning the axis toward stage angle 0 lowers the sensing axis there (a_x < 0)
+    and raises it at 180 (a_x > 0)."""
+    xs, _ = _readings(1.0, 0.0, [0.0, 180.0], offsets=(0.0, 0.0))
+    assert xs[0] == pytest.approx(-math.sin(math.radians(1.0))) and xs[1] == pytest.approx(math.sin(math.radians(1.0)))
 
 
 def test_fit_recovers_a_known_tilt_and_the_offsets():

@@ -1,11 +1,14 @@
 """The rotation axis' tilt, recorded in every session and compensated (issue 12).
 
-The reference is geometry, not the package's formula: an axis whose rotation axis leans by ``t``
-toward heading ``A`` senses, at heading ``h``, the vertical Earth rate through the elevation
-``t cos(h - A)``, a sinusoid of the same period as eq. 2's ``Omega_e cos(lat) cos h``; their sum
-is one cosine whose phase is ``atan(k sin A / (1 + k cos A))`` with ``k = tan(lat) t``, so a
-tilt toward east (A = 90) puts the heading ``atan(tan(lat) t)`` west of the truth.  A g-sensitivity ``k_g`` adds ``-k_g sin e`` on the same sinusoid, so a
-compensation that believes ``k_g = 0`` leaves ``k_g t / (Omega_e cos lat)`` of it.
+The reference is geometry, not the package's formula: a sensing axis whose rotation axis leans
+by ``t`` toward heading ``A`` dips when it points there, so at heading ``h`` it senses the vertical
+Earth rate through the elevation ``-t cos(h - A)``, a sinusoid of the same period as eq. 2's
+``Omega_e cos(lat) cos h``; their sum is one cosine whose phase is
+``atan(k sin A / (1 - k cos A))`` with ``k = tan(lat) t``, so a tilt toward east (A = 90) puts
+the heading ``atan(tan(lat) t)`` east of the truth.  A g-sensitivity ``k_g`` (per g of specific
+force along the axis, which reads ``+sin e``) adds ``k_g sin e`` on the same sinusoid, so a
+compensation that believes ``k_g = 0`` leaves ``k_g t / (Omega_e cos lat)`` of it.  The
+simulator's vectors themselves are checked from first principles in ``test_tilt_geometry.py``.
 
 Runs with and without the compensation see the same simulated measurements (the same seeds), so
 each claim is a mean over 200 runs, against its own standard error: the uncompensated bias is 7
@@ -56,7 +59,7 @@ def _within(errors: np.ndarray, expected_deg: float) -> bool:
 
 @pytest.mark.slow
 def test_the_tilt_biases_the_heading_as_geometry_says_and_the_compensation_removes_it():
-    shift_deg = -math.degrees(math.atan(math.tan(math.radians(LAT)) * math.radians(TILT_DEG)))
+    shift_deg = math.degrees(math.atan(math.tan(math.radians(LAT)) * math.radians(TILT_DEG)))
     off, on = _errors(compensate=False), _errors(compensate=True)
     assert _within(off, shift_deg), (off.mean(), shift_deg)
     assert _within(on, 0.0), on.mean()
@@ -104,14 +107,14 @@ def test_a_session_records_the_tilt_and_a_replay_reproduces_and_undoes_the_compe
     again = json.loads(capsys.readouterr().out)
     assert again["heading_deg"] == live["heading_deg"] and again["tilt"] == tilt
     # without the compensation the same dwells give a heading moved the way geometry says: for a
-    # tilt toward heading A the fitted phase moves by atan(k sin A / (1 + k cos A)) (the module
+    # tilt toward heading A the fitted phase moves by atan(k sin A / (1 - k cos A)) (the module
     # notes); that figure is exact for pairs all round the circle, and this short seek's first
     # quarter-turn pairs (best) weigh headings where the tilt's share is larger: within 30 %
     assert main(["replay", session, "--no-tilt-compensation", "--json"]) == 0
     raw = json.loads(capsys.readouterr().out)
     assert raw["tilt"]["compensated"] is False
     k, a = math.tan(math.radians(LAT)) * math.radians(0.4), math.radians(30.0)
-    shift_deg = -math.degrees(math.atan2(k * math.sin(a), 1.0 + k * math.cos(a)))
+    shift_deg = math.degrees(math.atan2(k * math.sin(a), 1.0 - k * math.cos(a)))
     assert (raw["heading_deg"] - live["heading_deg"]) == pytest.approx(shift_deg, rel=0.3)
 
 
@@ -119,7 +122,7 @@ def test_a_session_records_the_tilt_and_a_replay_reproduces_and_undoes_the_compe
 def test_montecarlo_shows_the_tilt_with_the_compensation_off(tmp_path, capsys):
     rig = tmp_path / "rig.toml"
     rig.write_text(f'[rig]\nkind = "sim"\n[truth]\nstage_tilt_deg = {TILT_DEG}\nstage_tilt_azimuth_deg = 90\n')
-    shift_deg = -math.degrees(math.atan(math.tan(math.radians(LAT)) * math.radians(TILT_DEG)))
+    shift_deg = math.degrees(math.atan(math.tan(math.radians(LAT)) * math.radians(TILT_DEG)))
     biases = {}
     for flag in ("--tilt-compensation", "--no-tilt-compensation"):
         assert main(["montecarlo", "--runs", str(RUNS), "--rig", str(rig), "--workers", "2", flag, "--seed", "3",

@@ -7,6 +7,13 @@ import json
 import click
 
 
+#: the one-minute physical check of the accelerometer's mapping (specific force: an axis raised
+#: by e reads +sin e g, so raising the end the sensing axis points to must raise a_x)
+MANUAL_CHECK = ("raise the end of the plate the gyro's sensing axis points to by a few millimetres (a coin under "
+                "that side): the rig's a_x must rise, and raising its left side must raise a_y; if either falls, "
+                "correct accel_along / accel_up in the rig file's [gyro]")
+
+
 @click.group()
 def rig() -> None:
     """Check a rig's devices."""
@@ -28,7 +35,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
     """
     from gyrocompass.cli.configs import hardware_config, read_rig_file, sim_rig_config
     from gyrocompass.devices.hardware.acquisition import HardwareClock, StreamAccelerometer
-    from gyrocompass.devices.hardware.rig import open_gyro, open_stage
+    from gyrocompass.devices.hardware.rig import accel_axes, open_gyro, open_stage
     from gyrocompass.devices.interfaces import DeviceError
     from gyrocompass.devices.sim.rig import SimRig
     from gyrocompass.experiments.rig_check import check_gyro, check_level, check_stage
@@ -54,7 +61,11 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
                 closers.append(gyro.close)
                 found["gyro_device"] = gyro.describe()
                 if getattr(gyro, "has_accelerometer", False):
-                    accel = StreamAccelerometer(gyro, clock)
+                    axes = accel_axes(config.gyro)
+                    accel = StreamAccelerometer(gyro, clock, axes)
+                    found["accel_axes"] = {**axes.describe(), "source": "rig file" if any(
+                        k in _tables.get("gyro", {}) for k in ("accel_along", "accel_up")) else "default (SCC1300-D02)",
+                        "manual_check": MANUAL_CHECK}
             except DeviceError as exc:
                 problems.append(f"gyro: {exc}")
         latitude = config.latitude_deg
@@ -64,7 +75,9 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
         sim = SimRig(sim_config)
         closers.append(sim.close)
         clock, stage, gyro, accel = sim.clock, sim.stage, sim.gyro, sim.accelerometer
-        found.update(stage_device=stage.describe(), gyro_device=gyro.describe())
+        found.update(stage_device=stage.describe(), gyro_device=gyro.describe(),
+                     accel_axes={"along_sensing_axis": "+x", "left": "+y", "up": "+z", "source": "simulator",
+                                 "manual_check": MANUAL_CHECK})
         latitude = sim_config.latitude_deg
     try:
         for name, run in (("gyro", lambda: check_gyro(gyro, clock, seconds) if gyro else None),
@@ -125,6 +138,11 @@ def _print(found: dict, latitude: float) -> None:
     if m:
         click.echo(f"stage: +10 deg read back {m['turned_to_deg'] - m['start_deg']:+.2f}, back to {m['back_deg']:.2f} deg: "
                    f"{'ok' if m['ok'] else 'WRONG'}")
+    ax = found.get("accel_axes")
+    if ax:
+        click.echo(f"accelerometer axes ({ax['source']}): part {ax['along_sensing_axis']} along the sensing axis, "
+                   f"{ax['left']} to its left, {ax['up']} up; readings are specific force (+1 g up at rest)")
+        click.echo(f"accelerometer check: {ax['manual_check']}")
     lv = found.get("level")
     if lv:
         sd = f" +- {lv['tilt_sd_deg']:.3f}" if lv.get("tilt_sd_deg") is not None else ""

@@ -11,6 +11,12 @@ Frames and signs
 - Latitude is geodetic, north positive, in [-90, 90] deg.
 - A stage angle is the stage's rotation from its zero, clockwise positive seen from above, so the
   sensing-axis heading is ``heading_of_stage_zero + stage_angle``.
+- The rig's frame turns with the stage: x along the gyro's positive sensing axis, z up along the
+  rotation axis, y = z x x to the left of x (right-handed).
+- An accelerometer reads specific force, the reaction to gravity, in g: at rest an axis pointing
+  up reads +1 g and one raised by ``e`` above the horizontal ``+sin e``.  A part's own axes are
+  turned into the rig's by :class:`AccelAxes` (which part axis, with its sign, lies along x and
+  which points up), declared in the rig file.
 
 Units
 -----
@@ -144,3 +150,77 @@ def wrap_rad_pi(angle_rad):
     if type(angle_rad) is float:
         return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
     return (np.asarray(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+_AXIS_NAMES = ("x", "y", "z")
+
+
+def _signed_axis(text: str, what: str) -> tuple[int, float]:
+    t = str(text).strip().lower()
+    if len(t) == 2 and t[0] in "+-" and t[1] in _AXIS_NAMES:
+        return _AXIS_NAMES.index(t[1]), (1.0 if t[0] == "+" else -1.0)
+    raise ValueError(f"{what}={text!r} must name one of the part's axes with its sign: +x, -x, +y, -y, +z or -z")
+
+
+class AccelAxes:
+    """Where a part's accelerometer axes lie on the rig, and its readings turned into the rig's frame.
+
+    Parameters
+    ----------
+    along : str
+        The part's axis (with sign) that points along the gyro's positive sensing axis, the rig's x:
+        ``"+x"``, ``"-y"``, ...
+    up : str
+        The part's axis (with sign) that points up along the rotation axis, the rig's z.
+
+    The rig's y is ``z x x`` (to the left of the sensing axis); the part's axes are taken to be
+    right-handed, as an accelerometer's are, so its third axis lies along ``+-y`` and carries the
+    sign that makes it so.
+
+    Raises
+    ------
+    ValueError
+        A name that is not a signed axis, or ``along`` and ``up`` on one axis.
+    """
+
+    def __init__(self, along: str = "+x", up: str = "+z") -> None:
+        ia, sa = _signed_axis(along, "accel_along")
+        iu, su = _signed_axis(up, "accel_up")
+        if ia == iu:
+            raise ValueError(f"accel_along={along!r} and accel_up={up!r} name one axis: they must be perpendicular")
+        ex = np.zeros(3)
+        ex[ia] = sa
+        ez = np.zeros(3)
+        ez[iu] = su
+        #: rows: the rig's x, y, z as directions in the part's axes, so ``rig = matrix @ part``
+        self.matrix = np.vstack([ex, np.cross(ez, ex), ez])
+        self.along, self.up = f"{'+' if sa > 0 else '-'}{_AXIS_NAMES[ia]}", f"{'+' if su > 0 else '-'}{_AXIS_NAMES[iu]}"
+
+    @property
+    def left(self) -> str:
+        """The part's axis (with sign) that points to the rig's y, to the left of the sensing axis."""
+        row = self.matrix[1]
+        i = int(np.argmax(np.abs(row)))
+        return f"{'+' if row[i] > 0 else '-'}{_AXIS_NAMES[i]}"
+
+    def to_rig(self, x_g: float, y_g: float, z_g: float) -> tuple[float, float, float]:
+        """One reading of the part's axes along the rig's (x sensing axis, y left, z up), g."""
+        m = self.matrix
+        v = (x_g, y_g, z_g)
+        return tuple(float(m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2]) for i in range(3))  # type: ignore[return-value]
+
+    def rows_to_rig(self, readings) -> np.ndarray:
+        """Rows ``(t_s, x, y, z)`` of the part's axes as rows of the rig's axes (the times kept)."""
+        a = np.asarray(readings, dtype=float).reshape(-1, 4)
+        out = a.copy()
+        out[:, 1:] = a[:, 1:] @ self.matrix.T
+        return out
+
+    @property
+    def is_identity(self) -> bool:
+        """Whether the part's axes are the rig's."""
+        return bool(np.array_equal(self.matrix, np.eye(3)))
+
+    def describe(self) -> dict[str, str]:
+        """The mapping in words: which part axis lies along the rig's x, y and z."""
+        return {"along_sensing_axis": self.along, "left": self.left, "up": self.up}

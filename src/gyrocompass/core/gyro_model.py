@@ -16,7 +16,8 @@ A leveled single-axis gyro on a rotary stage outputs (conventions of
 - ``b(t)``: bias: a fixed part, a turn-on part drawn at each power-on, flicker (1/f) noise of
   bias instability ``B``, rate random walk ``K``, rate ramp ``R``, a temperature term
   ``theta (T - T_ref)``, an optional first-order Gauss-Markov term (a correlated bias wander, as
-  real MEMS show between their white and flicker regions) and the g-sensitivity times the gravity along the tilted axis;
+  real MEMS show between their white and flicker regions) and the g-sensitivity times the specific force along the tilted axis (what an
+  accelerometer along it reads: ``+sin e`` g at an elevation ``e``);
 - ``Q_lsb``: quantisation to the output step; the noise dithers it, so long means stay unbiased
   (section 3.1 of the paper); ``Q_range``: saturation at the range.
 

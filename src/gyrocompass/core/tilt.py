@@ -1,20 +1,28 @@
 """The tilt of the stage's rotation axis from the accelerometer, and what it costs the heading.
 
-The paper leaves levelling out of scope (section 5).  A sensing axis on a stage whose rotation
-axis leans by ``t`` toward the stage angle ``phi`` rises above the horizontal by
-``e(theta) = t cos(theta - phi)`` at stage angle ``theta`` (small angles), and its accelerometer
-(x along the sensing axis, y to its left, z up) sees gravity through it::
+The paper leaves levelling out of scope (section 5).  Frames are those of
+:mod:`gyrocompass.core.conventions`: the rig's x along the gyro's positive sensing axis, y to its
+left, z up (a rig file says which of the part's axes lie there).  An accelerometer reads specific
+force, the reaction to gravity: at rest an axis pointing up reads +1 g, one raised by ``e`` above
+the horizontal ``+sin e``.
 
-    a_x(theta) = c_x - t cos(theta - phi),     a_y(theta) = c_y + t sin(theta - phi)     (g)
+Let the top of the rotation axis lean by ``t`` toward the direction the sensing axis has at stage
+angle ``phi``.  The plate is lowest on that side, so at stage angle ``theta`` the sensing axis
+rises by ``e(theta) = -t cos(theta - phi)`` and the axis to its left by ``-t sin(theta - phi)``
+(small angles), and the accelerometer reads::
+
+    a_x(theta) = c_x - t cos(theta - phi),     a_y(theta) = c_y - t sin(theta - phi)     (g)
 
 The constants ``c_x, c_y`` hold the sensor's own mounting and the accelerometer's biases; they do
 not turn with the stage, so dwelling at several stage angles separates them from the axis tilt:
 with ``u = t cos phi`` and ``v = t sin phi`` both axes are linear in ``(c_x, c_y, u, v)``, fitted by
 least squares (at least three distinct angles; four a quarter turn apart make it well posed).
 
-The gyro then senses the vertical Earth rate ``Omega_e sin(lat)`` through ``e(theta)``, which the
-180-degree difference of eq. 3 doubles instead of cancelling; near east the heading error is
-``tan(lat) e`` (rad), at most ``tan(lat) t``.
+The gyro then senses the vertical Earth rate ``Omega_e sin(lat) sin e`` through ``e(theta)``,
+which the 180-degree difference of eq. 3 doubles instead of cancelling: a rotation axis leaning
+toward east by ``t`` lowers the sensing axis at east and raises it at west, so the pair of eq. 3
+at east reads ``-2 Omega_e sin(lat) t`` and the heading comes out ``tan(lat) t`` (rad) east of
+the truth; near east the error is ``tan(lat) e``, at most ``tan(lat) t``.
 """
 
 from __future__ import annotations
@@ -37,7 +45,8 @@ class TiltFit:
     tilt_deg : float
         How far the rotation axis leans from the vertical, deg.
     toward_stage_deg : float
-        The stage angle at which the sensing axis points highest, deg in [0, 360).
+        The stage angle at which the sensing axis points the way the rotation axis leans (the
+        plate's low side, where the sensing axis points lowest), deg in [0, 360).
     tilt_sd_deg : float
         The tilt's standard uncertainty from the fit's residuals, deg (NaN with no redundancy).
     offsets_g : tuple of float
@@ -59,8 +68,8 @@ class TiltSums:
     """
 
     def __init__(self) -> None:
-        # the rows are (1, 0, -cos, -sin) for a_x and (0, 1, sin, -cos) for a_y, so A^T A is
-        # [[n, 0, -C, -S], [0, n, S, -C], [-C, S, n, 0], [-S, -C, 0, n]] with C, S the sums of the
+        # the rows are (1, 0, -cos, -sin) for a_x and (0, 1, -sin, cos) for a_y, so A^T A is
+        # [[n, 0, -C, -S], [0, n, -S, C], [-C, -S, n, 0], [-S, C, 0, n]] with C, S the sums of the
         # angles' cosines and sines: kept as n, C, S, and A^T y as four sums
         self.n = 0
         self.cos_sum = 0.0
@@ -80,8 +89,8 @@ class TiltSums:
         aty = self.aty
         aty[0] += x
         aty[1] += y
-        aty[2] += -c * x + s * y
-        aty[3] += -s * x - c * y
+        aty[2] += -c * x - s * y
+        aty[3] += -s * x + c * y
         self.yty += x * x + y * y
         if len(self.angles) < 3:
             a = round(float(stage_angle_deg) % 360.0, 6)
@@ -92,7 +101,7 @@ class TiltSums:
     def ata(self) -> np.ndarray:
         """``A^T A`` of the readings so far (4 x 4)."""
         n, C, S = float(self.n), self.cos_sum, self.sin_sum
-        return np.array([[n, 0.0, -C, -S], [0.0, n, S, -C], [-C, S, n, 0.0], [-S, -C, 0.0, n]])
+        return np.array([[n, 0.0, -C, -S], [0.0, n, -S, C], [-C, -S, n, 0.0], [-S, C, 0.0, n]])
 
     def fit(self) -> TiltFit:
         """The fit of the readings so far.
@@ -165,18 +174,19 @@ def fit_axis_tilt(stage_angle_deg, accel_x_g, accel_y_g) -> TiltFit:
 
 
 def tilt_pickup_deg_s_per_g(latitude_deg: float, g_sensitivity_deg_s_per_g: float = 0.0) -> float:
-    """What the gyro adds per g of gravity along its sensing axis, as the accelerometer reads it
-    (``a_x = -sin e`` in this package's convention, see the module notes), deg/s per g.
+    """What the gyro adds per g of specific force along its sensing axis, as the accelerometer
+    reads it (``a_x = +sin e``, see the module notes), deg/s per g.
 
     Two terms follow the sensing axis' elevation ``e``: the vertical Earth rate
     ``Omega_e sin(lat) sin e`` (eq. 2a with the axis out of the horizontal) and the gyro's
-    g-sensitivity ``k_g`` times the gravity along the axis, ``k_g (-sin e) = k_g a_x``.  With
-    ``sin e = -a_x`` the gyro reads ``... + (k_g - Omega_e sin lat) a_x``, and subtracting this
-    coefficient times each dwell's mean ``a_x`` removes what the tilt adds.  The constant part of
-    ``a_x`` (the mount, the accelerometer's bias) then shifts every dwell alike, which the
-    differences of eq. 3 cancel and a fitted bias absorbs.
+    g-sensitivity ``k_g`` (deg/s per g of specific force along the axis, the quantity an
+    accelerometer there reads) times ``sin e``.  With ``sin e = a_x`` the gyro reads
+    ``... + (Omega_e sin lat + k_g) a_x``, and subtracting this coefficient times each dwell's mean
+    ``a_x`` removes what the tilt adds.  The constant part of ``a_x`` (the mount, the
+    accelerometer's bias) then shifts every dwell alike, which the differences of eq. 3 cancel
+    and a fitted bias absorbs.
     """
-    return float(g_sensitivity_deg_s_per_g) - EARTH_RATE_DEG_S * math.sin(float(latitude_deg) * RAD_PER_DEG)
+    return float(g_sensitivity_deg_s_per_g) + EARTH_RATE_DEG_S * math.sin(float(latitude_deg) * RAD_PER_DEG)
 
 
 def heading_error_bound_deg(tilt_deg: float, latitude_deg: float) -> float:

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from gyrocompass.core.conventions import AccelAxes
 from gyrocompass.core.samples import FLAG_NAMES
 from gyrocompass.devices.interfaces import DeviceError, GyroBlock, saturation_flags
 
@@ -219,19 +220,21 @@ class ThreadedGyro:
 
 class StreamAccelerometer:
     """The :class:`~gyrocompass.devices.interfaces.Accelerometer` of a gyro that streams the
-    part's accelerometer readings beside its rate (``take_accel()``: (t, x, y, z) since the last call)."""
+    part's accelerometer readings beside its rate (``take_accel()``: (t, x, y, z) of the part's
+    axes since the last call), turned into the rig's axes by the rig file's mapping."""
 
-    def __init__(self, source: Any, clock: HardwareClock) -> None:
+    def __init__(self, source: Any, clock: HardwareClock, axes: AccelAxes | None = None) -> None:
         self.source, self.clock = source, clock
+        self.axes = axes or AccelAxes()
 
     def readings_g(self, duration_s: float) -> np.ndarray:
-        """The readings over the next ``duration_s``, ``(t_s, x, y, z)`` per row."""
+        """The readings over the next ``duration_s``, ``(t_s, x, y, z)`` per row along the rig's axes."""
         self.source.take_accel()
         self.clock.sleep(duration_s)
         got = self.source.take_accel()
         if not got:
             raise DeviceError(f"no accelerometer reading in {duration_s:g} s (is the accelerometer wired?)")
-        return np.asarray(got, dtype=float).reshape(-1, 4)
+        return self.axes.rows_to_rig(got)
 
     def mean_g(self, duration_s: float) -> tuple[float, float, float]:
         """The mean of :meth:`readings_g` over ``duration_s``."""

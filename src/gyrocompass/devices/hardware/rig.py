@@ -19,7 +19,18 @@ line naming the file, the table and the key, with the nearest known key)::
     transport = "bridge"         # or "spidev" (device = "/dev/spidev0.0") or "ftdi" (url = "ftdi://ftdi:232h/1")
     port = "/dev/ttyACM0"
     # rate_hz = 1000.0 (host-polled paths), temperature_rate_hz = 2.0, accel_device / accel_cs,
-    # sensitivity_lsb_per_deg_s = 50.0, temp_offset_lsb, temp_lsb_per_c, range_deg_s = 100.0
+    # sensitivity_lsb_per_deg_s = 50.0, temp_offset_lsb, temp_lsb_per_c, range_deg_s = 100.0,
+    # accel_along = "+x", accel_up = "+z"
+
+``accel_along`` and ``accel_up`` say which of the part's accelerometer axes, with its sign, lies
+along the gyro's positive sensing axis and which points up the rotation axis
+(:class:`~gyrocompass.core.conventions.AccelAxes`).  The SCC1300-D02 measures rate about its
+package X axis (data sheet, Doc. 82113000 Rev. D, "Features"); the default takes the
+accelerometer's X along that axis and its Z out of the package's top, the part soldered flat on a
+board that lies on the plate.  The data sheet's "measuring directions" figure is the authority on
+each accelerometer axis' positive direction and was not at hand when this was written: ``rig
+check`` prints the mapping it assumes with the one-minute check that confirms it (raise the end
+the sensing axis points to: the rig's ``a_x`` must rise).
 
 A file may hold only ``[stage]`` or only ``[gyro]`` where a command needs only one
 (``gyrocompass stage``, ``rig check``).  The rig's state is its clock: a resumed session's clock
@@ -34,6 +45,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
+from gyrocompass.core.conventions import AccelAxes
 from gyrocompass.core.gyro_model import GyroSpec
 from gyrocompass.core.validation import check_table
 from gyrocompass.devices.hardware import scc1300_protocol as sp
@@ -103,6 +115,8 @@ class SCC1300Table:
     temp_offset_lsb: float = sp.TEMP_OFFSET_LSB
     temp_lsb_per_c: float = sp.TEMP_LSB_PER_C
     range_deg_s: float = sp.D02_RANGE_DEG_S
+    accel_along: str = "+x"
+    accel_up: str = "+z"
 
 
 @dataclass(frozen=True)
@@ -141,6 +155,11 @@ def check_driver_table(table: Any, drivers: dict[str, type], owner: str) -> dict
         key = {"bridge": "port", "spidev": "device", "ftdi": "url"}[out["transport"]]
         if not out[key]:
             raise ValueError(f"{owner}: transport {out['transport']!r} needs {key}")
+        try:
+            axes = AccelAxes(out["accel_along"], out["accel_up"])
+        except ValueError as exc:
+            raise ValueError(f"{owner}: {exc}") from None
+        out["accel_along"], out["accel_up"] = axes.along, axes.up
     for key in ("rate_hz", "temperature_rate_hz", "steps_per_deg", "timeout_s", "sensitivity_lsb_per_deg_s", "temp_lsb_per_c"):
         if key in out and not (math.isfinite(out[key]) and (out[key] > 0 or (key == "steps_per_deg" and name == "zaber" and out[key] == 0))):
             raise ValueError(f"{owner}: {key}={out[key]} must be a number > 0")
@@ -199,9 +218,7 @@ class HardwareRigConfig:
             if d.get("kind") != "hardware":
                 raise ValueError(f"kind {d.get('kind')!r} is not 'hardware'")
             stage = None if d["stage"] is None else check_driver_table(d["stage"], STAGE_DRIVERS, "rig [stage]")
-            gyro = None if d["gyro"] is None else check_driver_table(
-                {**d["gyro"], **({"columns": tuple(d["gyro"]["columns"])} if "columns" in d["gyro"] else {})},
-                GYRO_DRIVERS, "rig [gyro]")
+            gyro = None if d["gyro"] is None else check_driver_table(d["gyro"], GYRO_DRIVERS, "rig [gyro]")
             return HardwareRigConfig(GyroSpec.from_dict(d["sensor"]), float(d["latitude_deg"]), stage, gyro)
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"hardware rig: malformed configuration ({exc})") from None
@@ -248,6 +265,13 @@ def hardware_rig_config(tables: dict[str, Any], origin: str, *, sensor: GyroSpec
     if gyro is not None:
         sensor = sensor.at_rate(float(gyro["rate_hz"]))
     return HardwareRigConfig(sensor, float(lat), stage, gyro, origin)
+
+
+def accel_axes(table: dict[str, Any] | None) -> AccelAxes:
+    """Where a checked ``[gyro]`` table puts the part's accelerometer axes on the rig (the
+    defaults of the module notes where it says nothing)."""
+    table = table or {}
+    return AccelAxes(table.get("accel_along", "+x"), table.get("accel_up", "+z"))
 
 
 def open_stage(table: dict[str, Any]) -> Stage:
@@ -326,7 +350,7 @@ class HardwareRig:
         with its chip select wired), else None."""
         if self._gyro is None or not getattr(self._gyro, "has_accelerometer", False):
             return None
-        return StreamAccelerometer(self._gyro, self.clock)
+        return StreamAccelerometer(self._gyro, self.clock, accel_axes(self.config.gyro))
 
     @property
     def stage(self) -> Stage:

@@ -1,5 +1,8 @@
-"""The simulated rig's accelerometer: gravity seen through the stage's tilt at the shaft's true
-angle (the same tilt the simulated gyro's sensing axis follows), with white noise.
+"""The simulated rig's accelerometer: the specific force (the reaction to gravity, +1 g up at rest)
+along the rig's axes at the shaft's true angle, through the same tilt the simulated gyro's
+sensing axis follows (:meth:`~gyrocompass.devices.sim.world.SimWorld.specific_force_g`), with
+white noise.  Its axes are the rig's own (x along the sensing axis, y to its left, z up), as a
+real part's are once the rig file's mapping has turned them.
 
 Each reading's noise comes from a generator seeded by the rig's seed and the reading's time, so
 the accelerometer keeps no state and does not disturb the gyro's random streams or checkpoints.
@@ -11,7 +14,6 @@ import math
 
 import numpy as np
 
-from gyrocompass.core.conventions import RAD_PER_DEG
 from gyrocompass.devices.sim.world import SimWorld
 
 #: readings a second (the polled part's default, 10 Hz: a hundredth of the gyro's rows), and the
@@ -26,13 +28,9 @@ class SimAccelerometer:
     def __init__(self, world: SimWorld, seed: int) -> None:
         self.world, self.seed = world, int(seed)
 
-    def gravity_g(self, stage_angle_deg: float) -> tuple[float, float, float]:
+    def specific_force_g(self, stage_angle_deg: float) -> tuple[float, float, float]:
         """The noiseless reading at a shaft angle, g."""
-        tr = self.world.truth
-        h = tr.heading_of_zero_deg + stage_angle_deg
-        along = self.world.elevation_deg(float(stage_angle_deg)) * RAD_PER_DEG
-        across = tr.stage_tilt_deg * math.sin((h - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG) * RAD_PER_DEG
-        return -math.sin(along), math.sin(across), math.cos(along) * math.cos(across)
+        return self.world.specific_force_g(float(stage_angle_deg))
 
     def readings_g(self, duration_s: float) -> np.ndarray:
         """The readings over the next ``duration_s`` at the shaft's angle now, ``(t_s, x, y, z)``
@@ -42,7 +40,7 @@ class SimAccelerometer:
         t0 = self.world.clock.now_s()
         self.world.clock.sleep(duration_s)
         n = max(1, int(duration_s * ACCEL_RATE_HZ + 1e-9))
-        g = np.array(self.gravity_g(self.world.actual_angle_deg(t0)))
+        g = np.array(self.specific_force_g(self.world.actual_angle_deg(t0)))
         rng = np.random.default_rng([self.seed, int(round(t0 * 1e6))])
         out = np.empty((n, 4))
         out[:, 0] = t0 + np.arange(1, n + 1) / ACCEL_RATE_HZ

@@ -6,8 +6,8 @@ average from the gyro model's joint distribution (:mod:`gyrocompass.core.dwell_n
 of producing every sample: white noise and dithered quantisation, every flicker component and
 the Gauss-Markov wander, the rate random walk, the rate ramp, the turn-on bias, the temperature
 coefficient over the thermal environment, the Earth rate at the stage's true angle and tilt, scale
-factor and nonlinearity, g-sensitivity; and the accelerometer's mean over each dwell (gravity
-through the stage's tilt, the readings' noise averaged).  What it leaves out: samples (a
+factor and nonlinearity, g-sensitivity; and the accelerometer's mean over each dwell (the
+specific force through the stage's tilt, the readings' noise averaged).  What it leaves out: samples (a
 session of it has none), the sensor's bandwidth (it shapes nothing a dwell mean sees once the
 dwell is much longer than the filter's time constant), saturation and quantisation without
 dithering noise.
@@ -173,10 +173,10 @@ class FastSimRig:
         angle = self.stage.angle_deg()
         true_angle = self.world.actual_angle_deg(t0)
         d = self.gyro.summary(t0, t0 + dwell_s, angle, true_angle)
-        # the accelerometer's mean over the dwell: gravity through the tilt, its readings' noise
+        # the accelerometer's mean over the dwell: the specific force through the tilt, its readings' noise
         n = max(1, int(dwell_s * ACCEL_RATE_HZ))
         noise = (ACCEL_NOISE_G / math.sqrt(n)) * self._accel_rng.standard_normal(3)
-        g = self.accelerometer.gravity_g(true_angle)
+        g = self.accelerometer.specific_force_g(true_angle)
         return d.with_accel((g[0] + float(noise[0]), g[1] + float(noise[1]), g[2] + float(noise[2])))
 
     def describe(self) -> dict[str, Any]:

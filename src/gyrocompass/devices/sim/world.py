@@ -42,9 +42,11 @@ class Truth:
     """What the simulation knows and an experiment must estimate.
 
     ``heading_of_zero_deg`` is the true heading of the sensing axis when the stage is at 0
-    (clockwise from true north).  ``stage_tilt_deg`` tilts the stage axis from the vertical toward
-    ``stage_tilt_azimuth_deg``; ``mount_elevation_deg`` raises the sensing axis above the stage
-    plate.
+    (clockwise from true north).  ``stage_tilt_deg`` leans the top of the stage's rotation axis
+    from the vertical toward the heading ``stage_tilt_azimuth_deg``, so the plate is lowest on
+    that side: the sensing axis dips by ``stage_tilt_deg`` when it points there and rises by as
+    much when it points the other way.  ``mount_elevation_deg`` raises the sensing axis above the
+    stage plate.
     """
 
     latitude_deg: float
@@ -246,19 +248,48 @@ class SimWorld:
     # --- physics of the sensing axis
     def elevation_deg(self, stage_angle_deg):
         """Elevation of the sensing axis above the horizontal at a stage angle (the stage's tilt and
-        the mount's), deg: a float for a float (in plain floats, for one dwell), else an array."""
+        the mount's), deg: a float for a float (in plain floats, for one dwell), else an array.
+
+        The level frame at the axis' heading ``h`` (x along it, z up) raised by the mount's ``m``
+        and then turned by ``t`` about the horizontal axis that leans the vertical toward the
+        azimuth ``A`` (Rodrigues' formula) puts the sensing axis at
+        ``sin e = sin m cos t - sin t cos m cos(h - A)``: exact, not a small-angle form.
+        """
         tr = self.truth
         xp, angle = (math, stage_angle_deg) if isinstance(stage_angle_deg, float) else (np, np.asarray(stage_angle_deg))
         heading = tr.heading_of_zero_deg + angle
-        return tr.mount_elevation_deg + tr.stage_tilt_deg * xp.cos((heading - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG)
+        m, t = tr.mount_elevation_deg * RAD_PER_DEG, tr.stage_tilt_deg * RAD_PER_DEG
+        up = (math.sin(m) * math.cos(t)
+              - math.sin(t) * math.cos(m) * xp.cos((heading - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG))
+        return DEG_PER_RAD * xp.arcsin(up) if xp is np else DEG_PER_RAD * math.asin(up)
+
+    def specific_force_g(self, stage_angle_deg: float) -> tuple[float, float, float]:
+        """The specific force on the sensor at a stage angle along the rig's axes (x along the
+        sensing axis, y to its left, z up: :mod:`gyrocompass.core.conventions`), g.
+
+        At rest an accelerometer reads the reaction to gravity, ``+gravity_g`` up, so each axis
+        reads ``gravity_g`` times its own upward component: the sensing axis' is ``sin e``
+        (:meth:`elevation_deg`); the same rotation takes the level frame's left axis to
+        ``-sin t sin(h - A)`` and its up axis (raised by the mount) to
+        ``cos m cos t + sin m sin t cos(h - A)``.
+        """
+        tr = self.truth
+        h = (tr.heading_of_zero_deg + float(stage_angle_deg) - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG
+        m, t = tr.mount_elevation_deg * RAD_PER_DEG, tr.stage_tilt_deg * RAD_PER_DEG
+        g = self.environment.gravity_g
+        x = math.sin(m) * math.cos(t) - math.sin(t) * math.cos(m) * math.cos(h)
+        y = -math.sin(t) * math.sin(h)
+        z = math.cos(m) * math.cos(t) + math.sin(m) * math.sin(t) * math.cos(h)
+        return g * x, g * y, g * z
 
     def input_rate_deg_s(self, stage_angle_deg, stage_rate_deg_s, cross_axis: float, g_sens: float):
         """True rate about the sensing axis (deg/s) plus the g-sensitivity term.
 
         Earth rate at the axis' heading and elevation (eq. 2a plus the vertical pickup), the stage
         rotation seen through the axis' elevation and the gyro's cross-axis sensitivity, and
-        ``g_sens`` times the gravity along the axis (``-g sin(e)``: gravity points down).  Floats
-        in, a float out (a dwell of the dwell-mean simulator); arrays otherwise.
+        ``g_sens`` times the specific force along the axis (``+g sin(e)``: what an accelerometer
+        along the sensing axis reads, :mod:`gyrocompass.core.tilt`).  Floats in, a float out (a
+        dwell of the dwell-mean simulator); arrays otherwise.
         """
         tr = self.truth
         if isinstance(stage_angle_deg, float) and isinstance(stage_rate_deg_s, float):
@@ -273,5 +304,5 @@ class SimWorld:
             sin_e = np.sin(elevation_deg * RAD_PER_DEG)
             stage_rate_deg_s = np.asarray(stage_rate_deg_s)
         slew = stage_rate_deg_s * (sin_e + cross_axis)
-        gterm = -g_sens * self.environment.gravity_g * sin_e
+        gterm = g_sens * self.environment.gravity_g * sin_e
         return earth + slew + gterm
