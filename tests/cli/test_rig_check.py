@@ -51,9 +51,37 @@ def test_emulated_lab_through_the_real_drivers(tmp_path):
         lv = found["level"]
         assert lv["tilt_deg"] == pytest.approx(0.3, abs=0.02) and lv["toward_stage_deg"] == pytest.approx(273.0, abs=3.0)
         assert r.returncode == 1
+        assert found["accel_axes"]["along_sensing_axis"] == "+x" and found["accel_axes"]["up"] == "+z"
+        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1"],
+                           capture_output=True, text=True, timeout=120)
+        assert "accelerometer axes (rig file): part +x along the sensing axis, +y to its left, +z up" in r.stdout
+        assert "accelerometer check: raise the end of the plate the gyro's sensing axis points to" in r.stdout
         # a controller that stops answering: the gyro is still checked, the problem named
         lab.vxm.fault = "silent"
         r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1"],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 1 and "problem: stage: VXM on" in r.stdout and "no answer to V" in r.stdout
         assert "samples at" in r.stdout
+
+
+@pytest.mark.slow  # real-time: waits on the emulated devices
+def test_a_part_mounted_turned_is_read_through_its_rig_files_mapping(tmp_path):
+    """The lab's part lies with its -y along the sensing axis; its rig file says so, and the tilt
+    comes out as for a part mounted straight.  A rig file that keeps the default mapping for that
+    part reads the tilt a quarter turn off: the mapping is what turns the readings."""
+    with EmulatedLab(heading_of_zero_deg=137.0, stage_tilt_deg=0.3, stage_tilt_azimuth_deg=50.0,
+                     accel_along="-y", accel_up="+z") as lab:
+        rig = tmp_path / "lab.toml"
+        rig.write_text(lab.rig_toml())
+        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1", "--json"],
+                           capture_output=True, text=True, timeout=120)
+        found = json.loads(r.stdout)
+        assert found["accel_axes"]["along_sensing_axis"] == "-y" and found["accel_axes"]["left"] == "+x"
+        lv = found["level"]
+        assert lv["tilt_deg"] == pytest.approx(0.3, abs=0.02) and lv["toward_stage_deg"] == pytest.approx(273.0, abs=3.0)
+        wrong = tmp_path / "wrong.toml"
+        wrong.write_text(lab.rig_toml().replace('accel_along = "-y"', 'accel_along = "+x"'))
+        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(wrong), "--seconds", "1", "--json"],
+                           capture_output=True, text=True, timeout=120)
+        lv = json.loads(r.stdout)["level"]
+        assert ((lv["toward_stage_deg"] - 273.0 + 180.0) % 360.0 - 180.0) == pytest.approx(90.0, abs=5.0)

@@ -27,6 +27,9 @@ CASES = [
     (HEAD, "needs a [stage] table, a [gyro] table, or both"),
     (HEAD + GOOD_STAGE + GOOD_GYRO + "[truth]\nstage_tilt_deg = 1\n", "unknown table [truth]"),
     (HEAD + 'sensor = "no-such-gyro"\n' + GOOD_STAGE + GOOD_GYRO, "no-such-gyro"),
+    (HEAD + GOOD_STAGE + GOOD_GYRO + 'accel_along = "x"\n', "accel_along='x' must name one of the part's axes with its sign"),
+    (HEAD + GOOD_STAGE + GOOD_GYRO + 'accel_along = "+z"\n', "accel_along='+z' and accel_up='+z' name one axis"),
+    (HEAD + GOOD_STAGE + GOOD_GYRO + "accel_up = 3\n", "accel_up=3 must be"),
 ]
 
 
