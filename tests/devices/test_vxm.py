@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from gyrocompass.devices.emulators.vxm import VXMEmulator
@@ -73,6 +74,58 @@ def test_home_runs_to_the_switch_and_zeroes_there(emu):
     st.home(60)
     assert st.angle_deg() == 0.0
     st.close()
+
+
+def _fast_single_approach(emu, st) -> float:
+    """What homing was before: one run to the switch at full speed, zero there."""
+    st._target_steps = None  # the run ends where the switch stops it: no count to check
+    st._run(b"S1M2000,A1M2,I1M-0")
+    st.wait_until_stopped(60)
+    return emu.position
+
+
+def test_ten_homings_from_random_angles_find_one_zero_on_a_hysteretic_switch():
+    """The switch is pressed over 50 steps, lets go 15 steps past them and is seen up to 2 ms late:
+    one run at full speed stops up to 4 steps into it, so the old homing's zero spreads; backing
+    off, a fast run, backing off past the hysteresis and a slow run find one edge.  Some starts
+    lie on the switch itself (a run toward it would not move)."""
+    import random
+
+    rng = random.Random(20)
+    with VXMEmulator(time_scale=50, home_switch_steps=-12345, switch_span_steps=50, switch_hysteresis_steps=15,
+                     switch_latency_s=0.002, seed=4) as e:
+        st = VXMStage(e.port, direction="cw")
+        edge = e.home_switch_steps
+        turn = e.steps_per_turn
+        # once homed, the switch is pressed from count -50 to 0: the last three starts lie on it
+        starts = [rng.uniform(-180.0, 180.0) for _ in range(7)] + [-0.2, -0.4, -0.1]
+        zeros, pressed = [], []
+        for angle in starts:
+            st.move_to(angle)
+            st.wait_until_stopped(60)
+            pressed.append(e.switch_pressed)
+            st.home(120)
+            assert st.angle_deg() == 0.0
+            zeros.append((e.zero - edge + turn / 2) % turn - turn / 2)  # the zero from the edge, steps
+        assert max(np.abs(zeros)) <= 1.0 and max(zeros) - min(zeros) <= 1.0, zeros
+        assert pressed[-3:] == [True, True, True], pressed
+        # a start on the switch: the old single approach does not move at all
+        st.move_to(-0.2)
+        st.wait_until_stopped(60)
+        assert e.switch_pressed
+        before = e.position
+        assert _fast_single_approach(e, st) == before
+        # and from off the switch it stops where the latency left it: a spread of several steps
+        fast = []
+        for angle in starts[:7]:
+            st.move_to(angle)
+            st.wait_until_stopped(60)
+            st.move_to(angle + 5.0)  # off the switch for sure
+            st.wait_until_stopped(60)
+            fast.append(_fast_single_approach(e, st))
+        fast = [(f - edge + turn / 2) % turn - turn / 2 for f in fast]
+        assert max(fast) - min(fast) >= 2.0, fast
+        st.close()
 
 
 def test_a_table_without_home_switch_says_how_to_zero(emu):

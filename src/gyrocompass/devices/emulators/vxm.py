@@ -11,8 +11,15 @@ immediate ``V`` (``R`` ready, ``B`` busy), ``X`` (signed position, 7 digits, CR)
 The shaft (:attr:`VXMEmulator.position`, steps from its power-on place) moves at the programmed
 speed (a trapezoid with the programmed acceleration); the count ``X`` reports is the shaft less
 the place where it was last zeroed.  ``time_scale`` runs the motion that many times faster than
-real time for quick tests.  The home switch sits at shaft position ``home_switch_steps``, repeated
-every turn of the table.
+real time for quick tests.
+
+The home switch is a real one: it is pressed over a span of the shaft, ``switch_span_steps``
+below ``home_switch_steps`` (repeated every turn of the table), and has hysteresis: once pressed
+it lets go only ``switch_hysteresis_steps`` outside that span.  Run toward it (``I1M-0`` trips at
+the span's upper edge, ``I1M0`` at its lower edge), the controller sees it a random latency of up
+to ``switch_latency_s`` late and stops there, so a fast approach stops a few steps past the edge,
+differently each time, and a slow one within a fraction of a step.  A run toward the switch while
+it is pressed does not move.  Ordinary indexing passes through it (the table is rotary).
 Faults: see :mod:`~gyrocompass.devices.emulators.pty_device`; ``silent_after_run`` goes silent the
 moment the next program starts (a controller that dies mid-move).
 """
@@ -20,6 +27,7 @@ moment the next program starts (a controller that dies mid-move).
 from __future__ import annotations
 
 import math
+import random
 import re
 
 from gyrocompass.devices.emulators.pty_device import PtyDevice
@@ -43,12 +51,22 @@ class VXMEmulator(PtyDevice):
         Motion runs this many times faster than real time (1 = real time).
     position_prefix : bytes
         What precedes the number in the answer to ``X`` (some firmware sends the axis letter).
+    switch_span_steps, switch_hysteresis_steps : int
+        How far the switch stays pressed, and how far past that it lets go (module notes).
+    switch_latency_s : float
+        The longest delay between the switch tripping and the motor stopping, s (of motion time).
+    seed : int
+        The latency's random stream.
     """
 
     def __init__(self, *, steps_per_turn: int = 36000, home_switch_steps: int = -12345, time_scale: float = 1.0,
-                 position_prefix: bytes = b"") -> None:
+                 position_prefix: bytes = b"", switch_span_steps: int = 50, switch_hysteresis_steps: int = 15,
+                 switch_latency_s: float = 0.002, seed: int = 0) -> None:
         self.steps_per_turn = steps_per_turn
         self.home_switch_steps = home_switch_steps
+        self.switch_span_steps, self.switch_hysteresis_steps = int(switch_span_steps), int(switch_hysteresis_steps)
+        self.switch_latency_s = float(switch_latency_s)
+        self._rng = random.Random(seed)
         self.time_scale = float(time_scale)
         self.position_prefix = position_prefix
         self.position = 0.0  # the shaft, steps from where it was at power-on (float while moving)
@@ -65,6 +83,7 @@ class VXMEmulator(PtyDevice):
         self._motion: dict | None = None
         self._last_t: float | None = None
         self._buf = b""
+        self.switch_pressed = self._in_span(self.position)
         super().__init__()
 
     @property
@@ -131,7 +150,26 @@ class VXMEmulator(PtyDevice):
         return self.accel_units * ACCEL_UNIT_STEPS_S2
 
     def _start(self, target: float, *, stop_at_switch: int = 0) -> None:
+        if stop_at_switch and self.switch_pressed:
+            return  # already on the switch: a run toward it does not move
         self._motion = {"target": target, "v": 0.0, "switch": stop_at_switch}
+
+    # -- the switch
+    def _offset(self, position: float) -> float:
+        """The shaft from the switch's upper edge, within half a turn either way, steps."""
+        turn = self.steps_per_turn
+        return (position - self.home_switch_steps + turn / 2) % turn - turn / 2
+
+    def _in_span(self, position: float) -> bool:
+        return -self.switch_span_steps <= self._offset(position) <= 0
+
+    def _update_switch(self) -> None:
+        r = self._offset(self.position)
+        if self.switch_pressed:
+            if r > self.switch_hysteresis_steps or r < -self.switch_span_steps - self.switch_hysteresis_steps:
+                self.switch_pressed = False
+        elif -self.switch_span_steps <= r <= 0:
+            self.switch_pressed = True
 
     def _decelerate(self) -> None:
         assert self._motion is not None
@@ -183,10 +221,15 @@ class VXMEmulator(PtyDevice):
         else:
             self.position += step
         if m["switch"]:
-            hit = self._crossed_switch(before, self.position)
+            # the edge a run toward the switch meets first: the upper one going down, the lower going up
+            edge = self.home_switch_steps - (self.switch_span_steps if m["switch"] > 0 else 0)
+            hit = self._crossed_switch(before, self.position, edge)
             if hit is not None:
-                self.position = hit
-                m["target"] = hit
+                # seen a latency late: the motor stops that far past the edge, into the span
+                late = m["v"] * self._rng.uniform(0.0, self.switch_latency_s)
+                self.position = hit + direction * late
+                m["target"] = self.position
+        self._update_switch()
         if self.position == m["target"]:
             self.position = float(round(self.position))
             self._motion = None
@@ -195,9 +238,9 @@ class VXMEmulator(PtyDevice):
             else:
                 self.send(b"^")
 
-    def _crossed_switch(self, a: float, b: float) -> float | None:
-        """The first switch position passed moving from count ``a`` to ``b`` (a excluded), if any."""
-        turn, h = self.steps_per_turn, self.home_switch_steps
+    def _crossed_switch(self, a: float, b: float, h: float) -> float | None:
+        """The first position ``h`` (modulo a turn) passed moving from shaft ``a`` to ``b`` (a excluded), if any."""
+        turn = self.steps_per_turn
         if b > a:
             s = h + (math.floor((a - h) / turn) + 1) * turn
             return float(s) if s <= b else None

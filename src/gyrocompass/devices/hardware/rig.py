@@ -12,7 +12,8 @@ line naming the file, the table and the key, with the nearest known key)::
     driver = "vxm"               # or "zaber"
     port = "/dev/ttyUSB0"
     # baud = 9600, steps_per_deg = 100.0, direction = "ccw", speed_steps_s = 2000, accel = 2,
-    # home = "negative-limit", timeout_s = 2.0, position_sd_deg = 0.005
+    # home = "negative-limit", timeout_s = 2.0, position_sd_deg = 0.005,
+    # home_backoff_deg = 2.0, home_slow_steps_s = 100 (homing: back off, fast, back off, slow)
 
     [gyro]
     driver = "scc1300"           # or "serial-lines"
@@ -78,6 +79,8 @@ class VXMTable:
     home: str = "negative-limit"
     timeout_s: float = 2.0
     position_sd_deg: float = 0.005
+    home_backoff_deg: float = 2.0
+    home_slow_steps_s: int = 100
 
 
 @dataclass(frozen=True)
@@ -163,6 +166,10 @@ def check_driver_table(table: Any, drivers: dict[str, type], owner: str) -> dict
     for key in ("rate_hz", "temperature_rate_hz", "steps_per_deg", "timeout_s", "sensitivity_lsb_per_deg_s", "temp_lsb_per_c"):
         if key in out and not (math.isfinite(out[key]) and (out[key] > 0 or (key == "steps_per_deg" and name == "zaber" and out[key] == 0))):
             raise ValueError(f"{owner}: {key}={out[key]} must be a number > 0")
+    if "home_backoff_deg" in out and not (math.isfinite(out["home_backoff_deg"]) and 0 < out["home_backoff_deg"] <= 30):
+        raise ValueError(f"{owner}: home_backoff_deg={out['home_backoff_deg']} must be within (0, 30] deg")
+    if "home_slow_steps_s" in out and not 1 <= out["home_slow_steps_s"] <= 6000:
+        raise ValueError(f"{owner}: home_slow_steps_s={out['home_slow_steps_s']} must be within 1..6000 steps/s")
     if "position_sd_deg" in out and not (0 <= out["position_sd_deg"] < 10):
         raise ValueError(f"{owner}: position_sd_deg={out['position_sd_deg']} must be within 0..10 deg")
     if "direction" in out and out["direction"] not in ("cw", "ccw"):

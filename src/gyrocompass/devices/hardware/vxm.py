@@ -60,10 +60,16 @@ class VXMStage:
         direction, or not at all (a table without a switch).
     timeout_s : float
         The longest wait for any answer, s.
+    home_backoff_deg : float
+        How far :meth:`home` backs off the switch, deg: more than the switch's pressed span and
+        hysteresis together.
+    home_slow_steps_s : int
+        The speed of the final approach to the switch, steps/s.
     """
 
     def __init__(self, port: str, *, baud: int = 9600, steps_per_deg: float = 100.0, direction: str = "ccw",
-                 speed_steps_s: int = 2000, accel: int = 2, home: str = "negative-limit", timeout_s: float = 2.0) -> None:
+                 speed_steps_s: int = 2000, accel: int = 2, home: str = "negative-limit", timeout_s: float = 2.0,
+                 home_backoff_deg: float = 2.0, home_slow_steps_s: int = 100) -> None:
         self._sign = direction_sign(direction)
         if not SPEED_RANGE[0] <= speed_steps_s <= SPEED_RANGE[1]:
             raise ValueError(f"speed_steps_s={speed_steps_s} must be within {SPEED_RANGE[0]}..{SPEED_RANGE[1]}")
@@ -73,6 +79,11 @@ class VXMStage:
             raise ValueError(f"steps_per_deg={steps_per_deg} must be > 0")
         if home not in HOME_MODES:
             raise ValueError(f"home={home!r} must be one of {', '.join(HOME_MODES)}")
+        if not 0 < home_backoff_deg <= 30:
+            raise ValueError(f"home_backoff_deg={home_backoff_deg} must be within (0, 30] deg")
+        if not SPEED_RANGE[0] <= home_slow_steps_s <= SPEED_RANGE[1]:
+            raise ValueError(f"home_slow_steps_s={home_slow_steps_s} must be within {SPEED_RANGE[0]}..{SPEED_RANGE[1]}")
+        self.home_backoff_deg, self.home_slow_steps_s = float(home_backoff_deg), int(home_slow_steps_s)
         self.port, self.baud, self.steps_per_deg, self.direction = port, int(baud), float(steps_per_deg), direction
         self.speed_steps_s, self.accel, self.home_mode = int(speed_steps_s), int(accel), home
         self._link = SerialLink(port, baud, what="VXM", timeout_s=timeout_s)
@@ -153,12 +164,24 @@ class VXMStage:
         return self._sign * self.count() / self.steps_per_deg
 
     def home(self, timeout_s: float) -> None:
-        """Run to the home switch, make it the zero (``N``) and check that the count reads 0."""
+        """Find the home switch's edge the same way every time and make it the zero (``N``).
+
+        A real switch is pressed over a span, lets go only past its hysteresis, and is seen a
+        little late, so one run at full speed stops a few steps into it, differently each time,
+        and a table already on it does not move.  So, as one program: back off ``home_backoff_deg``
+        away from the switch (off it, wherever the table was), run to it at full speed, back off
+        again past its hysteresis, run to it at ``home_slow_steps_s`` and zero there; the slow
+        approach meets the same edge from the same side within a fraction of a step.
+        """
         if self.home_mode == "none":
             raise DeviceError(f"VXM on {self.port}: this table has no home switch (home = 'none' in the rig file); "
                               "set it by hand to its mark and zero it with 'gyrocompass stage RIG zero'")
+        toward = b"-" if self.home_mode == "negative-limit" else b""
+        away = b"" if self.home_mode == "negative-limit" else b"-"
+        back = max(1, round(self.home_backoff_deg * self.steps_per_deg))
         self._target_steps = None
-        self._run(b"S1M%d,A1M%d,I1M%s0" % (self.speed_steps_s, self.accel, b"-" if self.home_mode == "negative-limit" else b""))
+        self._run(b"S1M%d,A1M%d,I1M%s%d,I1M%s0,I1M%s%d,S1M%d,I1M%s0" % (
+            self.speed_steps_s, self.accel, away, back, toward, away, back, self.home_slow_steps_s, toward))
         self.wait_until_stopped(timeout_s)
         self.zero()
 
@@ -190,7 +213,8 @@ class VXMStage:
         """Driver, port and settings."""
         return {"kind": "vxm", "port": self.port, "baud": self.baud, "steps_per_deg": self.steps_per_deg,
                 "direction": self.direction, "speed_steps_s": self.speed_steps_s, "accel": self.accel,
-                "home": self.home_mode, "status_at_connect": self.status_char}
+                "home": self.home_mode, "home_backoff_deg": self.home_backoff_deg,
+                "home_slow_steps_s": self.home_slow_steps_s, "status_at_connect": self.status_char}
 
     def close(self) -> None:
         """Stop a move under way and release the port; idempotent."""
