@@ -216,3 +216,55 @@ def test_no_such_port_and_bad_settings():
         VXMStage("/dev/null", direction="up")
     with pytest.raises(ValueError, match="speed_steps_s"):
         VXMStage("/dev/null", speed_steps_s=10_000)
+
+
+@pytest.mark.parametrize("where", ["write", "flush", "read", "in_waiting"])
+@pytest.mark.parametrize("exc", ["termios", "oserror", "serial", "typeerror"])
+def test_every_error_a_vanishing_port_raises_is_one_line(where, exc):
+    """pyserial's flush() raises termios.error (not an OSError) when the adapter is pulled; its
+    reads raise SerialException, the OS EIO, and a closed descriptor a TypeError: each one line."""
+    import termios
+
+    import serial
+
+    from gyrocompass.devices.hardware.serial_link import SerialLink
+
+    errors = {"termios": termios.error(5, "Input/output error"), "oserror": OSError(5, "Input/output error"),
+              "serial": serial.SerialException("device reports readiness to read but returned no data"),
+              "typeerror": TypeError("an integer is required (got type NoneType)")}
+
+    class Gone:
+        def __getattr__(self, name):
+            raise AssertionError(name)
+
+        def _raise(self, *a):
+            raise errors[exc]
+
+        def write(self, data):
+            return self._raise() if where == "write" else len(data)
+
+        def flush(self):
+            return self._raise() if where == "flush" else None
+
+        def read(self, n=1):
+            return self._raise() if where == "read" else b""
+
+        @property
+        def in_waiting(self):
+            return self._raise() if where == "in_waiting" else 1
+
+        def close(self):
+            raise errors[exc]
+
+    link = SerialLink("loop://", 9600, what="VXM", timeout_s=0.2)
+    link._ser.close()
+    link._ser = Gone()
+    with pytest.raises(DeviceError) as info:
+        link.write(b"X")
+        link.read_until(b"\r", asked="X")
+        link.discard_input()
+    msg = str(info.value)
+    assert msg.startswith("VXM on loop://: ") and "\n" not in msg, msg
+    if where in ("write", "flush", "read", "in_waiting") and "no answer" not in msg:
+        assert "the port vanished" in msg, msg
+    link.close()  # never raises, whatever close() does

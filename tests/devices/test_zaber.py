@@ -57,3 +57,54 @@ def test_silent_after_move_and_garbage(emu):
     with pytest.raises(DeviceError, match="not a reply|no answer"):
         st.angle_deg()
     st.close()
+
+
+def test_a_stall_ends_the_move_in_one_line(emu):
+    """The motor stalls a third of the way: the reply's FS flag, not a wrong read-back later."""
+    st = ZaberStage(emu.port)
+    st.home(30)
+    emu.stall_at = 128_000.0
+    st.move_to(90.0)
+    with pytest.raises(DeviceError) as info:
+        st.wait_until_stopped(30)
+    msg = str(info.value)
+    assert "stalled and stopped (FS)" in msg and "\n" not in msg and "home it" in msg
+    t_end = time.monotonic() + 2.0
+    while b"stop" not in bytes(emu.received) and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert b"stop" in bytes(emu.received)  # told to stop
+
+
+def test_a_lost_reference_after_homing_is_an_error_and_before_homing_is_not(emu):
+    st = ZaberStage(emu.port)
+    assert st.flags_at_connect == ["WR"]  # never homed: said, not fatal
+    st.move_to(1.0)
+    st.wait_until_stopped(30)
+    st.home(30)
+    emu.lose_reference()
+    with pytest.raises(DeviceError, match=r"no reference position: it lost the reference it was homed to \(WR\)"):
+        st.angle_deg()
+
+
+@pytest.mark.parametrize("flag,fatal", [("WL", True), ("WM", True), ("FD", True), ("WV", False), ("WT", False),
+                                        ("NI", False)])
+def test_standing_flags(emu, flag, fatal):
+    st = ZaberStage(emu.port)
+    st.home(30)
+    emu.flag = flag
+    if fatal:
+        with pytest.raises(DeviceError, match=rf"\({flag}\)"):
+            st.move_to(5.0)
+    else:
+        st.move_to(5.0)
+        st.wait_until_stopped(30)
+        assert st.angle_deg() == pytest.approx(5.0, abs=1e-3)
+        assert (flag in st.describe()["warnings"]) is flag.startswith("W")
+
+
+def test_flags_standing_at_connect_are_reported_and_cleared(emu):
+    emu.homed = True
+    emu.flag = "FS"  # left by whatever ran before
+    st = ZaberStage(emu.port)
+    assert st.flags_at_connect == ["FS"] and emu.flag is None
+    st.close()

@@ -4,8 +4,14 @@ Commands are lines ``/<device> <axis> <command ...>`` ended by LF or CR; replies
 ``@<device> <axis> <OK|RJ> <IDLE|BUSY> <flag> <value>`` ended by CR LF (Zaber's ASCII protocol
 manual; ``../shared/hardware/FACTS.md``).  It knows ``move abs <n>``, ``move rel <n>``, ``home``,
 ``stop``, ``estop``, ``get pos``, ``get deviceid``, ``get limit.cycle.dist``, ``set maxspeed <n>``
-and the empty command (status).  Unknown commands are rejected with ``RJ ... BADCOMMAND``, as the
-devices do.  The motion runs at ``maxspeed`` (microsteps/s) times ``time_scale``.
+``warnings clear`` and the empty command (status).  Unknown commands are rejected with
+``RJ ... BADCOMMAND``, as the devices do.  The motion runs at ``maxspeed`` (microsteps/s) times
+``time_scale``.
+
+Warning flags: ``WR`` until homed; :attr:`ZaberEmulator.stall_at` makes the motor stall there
+(it stops, and every reply carries ``FS`` until ``warnings clear`` or a home);
+:attr:`ZaberEmulator.flag` sets any other standing flag (``WL``, ``WV``, ...) the same way, and
+:meth:`ZaberEmulator.lose_reference` forgets the home (``WR`` again).
 """
 
 from __future__ import annotations
@@ -25,6 +31,8 @@ class ZaberEmulator(PtyDevice):
         self.maxspeed = 153_600.0  # microsteps/s: 36 deg/s
         self.homed = False
         self.silent_after_move = False
+        self.stall_at: float | None = None
+        self.flag: str | None = None
         self._line = b""
         self._last_t: float | None = None
         super().__init__()
@@ -36,7 +44,7 @@ class ZaberEmulator(PtyDevice):
 
     def _reply(self, axis: int, ok: bool, value: str) -> None:
         state = "BUSY" if self.busy else "IDLE"
-        flag = "--" if self.homed else "WR"  # WR: no reference position (not homed)
+        flag = self.flag or ("--" if self.homed else "WR")  # WR: no reference position (not homed)
         self.send(f"@{self.device:02d} {axis} {'OK' if ok else 'RJ'} {state} {flag} {value}\r\n".encode())
 
     def on_bytes(self, data: bytes) -> None:
@@ -74,7 +82,11 @@ class ZaberEmulator(PtyDevice):
         elif cmd == "home":
             self.target = 0.0
             self.homed = True
+            self.flag = None
             self._reply(axis, True, "0")
+        elif cmd == "warnings clear":
+            self._reply(axis, True, self.flag or "--")
+            self.flag = None
         elif cmd in ("stop", "estop"):
             self.target = None
             self.position = float(round(self.position))
@@ -98,7 +110,15 @@ class ZaberEmulator(PtyDevice):
         if self.target is None:
             return
         step = self.maxspeed * dt
+        before = self.position
         if abs(self.target - self.position) <= step:
             self.position, self.target = self.target, None
         else:
             self.position += step if self.target > self.position else -step
+        if self.stall_at is not None and min(before, self.position) <= self.stall_at <= max(before, self.position) \
+                and before != self.stall_at:
+            self.position, self.target, self.flag = float(round(self.stall_at)), None, "FS"
+
+    def lose_reference(self) -> None:
+        """Forget the home (as after a power loss or a slip): replies carry ``WR`` again."""
+        self.homed = False

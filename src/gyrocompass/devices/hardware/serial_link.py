@@ -16,6 +16,18 @@ import serial
 
 from gyrocompass.devices.interfaces import DeviceError
 
+try:  # POSIX: pyserial's flush() and settings call termios, whose error is not an OSError
+    import termios
+
+    _TERMIOS_ERRORS: tuple[type[BaseException], ...] = (termios.error,)
+except ImportError:  # pragma: no cover - Windows
+    _TERMIOS_ERRORS = ()
+
+#: everything a port that vanishes under pyserial can raise: its own exception, the OS's, termios',
+#: and the TypeError/AttributeError pyserial lets out when its file descriptor is gone mid-call
+PORT_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, TypeError, AttributeError,
+                                                 *_TERMIOS_ERRORS)
+
 
 def open_serial(port: str, baud: int, *, what: str) -> serial.SerialBase:
     """Open ``port`` at ``baud`` 8N1, reads non-blocking (the link keeps its own deadlines).
@@ -82,7 +94,7 @@ class SerialLink:
             self._ser.flush()
         except serial.SerialTimeoutException:
             raise self._fail(f"sending {data!r} did not finish within 2 s (flow control? cable?)") from None
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise self._fail("the port vanished while sending (adapter unplugged?)", exc) from None
 
     def _fill(self, until: float) -> bool:
@@ -91,7 +103,7 @@ class SerialLink:
         while True:
             try:
                 chunk = self._ser.read(max(1, self._ser.in_waiting or 1))
-            except (serial.SerialException, OSError) as exc:
+            except PORT_ERRORS as exc:
                 raise self._fail("the port vanished while reading (adapter unplugged?)", exc) from None
             if chunk:
                 self._pending += chunk
@@ -116,7 +128,7 @@ class SerialLink:
         try:
             while self._ser.in_waiting:
                 self._pending += self._ser.read(self._ser.in_waiting)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise self._fail("the port vanished while reading (adapter unplugged?)", exc) from None
         out = bytes(self._pending)
         self._pending.clear()
@@ -152,7 +164,7 @@ class SerialLink:
         if ser is not None:
             try:
                 ser.close()
-            except (serial.SerialException, OSError):
+            except PORT_ERRORS:
                 pass
 
 

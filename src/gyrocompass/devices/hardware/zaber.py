@@ -9,6 +9,15 @@ own ``zaber-motion`` library talks to the devices through a native binary; the A
 pyserial serves the same stages and runs against the emulator in the tests.
 
 ``direction`` maps the stage's positive count to the project's clockwise angle, as for the VXM.
+
+Every reply carries a warning flag (its fifth word, ``--`` for none; Zaber's ASCII Protocol
+Manual, "Warning Flags"): ``F...`` flags are faults (the stage stopped, or will not move as told),
+``W...`` warnings, ``N...`` notes.  The driver reads the flag of every reply: a fault, an
+unexpected limit, a displacement while standing still, or a lost reference once this session has
+homed the stage ends what it was doing in one line, after telling the stage to stop; the supply
+and temperature warnings are kept and shown by :meth:`ZaberStage.describe`; notes pass.  The flags
+standing when the driver connects are reported there too and cleared (``warnings clear``): they
+belong to whatever ran before.
 """
 
 from __future__ import annotations
@@ -18,6 +27,18 @@ from typing import Any
 from gyrocompass.devices.hardware.serial_link import SerialLink, wait_for_rest
 from gyrocompass.devices.hardware.vxm import direction_sign
 from gyrocompass.devices.interfaces import DeviceError
+
+
+#: fault flags: the stage stopped or will not follow (every one ends the operation in one line)
+FAULT_FLAGS = {"FF": "a critical system error", "FD": "its driver is disabled", "FQ": "an encoder error",
+               "FS": "it stalled and stopped", "FT": "excessive twist", "FE": "a limit error",
+               "FB": "a stream bounds error", "FP": "an interpolated path deviation"}
+#: warnings that make the position untrustworthy (an error line too)
+POSITION_WARNINGS = {"WL": "an unexpected limit trigger", "WM": "it was displaced while standing still"}
+#: warnings that say the stage has no reference position (expected before homing, an error after)
+REFERENCE_WARNINGS = {"WR": "no reference position", "WH": "it is not homed"}
+#: warnings kept and reported, not fatal
+SUPPLY_WARNINGS = {"WV": "the supply voltage is out of range", "WT": "the system temperature is high"}
 
 
 class ZaberStage:
@@ -44,7 +65,16 @@ class ZaberStage:
         self._sign = direction_sign(direction)
         self.port, self.baud, self.device, self.axis, self.direction = port, int(baud), int(device), int(axis), direction
         self._link = SerialLink(port, baud, what="Zaber stage", timeout_s=timeout_s)
+        self._homed = False
+        self._checking = False  # flags are read once the connection's own are cleared
+        self.flags_at_connect: list[str] = []
+        self.warnings: dict[str, str] = {}
         try:
+            self._ask("")
+            if self._last_flag != "--":
+                self.flags_at_connect.append(self._last_flag)
+                self._ask("warnings clear")
+            self._checking = True
             self.device_id = int(self._ask("get deviceid", axis=0)[1])
             if steps_per_deg is None:
                 steps_per_deg = int(self._ask("get limit.cycle.dist")[1]) / 360.0
@@ -59,6 +89,7 @@ class ZaberStage:
             raise DeviceError(f"Zaber stage on {port}: steps_per_deg={steps_per_deg} must be > 0")
         self.steps_per_deg = float(steps_per_deg)
         self._target: int | None = None
+        self._last_flag = "--"
 
     def _ask(self, command: str, *, axis: int | None = None) -> tuple[str, str]:
         """Send a command, return (IDLE|BUSY, value); DeviceError on a refusal or a malformed reply."""
@@ -73,9 +104,28 @@ class ZaberStage:
             if len(words) < 6 or not words[0].startswith("@") or words[2] not in ("OK", "RJ"):
                 raise DeviceError(f"Zaber stage on {self.port}: answered {line[:60]!r} to {command!r}, not a reply "
                                   f"(baud {self.baud}? ASCII protocol on?)")
+            self._last_flag = words[4]
+            if self._checking:
+                self._check_flag(words[4], command)
             if words[2] == "RJ":
                 raise DeviceError(f"Zaber stage on {self.port}: refused {command!r} ({words[5]})")
             return words[3], words[5]
+
+    def _check_flag(self, flag: str, command: str) -> None:
+        """Act on a reply's warning flag (see the module notes)."""
+        if flag == "--" or flag.startswith("N"):
+            return
+        doing = f"after {command!r}" if command else "while moving"
+        if flag in FAULT_FLAGS or flag in POSITION_WARNINGS or (flag in REFERENCE_WARNINGS and self._homed):
+            meaning = FAULT_FLAGS.get(flag) or POSITION_WARNINGS.get(flag) or \
+                f"{REFERENCE_WARNINGS[flag]}: it lost the reference it was homed to"
+            self.stop()
+            raise DeviceError(f"Zaber stage on {self.port}: the stage reports {meaning} ({flag}) {doing}; its "
+                              "position cannot be trusted: check the load, the cable and the supply, then home it")
+        if flag in SUPPLY_WARNINGS:
+            self.warnings[flag] = SUPPLY_WARNINGS[flag]
+        elif flag not in REFERENCE_WARNINGS:
+            self.warnings[flag] = "a warning this driver does not know"
 
     def move_to(self, angle_deg: float) -> None:
         """Start a move to an absolute angle (clockwise, deg)."""
@@ -106,8 +156,10 @@ class ZaberStage:
     def home(self, timeout_s: float) -> None:
         """Home (the stage's own sensor) and wait; the position reads 0 after it."""
         self._target = 0
+        self._homed = False  # the reference is being found: no flag about it counts yet
         self._ask("home")
         self.wait_until_stopped(timeout_s)
+        self._homed = True
 
     def stop(self) -> None:
         """Decelerate to a stop; never raises."""
@@ -119,7 +171,8 @@ class ZaberStage:
     def describe(self) -> dict[str, Any]:
         """Driver, port, device id and scale."""
         return {"kind": "zaber", "port": self.port, "baud": self.baud, "device": self.device, "axis": self.axis,
-                "device_id": self.device_id, "steps_per_deg": self.steps_per_deg, "direction": self.direction}
+                "device_id": self.device_id, "steps_per_deg": self.steps_per_deg, "direction": self.direction,
+                "flags_at_connect": list(self.flags_at_connect), "warnings": dict(self.warnings)}
 
     def close(self) -> None:
         """Release the port; idempotent."""
