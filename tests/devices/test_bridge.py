@@ -130,3 +130,29 @@ def test_not_a_bridge_and_a_bridge_that_stops():
                 g.read()
                 time.sleep(0.1)
         g.close()
+
+
+def test_the_32_bit_stamps_wrap_without_a_gap():
+    """The bridge's count starts half a second before 2**32: the host streams across the wrap
+    with no gap and no step in the time stamps."""
+    part = SCC1300Emulator(rate_deg_s=lambda t: 0.5, powered_at_s=0.0, startup_s=0.0)
+    with BridgeEmulator(part, rate_hz=1000.0, t_start_us=(1 << 32) - 500_000) as emu:
+        g = BridgeGyro(emu.port, HardwareClock())
+        time.sleep(1.5)
+        b = g.read()
+        g.close()
+    st = g.acquisition()
+    assert b.n > 1000 and st["gaps"] == 0 and st.get("dropped_frames", 0) == 0
+    dt = np.diff(b.time_s)
+    assert dt.min() > 0 and dt.max() < 2e-3 and np.median(dt) == pytest.approx(1e-3, rel=0.01)
+    assert "t_bits=32" in g.identity and "startup=ok" in g.identity
+
+
+def test_a_part_that_fails_its_start_up_is_one_line():
+    part = SCC1300Emulator(powered_at_s=0.0, startup_s=0.0)
+    part.dead = True  # MISO stuck high: the STATUS word's parity fails every time
+    with BridgeEmulator(part) as emu:
+        with pytest.raises(DeviceError) as info:
+            BridgeGyro(emu.port, HardwareClock())
+    msg = str(info.value)
+    assert "start-up failed" in msg and "after 2 soft resets" in msg and "\n" not in msg

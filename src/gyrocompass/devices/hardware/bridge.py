@@ -62,29 +62,27 @@ class BridgeGyro(ThreadedGyro):
                 raise DeviceError(f"gyro bridge on {port}: answered {line[:60]!r} to I, not '{bp.IDENT_PREFIX} ...' "
                                   "(is the bridge firmware flashed?)")
             self.identity = line
-            fields = dict(w.split("=", 1) for w in line.split() if "=" in w)
+            fields = bp.parse_identity(line)
             rate_hz = float(fields.get("rate_hz", "1000"))
+            t_bits = int(fields.get("t_bits", "30"))  # version 1 sent the RP2040's raw 30-bit ticks
+            if fields.get("startup", "ok") != "ok":
+                raise DeviceError(f"gyro bridge on {port}: the gyro's start-up failed (STATUS word "
+                                  f"{fields.get('status_word', '?')} after {fields.get('resets', '?')} soft resets: S_OK or "
+                                  "LOOPF_OK stays low); check the part's supply and wiring, then power-cycle the bridge")
             self._link.discard_input()
             self._link.write(bp.GO)
         except (DeviceError, ValueError) as exc:
             self._link.close()
             if isinstance(exc, DeviceError):
                 raise
-            raise DeviceError(f"gyro bridge on {port}: malformed identity line") from None
+            raise DeviceError(f"gyro bridge on {port}: malformed identity line {line[:80]!r}") from None
         self.decoder = bp.FrameDecoder()
         self.latest_accel_g: tuple[float, float, float] | None = None
         self._clock_map = ClockMapper(OFFSET_WINDOW_S)
-        self._last_seq: int | None = None
-        self._wrap_us = 0
-        self._last_us: int | None = None
+        self._seq = bp.SequenceTracker()
+        self._ticks = bp.TickUnwrapper(t_bits)
         self.has_accelerometer = True  # the firmware reads the part's accelerometer at 10 Hz
         self._start_acquisition(rate_hz, range_deg_s, "bridge acquisition")
-
-    def _bridge_s(self, t_us: int) -> float:
-        if self._last_us is not None and t_us < self._last_us - (1 << 31):
-            self._wrap_us += 1 << 32
-        self._last_us = t_us
-        return (t_us + self._wrap_us) * 1e-6
 
     def _loop(self) -> None:
         last_frame = time.monotonic()
@@ -101,7 +99,7 @@ class BridgeGyro(ThreadedGyro):
                     continue
                 last_frame = time.monotonic()
                 self.stats.counters["crc_failures"] = self.decoder.crc_failures
-                times = [self._bridge_s(f.t_us) for f in frames]
+                times = [self._ticks.seconds(f.t_us) for f in frames]
                 self._clock_map.observe(rx, times[-1])
                 for f, tb in zip(frames, times):
                     self._take(f, tb)
@@ -111,14 +109,12 @@ class BridgeGyro(ThreadedGyro):
             self.buffer.fail(f"gyro bridge on {self.port}: acquisition stopped: {type(exc).__name__}: {exc}")
 
     def _take(self, f: bp.BridgeFrame, bridge_s: float) -> None:
-        if self._last_seq is not None:
-            d = (f.seq - self._last_seq) & 0xFFFF
-            if d == 0 or d >= 0x8000:
-                self.stats.count("duplicated_frames")
-                return
-            if d > 1:
-                self.stats.count("dropped_frames", d - 1)
-        self._last_seq = f.seq
+        lost = self._seq.next(f.seq)
+        if lost < 0:
+            self.stats.count("duplicated_frames")
+            return
+        if lost:
+            self.stats.count("dropped_frames", lost)
         t = self._clock_map.host_s(bridge_s)
         value, _s_ok, _par = sp.decode_rate_word(f.rate)
         flags = sp.sample_flags(f.status, f.rate)

@@ -17,8 +17,14 @@ serial (little-endian)::
 23 bytes a sample: 23 kB/s at 1 kHz, well within USB full speed.  The host finds frames by the
 magic, checks the CRC (a corrupted frame is counted and skipped, and the search resumes at the
 next byte), and tells dropped frames (a jump in ``seq``) from duplicates (``seq`` again).
-Commands to the bridge are single bytes: ``I`` identify (one ASCII line back, ending LF), ``G``
-start streaming, ``H`` halt.
+Commands to the bridge are single bytes: ``I`` identify (one ASCII line back, ending LF), ``S``
+status (one line), ``G`` start streaming, ``H`` halt.
+
+The identity line is ``gyrocompass-bridge <version> <part> key=value ...``.  Version 2 of the
+firmware says ``t_bits=32`` (its time stamps are a 32-bit microsecond count of its own) and the
+outcome of the part's start-up (``startup=ok|failed``, ``status_word``, ``resets``).  A line
+without ``t_bits`` is version 1's, whose stamps were the RP2040's raw ``time.ticks_us()``, which
+wraps at 2**30: :class:`TickUnwrapper` unwraps either period.
 """
 
 from __future__ import annotations
@@ -96,3 +102,55 @@ class FrameDecoder:
             _m, seq, t_us, status, rate, temp, fresh, ax, ay, az = _BODY.unpack_from(raw)
             out.append(BridgeFrame(seq, t_us, status, rate, temp, fresh, (ax, ay, az)))
             del self._buf[:FRAME_SIZE]
+
+
+def parse_identity(line: str) -> dict[str, str]:
+    """The ``key=value`` words of an identity or status line."""
+    return dict(w.split("=", 1) for w in line.split() if "=" in w)
+
+
+class TickUnwrapper:
+    """A wrapping microsecond count made monotonic: seconds since the first stamp's zero.
+
+    Consecutive stamps must lie less than half the period apart (at 1 kHz they are a millisecond
+    apart, the period 17.9 min or 71.6 min).
+
+    Parameters
+    ----------
+    bits : int
+        The count's width: it wraps at ``2**bits``.
+    """
+
+    def __init__(self, bits: int = 32) -> None:
+        if not 16 <= bits <= 64:
+            raise ValueError(f"bits={bits} must be within 16..64")
+        self.period = 1 << bits
+        self._wraps = 0
+        self._last: int | None = None
+
+    def seconds(self, t_us: int) -> float:
+        """The stamp ``t_us`` (0 <= t_us < 2**bits) in seconds, wraps counted."""
+        t = int(t_us) % self.period
+        if self._last is not None and t < self._last - self.period // 2:
+            self._wraps += 1
+        self._last = t
+        return (t + self._wraps * self.period) * 1e-6
+
+
+class SequenceTracker:
+    """The 16-bit sequence numbers of the frames: what each new frame says about the link."""
+
+    def __init__(self) -> None:
+        self._last: int | None = None
+
+    def next(self, seq: int) -> int:
+        """How many frames were lost before this one (0 for the next in line), or -1 for a
+        duplicate or an out-of-order frame (which is then not taken)."""
+        if self._last is None:
+            self._last = seq & 0xFFFF
+            return 0
+        d = (seq - self._last) & 0xFFFF
+        if d == 0 or d >= 0x8000:
+            return -1
+        self._last = seq & 0xFFFF
+        return d - 1
