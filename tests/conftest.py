@@ -39,7 +39,9 @@ def pytest_addoption(parser):
 #: CPU: under `make test` they share one worker of their own (xdist group "realtime"), beside the
 #: two that the CPU-bound tests keep busy.
 REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py::test_emulated_lab",
-            "tests/campaigns/test_montecarlo.py::test_an_unreachable_scheduler")
+            "tests/cli/test_rig_check.py::test_a_part_mounted_turned",
+            "tests/campaigns/test_montecarlo.py::test_an_unreachable_scheduler",
+            "tests/devices/test_polled_rate.py::test_a_cpu_bound_main_thread")
 
 
 def pytest_collection_modifyitems(config, items):

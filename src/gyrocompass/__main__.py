@@ -3,4 +3,5 @@ import sys
 
 from gyrocompass.cli.main import main
 
-sys.exit(main())
+if __name__ == "__main__":  # not when a spawned child process imports it
+    sys.exit(main())

@@ -5,14 +5,22 @@ waits for the reader; :meth:`SampleBuffer.take` swaps the lists out.  :class:`Ac
 keeps what a session reports about the stream: samples, achieved rate, the jitter and largest
 interval between samples, the gaps (intervals over 1.5 periods) and the flagged samples by cause.
 
-:class:`PolledGyro` is the host-polled path (spidev, FTDI): its thread reads one sample a
-period on the host's monotonic clock, the temperature at its own rate, and counts an overrun
-(the loop fell behind a whole period) as a gap instead of bunching the late samples.
+The host-polled path (spidev, FTDI) reads one sample a period on the host's monotonic clock, the
+temperature and the accelerometer at their own rates, and counts an overrun (the loop fell behind
+a whole period) as a gap instead of bunching the late samples (:class:`PollSchedule`).  A hardware
+rig samples in a process of its own (:class:`ProcessPolledGyro`), which the experiment's
+computing cannot delay: against a stub part at 1 kHz, a thread of the main process reached
+999 Hz with the main thread idle but 333 Hz with it busy (measured here at the default 5-ms switch
+interval; 999 Hz at 0.5 ms).  :class:`PolledGyro`, the in-process thread, lowers the switch
+interval while it samples, which serves it against a busy main thread but not against one the OS
+preempted while holding the GIL, as a loaded machine does.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import sys
 import threading
 import time
 from collections import deque
@@ -182,6 +190,7 @@ class ThreadedGyro:
         self.buffer = SampleBuffer(range_deg_s)
         self.stats = AcquisitionStats(1.0 / rate_hz)
         self._accel: list[tuple[float, float, float, float]] = []
+        self._accel_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
@@ -201,9 +210,15 @@ class ThreadedGyro:
         """Everything acquired since the last call."""
         return self.buffer.take()
 
+    def add_accel(self, t_s: float, x_g: float, y_g: float, z_g: float) -> None:
+        """Append one accelerometer reading (the acquisition side), under the hand-off's lock."""
+        with self._accel_lock:
+            self._accel.append((t_s, x_g, y_g, z_g))
+
     def take_accel(self) -> list[tuple[float, float, float, float]]:
         """The accelerometer readings since the last call: (t_s, x_g, y_g, z_g)."""
-        out, self._accel = self._accel, []
+        with self._accel_lock:
+            out, self._accel = self._accel, []
         return out
 
     def acquisition(self) -> dict[str, Any]:
@@ -242,8 +257,73 @@ class StreamAccelerometer:
         return float(x), float(y), float(z)
 
 
+class PollSchedule:
+    """The host-polled sampling loop: one rate sample a period on the monotonic clock, the
+    temperature and the accelerometer at their own rates; an overrun (the loop fell behind a whole
+    period) is skipped so that the gap shows, instead of bunching the late samples.  What it reads
+    goes to ``sink`` (``rate(t, deg_s, flags)``, ``temperature(t, c)``, ``accel(t, x, y, z)``,
+    ``count(name)``; times are ``time.monotonic()`` readings) until ``stop`` is set."""
+
+    def __init__(self, part: Any, *, rate_hz: float, temperature_rate_hz: float, accel_rate_hz: float,
+                 with_accel: bool) -> None:
+        self.part, self.period = part, 1.0 / rate_hz
+        self.temp_period, self.accel_period = 1.0 / temperature_rate_hz, 1.0 / accel_rate_hz
+        self.with_accel = with_accel
+
+    def run(self, sink: Any, stop: Any) -> None:
+        """Sample until ``stop.is_set()``; a part's exception goes up to the caller."""
+        part, period = self.part, self.period
+        next_t = time.monotonic()
+        next_temp = next_accel = next_t
+        while not stop.is_set():
+            now = time.monotonic()
+            if now < next_t:
+                time.sleep(next_t - now)
+            rate, flags = part.read_rate()
+            sink.rate(time.monotonic(), rate, flags)
+            now = time.monotonic()
+            if now >= next_temp:
+                temp = part.read_temperature()
+                if temp is None:
+                    sink.count("temperature_parity_errors")
+                else:
+                    sink.temperature(now, temp)
+                next_temp += self.temp_period
+                if next_temp < now:
+                    next_temp = now + self.temp_period
+            if self.with_accel and now >= next_accel:
+                g = part.read_accel_g()
+                if g is not None:
+                    sink.accel(now, *g)
+                next_accel = max(next_accel + self.accel_period, now)
+            next_t += period
+            if now - next_t > period:  # fell behind by a whole period: skip, the gap shows
+                next_t += math.floor((now - next_t) / period) * period
+
+
+class _Callables:
+    """A part made of the three reading functions :class:`PolledGyro` is given."""
+
+    def __init__(self, read_rate, read_temperature, read_accel) -> None:
+        self.read_rate, self.read_temperature, self.read_accel_g = read_rate, read_temperature, read_accel
+
+
+#: the interpreter's switch interval while host-polled threads sample, s: a thread that holds the
+#: GIL (the experiment's own computing) gives it up this often, so the sampling thread is served
+#: within a fraction of a period (at the default 5 ms a CPU-bound main thread held a 1-kHz poll to
+#: a third of its rate)
+POLL_SWITCH_INTERVAL_S = 2e-4
+_switch_lock = threading.Lock()
+_switch_users = [0, 0.005]  # threads polling now, the interval to restore
+
+
 class PolledGyro(ThreadedGyro):
     """A :class:`~gyrocompass.devices.interfaces.Gyro` whose thread polls a sensor (see the module notes).
+
+    While it samples, the interpreter's switch interval is :data:`POLL_SWITCH_INTERVAL_S` (restored
+    when the last one closes).  That serves the thread against a busy main thread of the same
+    process; it cannot against a main thread the OS preempted while holding the GIL, which a
+    loaded machine does: :class:`ProcessPolledGyro` samples in a process of its own.
 
     Parameters
     ----------
@@ -267,47 +347,44 @@ class PolledGyro(ThreadedGyro):
                  clock: HardwareClock, *, rate_hz: float, temperature_rate_hz: float = 2.0, range_deg_s: float,
                  describe: Callable[[], dict[str, Any]], close: Callable[[], None],
                  read_accel: Callable[[], tuple[float, float, float] | None] | None = None, accel_rate_hz: float = 10.0) -> None:
-        if not (0 < rate_hz <= 20_000) or not (0 < temperature_rate_hz <= rate_hz):
-            raise ValueError(f"rate_hz={rate_hz} and temperature_rate_hz={temperature_rate_hz} must be > 0, "
-                             "the temperature's no faster than the rate's")
-        self._read_rate, self._read_temp, self._describe, self._close = read_rate, read_temperature, describe, close
+        _check_rates(rate_hz, temperature_rate_hz)
+        self._describe, self._close = describe, close
         self.clock = clock
         self._temp_period = 1.0 / temperature_rate_hz
-        self._read_accel, self._accel_period = read_accel, 1.0 / accel_rate_hz
         self.has_accelerometer = read_accel is not None
+        self._schedule = PollSchedule(_Callables(read_rate, read_temperature, read_accel), rate_hz=rate_hz,
+                                      temperature_rate_hz=temperature_rate_hz, accel_rate_hz=accel_rate_hz,
+                                      with_accel=read_accel is not None)
+        with _switch_lock:
+            if _switch_users[0] == 0:
+                _switch_users[1] = sys.getswitchinterval()
+                sys.setswitchinterval(min(_switch_users[1], POLL_SWITCH_INTERVAL_S))
+            _switch_users[0] += 1
+        self._switch_held = True
         self._start_acquisition(rate_hz, range_deg_s, "gyro acquisition")
 
+    # the sink of the schedule: straight into the hand-off
+    def rate(self, t_mono: float, rate: float, flags: int) -> None:
+        """One rate sample (monotonic time)."""
+        t = self.clock.to_rig(t_mono)
+        self.buffer.add_rate(t, rate, flags)
+        self.stats.add(t, flags)
+
+    def temperature(self, t_mono: float, temp_c: float) -> None:
+        """One temperature reading (monotonic time)."""
+        self.buffer.add_temperature(self.clock.to_rig(t_mono), temp_c)
+
+    def accel(self, t_mono: float, x_g: float, y_g: float, z_g: float) -> None:
+        """One accelerometer reading (monotonic time)."""
+        self.add_accel(self.clock.to_rig(t_mono), x_g, y_g, z_g)
+
+    def count(self, what: str) -> None:
+        """Count an event of the transport."""
+        self.stats.count(what)
+
     def _loop(self) -> None:
-        period = 1.0 / self._rate_hz
-        next_t = time.monotonic()
-        next_temp = next_accel = next_t
         try:
-            while not self._stop.is_set():
-                now = time.monotonic()
-                if now < next_t:
-                    time.sleep(next_t - now)
-                rate, flags = self._read_rate()
-                t = self.clock.to_rig(time.monotonic())
-                self.buffer.add_rate(t, rate, flags)
-                self.stats.add(t, flags)
-                now = time.monotonic()
-                if now >= next_temp:
-                    temp = self._read_temp()
-                    if temp is None:
-                        self.stats.count("temperature_parity_errors")
-                    else:
-                        self.buffer.add_temperature(self.clock.to_rig(now), temp)
-                    next_temp += self._temp_period
-                    if next_temp < now:
-                        next_temp = now + self._temp_period
-                if self._read_accel is not None and now >= next_accel:
-                    g = self._read_accel()
-                    if g is not None:
-                        self._accel.append((self.clock.to_rig(now), *g))
-                    next_accel = max(next_accel + self._accel_period, now)
-                next_t += period
-                if now - next_t > period:  # fell behind by a whole period: skip, the gap shows
-                    next_t += math.floor((now - next_t) / period) * period
+            self._schedule.run(self, self._stop)
         except DeviceError as exc:
             self.buffer.fail(str(exc))
         except Exception as exc:  # a transport's own exception: one line, never a dead thread unnoticed
@@ -319,4 +396,223 @@ class PolledGyro(ThreadedGyro):
                 "path": "host-polled"}
 
     def _release(self) -> None:
+        with _switch_lock:
+            if self._switch_held:
+                self._switch_held = False
+                _switch_users[0] -= 1
+                if _switch_users[0] == 0:
+                    sys.setswitchinterval(_switch_users[1])
         self._close()
+
+
+def _check_rates(rate_hz: float, temperature_rate_hz: float) -> None:
+    if not (0 < rate_hz <= 20_000) or not (0 < temperature_rate_hz <= rate_hz):
+        raise ValueError(f"rate_hz={rate_hz} and temperature_rate_hz={temperature_rate_hz} must be > 0, "
+                         "the temperature's no faster than the rate's")
+
+
+class _Batches:
+    """The child process's sink: readings gathered and sent to the parent every ``flush_s``."""
+
+    def __init__(self, conn: Any, flush_s: float = 0.02) -> None:
+        self.conn, self.flush_s = conn, flush_s
+        self._next = time.monotonic() + flush_s
+        self._clear()
+
+    def _clear(self) -> None:
+        self.t: list[float] = []
+        self.r: list[float] = []
+        self.f: list[int] = []
+        self.temps: list[tuple[float, float]] = []
+        self.accels: list[tuple[float, float, float, float]] = []
+        self.counts: dict[str, int] = {}
+
+    def rate(self, t: float, rate: float, flags: int) -> None:
+        self.t.append(t)
+        self.r.append(rate)
+        self.f.append(flags)
+        if t >= self._next:
+            self.flush()
+
+    def temperature(self, t: float, c: float) -> None:
+        self.temps.append((t, c))
+
+    def accel(self, t: float, x: float, y: float, z: float) -> None:
+        self.accels.append((t, x, y, z))
+
+    def count(self, what: str) -> None:
+        self.counts[what] = self.counts.get(what, 0) + 1
+
+    def flush(self) -> None:
+        self.conn.send(("data", self.t, self.r, self.f, self.temps, self.accels, self.counts))
+        self._clear()
+        self._next = time.monotonic() + self.flush_s
+
+
+def raise_sampling_priority() -> str:
+    """Ask the OS to serve this process first when it wakes: real-time round-robin at a low
+    real-time priority where allowed (root, or CAP_SYS_NICE), else a nice of -10, else nothing.
+    The sampler sleeps between samples, so it takes little CPU either way (and Linux keeps 5 % of
+    every second for the rest while real-time tasks run).  Returns what was granted, in words."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(10))
+        return "real-time (SCHED_RR 10)"
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(-10)
+        return "nice -10"
+    except (AttributeError, OSError):
+        return "normal (no permission to raise it: grant CAP_SYS_NICE for a steadier rate on a busy machine)"
+
+
+def _poll_in_child(opener: Callable[[], Any], rates: tuple[float, float, float], conn: Any, stop: Any) -> None:
+    """The body of :class:`ProcessPolledGyro`'s process: open the part, say so, poll, report."""
+    priority = raise_sampling_priority()
+    try:
+        part = opener()
+    except Exception as exc:  # noqa: BLE001 - every failure to open is the parent's one line
+        conn.send(("error", str(exc) if isinstance(exc, DeviceError) else f"{type(exc).__name__}: {exc}"))
+        return
+    try:
+        with_accel = bool(getattr(part, "has_accelerometer", False))
+        conn.send(("ready", {**part.describe(), "sampling_priority": priority}, with_accel))
+        sink = _Batches(conn)
+        schedule = PollSchedule(part, rate_hz=rates[0], temperature_rate_hz=rates[1], accel_rate_hz=rates[2],
+                                with_accel=with_accel)
+        try:
+            schedule.run(sink, stop)
+            sink.flush()
+            conn.send(("end",))
+        except Exception as exc:  # noqa: BLE001
+            sink.flush()
+            conn.send(("error", str(exc) if isinstance(exc, DeviceError) else
+                       f"gyro acquisition stopped: {type(exc).__name__}: {exc}"))
+    except (BrokenPipeError, EOFError, OSError):
+        pass  # the parent is gone
+    finally:
+        try:
+            part.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+class ProcessPolledGyro(ThreadedGyro):
+    """A host-polled :class:`~gyrocompass.devices.interfaces.Gyro` sampled in a process of its own.
+
+    The process opens the part itself (``opener``, a picklable callable that returns an object with
+    ``read_rate``, ``read_temperature``, ``describe``, ``close`` and, where ``has_accelerometer``,
+    ``read_accel_g``: :class:`~gyrocompass.devices.hardware.scc1300.SCC1300` started on its
+    ports), polls it on :class:`PollSchedule` with a GIL of its own, so nothing the experiment
+    computes delays a sample (it asks for real-time priority too, where allowed:
+    :func:`raise_sampling_priority`), and sends the readings in batches every 20 ms; a thread here puts
+    them into the hand-off and the stream's figures.  A part that cannot be opened, or fails
+    later, is the one line it raised.  The process is spawned (not forked: a forked child would
+    inherit locks and USB handles mid-use) and ends with the gyro's :meth:`close`, or with this
+    process.
+
+    Parameters
+    ----------
+    opener : callable
+        Opens and starts the part, in the child.
+    clock : HardwareClock
+        The rig's clock: ``time.monotonic()`` is the same clock in both processes.
+    rate_hz, temperature_rate_hz, accel_rate_hz : float
+        The sampling rates.
+    range_deg_s : float
+        The sensor's range (samples at it are flagged saturated).
+    start_timeout_s : float
+        The longest wait for the part to be opened, s.
+    """
+
+    def __init__(self, opener: Callable[[], Any], clock: HardwareClock, *, rate_hz: float,
+                 temperature_rate_hz: float = 2.0, accel_rate_hz: float = 10.0, range_deg_s: float,
+                 start_timeout_s: float = 30.0) -> None:
+        import multiprocessing
+
+        _check_rates(rate_hz, temperature_rate_hz)
+        self.clock = clock
+        self._temp_period = 1.0 / temperature_rate_hz
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe(duplex=False)
+        self._child_stop = ctx.Event()
+        self._proc = ctx.Process(target=_poll_in_child, args=(opener, (rate_hz, temperature_rate_hz, accel_rate_hz),
+                                                              child, self._child_stop),
+                                 name="gyrocompass gyro sampling", daemon=True)
+        self._proc.start()
+        child.close()
+        try:
+            if not self._conn.poll(start_timeout_s):
+                raise DeviceError(f"the gyro's sampling process did not open the part within {start_timeout_s:g} s")
+            hello = self._conn.recv()
+        except (EOFError, OSError):
+            hello = ("error", f"the gyro's sampling process ended before it opened the part (exit code "
+                              f"{self._proc.exitcode}; a script that opens a hardware rig must keep its top level "
+                              "under if __name__ == '__main__': the process is spawned and imports it)")
+        except DeviceError:
+            self._end_child()
+            raise
+        if hello[0] != "ready":
+            self._end_child()
+            raise DeviceError(hello[1] if len(hello) > 1 else "the gyro's sampling process failed")
+        self._part_description, self.has_accelerometer = hello[1], bool(hello[2])
+        self._start_acquisition(rate_hz, range_deg_s, "gyro sampling reader")
+
+    def _loop(self) -> None:
+        to_rig = self.clock.to_rig
+        try:
+            while True:
+                if not self._conn.poll(0.1):
+                    if self._stop.is_set():
+                        return
+                    if not self._proc.is_alive():
+                        raise DeviceError(f"the gyro's sampling process died (exit code {self._proc.exitcode})")
+                    continue
+                msg = self._conn.recv()
+                if msg[0] == "data":
+                    _, ts, rs, fs, temps, accels, counts = msg
+                    for t, r, f in zip(ts, rs, fs):
+                        tr = to_rig(t)
+                        self.buffer.add_rate(tr, r, f)
+                        self.stats.add(tr, f)
+                    for t, c in temps:
+                        self.buffer.add_temperature(to_rig(t), c)
+                    for t, x, y, z in accels:
+                        self.add_accel(to_rig(t), x, y, z)
+                    for what, n in counts.items():
+                        self.stats.count(what, n)
+                elif msg[0] == "error":
+                    raise DeviceError(msg[1])
+                else:
+                    return
+        except DeviceError as exc:
+            self.buffer.fail(str(exc))
+        except (EOFError, OSError):
+            if not self._stop.is_set():
+                self.buffer.fail("the gyro's sampling process closed its pipe")
+
+    def describe(self) -> dict[str, Any]:
+        """The sensor, the rates, and the sampling path."""
+        return {**self._part_description, "rate_hz": self._rate_hz, "temperature_rate_hz": 1.0 / self._temp_period,
+                "path": "host-polled", "sampling": "a process of its own"}
+
+    def close(self) -> None:
+        """Stop the sampling process (the part is closed there) and the reader; idempotent."""
+        if not self._stop.is_set():
+            self._child_stop.set()
+            self._proc.join(timeout=3.0)
+            self._stop.set()
+            self._thread.join(timeout=3.0)
+            self._end_child()
+
+    def _end_child(self) -> None:
+        self._child_stop.set()
+        if self._proc.is_alive():
+            self._proc.join(timeout=3.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=2.0)
+        try:
+            self._conn.close()
+        except OSError:
+            pass

@@ -130,7 +130,7 @@ class BridgeGyro(ThreadedGyro):
         if f.fresh & bp.FRESH_ACCEL:
             ax, ay, az = (a / sp.D02_ACC_LSB_PER_G for a in f.accel)
             self.latest_accel_g = (ax, ay, az)
-            self._accel.append((t, ax, ay, az))
+            self.add_accel(t, ax, ay, az)
 
     def describe(self) -> dict[str, Any]:
         """The bridge, the part's scale factors."""

@@ -41,6 +41,7 @@ returns it to the last recorded angle, checking the read-back.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -50,7 +51,7 @@ from gyrocompass.core.conventions import AccelAxes
 from gyrocompass.core.gyro_model import GyroSpec
 from gyrocompass.core.validation import check_table
 from gyrocompass.devices.hardware import scc1300_protocol as sp
-from gyrocompass.devices.hardware.acquisition import HardwareClock, PolledGyro, StreamAccelerometer
+from gyrocompass.devices.hardware.acquisition import HardwareClock, StreamAccelerometer
 from gyrocompass.devices.interfaces import DeviceError, Gyro, Stage
 
 HARDWARE_RIG_TABLES = ("rig", "stage", "gyro")
@@ -310,6 +311,15 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
         from gyrocompass.devices.hardware.bridge import BridgeGyro
 
         return BridgeGyro(table["port"], clock, range_deg_s=table["range_deg_s"], **scale)
+    from gyrocompass.devices.hardware.acquisition import ProcessPolledGyro
+
+    return ProcessPolledGyro(functools.partial(open_polled_part, dict(table), scale), clock, rate_hz=table["rate_hz"],
+                             temperature_rate_hz=table["temperature_rate_hz"], range_deg_s=table["range_deg_s"])
+
+
+def open_polled_part(table: dict[str, Any], scale: dict[str, Any]) -> Any:
+    """The SCC1300-D02 on the host's own SPI (spidev or an FT232H) a checked ``[gyro]`` table
+    names, started (TN92); run in the sampling process, so it opens the ports there."""
     from gyrocompass.devices.hardware.scc1300 import SCC1300
     from gyrocompass.devices.hardware.spi import FtdiPort, SpidevPort, SpiPort
 
@@ -328,10 +338,7 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
     except BaseException:
         part.close()
         raise
-    return PolledGyro(part.read_rate, part.read_temperature, clock, rate_hz=table["rate_hz"],
-                      temperature_rate_hz=table["temperature_rate_hz"], range_deg_s=table["range_deg_s"],
-                      describe=part.describe, close=part.close,
-                      read_accel=part.read_accel_g if accel_port is not None else None)
+    return part
 
 
 class HardwareRig:

@@ -104,6 +104,11 @@ class SCC1300:
             return None
         return p.temperature_c(data, offset_lsb=self.temp_offset_lsb, lsb_per_c=self.temp_lsb_per_c)
 
+    @property
+    def has_accelerometer(self) -> bool:
+        """Whether the accelerometer's port is wired."""
+        return self.accel_port is not None
+
     def read_accel_g(self) -> tuple[float, float, float] | None:
         """The three accelerations, g (None without an accelerometer port)."""
         if self.accel_port is None:

@@ -65,6 +65,7 @@ class ZaberStage:
         self._sign = direction_sign(direction)
         self.port, self.baud, self.device, self.axis, self.direction = port, int(baud), int(device), int(axis), direction
         self._link = SerialLink(port, baud, what="Zaber stage", timeout_s=timeout_s)
+        self._last_flag: str = "--"
         self._homed = False
         self._checking = False  # flags are read once the connection's own are cleared
         self.flags_at_connect: list[str] = []
@@ -89,7 +90,6 @@ class ZaberStage:
             raise DeviceError(f"Zaber stage on {port}: steps_per_deg={steps_per_deg} must be > 0")
         self.steps_per_deg = float(steps_per_deg)
         self._target: int | None = None
-        self._last_flag = "--"
 
     def _ask(self, command: str, *, axis: int | None = None) -> tuple[str, str]:
         """Send a command, return (IDLE|BUSY, value); DeviceError on a refusal or a malformed reply."""
