@@ -44,10 +44,17 @@ REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py
             "tests/devices/test_polled_rate.py::test_a_cpu_bound_main_thread")
 
 
+#: The whole life of a session on every driver combination: real time too, in a group of its own
+#: so that it runs beside the first one.
+LIFECYCLE = ("tests/sessions/test_every_driver.py::",)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.startswith(REALTIME):
             item.add_marker(pytest.mark.xdist_group("realtime"))
+        elif item.nodeid.startswith(LIFECYCLE):
+            item.add_marker(pytest.mark.xdist_group("lifecycle"))
     if config.getoption("--hardware"):
         return
     skip = pytest.mark.skip(reason="needs real hardware: pytest --hardware RIG.toml")
