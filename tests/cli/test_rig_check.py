@@ -85,3 +85,9 @@ def test_a_part_mounted_turned_is_read_through_its_rig_files_mapping(tmp_path):
                            capture_output=True, text=True, timeout=120)
         lv = json.loads(r.stdout)["level"]
         assert ((lv["toward_stage_deg"] - 273.0 + 180.0) % 360.0 - 180.0) == pytest.approx(90.0, abs=5.0)
+
+
+def test_rig_check_sim_checks_the_default_simulated_rig(capsys):
+    code, found = _check(["sim", "--seconds", "1"], capsys)
+    assert found["kind"] == "sim" and found["gyro"]["samples"] == 1000 and "level" in found
+    assert found["accel_axes"]["source"] == "simulator"

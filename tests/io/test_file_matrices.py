@@ -43,6 +43,17 @@ RIG_FILES = {
     "not-toml": ('[rig\nseed = 1\n', "not a readable TOML"),
     "binary": (b"\x00\xff\xfe\x00", "not a readable TOML"),
 }
+# every file above says what the rig is (the kind is never assumed): added where a case has none
+for _name, (_text, _match) in list(RIG_FILES.items()):
+    if isinstance(_text, str) and "kind" not in _text and _name not in ("not-toml",):
+        _text = _text.replace("[rig]\n", '[rig]\nkind = "sim"\n', 1) if "[rig]\n" in _text else _text + '\n[rig]\nkind = "sim"\n'
+        RIG_FILES[_name] = (_text, _match)
+RIG_FILES.update({
+    # a lab's hardware file that lost its contents must not run a simulation
+    "empty": ("", "[rig] kind is missing"),
+    "no-rig-table": ('[truth]\nheading_of_zero_deg = 10.0\n', "[rig] kind is missing"),
+    "rig-without-kind": ('[rig]\nlatitude_deg = 45.0\n', "[rig] kind is missing"),
+})
 
 
 @pytest.mark.parametrize("case", list(RIG_FILES))
@@ -120,3 +131,9 @@ def test_saturation_is_counted_warned_about_and_refused_when_total(tmp_path, cap
                  "--session", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "samples flagged (saturated or faulty), more than 1 %" in err, err
+
+
+def test_a_directory_as_rig_is_named_so(tmp_path, capsys):
+    assert main(["run", "seek", "--rig", str(tmp_path), "--session", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is a directory, not a rig file" in err and len(err.splitlines()) == 1

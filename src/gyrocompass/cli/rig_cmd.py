@@ -20,7 +20,7 @@ def rig() -> None:
 
 
 @rig.command()
-@click.argument("rig_file", type=click.Path(dir_okay=False))
+@click.argument("rig_file")
 @click.option("--seconds", type=click.FloatRange(min=0.5, max=600), default=5.0, show_default=True,
               help="Gyro samples to read, s.")
 @click.option("--angles", type=click.IntRange(min=4, max=36), default=4, show_default=True,
@@ -40,7 +40,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
     from gyrocompass.devices.sim.rig import SimRig
     from gyrocompass.experiments.rig_check import check_gyro, check_level, check_stage
 
-    kind, _tables = read_rig_file(rig_file)
+    kind, _tables = ("sim", {}) if rig_file == "sim" else read_rig_file(rig_file)
     found: dict = {"rig": rig_file, "kind": kind}
     problems: list[str] = []
     closers = []

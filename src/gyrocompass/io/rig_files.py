@@ -24,6 +24,8 @@ def read_rig_file(path: str) -> tuple[str, dict[str, Any]]:
         For a missing, unreadable or invalid file, or an unknown kind.
     """
     p = Path(path)
+    if p.is_dir():
+        raise InputError(f"--rig {path}: is a directory, not a rig file (use 'sim' or a rig TOML file)")
     if not p.is_file():
         raise InputError(f"--rig {path}: no such file (use 'sim' or a rig TOML file)")
     try:
@@ -33,7 +35,11 @@ def read_rig_file(path: str) -> tuple[str, dict[str, Any]]:
     for name, table in tables.items():
         if not isinstance(table, dict):
             raise InputError(f"--rig {path}: {name} = ... lies outside a table; every key belongs in [rig], [truth], ...")
-    kind = tables.get("rig", {}).get("kind", "sim")
+    if "kind" not in tables.get("rig", {}):
+        # never a default: a hardware file that lost its contents would record hours of simulation
+        raise InputError(f"--rig {path}: [rig] kind is missing; say what the rig is: kind = \"sim\" or "
+                         f"kind = \"hardware\" in a [rig] table (kinds: {', '.join(RIG_KINDS)})")
+    kind = tables["rig"]["kind"]
     if not isinstance(kind, str) or kind not in RIG_KINDS:
         raise InputError(f"--rig {path}: [rig] kind={kind!r} has no driver in this version; kinds: {', '.join(RIG_KINDS)}")
     return kind, tables
