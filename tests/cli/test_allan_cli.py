@@ -296,3 +296,41 @@ def test_gyro_and_accelerometer_axes_in_one_call(tmp_path, capsys):
     assert doc["gyroscope_noise_density"] == pytest.approx(np.radians(0.01 / 10), rel=0.05)
     assert main(["allan", str(p), "--column", "all", "--plot", str(tmp_path / "x.png")]) == 2
     assert "leave the accelerometer columns out" in capsys.readouterr().err
+
+
+def _allan_bounded(path, *extra):
+    """``gyrocompass allan PATH`` in a process of its own: (exit code, stderr, peak RSS in MB, s)."""
+    import resource
+    import subprocess
+    import sys
+    import time
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "gyrocompass", "allan", str(path), *extra], capture_output=True,
+                       text=True, timeout=120)
+    took = time.monotonic() - t0
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    assert peak_mb >= before / 1024 - 1e-9
+    return r.returncode, r.stderr.strip(), peak_mb, took
+
+
+@pytest.mark.parametrize("name,size,fill,match", [
+    ("sparse.bin", 2 << 30, None, "unknown format"),        # 2 GB of holes, no extension we read
+    ("zeros.csv", 2 << 30, None, "binary file"),           # 2 GB of NUL bytes named .csv
+    ("one-line.csv", 64 << 20, b"7", "line longer than"),  # 64 MB of digits and no line break
+])
+def test_a_huge_or_binary_file_is_refused_in_bounded_memory_and_time(tmp_path, name, size, fill, match):
+    """These were read whole before any check (a 2-GB sparse file was OOM-killed at 18 GB)."""
+    path = tmp_path / name
+    with open(path, "wb") as fh:
+        if fill is None:
+            fh.truncate(size)  # sparse: no disk used
+        else:
+            chunk = fill * (1 << 20)
+            for _ in range(size >> 20):
+                fh.write(chunk)
+    code, err, peak_mb, took = _allan_bounded(path, "--rate", "100")
+    assert code == 2 and match in err and len(err.splitlines()) == 1, err
+    # what a user accepts for a refusal: seconds, and the memory of the program itself
+    assert took < 30 and peak_mb < 600, (took, peak_mb)

@@ -422,14 +422,23 @@ class _TextLayout:
     header: bool
 
 
+#: the longest line a text recording may have, characters: its first lines are read to learn its
+#: layout, and a file with no line break for this long is not a table (it is never read whole)
+MAX_LINE_CHARS = 1 << 20
+TEXT_SUFFIXES = (".csv", ".tsv", ".txt", ".tab", ".csv.gz", ".tsv.gz", ".txt.gz", ".tab.gz", ".gz")
+
+
 def _text_lines(path: str, count: int = 64) -> list[str]:
     opener = gzip.open if path.lower().endswith(".gz") else open
     lines = []
     with opener(path, "rt", encoding="utf-8", errors="replace") as fh:
-        for line in fh:
-            lines.append(line.rstrip("\r\n"))
-            if len(lines) >= count:
+        while len(lines) < count:
+            line = fh.readline(MAX_LINE_CHARS + 1)
+            if not line:
                 break
+            if len(line) > MAX_LINE_CHARS:
+                raise _fail(path, f"has a line longer than {MAX_LINE_CHARS} characters: not CSV/TSV text")
+            lines.append(line.rstrip("\r\n"))
     return lines
 
 
@@ -487,11 +496,14 @@ def list_rate_columns(path: str | os.PathLike, *, accelerometers: bool = False) 
                 names = list(z.files)
         except Exception:
             return []
+    elif not low.endswith(TEXT_SUFFIXES):
+        return []  # open_recording names the format problem, without reading the file
     else:
         try:
+            _sniff_text(path)  # 4 kB: a binary or empty file is refused before any line is read
             layout = _text_layout(path)
             lines = _text_lines(path, layout.comment_lines + 1)
-        except (OSError, EOFError, UnicodeDecodeError):
+        except (OSError, EOFError, UnicodeDecodeError, InputError):
             return []
         if not layout.header or len(lines) <= layout.comment_lines:
             return []
@@ -689,7 +701,7 @@ def open_recording(
         return _open_npz(p, column, units, rate_hz)
     if low.endswith((".parquet", ".pq")):
         return _open_parquet(p, column, units, rate_hz)
-    if low.endswith((".csv", ".tsv", ".txt", ".tab", ".csv.gz", ".tsv.gz", ".txt.gz", ".tab.gz", ".gz")):
+    if low.endswith(TEXT_SUFFIXES):
         return _open_text(p, column, units, rate_hz)
     raise InputError(f"{p}: unknown format; use .csv, .tsv, .txt (optionally .gz), .npy, .npz, .parquet or a ROS bag")
 
