@@ -14,6 +14,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -177,3 +178,34 @@ def test_a_session_whose_empty_directories_were_lost_in_a_copy_resumes(reference
     doc = _last_json(capsys.readouterr().out)
     ref = json.loads((ref_dir / "manifest.jsonl").read_text().splitlines()[-1])["result"]
     assert doc["status"] == "completed" and doc["heading_deg"] == ref["heading_deg"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_signal_swallowed_where_it_landed_still_stops_the_run(signum):
+    """A handler's exception raised inside a callback from C (numba's, llvmlite's) is printed as
+    "Exception ignored" and lost; the run went on to 'completed'.  Here the signal lands inside
+    code that swallows what it raises, as such a callback does: the run stops at its next step."""
+    from gyrocompass import api
+
+    spec = api.load_sensor("scc1300-d02").at_rate(20.0)
+    rig = api.build_rig(api.SimRigConfig(sensor=spec, truth=api.Truth(latitude_deg=61.449, heading_of_zero_deg=10.0),
+                                         seed=3))
+    calls = {"n": 0}
+    sleep = rig.clock.sleep
+
+    def swallowing_sleep(s):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            try:
+                signal.raise_signal(signum)
+            except KeyboardInterrupt:  # Interrupted is one too
+                pass  # "Exception ignored in: <llvmlite callback>"
+        sleep(s)
+
+    rig.clock.sleep = swallowing_sleep
+    cfg = api.SeekConfig(latitude_deg=61.449, sensor=spec, dwell_s=120.0, duration_s=2 * 3600.0)
+    ended = []
+    with pytest.raises(KeyboardInterrupt):
+        api.run_experiment(api.Seek(cfg), rig, [api.CallbackSink(lambda doc: ended.append(doc))])
+    stop = [d for d in ended if type(d).__name__ == "RunStop"]
+    assert stop and stop[0].status == "interrupted" and calls["n"] < 20

@@ -50,6 +50,15 @@ class SignalGuard:
 
     def __init__(self) -> None:
         self.holding = False
+        self.pending: int | None = None  # the last stop signal raised, until it ends the run
+
+    def check(self) -> None:
+        """Raise the stop signal that came and has not ended the run: a handler's exception raised
+        inside a callback from C (numba's, llvmlite's) is printed as "Exception ignored" and lost,
+        so the run looks again between its steps."""
+        if self.pending is not None and not self.holding:
+            signum, self.pending = self.pending, None
+            raise KeyboardInterrupt if signum == signal.SIGINT else Interrupted(signum)
 
     def hold(self) -> None:
         """From now on a stop signal is ignored instead of raised: the run is ending anyway, and
@@ -74,7 +83,9 @@ def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
         if session_store.in_critical_section():  # a record is being written and counted
             session_store.defer_signal(signum)
             return
-        # Ctrl-C is a KeyboardInterrupt, the other stop signals say which they were
+        # Ctrl-C is a KeyboardInterrupt, the other stop signals say which they were; kept too, in
+        # case the exception is swallowed where it lands (SignalGuard.check)
+        guard.pending = signum
         raise KeyboardInterrupt if signum == signal.SIGINT else Interrupted(signum)
 
     # SIGINT too where the process was started with it ignored (a background job of a script, a
@@ -164,7 +175,9 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
             else:
                 out.emit(RunResume(first_step, tuple(resume_notes)))
             while not experiment.done(state):
+                guard.check()
                 produced = experiment.step(rig, state)
+                guard.check()
                 checkpoint = ({"experiment": experiment.state_to_dict(state), "rig": rig.state_dict()}
                               if out.wants_checkpoints else None)
                 elapsed = experiment.elapsed_s(state)
@@ -174,12 +187,15 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                 if produced.estimate is not None:
                     out.emit(Estimate(step, elapsed, produced.estimate))
                 step += 1
+            guard.check()
             typed, result = experiment.finish(state)
             status = "completed"
         except Interrupted as exc:
+            guard.pending = None
             status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"
             raise
         except KeyboardInterrupt:
+            guard.pending = None
             status, message = "interrupted", "interrupted by the user"
             raise
         except Exception as exc:
