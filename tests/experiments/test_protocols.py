@@ -216,6 +216,19 @@ def test_a_prior_in_the_wrong_quadrant_is_flagged_and_a_sweep_prior_fixes_it(tmp
     assert "warning" not in fixed and abs(fixed["error_deg"]) <= fixed["heading_two_sigma_deg"]
 
 
+def test_a_short_run_of_the_paper_ekf_in_the_wrong_quadrant_says_so(tmp_path, capsys):
+    """An hour is too short for the innovation test (it looks at the later half of the pairs),
+    and its error of about 170 deg lay inside a 10-deg 2-sigma with no word.  The EKF holds its
+    pairs near one direction, which fits the mirror heading as well as the truth: the batch fit of
+    the same pairs finds the mirror, and the result says the quadrant rests on the prior.  Over
+    six seeds every run is in the wrong quadrant and every one is flagged."""
+    for seed in range(6):
+        doc = _run(capsys, "seek", "--estimator", "paper-ekf", "--rate", "20", "--initial-offset", "180", "--seed",
+                   str(seed), "--duration", "1h", "--session", str(tmp_path / f"w{seed}"))
+        assert abs(doc["error_deg"]) > 90 and abs(doc["error_deg"]) > doc["heading_two_sigma_deg"]
+        assert doc["quadrant_ambiguous"] is True and "do not settle the quadrant" in doc["warning"], doc
+
+
 def test_earth_rate_turns_back_and_forth_so_no_cable_winds_up(tmp_path, capsys):
     from gyrocompass.experiments.earth_rate import EarthRateConfig
     from gyrocompass.io.sensor_files import load_sensor

@@ -21,7 +21,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, wrap_deg_180, wrap_deg_360
+from gyrocompass.core.estimation.batch import BatchGNEstimator
 from gyrocompass.core.estimation.consistency import nis_test
+from gyrocompass.core.estimation.gls import QUADRANT_DELTA_CHI2
 from gyrocompass.core.estimation.heading import HeadingReport, SeekTracker
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
@@ -319,11 +321,33 @@ class Seek(Experiment[SeekConfig, SeekState]):
         fields = seek_summary(shown, reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
         if shown is not None and shown[0] != "paper-ekf":
             fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning")))
+        elif shown is not None and state.sweep_fit is None:  # a sweep prior settled the quadrant itself
+            fields.update(self._mirror_check(tracker, fields.get("warning")))
         elif shown is None:
             fields.update(estimator=self.config.estimator, quadrant_ambiguous=True,
                           warning=f"no heading yet: {self.config.estimator} needs pairs at two stage angles a "
                                   "quarter turn apart before it can tell the quadrant; run at least 2 pairs")
         return SeekResult(pairs=state.pairs, elapsed_s=self.elapsed_s(state), sweep_prior=state.sweep_fit, **fields)
+
+    def _mirror_check(self, tracker: SeekTracker, warning: str | None) -> dict[str, Any]:
+        """For the paper EKF's heading: whether the pairs themselves settle the quadrant.  Its
+        loop holds the axis near its estimated east, and pairs at one direction fit the mirror
+        heading as well as the truth, so the quadrant is then the stated prior's alone; its
+        innovation test sees nothing of that before the later half of a run has pairs.  The
+        batch fit of the same pairs gives the mirror and its chi-square gap (the default
+        estimator's threshold, :data:`~gyrocompass.core.estimation.gls.QUADRANT_DELTA_CHI2`)."""
+        batch = tracker.estimators.get("batch-gn")
+        rival = batch.mirror() if isinstance(batch, BatchGNEstimator) else None
+        ambiguous = rival is not None and rival[1] < QUADRANT_DELTA_CHI2
+        out: dict[str, Any] = {"quadrant_ambiguous": ambiguous}
+        if ambiguous:
+            assert rival is not None
+            note = (f"the pairs do not settle the quadrant: a heading of {math.degrees(rival[0]) % 360.0:.1f} deg fits "
+                    f"them almost as well (chi-square {rival[1]:.1f} worse), so the EKF's answer and its 2-sigma hold "
+                    "only if its prior had the right quadrant: start from a sweep (--prior sweep) or use the default "
+                    "estimator, which turns a quarter turn to settle it")
+            out["warning"] = note if warning is None else f"{warning}; {note}"
+        return out
 
     def _diagnosed(self, diag: dict[str, Any], warning: str | None) -> dict[str, Any]:
         """An estimator's diagnostics in the result, with a warning line for an unsettled quadrant

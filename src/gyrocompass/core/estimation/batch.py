@@ -265,6 +265,32 @@ class BatchGNEstimator(HeadingEstimator):
         self._cache = (n, report)
         return report
 
+    def mirror(self) -> tuple[float, float] | None:
+        """The rival of the estimate: the deepest other minimum of eq. (11)'s cost (the mirror that
+        pairs held near one direction leave), as (heading, rad; its chi-square above the
+        estimate's, with ``sigma^2`` the pairs' ``R``); None without an estimate or a rival.  The
+        prior is left out: this asks what the data alone say."""
+        report = self.estimate()
+        if report is None:
+            return None
+        a = self.tuning.amplitude_rad_s
+        sigma2 = self.tuning.r_rate_rad2_s2
+        cost = self.sums.cost(_GRID, a)
+        is_min = (cost <= cost[_BEFORE]) & (cost <= cost[_AFTER])
+        best = float(self.sums.cost(report.heading_rad, a))
+        rival: tuple[float, float] | None = None
+        for start in _GRID[is_min].tolist():
+            try:
+                psi, _it = self.sums.gauss_newton(start, a)
+            except ValueError:
+                continue
+            if abs(float(wrap_rad_pi(psi - report.heading_rad))) < 0.2:
+                continue
+            gap = (float(self.sums.cost(psi, a)) - best) / sigma2
+            if rival is None or gap < rival[1]:
+                rival = (float(wrap_rad_pi(psi)), gap)
+        return rival
+
     def state_dict(self) -> dict[str, Any]:
         """The prior, the sums and the last answer (the next fit starts from it)."""
         last = None
