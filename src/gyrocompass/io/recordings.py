@@ -430,7 +430,7 @@ TEXT_SUFFIXES = (".csv", ".tsv", ".txt", ".tab", ".csv.gz", ".tsv.gz", ".txt.gz"
 
 def _text_lines(path: str, count: int = 64) -> list[str]:
     opener = gzip.open if path.lower().endswith(".gz") else open
-    lines = []
+    lines: list[str] = []
     with opener(path, "rt", encoding="utf-8", errors="replace") as fh:
         while len(lines) < count:
             line = fh.readline(MAX_LINE_CHARS + 1)
