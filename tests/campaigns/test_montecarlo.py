@@ -165,11 +165,19 @@ def test_a_killed_campaign_resumes_and_skips_finished_runs(reference, tmp_path):
     (["--runs", "10", "--latitude", "90"], "pole"),
     (["--runs", "10", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "give one"),
     (["--runs", "10", "--plot", "x.pdf"], "give a .png name"),
+    # a malformed address is refused at once (it waited out 20 s, then printed a traceback)
+    (["--runs", "10", "--scheduler", "garbage://x"], "scheme 'garbage' is not one of dask's"),
+    (["--runs", "10", "--scheduler", "tcp://"], "not HOST:PORT"),
+    (["--runs", "10", "--scheduler", "notaurl"], "not HOST:PORT"),
+    (["--runs", "10", "--scheduler", "tcp://host:port"], "not HOST:PORT"),
+    (["--runs", "2", "--duration", "1e9h"], "longer than a year"),  # it ran on (a hang)
 ])
 def test_bad_input_is_one_line(tmp_path, capsys, args, match):
+    t0 = time.monotonic()
     assert main(["montecarlo", *args, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err, err
+    assert time.monotonic() - t0 < 10 and not (tmp_path / "o").exists()  # at once, and nothing left behind
 
 
 @pytest.mark.slow  # real-time: waits on the emulated devices or a timeout
@@ -178,6 +186,26 @@ def test_an_unreachable_scheduler_is_reported_in_time(tmp_path, capsys):
     assert main(["montecarlo", "--runs", "10", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert time.time() - t0 < 30 and len(err.splitlines()) == 1 and "no scheduler answered" in err, err
+    assert not (tmp_path / "o").exists()  # a failed campaign leaves no results directory behind
+
+
+def test_a_damaged_or_foreign_chunk_is_set_aside_and_computed_again(reference, tmp_path, capsys):
+    """A chunk copied over another (it holds other runs: the summary said 35 runs for 40) and a
+    truncated one (an internal error): both are set aside, named, and computed again."""
+    import shutil
+
+    d = tmp_path / "c"
+    shutil.copytree(reference, d)
+    finals = d / "finals"
+    shutil.copy(finals / "chunk-000001.parquet", finals / "chunk-000002.parquet")
+    data = (d / "steps" / "chunk-000003.parquet").read_bytes()
+    (d / "steps" / "chunk-000003.parquet").write_bytes(data[: len(data) // 2])
+    assert main(BASE + ["--runs", "60", "--chunk", "10", "--workers", "2", "--out", str(d), "--json"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["runs"] == 60
+    assert "chunk 2 holds runs 10..19, not 20..29: set aside" in cap.err and "chunk 3 cannot be read" in cap.err
+    assert (finals / "chunk-000002.parquet.damaged").exists()
+    assert _finals(d) == _finals(reference)
 
 
 def test_a_directory_holding_another_campaign_is_refused(reference, capsys):

@@ -87,7 +87,9 @@ def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
         (["--latitude", "45", "--dwell", "-1min"], "must be > 0"),
         (["--latitude", "45", "--duration", "2min"], "shorter than one reversal pair"),
         (["--latitude", "45", "--allan", "/nonexistent.json"], "no such file"),
-        (["--latitude", "45", "--duration", "10000h"], "takes at most 20000"),
+        (["--latitude", "45", "--duration", "5000h"], "takes at most 20000"),
+        (["--latitude", "45", "--duration", "10000h"], "longer than a year"),
+        (["--latitude", "45", "--stage-position-sd", "1e300"], "must lie within 0..10 deg"),
         (["--latitude", "45", "--plot", "p.txt"], "name the file .png"),
     ],
 )

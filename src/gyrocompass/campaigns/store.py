@@ -37,6 +37,7 @@ class CampaignDir:
 
     def __init__(self, directory: str | os.PathLike[str]) -> None:
         self.dir = Path(directory)
+        self.definition: dict[str, Any] | None = None
 
     def open(self, definition: dict[str, Any]) -> None:
         """Start or continue the campaign ``definition`` here.
@@ -56,6 +57,7 @@ class CampaignDir:
                 diff = sorted(k for k in set(held) | set(definition) if held.get(k) != definition.get(k))
                 raise InputError(f"--out {self.dir} holds another campaign (it differs in {', '.join(diff)}); "
                                  "choose another directory")
+            self.definition = held
             return
         if self.dir.exists() and (not self.dir.is_dir() or any(self.dir.iterdir())):
             raise InputError(f"--out {self.dir} exists and is not a campaign's directory; choose another")
@@ -65,12 +67,47 @@ class CampaignDir:
         tmp = path.with_name(path.name + ".partial")
         tmp.write_text(json.dumps(definition, indent=1), encoding="utf-8")
         os.replace(tmp, path)
+        self.definition = json.loads(json.dumps(definition))
 
     def finished_chunks(self) -> set[int]:
         """The chunks whose results are all down."""
         have = [{int(m.group(1)) for p in (self.dir / sub).glob("chunk-*.parquet") if (m := _CHUNK.match(p.name))}
                 for sub in ("steps", "finals")]
         return have[0] & have[1]
+
+    def expected_runs(self, k: int) -> set[int] | None:
+        """The run indices chunk ``k`` must hold, from the definition (None without one)."""
+        d = self.definition
+        if not d or "runs" not in d or "chunk" not in d:
+            return None
+        size, runs = int(d["chunk"]), int(d["runs"])
+        return set(range(k * size, min((k + 1) * size, runs)))
+
+    def check_chunks(self) -> list[str]:
+        """Set aside every finished chunk whose files cannot be read or hold other runs than the
+        chunk's (a truncated write, a file copied over another), so that the campaign computes it
+        again; returns what was set aside, one line each (the files are kept, renamed
+        ``*.damaged``)."""
+        notes = []
+        for k in sorted(self.finished_chunks()):
+            paths = [self.dir / sub / f"chunk-{k:06d}.parquet" for sub in ("steps", "finals")]
+            why = None
+            try:
+                runs = [set(pq.read_table(p, columns=["run"]).column("run").to_pylist()) for p in paths]
+                want = self.expected_runs(k)
+                if want is not None and runs[1] != want:
+                    why = (f"holds runs {min(runs[1], default=-1)}..{max(runs[1], default=-1)}, not "
+                           f"{min(want)}..{max(want)}")
+                elif not runs[0] <= runs[1]:
+                    why = "its steps and finals hold different runs"
+            except (pa.ArrowException, OSError, KeyError) as exc:
+                why = f"cannot be read ({str(exc).splitlines()[0][:80]})"
+            if why is not None:
+                for p in paths:
+                    if p.exists():
+                        os.replace(p, p.with_name(p.name + ".damaged"))
+                notes.append(f"chunk {k} {why}: set aside (*.damaged) and computed again")
+        return notes
 
     def write_chunk(self, k: int, tables: tuple[pa.Table, pa.Table]) -> None:
         """Write one finished chunk's tables (:func:`chunk_tables`): steps first, finals last, so a
@@ -82,10 +119,20 @@ class CampaignDir:
             os.replace(tmp, path)
 
     def read(self) -> tuple[pa.Table, pa.Table]:
-        """Every finished chunk's steps and finals."""
+        """Every finished chunk's steps and finals.
+
+        Raises
+        ------
+        InputError
+            A chunk that cannot be read (damaged after :meth:`check_chunks`).
+        """
         chunks = sorted(self.finished_chunks())
-        steps = [pq.read_table(self.dir / "steps" / f"chunk-{k:06d}.parquet") for k in chunks]
-        finals = [pq.read_table(self.dir / "finals" / f"chunk-{k:06d}.parquet") for k in chunks]
+        try:
+            steps = [pq.read_table(self.dir / "steps" / f"chunk-{k:06d}.parquet") for k in chunks]
+            finals = [pq.read_table(self.dir / "finals" / f"chunk-{k:06d}.parquet") for k in chunks]
+        except (pa.ArrowException, OSError) as exc:
+            raise InputError(f"--out {self.dir}: a results chunk cannot be read ({str(exc).splitlines()[0][:80]}); "
+                             "run the same command again to compute it anew") from None
         return pa.concat_tables(steps), pa.concat_tables(finals)
 
 

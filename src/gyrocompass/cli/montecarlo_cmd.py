@@ -16,9 +16,37 @@ from gyrocompass.core.errors import InputError
 SCHEDULER_TIMEOUT_S = 20.0
 
 
+#: the schemes of dask.distributed's addresses
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_scheduler_address(address: str) -> str:
+    """A scheduler address that can be reached at all: ``tcp://HOST:PORT`` (or another of
+    :data:`SCHEDULER_SCHEMES`; ``HOST:PORT`` means tcp).  Refused at once, one line, where it
+    cannot: before, a malformed address waited out the connection timeout and then printed a
+    traceback."""
+    from urllib.parse import urlsplit
+
+    text = address.strip()
+    url = urlsplit(text if "://" in text else "tcp://" + text)
+    if url.scheme not in SCHEDULER_SCHEMES:
+        raise InputError(f"--scheduler {address}: the scheme {url.scheme!r} is not one of dask's "
+                         f"({', '.join(SCHEDULER_SCHEMES)}); give e.g. tcp://127.0.0.1:8786")
+    if url.scheme == "inproc":
+        return text
+    try:
+        port = url.port
+    except ValueError:
+        port = None
+    if not url.hostname or port is None:
+        raise InputError(f"--scheduler {address}: not HOST:PORT; give e.g. tcp://127.0.0.1:8786")
+    return text
+
+
 def _executor(workers: int | None, scheduler: str | None):
     """A process pool on this machine, or the executor of a dask.distributed client."""
     if scheduler is not None:
+        scheduler = check_scheduler_address(scheduler)
         from distributed import Client
 
         try:
@@ -84,6 +112,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
 
     if workers is not None and scheduler is not None:
         raise InputError("--workers and --scheduler both say where to run; give one")
+    if scheduler is not None:
+        scheduler = check_scheduler_address(scheduler)
     if plot_path is not None and not plot_path.lower().endswith(".png"):
         raise InputError(f"--plot {plot_path}: the figure is PNG; give a .png name")
     check_latitude(latitude_deg)
@@ -120,12 +150,19 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     definition = {"gyrocompass": __version__, "runs": runs, "protocol": protocol, "estimators": names,
                   "config": config.as_dict(), "rig": rig.as_dict(), "initial_offset_deg": offset, "seed": seed,
                   "full_rate": bool(full_rate), "chunk": chunk_size}
-    store = CampaignDir(out_dir)
-    store.open(definition)
-    specs = make_specs(protocol, config, rig, runs, root_seed=seed, estimators=names[1:], initial_offset_deg=offset,
-                       full_rate=full_rate)
-    finished = store.finished_chunks()
+    # where to run first: a scheduler that does not answer leaves no results directory behind
     executor, close = _executor(workers, scheduler)
+    try:
+        store = CampaignDir(out_dir)
+        store.open(definition)
+        specs = make_specs(protocol, config, rig, runs, root_seed=seed, estimators=names[1:], initial_offset_deg=offset,
+                           full_rate=full_rate)
+        for note in store.check_chunks():
+            click.echo(f"gyrocompass: warning: --out {out_dir}: {note}", err=True)
+        finished = store.finished_chunks()
+    except BaseException:
+        close()
+        raise
     total = math.ceil(runs / chunk_size)
     try:
         with progress_bar(runs, "montecarlo", unit="run", enabled=True) as tick:

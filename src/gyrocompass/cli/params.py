@@ -12,6 +12,10 @@ _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|sec
 _FACTORS = {None: 1.0, "s": 1.0, "sec": 1.0, "min": 60.0, "m": 60.0, "h": 3600.0, "hr": 3600.0, "d": 86400.0}
 
 
+#: the longest duration any flag takes, s (a year: an Allan record of weeks fits, 1e9 h does not)
+MAX_DURATION_S = 366 * 86400.0
+
+
 def parse_duration_s(text: str, name: str = "--duration", *, allow_zero: bool = False) -> float:
     """``90s``, ``5min``, ``8h``, ``1.5d`` or plain seconds, to seconds (> 0, or >= 0 with
     ``allow_zero`` for waits such as a settling or dead time).
@@ -27,6 +31,9 @@ def parse_duration_s(text: str, name: str = "--duration", *, allow_zero: bool = 
     value = float(match.group(1)) * _FACTORS[match.group(2)]
     if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
         raise InputError(f"{name} {text!r} must be {'>= 0' if allow_zero else '> 0'}")
+    if value > MAX_DURATION_S:
+        raise InputError(f"{name} {text!r} is longer than a year ({MAX_DURATION_S / 86400:g} d), the longest "
+                         "experiment this tool plans or simulates")
     return value
 
 

@@ -39,8 +39,8 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     dwell_s = parse_duration_s(dwell, "--dwell")
     dead_s = parse_duration_s(dead_time, "--dead-time", allow_zero=True)
     duration_s = parse_duration_s(duration)
-    if not (math.isfinite(stage_position_sd_deg) and stage_position_sd_deg >= 0):
-        raise InputError(f"--stage-position-sd {stage_position_sd_deg} deg must be >= 0")
+    if not (math.isfinite(stage_position_sd_deg) and 0 <= stage_position_sd_deg < 10):
+        raise InputError(f"--stage-position-sd {stage_position_sd_deg} deg must lie within 0..10 deg")
     base = load_sensor(sensor or "scc1300-d02")
     model = (noise_model_from_allan_json(allan_json, base, base_chosen=sensor is not None) if allan_json
              else NoiseModel(base))
