@@ -56,6 +56,23 @@ def _set_checkpoint(d: Path, doc_or_bytes) -> None:
     _edit_step(d, -1, lambda r: r["checkpoint"].update(sha256=digest(path)))
 
 
+def _huge_generator_state(doc):
+    """The checkpoint with its first random generator's state set to 2**400 (crafted: no
+    generator has one; it was an OverflowError)."""
+    def walk(x):
+        if isinstance(x, dict):
+            if "bit_generator" in x:
+                x["state"]["state"] = 2**400
+                return True
+            return any(walk(v) for v in x.values())
+        if isinstance(x, list):
+            return any(walk(v) for v in x)
+        return False
+
+    assert walk(doc)
+    return doc
+
+
 DAMAGE = {
     # a step line twice, two lines swapped, a line of another session: the chain breaks there
     "duplicated-line": (lambda d, b: write_records(d, records(d)[:4] + [records(d)[3]] + records(d)[4:], rechain=False), "out of order"),
@@ -105,3 +122,32 @@ def test_damage_is_refused_in_one_line_and_nothing_changes(originals, tmp_path, 
     assert len(err.splitlines()) == 1 and match in err and "Traceback" not in err, err
     assert tree_digest(d) == before
     assert not (tmp_path / "r.html").exists()
+
+
+@pytest.mark.parametrize("damage", ["flipped-byte-segment", "missing-segment", "foreign-segment"])
+def test_resume_of_a_completed_session_checks_its_files_too(originals, tmp_path, capsys, damage):
+    """resume of a finished session said 'already completed' with exit 0 after a flipped byte,
+    where replay and report refused it."""
+    d = tmp_path / "a"
+    shutil.copytree(originals / "a", d, symlinks=True)
+    edit, match = DAMAGE[damage]
+    edit(d, originals / "b")
+    before = tree_digest(d)
+    assert main(["resume", str(d)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err, err
+    assert tree_digest(d) == before
+
+
+def test_a_crafted_generator_state_in_a_checkpoint_is_one_line(originals, tmp_path, capsys):
+    """Only resume reads checkpoints: a random generator's state of 2**400 there (rechained, so the
+    digests agree) was an OverflowError; it is damage, one line, nothing changed."""
+    d = tmp_path / "a"
+    shutil.copytree(originals / "a", d, symlinks=True)
+    _interrupted(d)
+    _set_checkpoint(d, _huge_generator_state(json.loads(_last_checkpoint(d).read_text())))
+    before = tree_digest(d)
+    assert main(["resume", str(d)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot be used" in err and "Traceback" not in err, err
+    assert tree_digest(d) == before

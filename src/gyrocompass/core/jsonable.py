@@ -64,5 +64,5 @@ def set_generator_state(rng: np.random.Generator, state: dict) -> None:
         raise ValueError(f"a {type(rng.bit_generator).__name__} state was expected")
     try:
         rng.bit_generator.state = state
-    except (TypeError, ValueError, KeyError) as exc:
+    except (TypeError, ValueError, KeyError, OverflowError) as exc:  # a crafted 2**400 overflows
         raise ValueError(f"malformed generator state ({exc})") from None

@@ -381,9 +381,13 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
             moved = store.set_aside(first_scan, torn=True)
             raise SessionError(f"session {store.dir} held only a torn header ({moved[0]}): nothing was recorded; "
                                "run the experiment again into a new session directory")
-        # a finished session: its records and the sizes of its files say so, no sample is read
+        # a finished session: its records say so, and its files must still be the ones recorded
+        # (their digests: a flipped byte is damage, as replay and report say, never "completed")
         done, done_problems, _ = store.check(segments="size")
         if not done_problems and done.end is not None and done.end.get("status") == "completed":
+            _, digest_problems, _ = store.check(segments="digest")
+            if digest_problems:
+                raise SessionDamage(store.dir, digest_problems)
             return RunOutcome("already completed", done.end.get("result") or {}, len(done.steps), [], store.dir)
         try:
             loaded, notes = load_session(directory, allow_torn=set_aside)
