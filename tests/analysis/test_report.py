@@ -93,3 +93,21 @@ def test_warnings_come_first_and_an_interrupted_session_says_how_to_resume(tmp_p
     assert first_warn < kinds.index("h2")  # before the result
     warning = items[first_warn][1]
     assert "ended interrupted" in warning and f"gyrocompass resume {s}" in warning
+
+
+def test_a_runs_json_beside_the_report_is_never_overwritten(tmp_path, capsys):
+    """``run --json > a.json`` then ``report --out a.html``: the run's output has session and
+    protocol keys too, and was taken for the report's own summary and overwritten."""
+    s = tmp_path / "seek"
+    assert main(["run", "seek", "--rate", "20", "--duration", "20min", "--dwell", "2min", "--seed", "3",
+                 "--session", str(s), "--json"]) == 0
+    (tmp_path / "a.json").write_text(capsys.readouterr().out.strip().splitlines()[-1])
+    before = (tmp_path / "a.json").read_bytes()
+    assert main(["report", str(s), "--out", str(tmp_path / "a.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is not a gyrocompass report's" in err and len(err.splitlines()) == 1
+    assert (tmp_path / "a.json").read_bytes() == before and not (tmp_path / "a.html").exists()
+    # the report's own summary is its own: written again without a word
+    assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0
+    assert json.loads((tmp_path / "b.json").read_text())["generator"] == "gyrocompass report"
+    assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0

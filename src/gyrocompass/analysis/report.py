@@ -231,8 +231,12 @@ def _check_outputs(session_dir: Path, out: Path) -> Path:
     if out.exists() and (out.is_dir() or GENERATOR not in out.read_text(encoding="utf-8", errors="replace")[:2000]):
         raise InputError(f"--out {out} exists and is not a gyrocompass report; remove it or choose another name")
     if summary.exists():
+        # ours: it says it is a report's summary (an older report's says so by its report beside it);
+        # a run's --json output has session and protocol keys too and must never be overwritten
         try:
-            ours = summary.is_file() and {"session", "protocol"} <= set(json.loads(summary.read_text(encoding="utf-8")))
+            held = json.loads(summary.read_text(encoding="utf-8")) if summary.is_file() else None
+            ours = isinstance(held, dict) and (held.get("generator") == GENERATOR or (
+                "generator" not in held and {"session", "protocol"} <= set(held) and out.is_file()))
         except (ValueError, UnicodeDecodeError, TypeError):
             ours = False
         if not ours:
@@ -355,5 +359,5 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
 """
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(doc, encoding="utf-8")
-    summary_path.write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")
+    summary_path.write_text(json.dumps({"generator": GENERATOR, **summary}, indent=2, default=str), encoding="utf-8")
     return summary_path
