@@ -123,3 +123,28 @@ def test_what_the_curves_alone_would_mislead_is_said(tmp_path, capsys):
     table = capsys.readouterr().out
     assert not any(float(x) >= 180 for line in table.splitlines()[2:14] for x in line.split()[1:2]
                    if x.replace(".", "", 1).isdigit())
+
+
+def test_an_allan_record_shorter_than_the_pairs_is_said_and_a_nan_tau_refused(tmp_path, capsys):
+    """A 30-min record's longest tau (a few hundred s) is shorter than a pair of 5-min dwells: the
+    prediction there is the fitted terms' extrapolation, which it now says; a NaN tau in the file
+    was taken as it came."""
+    rec = tmp_path / "short.csv"
+    rng = np.random.default_rng(1)
+    y = 0.01 * rng.normal(size=18_000)
+    with open(rec, "w") as fh:
+        fh.write("time_s,rate_deg_s\n")
+        fh.writelines(f"{i / 10:.1f},{v:.7f}\n" for i, v in enumerate(y))
+    assert main(["allan", str(rec), "--json"]) == 0
+    allan_json = tmp_path / "a.json"
+    allan_json.write_text(capsys.readouterr().out)
+    assert main(["predict", "--allan", str(allan_json), "--latitude", "45", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "longest tau is" in err and "shorter than the pairs' 600 s" in err
+    doc = json.loads(allan_json.read_text())
+    doc = doc[0] if isinstance(doc, list) else doc
+    doc["taus_s"][2] = float("nan")
+    allan_json.write_text(json.dumps(doc))
+    assert main(["predict", "--allan", str(allan_json), "--latitude", "45"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is not a positive number" in err and len(err.splitlines()) == 1

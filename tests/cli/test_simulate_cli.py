@@ -40,7 +40,8 @@ def test_simulate_then_allan_shows_the_papers_figures(tmp_path, capsys):
         (["--sensor", "nope"], "neither a preset"),
         (["--latitude", "91"], "outside [-90, 90]"),
         (["--rate", "0"], "must be > 0"),
-        (["--duration", "1000000h"], "3.6e+12 samples need up to 4.32e+04 GB"),  # before a byte is written
+        (["--duration", "8000h"], "2.88e+10 samples need up to 346 GB"),  # before a byte is written
+        (["--duration", "1000000h"], "longer than a year"),
         (["--out", "/nonexistent-dir/x.parquet"], "does not exist"),
     ],
 )

@@ -250,3 +250,27 @@ def test_earth_rate_turns_back_and_forth_so_no_cable_winds_up(tmp_path, capsys):
     cfg = EarthRateConfig(latitude_deg=61.449, sensor=load_sensor("scc1300-d02"), known_heading_deg=0.0).as_dict()
     del cfg["turns"]
     assert EarthRateConfig.from_dict(cfg).turns == "one-way"
+
+
+@pytest.mark.parametrize("args,match", [
+    (["characterize", "--duration", "1s"], "an Allan analysis needs at least 1000"),  # 20 samples were taken
+    (["characterize", "--dwell", "2min"], "--dwell does not apply to characterize"),
+    (["characterize", "--settle", "5s"], "--settle does not apply to characterize"),
+    (["sweep", "--span", "0"], "needs at least three"),  # one pair, no fit, exit 0
+    (["sweep", "--span", "10"], "needs at least three"),
+])
+def test_nonsense_a_protocol_cannot_use_is_refused(tmp_path, capsys, args, match):
+    assert main(["run", *args, "--rate", "20", "--session", str(tmp_path / "s")]) == 2
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if "warning" not in line]
+    assert len(err) == 1 and match in err[0], err
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_settling_longer_than_the_dwell_is_warned_about(tmp_path, capsys):
+    doc = _run(capsys, "seek", "--rate", "20", "--duration", "30min", "--dwell", "1min", "--settle", "2min",
+               "--session", str(tmp_path / "s"))
+    assert doc["status"] == "completed"
+    capsys.readouterr()
+    assert main(["run", "seek", "--rate", "20", "--duration", "30min", "--dwell", "1min", "--settle", "2min",
+                 "--session", str(tmp_path / "t")]) == 0
+    assert "the settling (120 s) is longer than the dwell (60 s)" in capsys.readouterr().err

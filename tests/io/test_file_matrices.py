@@ -126,11 +126,18 @@ def test_saturation_is_counted_warned_about_and_refused_when_total(tmp_path, cap
     doc = json.loads(cap.out.strip().splitlines()[-1])
     assert doc["flagged_samples"] > 0 and "flagged (saturated or faulty)" in doc["warning"]
     assert "gyrocompass: warning:" in cap.err
-    base.write_text(base.read_text().replace("range_deg_s = 0.19", "range_deg_s = 0.0001"))
+    base.write_text(base.read_text().replace("range_deg_s = 0.19", "range_deg_s = 0.02"))
     assert main(["run", "seek", "--sensor", str(base), "--duration", "20min", "--dwell", "2min",
                  "--session", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "samples flagged (saturated or faulty), more than 1 %" in err, err
+    # a range that cannot hold the Earth's rate is refused with the file, before anything runs
+    base.write_text(base.read_text().replace("range_deg_s = 0.02", "range_deg_s = 0.0001"))
+    assert main(["run", "seek", "--sensor", str(base), "--duration", "20min", "--dwell", "2min",
+                 "--session", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "range_deg_s=0.0001 deg/s is outside [0.01" in err, err
+    assert not (tmp_path / "c").exists()
 
 
 def test_a_directory_as_rig_is_named_so(tmp_path, capsys):

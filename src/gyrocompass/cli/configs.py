@@ -133,7 +133,7 @@ def experiment_config(name: str, rig_config: RigConfig, values: dict[str, Any], 
     for key, value in values.items():
         if value is None:
             continue
-        if key not in names:
+        if key not in names or key in cls.unused:
             raise InputError(f"{FLAGS.get(key, key)} does not apply to {name}; leave it out")
         kwargs[key] = value
     kwargs.setdefault("latitude_deg", rig_config.latitude_deg)

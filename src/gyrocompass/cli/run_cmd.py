@@ -219,6 +219,10 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         truth = rig_truth(rig_config)
         values["known_heading_deg"] = truth.heading_of_zero_deg if truth is not None else None
     config = experiment_config(experiment, rig_config, values, shown)
+    if "dwell_s" not in config.unused and config.settle_s > config.dwell_s:
+        click.echo(f"gyrocompass: warning: the settling ({config.settle_s:g} s) is longer than the dwell "
+                   f"({config.dwell_s:g} s): most of the run is thrown away; settle only as long as the stage needs",
+                   err=True)
     bar = ProgressSink(config.duration_s, experiment)
     try:
         outcome = run_session(experiment_class(experiment)(config), rig_config, session_dir, argv=_command_line(), sinks=[bar])

@@ -65,7 +65,8 @@ _GYRO_LIMITS: dict[str, Limit] = {
     "bandwidth_hz": Limit(0.0, 1e5, "Hz", lo_open=True),
     "sample_rate_hz": Limit(0.0, 1e5, "Hz", lo_open=True),
     "quantization_deg_s": Limit(0.0, 10.0, "deg/s"),
-    "range_deg_s": Limit(0.0, 1e5, "deg/s", lo_open=True),
+    # a range must hold the Earth's rate (0.0042 deg/s) at least twice over: below, no sample could
+    "range_deg_s": Limit(0.01, 1e5, "deg/s"),
     "scale_factor_error_ppm": Limit(-1e5, 1e5, "ppm"),
     "scale_factor_asymmetry_ppm": Limit(-1e5, 1e5, "ppm"),
     "nonlinearity_ppm_fs": Limit(-1e5, 1e5, "ppm of full scale"),

@@ -88,6 +88,8 @@ class ExperimentConfig:
     #: Dwells in the shortest run that gives an estimate.
     min_dwells: ClassVar[int] = 0
     experiment: ClassVar[str] = ""
+    #: Fields of the base that this experiment has no use for: a flag that sets one is refused.
+    unused: ClassVar[tuple[str, ...]] = ()
 
     latitude_deg: float
     sensor: GyroSpec

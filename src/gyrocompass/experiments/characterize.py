@@ -7,12 +7,12 @@ Earth's rate adds nothing) and holds it there while the gyro streams; each step 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from gyrocompass.core.conventions import SECONDS_PER_HOUR, wrap_deg_360
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
 from gyrocompass.experiments.steps import StepRecorder, dwell, settle, turn_to
 
 
@@ -29,6 +29,10 @@ class CharacterizeConfig(ExperimentConfig):
     """
 
     experiment = "characterize"
+    #: a static recording has no dwells nor moves to settle after
+    unused = ("dwell_s", "settle_s")
+    #: the fewest samples an Allan analysis of the record is worth
+    min_samples: ClassVar[int] = 1000
 
     known_heading_deg: float | None = None
     block_s: float = 600.0
@@ -38,6 +42,12 @@ class CharacterizeConfig(ExperimentConfig):
         if self.known_heading_deg is not None:
             _finite("known_heading_deg", self.known_heading_deg, unit="deg")
         _finite("block_s", self.block_s, low=0.0, low_open=True, unit="s")
+        samples = self.duration_s * self.sensor.sample_rate_hz
+        if samples < self.min_samples:
+            raise ConfigError("duration_s", self.duration_s,
+                              f"records {samples:.0f} samples at {self.sensor.sample_rate_hz:g} Hz; an Allan analysis "
+                              f"needs at least {self.min_samples}: give {self.min_samples / self.sensor.sample_rate_hz:g} s "
+                              "or more (hours to see the bias instability)")
 
 
 @dataclass

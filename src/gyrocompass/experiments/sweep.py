@@ -114,6 +114,10 @@ class SweepConfig(ExperimentConfig):
         _finite("step_deg", self.step_deg, low=0.0, low_open=True, unit="deg")
         _finite("span_deg", self.span_deg, low=0.0, unit="deg")
         n = len(sweep_positions(self.step_deg, self.span_deg, include_end=True))
+        if n < 3:
+            raise ConfigError("span_deg", self.span_deg,
+                              f"gives {n} position{'s' if n != 1 else ''} {self.step_deg:g} deg apart: the sine fit "
+                              f"(offset, amplitude, phase) needs at least three, a span of {2 * self.step_deg:g} deg or more")
         per_position_s = 2 * (self.dwell_s + self.settle_s)  # the moves come on top
         fits = int(self.duration_s // per_position_s)
         if fits < n:

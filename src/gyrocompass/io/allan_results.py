@@ -53,6 +53,11 @@ def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool 
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: not the JSON of 'gyrocompass allan --json' (missing or bad {exc})") from None
+    bad = [t for t, v in zip(taus, devs) if not (math.isfinite(t) and t > 0 and math.isfinite(v) and v > 0)]
+    if bad or len(taus) < 2 or any(b <= a for a, b in zip(taus, taus[1:])):
+        what = f"a tau of {bad[0]!r} s or its deviation is not a positive number" if bad else \
+            "its taus are not at least two, increasing"
+        raise InputError(f"{path}: not the JSON of 'gyrocompass allan --json' ({what})")
     return NoiseModel(spec, tuple(taus), tuple(devs))
 
 
