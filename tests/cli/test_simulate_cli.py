@@ -40,7 +40,7 @@ def test_simulate_then_allan_shows_the_papers_figures(tmp_path, capsys):
         (["--sensor", "nope"], "neither a preset"),
         (["--latitude", "91"], "outside [-90, 90]"),
         (["--rate", "0"], "must be > 0"),
-        (["--duration", "8000h"], "2.88e+10 samples need up to 346 GB"),  # before a byte is written
+        (["--duration", "8000h", "--rate", "10000"], "2.88e+11 samples need up to 3.46e+03 GB"),  # before a byte is written
         (["--duration", "1000000h"], "longer than a year"),
         (["--out", "/nonexistent-dir/x.parquet"], "does not exist"),
     ],
