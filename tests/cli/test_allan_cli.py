@@ -334,3 +334,11 @@ def test_a_huge_or_binary_file_is_refused_in_bounded_memory_and_time(tmp_path, n
     assert code == 2 and match in err and len(err.splitlines()) == 1, err
     # what a user accepts for a refusal: seconds, and the memory of the program itself
     assert took < 30 and peak_mb < 600, (took, peak_mb)
+
+
+def test_rates_that_overflow_are_one_line_and_no_numpy_warning(tmp_path, capsys):
+    rec = tmp_path / "big.csv"
+    rec.write_text("rate_deg_s\n" + "1e308\n" * 200)
+    assert main(["allan", str(rec), "--rate", "10"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "overflow a float64 when integrated" in err, err

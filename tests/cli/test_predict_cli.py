@@ -148,3 +148,12 @@ def test_an_allan_record_shorter_than_the_pairs_is_said_and_a_nan_tau_refused(tm
     assert main(["predict", "--allan", str(allan_json), "--latitude", "45"]) == 2
     err = capsys.readouterr().err.strip()
     assert "is not a positive number" in err and len(err.splitlines()) == 1
+
+
+def test_a_noiseless_sensor_is_one_line_in_words(tmp_path, capsys):
+    """It was numpy's 'Matrix is not positive definite'."""
+    s = tmp_path / "zero.toml"
+    s.write_text('name = "zero"\narw_deg_rth = 0.0\nbias_instability_deg_h = 0.0\n')
+    assert main(["predict", "--sensor", str(s), "--latitude", "45"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "a noiseless gyro has no error bound to predict" in err and len(err.splitlines()) == 1

@@ -21,7 +21,13 @@ import click
               help="The table moves this many times faster than a real one.")
 @click.option("--for", "run_for", default=None, help="Stop after this long (e.g. 10min); default: until Ctrl-C.")
 def emulate(rig_out, latitude_deg, heading_deg, tilt_deg, tilt_azimuth_deg, time_scale, run_for):
-    """Run the emulated lab until Ctrl-C (see the module notes)."""
+    """Run an emulated lab until Ctrl-C: a VXM controller with a B5990TS table and an SCC1300-D02
+    on the microcontroller bridge, each on a pseudo-terminal, the Earth turning under the table.
+
+    It writes a hardware rig file for its two ports (--rig-out); every command that takes
+    --rig (run, resume, rig check, stage) then talks to it through the real drivers, as to a real
+    lab.  The gyro runs in real time, the table --time-scale times faster.
+    """
     from pathlib import Path
 
     from gyrocompass.cli.configs import check_finite_deg

@@ -137,7 +137,8 @@ def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
     if first.size and not np.all(np.isfinite(first)):
         bad = int(np.flatnonzero(~np.isfinite(first))[0])
         raise NonFiniteSampleError(bad, float(first[bad]))
-    mean0 = float(first.mean()) if first.size else 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        mean0 = float(first.mean()) if first.size else 0.0
     n_chunks = -(-n // chunk)
     x0_b = np.zeros(n_chunks + 1)
     X0_b = np.zeros(n_chunks + 1)
@@ -149,14 +150,16 @@ def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
     for c in range(n_chunks):
         start = c * chunk
         y = first if c == 0 else np.asarray(source.read(start, min(start + chunk, n)), np.float64)
-        z = y - mean0
-        total = float(z.sum())
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the error below, not a warning
+            z = y - mean0
+            total = float(z.sum())
         if not math.isfinite(total):
             bad_mask = ~np.isfinite(y)
             if bad_mask.any():
                 bad = int(np.flatnonzero(bad_mask)[0])
                 raise NonFiniteSampleError(start + bad, float(y[bad]))
-            raise ValueError("rate data overflow float64 when integrated")
+            raise ValueError("the rates overflow a float64 when integrated (values near 1e308: not a rate "
+                             "recording, or the wrong --units)")
         X_run += y.size * x_run + float(np.dot(z, ramp[chunk - y.size :]))
         x_run += total
         if on_chunk is not None:

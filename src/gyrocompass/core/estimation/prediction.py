@@ -112,6 +112,10 @@ def predict_accuracy(
                          f"budget or lengthen the dwell")
     a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
     avar = model.avar_rad2_s2(dwell_s)
+    if not (math.isfinite(avar) and avar > 0):
+        raise ValueError(f"{model.spec.name}: its noise model gives no Allan variance at the {dwell_s:g}-s dwell (no "
+                         "angle random walk, bias instability or other noise term): a noiseless gyro has no error "
+                         "bound to predict; give the sensor's measured noise")
     sources = {}
     if protocol == "seek":
         sched = bounds.two_position_schedule(dwell_s, dead_time_s, duration_s)
