@@ -78,3 +78,15 @@ def test_ctrl_c_during_a_move_kills_it(emu):
         time.sleep(0.01)
     assert emu.kills == 1 and not emu.running and emu._motion is None
     st.close()
+
+
+def test_the_words_are_checked_before_the_port_and_the_file_is_named_as_typed(tmp_path, capsys):
+    """'stage rig.toml move abc' complained about the port first; a missing rig file named a
+    --rig option nobody typed."""
+    rig = tmp_path / "rig.toml"
+    rig.write_text('[rig]\nkind = "hardware"\nlatitude_deg = 61.449\n[stage]\ndriver = "vxm"\nport = "/dev/nonexistent"\n')
+    assert main(["stage", str(rig), "move", "abc"]) == 2
+    assert "move 'abc' is not an angle in degrees" in capsys.readouterr().err
+    assert main(["stage", str(tmp_path / "missing.toml"), "position"]) == 2
+    err = capsys.readouterr().err
+    assert "rig file " in err and "--rig" not in err

@@ -40,7 +40,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
     from gyrocompass.devices.sim.rig import SimRig
     from gyrocompass.experiments.rig_check import check_gyro, check_level, check_stage
 
-    kind, _tables = ("sim", {}) if rig_file == "sim" else read_rig_file(rig_file)
+    kind, _tables = ("sim", {}) if rig_file == "sim" else read_rig_file(rig_file, label="rig file")
     found: dict = {"rig": rig_file, "kind": kind}
     problems: list[str] = []
     closers = []

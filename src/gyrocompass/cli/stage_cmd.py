@@ -15,7 +15,7 @@ def _open_stage(rig_file: str):
     from gyrocompass.core.errors import InputError
     from gyrocompass.devices.hardware.rig import STAGE_DRIVERS, check_driver_table, open_stage
 
-    kind, tables = read_rig_file(rig_file)
+    kind, tables = read_rig_file(rig_file, label="rig file")
     if kind != "hardware":
         raise InputError(f"{rig_file}: [rig] kind={kind!r}; the stage command drives real hardware (kind = \"hardware\")")
     if "stage" not in tables:
@@ -60,13 +60,14 @@ def stage(rig_file, action, angle):
         raise InputError(f"stage {action} needs an angle in degrees")
     if action not in ("move", "turn") and angle is not None:
         raise InputError(f"stage {action} takes no angle")
+    target = _angle(angle, action) if angle is not None else None  # the words first, then the port
     st = _open_stage(rig_file)
     try:
         if action == "move":
-            st.move_to(_angle(angle, "move"))
+            st.move_to(target)
             st.wait_until_stopped(MOVE_TIMEOUT_S)
         elif action == "turn":
-            st.move_to(st.angle_deg() + _angle(angle, "turn"))
+            st.move_to(st.angle_deg() + target)
             st.wait_until_stopped(MOVE_TIMEOUT_S)
         elif action == "home":
             st.home(MOVE_TIMEOUT_S)

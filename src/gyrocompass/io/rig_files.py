@@ -15,8 +15,9 @@ from gyrocompass.core.errors import InputError
 from gyrocompass.devices.rigs import RIG_KINDS
 
 
-def read_rig_file(path: str) -> tuple[str, dict[str, Any]]:
-    """The rig kind and the tables of a rig file.
+def read_rig_file(path: str, *, label: str = "--rig") -> tuple[str, dict[str, Any]]:
+    """The rig kind and the tables of a rig file (``label`` names it in the messages: the flag
+    or the argument the user typed).
 
     Raises
     ------
@@ -25,21 +26,21 @@ def read_rig_file(path: str) -> tuple[str, dict[str, Any]]:
     """
     p = Path(path)
     if p.is_dir():
-        raise InputError(f"--rig {path}: is a directory, not a rig file (use 'sim' or a rig TOML file)")
+        raise InputError(f"{label} {path}: is a directory, not a rig file (use 'sim' or a rig TOML file)")
     if not p.is_file():
-        raise InputError(f"--rig {path}: no such file (use 'sim' or a rig TOML file)")
+        raise InputError(f"{label} {path}: no such file (use 'sim' or a rig TOML file)")
     try:
         tables = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:
-        raise InputError(f"--rig {path}: not a readable TOML file ({str(exc).splitlines()[0]})") from None
+        raise InputError(f"{label} {path}: not a readable TOML file ({str(exc).splitlines()[0]})") from None
     for name, table in tables.items():
         if not isinstance(table, dict):
-            raise InputError(f"--rig {path}: {name} = ... lies outside a table; every key belongs in [rig], [truth], ...")
+            raise InputError(f"{label} {path}: {name} = ... lies outside a table; every key belongs in [rig], [truth], ...")
     if "kind" not in tables.get("rig", {}):
         # never a default: a hardware file that lost its contents would record hours of simulation
-        raise InputError(f"--rig {path}: [rig] kind is missing; say what the rig is: kind = \"sim\" or "
+        raise InputError(f"{label} {path}: [rig] kind is missing; say what the rig is: kind = \"sim\" or "
                          f"kind = \"hardware\" in a [rig] table (kinds: {', '.join(RIG_KINDS)})")
     kind = tables["rig"]["kind"]
     if not isinstance(kind, str) or kind not in RIG_KINDS:
-        raise InputError(f"--rig {path}: [rig] kind={kind!r} has no driver in this version; kinds: {', '.join(RIG_KINDS)}")
+        raise InputError(f"{label} {path}: [rig] kind={kind!r} has no driver in this version; kinds: {', '.join(RIG_KINDS)}")
     return kind, tables
