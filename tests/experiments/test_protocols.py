@@ -55,6 +55,10 @@ def test_seek_replay_reproduces_and_other_estimators_run(tmp_path, capsys):
     assert abs(trimmed["heading_deg"] - live["heading_deg"]) < live["heading_two_sigma_deg"]
     assert main(["report", str(d), "--out", str(tmp_path / "sk.html")]) == 0
     assert "fig. 7" in (tmp_path / "sk.html").read_text()
+    # a settling as long as the dwells leaves nothing: said as such (it was "no gyro samples")
+    capsys.readouterr()
+    assert main(["replay", str(d), "--settle", "3min"]) == 2
+    assert "--settle 180 s leaves nothing of the session's 180-s dwells" in capsys.readouterr().err
 
 
 def test_a_replays_extra_settling_leaves_out_the_first_seconds_of_each_dwell(tmp_path, capsys):

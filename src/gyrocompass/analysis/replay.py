@@ -95,6 +95,9 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
         raise InputError(f"--estimator {estimator} does not apply to an earth-rate session (it has its own filter)")
     elif name == "sweep" and estimator == "paper-ekf":
         raise InputError("--estimator paper-ekf does not apply to a sweep session: use sine-fit or batch-gn")
+    if extra_settle_s > 0 and extra_settle_s >= config.dwell_s:
+        raise InputError(f"--settle {extra_settle_s:g} s leaves nothing of the session's {config.dwell_s:g}-s dwells: "
+                         "give less than a dwell")
     experiment = experiment_class(name)(config)
     state = experiment.initial_state(float(data.header["t0_s"]))
     n = 0
