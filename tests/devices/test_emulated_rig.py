@@ -109,7 +109,14 @@ def test_resume_rehomes_and_returns_the_stage(lab, tmp_path, capsys):
     proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "run", "seek", "--rig", rig, "--dwell", "1s",
                              "--settle", "0.2s", "--duration", "25s", "--session", session],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(9.0)
+    # signalled once its run has steps in the session (a fixed sleep under load could land while
+    # the process was still importing, before any handler stood: exit -15, not 143)
+    manifest = tmp_path / "s" / "manifest.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if manifest.exists() and manifest.read_text().count('"type": "step"') + manifest.read_text().count('"type":"step"') >= 3:
+            break
+        time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
     _out, err = proc.communicate(timeout=30)
     assert proc.returncode == 128 + signal.SIGTERM, err

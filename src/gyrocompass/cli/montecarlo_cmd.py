@@ -13,7 +13,7 @@ from gyrocompass.cli.params import check_latitude, parse_duration_s
 from gyrocompass.core.errors import InputError
 
 #: How long a scheduler may take to answer before it counts as unreachable, s.
-SCHEDULER_TIMEOUT_S = 20.0
+SCHEDULER_TIMEOUT_S = 10.0
 
 
 #: the schemes of dask.distributed's addresses

@@ -23,8 +23,9 @@ from gyrocompass.devices.interfaces import DeviceError
 
 #: how long the offset between the bridge's clock and the host's is tracked back, s
 OFFSET_WINDOW_S = 2.0
-#: no frame for this long: the bridge is gone
-STALL_S = 2.0
+#: no byte for this long: the bridge is gone (a bridge sends a frame a millisecond; the margin is
+#: for a host so loaded that this thread is not scheduled for seconds, whose backlog then arrives)
+STALL_S = 5.0
 
 
 class BridgeGyro(ThreadedGyro):
