@@ -71,7 +71,10 @@ def test_kalibr_yaml_of_the_adis16405_is_its_allan_terms_converted(tmp_path, cap
     doc = yaml.safe_load(out.read_text())
     res = characterize_path(path, column="gyro_x_deg_s")
     arw = res.noise.readoff["arw_deg_rth"].value
-    rrw = (res.noise.readoff.get("rrw_deg_h_rth") or res.noise.fit["rrw_deg_h_rth"]).value
+    fit = res.noise.fit["rrw_deg_h_rth"]
+    # the read-off, else the fit's value, or its upper bound where the record shows no such term
+    rrw = (res.noise.readoff.get("rrw_deg_h_rth").value if res.noise.readoff.get("rrw_deg_h_rth") else
+           fit.high if fit.low <= 0 else fit.value)
     assert doc["gyroscope_noise_density"] == pytest.approx(np.radians(arw) / 60, rel=1e-5)
     assert doc["gyroscope_random_walk"] == pytest.approx(np.radians(rrw) / 216000, rel=1e-5)
     assert doc["update_rate"] == 100 and doc["rostopic"] == "/imu0"

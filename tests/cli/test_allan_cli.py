@@ -1,4 +1,5 @@
 import json
+import math
 
 import numpy as np
 import pytest
@@ -342,3 +343,25 @@ def test_rates_that_overflow_are_one_line_and_no_numpy_warning(tmp_path, capsys)
     assert main(["allan", str(rec), "--rate", "10"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "overflow a float64 when integrated" in err, err
+
+
+def test_kalibr_writes_the_bound_of_a_random_walk_the_record_does_not_show(tmp_path):
+    """White noise only: the record has no +1/2 slope, and the fit pinned the walk near zero
+    (8.2e-15 written as if measured).  The YAML now gives the upper bound the fit supports, said
+    so: a bound a filter can use, above zero and above what the white noise alone would hide."""
+    rng = np.random.default_rng(3)
+    y = 0.01 * rng.normal(size=50_000)
+    p = tmp_path / "white.csv"
+    with open(p, "w") as fh:
+        fh.write("time_s,gyro_x_deg_s\n")
+        fh.writelines(f"{i / 100:.2f},{v:.6f}\n" for i, v in enumerate(y))
+    out = tmp_path / "imu.yaml"
+    assert main(["allan", str(p), "--kalibr", str(out)]) == 0
+    text = out.read_text()
+    assert "not detected: the upper bound the weighted fit supports" in text
+    walk = float(text.split("gyroscope_random_walk:")[1].split()[0])
+    # the white noise's own Allan deviation at the record's longest tau, as a random walk would
+    # reach it there (K = sigma(tau) sqrt(3 / tau)), in rad/s^2/sqrt(Hz): the bound lies near or above
+    tau = 500.0 / 9
+    sigma = 0.01 / math.sqrt(100 * tau)
+    assert walk > 0.1 * math.radians(sigma * math.sqrt(3 / tau)), walk

@@ -9,7 +9,8 @@ terms in named units:
 - random walk  = RRW [deg/h/sqrt(h)] x (pi/180) / (3600 x 60).
 
 Each term is the IEEE Std 952 slope read-off where the curve shows its slope (-1/2 for the ARW,
-+1/2 for the RRW), else the weighted fit's value; the comment beside each value says which.
++1/2 for the RRW), else the weighted fit's value, or, where the fit's interval reaches zero (the
+record shows no such term), the upper bound it supports; the comment beside each value says which.
 Several gyro axes give their mean (imu_utils' "avg-axis"), each axis listed in the comments.
 Accelerometer channels (``allan --column all``, or named ones) give the accelerometer lines the
 same way, in m/s^2/sqrt(Hz) and m/s^3/sqrt(Hz): ``accelerometer_noise_density`` = VRW
@@ -29,7 +30,13 @@ def _term(noise, name: str) -> tuple[float, str]:
     r = noise.readoff.get(name)
     if r is not None and r.value is not None:
         return float(r.value), f"slope read-off at tau {r.tau_s:g} s"
-    return float(noise.fit[name].value), "weighted fit (no matching slope in the curve)"
+    f = noise.fit[name]
+    if f.low <= 0.0:
+        # the fit's interval reaches zero: the record shows no such term, and its value (pinned near
+        # zero, e.g. 8e-15) would tell a filter the term is absent; the bound the data allow says more
+        return float(f.high), ("not detected: the upper bound the weighted fit supports (no matching slope in "
+                               "the curve); a longer record narrows it")
+    return float(f.value), "weighted fit (no matching slope in the curve)"
 
 
 def _rows(results, quantity):
