@@ -117,8 +117,10 @@ def sensors_list(as_json):
         return
     for name in preset_names():
         s = load_sensor(name)
-        click.echo(f"{name:12s} ARW {s.arw_deg_rth:g} deg/sqrt(h), bias instability {s.bias_instability_deg_h:g} deg/h, "
-                   f"{s.sample_rate_hz:g} Hz  {s.description}")
+        wander = (f", Gauss-Markov bias {s.gm_bias_sd_deg_s * 3600:.3g} deg/h over {s.gm_bias_tau_s:g} s"
+                  if s.gm_bias_sd_deg_s > 0 else "")
+        click.echo(f"{name:12s} ARW {s.arw_deg_rth:g} deg/sqrt(h), bias instability {s.bias_instability_deg_h:g} deg/h"
+                   f"{wander}, {s.sample_rate_hz:g} Hz  {s.description}")
 
 
 @sensors.command("show")
