@@ -70,3 +70,24 @@ def test_a_damaged_bag_is_one_line(tmp_path, capsys):
     assert main(["allan", str(bag)]) == 2
     err = capsys.readouterr().err.strip()
     assert "not a readable ROS bag" in err and len(err.splitlines()) == 1
+
+
+def test_a_bag_without_the_rosbags_package_is_one_line(tmp_path, monkeypatch, capsys):
+    """rosbags is an extra now ([ros]): a plain install meets a bag with a line that says so."""
+    import builtins
+
+    from gyrocompass.cli.main import main
+
+    bag = tmp_path / "imu.bag"
+    bag.write_bytes(b"#ROSBAG V2.0\n")
+    real_import = builtins.__import__
+
+    def no_rosbags(name, *a, **kw):
+        if name.startswith("rosbags"):
+            raise ImportError(name)
+        return real_import(name, *a, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_rosbags)
+    assert main(["allan", str(bag)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "pip install 'gyrocompass[ros]'" in err and len(err.splitlines()) == 1, err

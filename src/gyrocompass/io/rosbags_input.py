@@ -34,8 +34,11 @@ def _bag_path(path: str) -> Path:
 
 
 def _reader(path: str):
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise InputError(f"{path}: reading ROS bags needs the rosbags package: pip install 'gyrocompass[ros]'") from None
 
     return AnyReader([_bag_path(path)], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
 
@@ -45,6 +48,8 @@ def rate_columns(path: str) -> list[str]:
     try:
         with _reader(path) as reader:
             topics = sorted({c.topic for c in reader.connections if c.msgtype in IMU_TYPES})
+    except InputError:
+        raise
     except Exception as exc:  # rosbags raises its own error classes for every kind of damage
         raise InputError(f"{path}: not a readable ROS bag ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
     return [f"{t}/angular_velocity.{a}" for t in topics for a in AXES]
