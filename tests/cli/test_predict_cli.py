@@ -36,6 +36,18 @@ def test_four_position_adds_earth_rate(capsys, tmp_path, saved_figures):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def _allan_json(tmp_path, capsys, rate_deg_s):
+    """A 10-Hz recording of these rates, analysed by ``allan --json``: the JSON file's path."""
+    rec = tmp_path / "g.csv"
+    with open(rec, "w") as fh:
+        fh.write("time_s,rate_deg_s\n")
+        fh.writelines(f"{i / 10:.1f},{v:.7f}\n" for i, v in enumerate(rate_deg_s))
+    assert main(["allan", str(rec), "--json"]) == 0
+    allan_json = tmp_path / "a.json"
+    allan_json.write_text(capsys.readouterr().out)
+    return allan_json
+
+
 def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
     # a recording whose noise is known: white rate noise of 0.01 deg/s per sample at 10 Hz
     # (N = 0.01 / sqrt(10) deg/sqrt(s)) and a rate random walk of 2e-6 deg/s per sample
@@ -46,15 +58,9 @@ def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
     from gyrocompass.core.estimation.prediction import predict_accuracy
     from gyrocompass.io.sensor_files import load_sensor
 
-    rec = tmp_path / "g.csv"
     rng = np.random.default_rng(0)
     y = 0.01 * rng.normal(size=100_000) + np.cumsum(rng.normal(size=100_000)) * 2e-6
-    with open(rec, "w") as fh:
-        fh.write("time_s,rate_deg_s\n")
-        fh.writelines(f"{i / 10:.1f},{v:.7f}\n" for i, v in enumerate(y))
-    assert main(["allan", str(rec), "--json"]) == 0
-    allan_json = tmp_path / "a.json"
-    allan_json.write_text(capsys.readouterr().out)
+    allan_json = _allan_json(tmp_path, capsys, y)
     assert main(["predict", "--allan", str(allan_json), "--latitude", "45", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["sensor"] == "a.json"  # not the default preset's name
@@ -129,15 +135,8 @@ def test_an_allan_record_shorter_than_the_pairs_is_said_and_a_nan_tau_refused(tm
     """A 30-min record's longest tau (a few hundred s) is shorter than a pair of 5-min dwells: the
     prediction there is the fitted terms' extrapolation, which it now says; a NaN tau in the file
     was taken as it came."""
-    rec = tmp_path / "short.csv"
     rng = np.random.default_rng(1)
-    y = 0.01 * rng.normal(size=18_000)
-    with open(rec, "w") as fh:
-        fh.write("time_s,rate_deg_s\n")
-        fh.writelines(f"{i / 10:.1f},{v:.7f}\n" for i, v in enumerate(y))
-    assert main(["allan", str(rec), "--json"]) == 0
-    allan_json = tmp_path / "a.json"
-    allan_json.write_text(capsys.readouterr().out)
+    allan_json = _allan_json(tmp_path, capsys, 0.01 * rng.normal(size=18_000))
     assert main(["predict", "--allan", str(allan_json), "--latitude", "45", "--json"]) == 0
     err = capsys.readouterr().err
     assert "longest tau is" in err and "shorter than the pairs' 600 s" in err

@@ -13,6 +13,13 @@ from gyrocompass.cli.main import main
 from gyrocompass.devices.emulators.lab import EmulatedLab
 
 
+def _check_lab(rig, *extra):
+    """``rig check RIG --seconds 1`` in a process of its own: (the completed process, its JSON or None)."""
+    r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1", *extra],
+                       capture_output=True, text=True, timeout=120)
+    return r, (json.loads(r.stdout) if "--json" in extra else None)
+
+
 def _check(args, capsys):
     code = main(["rig", "check", *args, "--json"])
     return code, json.loads(capsys.readouterr().out)
@@ -42,9 +49,7 @@ def test_emulated_lab_through_the_real_drivers(tmp_path):
     with EmulatedLab(heading_of_zero_deg=137.0, stage_tilt_deg=0.3, stage_tilt_azimuth_deg=50.0) as lab:
         rig = tmp_path / "lab.toml"
         rig.write_text(lab.rig_toml())
-        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1", "--json"],
-                           capture_output=True, text=True, timeout=120)
-        found = json.loads(r.stdout)
+        r, found = _check_lab(rig, "--json")
         assert found["stage_device"]["kind"] == "vxm" and found["gyro_device"]["path"] == "bridge"
         assert found["gyro"]["rate_hz"] == pytest.approx(1000.0, rel=0.02)
         assert found["gyro"]["noise_rms_deg_s"] == pytest.approx(0.03, rel=0.1)  # the lab's white noise
@@ -52,14 +57,12 @@ def test_emulated_lab_through_the_real_drivers(tmp_path):
         assert lv["tilt_deg"] == pytest.approx(0.3, abs=0.02) and lv["toward_stage_deg"] == pytest.approx(273.0, abs=3.0)
         assert r.returncode == 1
         assert found["accel_axes"]["along_sensing_axis"] == "+x" and found["accel_axes"]["up"] == "+z"
-        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1"],
-                           capture_output=True, text=True, timeout=120)
+        r, _ = _check_lab(rig)
         assert "accelerometer axes (rig file): part +x along the sensing axis, +y to its left, +z up" in r.stdout
         assert "accelerometer check: raise the end of the plate the gyro's sensing axis points to" in r.stdout
         # a controller that stops answering: the gyro is still checked, the problem named
         lab.vxm.fault = "silent"
-        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1"],
-                           capture_output=True, text=True, timeout=120)
+        r, _ = _check_lab(rig)
         assert r.returncode == 1 and "problem: stage: VXM on" in r.stdout and "no answer to V" in r.stdout
         assert "samples at" in r.stdout
 
@@ -73,17 +76,13 @@ def test_a_part_mounted_turned_is_read_through_its_rig_files_mapping(tmp_path):
                      accel_along="-y", accel_up="+z") as lab:
         rig = tmp_path / "lab.toml"
         rig.write_text(lab.rig_toml())
-        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(rig), "--seconds", "1", "--json"],
-                           capture_output=True, text=True, timeout=120)
-        found = json.loads(r.stdout)
+        _r, found = _check_lab(rig, "--json")
         assert found["accel_axes"]["along_sensing_axis"] == "-y" and found["accel_axes"]["left"] == "+x"
         lv = found["level"]
         assert lv["tilt_deg"] == pytest.approx(0.3, abs=0.02) and lv["toward_stage_deg"] == pytest.approx(273.0, abs=3.0)
         wrong = tmp_path / "wrong.toml"
         wrong.write_text(lab.rig_toml().replace('accel_along = "-y"', 'accel_along = "+x"'))
-        r = subprocess.run([sys.executable, "-m", "gyrocompass", "rig", "check", str(wrong), "--seconds", "1", "--json"],
-                           capture_output=True, text=True, timeout=120)
-        lv = json.loads(r.stdout)["level"]
+        lv = _check_lab(wrong, "--json")[1]["level"]
         assert ((lv["toward_stage_deg"] - 273.0 + 180.0) % 360.0 - 180.0) == pytest.approx(90.0, abs=5.0)
 
 
