@@ -39,14 +39,13 @@ def pytest_addoption(parser):
 #: CPU: under `make test` they share one worker of their own (xdist group "realtime"), beside the
 #: two that the CPU-bound tests keep busy.
 REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py::test_emulated_lab",
-            "tests/cli/test_rig_check.py::test_a_part_mounted_turned",
             "tests/campaigns/test_montecarlo.py::test_an_unreachable_scheduler",
             "tests/devices/test_polled_rate.py::test_a_cpu_bound_main_thread")
 
 
 #: The whole life of a session on every driver combination: real time too, in a group of its own
 #: so that it runs beside the first one.
-LIFECYCLE = ("tests/sessions/test_every_driver.py::",)
+LIFECYCLE = ("tests/sessions/test_every_driver.py::", "tests/cli/test_rig_check.py::test_a_part_mounted_turned")
 
 
 def pytest_collection_modifyitems(config, items):
