@@ -202,6 +202,9 @@ def test_an_accelerometer_that_sends_nothing_is_one_line():
             return []
 
     class Clock:
+        def now_s(self):
+            return 0.0
+
         def sleep(self, _s):
             pass
 
