@@ -190,7 +190,9 @@ def test_the_polled_accelerometer_hands_its_readings_to_a_dwell():
     finally:
         g.close()
     assert got.shape[1] == 4 and 8 <= got.shape[0] <= 12  # 10 Hz for a second
-    assert np.all((got[:, 0] >= t0) & (got[:, 0] <= t1)) and np.all(np.diff(got[:, 0]) > 0)
+    # stamped when asked for, handed over when it came: one taken up to a period (0.1 s) before
+    # the wait may arrive in it (seen under load), none after it
+    assert np.all((got[:, 0] >= t0 - 0.1) & (got[:, 0] <= t1)) and np.all(np.diff(got[:, 0]) > 0)
     assert got[:, 1:] == pytest.approx(np.tile([0.0, 0.0, 1.0], (got.shape[0], 1)), abs=1e-3)  # level, at rest
 
 

@@ -243,14 +243,14 @@ class StreamAccelerometer:
         self.axes = axes or AccelAxes()
 
     def readings_g(self, duration_s: float) -> np.ndarray:
-        """The readings over the next ``duration_s``, ``(t_s, x, y, z)`` per row along the rig's axes.
+        """The readings handed over during the next ``duration_s``, ``(t_s, x, y, z)`` per row along
+        the rig's axes.
 
-        A reading is stamped when it was asked for and handed over when it came, so one stamped
-        just before the start can arrive after it: it belongs to before, and is left out."""
-        start = self.clock.now_s()
+        A reading is stamped when it was asked for and handed over when it came, so one taken just
+        before the wait can arrive in it (and is kept: consecutive waits of a dwell lose none)."""
         self.source.take_accel()
         self.clock.sleep(duration_s)
-        got = [r for r in self.source.take_accel() if r[0] >= start]
+        got = self.source.take_accel()
         if not got:
             raise DeviceError(f"no accelerometer reading in {duration_s:g} s (is the accelerometer wired?)")
         return self.axes.rows_to_rig(got)
