@@ -111,3 +111,25 @@ def test_a_runs_json_beside_the_report_is_never_overwritten(tmp_path, capsys):
     assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0
     assert json.loads((tmp_path / "b.json").read_text())["generator"] == "gyrocompass report"
     assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0
+
+
+def test_a_level_stage_is_given_no_direction_and_fig_7_shows_the_whole_run(tmp_path, capsys, saved_figures):
+    """A tilt inside its 2-sigma was given a direction; fig. 7's axis was cut at +-6 deg, which hid
+    the first hours' errors and bounds."""
+    s = tmp_path / "seek"
+    assert main(["run", "seek", "--rate", "20", "--duration", "2h", "--dwell", "3min", "--seed", "3",
+                 "--session", str(s), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    items, _ = _report(tmp_path, s)
+    rows = {r[1][0]: r[1][1:] for r in items if r[0] == "row"}
+    tilt = res["tilt"]
+    text = rows["rotation axis tilt (accelerometer, 2-sigma)"][0]
+    assert tilt["tilt_deg"] <= tilt["tilt_two_sigma_deg"]  # the default simulated stage is level
+    assert "level within its uncertainty" in text and "toward" not in text
+    fig7 = next(f for f in saved_figures if f["axes"][0]["title"] == "Heading estimate (fig. 7)")
+    ax = fig7["axes"][0]
+    assert ax["yscale"] == "symlog"
+    import numpy as np
+
+    err = ax["lines"]["estimation error"][1]
+    assert np.nanmax(np.abs(err)) > 0  # every point of the run is drawn, the first hours too

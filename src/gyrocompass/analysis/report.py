@@ -113,8 +113,11 @@ def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
     if isinstance(tilt, dict) and isinstance(tilt.get("tilt_deg"), (int, float)):
         two = tilt.get("tilt_two_sigma_deg")
         text = f"{tilt['tilt_deg']:.3f}" + (f" +- {two:.3f}" if isinstance(two, (int, float)) else "")
-        rows.append(("rotation axis tilt (accelerometer, 2-sigma)", f"{text}, toward stage angle "
-                     f"{tilt.get('toward_stage_deg', math.nan):.0f} deg", "deg"))
+        # a tilt inside its own 2-sigma has no direction to speak of
+        level = isinstance(two, (int, float)) and tilt["tilt_deg"] <= two
+        where = ", level within its uncertainty" if level else \
+            f", toward stage angle {tilt.get('toward_stage_deg', math.nan):.0f} deg"
+        rows.append(("rotation axis tilt (accelerometer, 2-sigma)", f"{text}{where}", "deg"))
         rows.append(("heading error the tilt causes uncompensated (up to)",
                      _fmt(float(tilt.get("heading_error_bound_deg", math.nan)), "deg", 2), "deg"))
         rows.append(("tilt compensated", _fmt(bool(tilt.get("compensated")), "", 0), ""))

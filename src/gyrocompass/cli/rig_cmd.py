@@ -146,9 +146,11 @@ def _print(found: dict, latitude: float) -> None:
     lv = found.get("level")
     if lv:
         sd = f" +- {lv['tilt_sd_deg']:.3f}" if lv.get("tilt_sd_deg") is not None else ""
-        click.echo(f"level: the rotation axis leans {lv['tilt_deg']:.3f}{sd} deg toward stage angle "
-                   f"{lv['toward_stage_deg']:.0f} deg ({len(lv['angles_deg'])} angles): up to "
-                   f"{lv['heading_error_bound_deg']:.2f} deg of heading error at {latitude:g} deg latitude")
+        # a lean inside two of its standard uncertainties has no direction to speak of
+        level = lv.get("tilt_sd_deg") is not None and lv["tilt_deg"] <= 2 * lv["tilt_sd_deg"]
+        where = "level within its uncertainty" if level else f"toward stage angle {lv['toward_stage_deg']:.0f} deg"
+        click.echo(f"level: the rotation axis leans {lv['tilt_deg']:.3f}{sd} deg, {where} ({len(lv['angles_deg'])} "
+                   f"angles): up to {lv['heading_error_bound_deg']:.2f} deg of heading error at {latitude:g} deg latitude")
     for p in found["problems"]:
         click.echo(f"problem: {p}")
     if not found["problems"]:

@@ -38,6 +38,21 @@ def png_bytes(fig) -> bytes:
     return buf.getvalue()
 
 
+def _full_error_axis(ax, err_deg, two_sigma_deg) -> None:
+    """An error axis that shows a whole run: linear within +-1 deg, logarithmic beyond, up to the
+    largest error or bound (at most 180 deg), so the first hours' wide bounds are not cut off
+    while the last hours' tenths of a degree stay readable."""
+    vals = np.concatenate([np.abs(np.asarray(err_deg, float)), np.asarray(two_sigma_deg, float)])
+    vals = vals[np.isfinite(vals)]
+    top = min(180.0, max(2.0, float(vals.max()) * 1.2)) if vals.size else 10.0
+    from matplotlib.ticker import FuncFormatter, SymmetricalLogLocator
+
+    ax.set_yscale("symlog", linthresh=1.0, linscale=1.0)
+    ax.set_ylim(-top, top)
+    ax.yaxis.set_major_locator(SymmetricalLogLocator(base=10, linthresh=1.0, subs=[1.0, 3.0]))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+
+
 def heading_figure(times_s, heading_deg, sd_deg, true_heading_deg=None) -> bytes:
     """Fig. 7: the heading estimate with its 2-sigma bounds (and the error where truth is known)."""
     plt = _fig()
@@ -50,9 +65,8 @@ def heading_figure(times_s, heading_deg, sd_deg, true_heading_deg=None) -> bytes
         ax.plot(t, err, lw=1.6, label="estimation error")
         ax.fill_between(t, -s, s, alpha=0.2, label="2-sigma bounds")
         ax.axhline(0, color="k", lw=0.8)
-        ax.set_ylabel("heading error (deg)")
-        lim = max(5.0, float(np.nanpercentile(np.abs(err), 90)) * 1.5) if err.size else 10
-        ax.set_ylim(-lim, lim)
+        ax.set_ylabel("heading error (deg; log beyond +-1)")
+        _full_error_axis(ax, err, s)
     else:
         ax.plot(t, h, lw=1.6, label="heading of the stage zero")
         ax.fill_between(t, h - s, h + s, alpha=0.2, label="2-sigma bounds")
@@ -138,9 +152,13 @@ def estimators_figure(by_estimator: dict, true_heading_deg=None) -> bytes:
         ax.fill_between(t, h - s, h + s, color=line.get_color(), alpha=0.12)
     if true_heading_deg is not None:
         ax.axhline(0, color="k", lw=0.8)
-        ax.set_ylim(-30, 30)
+        errs = [np.asarray(v[1], float) for v in by_estimator.values()]
+        sds = [2 * np.asarray(v[2], float) for v in by_estimator.values()]
+        _full_error_axis(ax, (np.concatenate(errs) - true_heading_deg + 180.0) % 360.0 - 180.0 if errs else np.zeros(0),
+                         np.concatenate(sds) if sds else np.zeros(0))
     return _finish(fig, ax, xlabel="time (h)",
-                   ylabel="error against the simulated truth (deg)" if true_heading_deg is not None else "heading (deg)",
+                   ylabel="error vs the simulated truth (deg; log beyond +-1)" if true_heading_deg is not None
+                   else "heading (deg)",
                    title="Each estimator, with its 2-sigma")
 
 
