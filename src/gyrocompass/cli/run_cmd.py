@@ -82,7 +82,10 @@ class ProgressSink:
         if target > self.done:
             self.bar.update(target - self.done)
             self.done = target
-        if doc.status:
+        if self.done >= self.bar.total:
+            # the time is up; what follows (the result, the session's end) is said, not a bar at 100 %
+            self.bar.set_postfix_str("the last step is done: computing the result", refresh=True)
+        elif doc.status:
             self.bar.set_postfix_str(doc.status, refresh=False)
 
     def close(self) -> None:
