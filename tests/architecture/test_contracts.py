@@ -40,6 +40,17 @@ def test_the_import_check_catches_an_upward_import(tmp_path):
     assert "gyrocompass.core.samples -> gyrocompass.cli.main" in res.stdout
 
 
+def test_the_import_check_catches_io_importing_a_device(tmp_path):
+    # io and devices stand side by side: a recording writer that names a device's type breaks it
+    # (the layer order alone let io import devices, and it did: GyroBlock, the rig kinds)
+    shutil.copytree(PACKAGE, tmp_path / "gyrocompass", ignore=shutil.ignore_patterns("__pycache__"))
+    bad = tmp_path / "gyrocompass" / "io" / "recording_writer.py"
+    bad.write_text(bad.read_text() + "\nimport gyrocompass.devices.interfaces  # noqa\n")
+    res = _lint_imports(tmp_path)
+    assert res.returncode != 0 and "BROKEN" in res.stdout
+    assert "gyrocompass.io.recording_writer -> gyrocompass.devices.interfaces" in res.stdout
+
+
 @pytest.mark.slow
 def test_the_package_type_checks():
     res = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(REPO / "pyproject.toml"),

@@ -14,11 +14,11 @@ from typing import Any
 from gyrocompass.cli.params import parse_duration_s
 from gyrocompass.core.errors import InputError
 from gyrocompass.devices.hardware.rig import HardwareRigConfig, hardware_rig_config
-from gyrocompass.devices.rigs import RigConfig
+from gyrocompass.devices.rigs import RIG_KINDS, RigConfig
 from gyrocompass.devices.sim.rig import SimRigConfig, SimRigFile
 from gyrocompass.experiments.base import ConfigError, ExperimentConfig
 from gyrocompass.experiments.registry import experiment_class
-from gyrocompass.io.rig_files import read_rig_file
+from gyrocompass.io import rig_files
 from gyrocompass.io.sensor_files import load_sensor
 
 #: Configuration fields and the flags that set them.
@@ -29,6 +29,12 @@ FLAGS = {
     "known_heading_deg": "--known-heading", "sensor": "--filter-sensor", "seed": "--seed", "turns": "--turns",
     "step_deg": "--step", "span_deg": "--span", "tilt_compensation": "--tilt-compensation",
 }
+def read_rig_file(path: str, *, label: str = "--rig") -> tuple[str, dict[str, Any]]:
+    """The rig kind and the tables of a rig file, its kind one the rig registry has a driver for
+    (:func:`gyrocompass.io.rig_files.read_rig_file`; InputError in one line)."""
+    return rig_files.read_rig_file(path, label=label, kinds=tuple(RIG_KINDS))
+
+
 DEFAULT_SENSOR = "scc1300-d02"
 DEFAULT_LATITUDE_DEG = 61.449
 

@@ -12,9 +12,14 @@ acceleration in ``accel_g``, which every other row leaves NaN (and, as rate rows
 temperature reading in ``temperature_c``).
 
 Both the session store and the recording writer use these names; this module is below both.
+:class:`GyroBlock` is what a gyro hands over: its samples, as plain arrays.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
 
 PHASE_MOVING = 0
 PHASE_SETTLING = 1
@@ -56,3 +61,89 @@ FLAG_LOOP = 16
 #: Every flag bit, with its name (reports count flagged samples by cause).
 FLAG_NAMES = {FLAG_SENSOR_FAULT: "sensor fault", FLAG_SATURATED: "saturated", FLAG_PARITY: "parity error",
               FLAG_STATUS: "status not ok", FLAG_LOOP: "drive loop unlocked"}
+
+
+@dataclass(frozen=True)
+class GyroBlock:
+    """Time-stamped samples from a gyro, with its temperature channel at its own rate.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n,)
+        Sample times on the rig clock, s, increasing.
+    rate_deg_s : ndarray, shape (n,)
+        Rate about the sensing axis, deg/s.
+    temp_time_s : ndarray, shape (m,)
+        Times of the temperature readings, s, increasing.
+    temperature_c : ndarray, shape (m,)
+        The readings, degC.
+    flags : ndarray of int16, shape (n,), optional
+        Per-sample flag bits (:mod:`gyrocompass.core.samples`); zeros when absent.
+    """
+
+    time_s: np.ndarray
+    rate_deg_s: np.ndarray
+    temp_time_s: np.ndarray
+    temperature_c: np.ndarray
+    flags: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of rate samples."""
+        return int(self.rate_deg_s.size)
+
+    def sample_flags(self) -> np.ndarray:
+        """The flags, zeros when the gyro gave none.
+
+        Returns
+        -------
+        ndarray of int16, shape (n,)
+            Flag bits per rate sample.
+        """
+        return np.zeros(self.n, dtype=np.int16) if self.flags is None else self.flags.astype(np.int16)
+
+    def temperature_at_samples(self, previous_c: float) -> np.ndarray:
+        """The latest temperature reading at or before each rate sample.
+
+        Parameters
+        ----------
+        previous_c : float
+            The reading that holds before this block's first one (e.g. the last reading of the
+            block before), degC; NaN if none.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The temperature at each rate sample, degC.
+        """
+        temps = np.full(self.n, float(previous_c))
+        if self.temp_time_s.size:
+            idx = np.searchsorted(self.temp_time_s, self.time_s, side="right") - 1
+            have = idx >= 0
+            temps[have] = self.temperature_c[idx[have]]
+        return temps
+
+    @staticmethod
+    def empty() -> GyroBlock:
+        """A block without samples.
+
+        Returns
+        -------
+        GyroBlock
+            Empty arrays throughout (one shared block: its arrays are read only).
+        """
+        return _EMPTY_BLOCK
+
+
+def _empty_block() -> GyroBlock:
+    e = np.empty(0)
+    e.flags.writeable = False
+    return GyroBlock(e, e, e, e, np.zeros(0, dtype=np.int16))
+
+
+_EMPTY_BLOCK = _empty_block()
+
+
+def saturation_flags(rate_deg_s: np.ndarray, range_deg_s: float) -> np.ndarray:
+    """:data:`~gyrocompass.core.samples.FLAG_SATURATED` where a sample sits at the range limit."""
+    return np.where(np.abs(rate_deg_s) >= range_deg_s, FLAG_SATURATED, 0).astype(np.int16)

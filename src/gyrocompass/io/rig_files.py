@@ -2,7 +2,9 @@
 
 A simulated rig's file has ``[rig]`` (``kind = "sim"``, ``seed``, ``sensor``, ``latitude_deg``),
 ``[truth]``, ``[stage]`` and ``[environment]``, every key checked
-(:class:`~gyrocompass.devices.sim.rig.SimRigFile`).  Errors are one line naming the file.
+(:class:`~gyrocompass.devices.sim.rig.SimRigFile`).  Errors are one line naming the file.  This
+module reads the file and knows nothing of devices: which kinds have a driver is the rig
+registry's to say (``gyrocompass.devices.rigs``), asked by the caller.
 """
 
 from __future__ import annotations
@@ -12,12 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from gyrocompass.core.errors import InputError
-from gyrocompass.devices.rigs import RIG_KINDS
 
 
-def read_rig_file(path: str, *, label: str = "--rig") -> tuple[str, dict[str, Any]]:
+def read_rig_file(path: str, *, label: str = "--rig", kinds: tuple[str, ...] = ("sim", "hardware")) -> tuple[str, dict[str, Any]]:
     """The rig kind and the tables of a rig file (``label`` names it in the messages: the flag
-    or the argument the user typed).
+    or the argument the user typed; ``kinds`` are those the caller has drivers for).
 
     Raises
     ------
@@ -39,8 +40,8 @@ def read_rig_file(path: str, *, label: str = "--rig") -> tuple[str, dict[str, An
     if "kind" not in tables.get("rig", {}):
         # never a default: a hardware file that lost its contents would record hours of simulation
         raise InputError(f"{label} {path}: [rig] kind is missing; say what the rig is: kind = \"sim\" or "
-                         f"kind = \"hardware\" in a [rig] table (kinds: {', '.join(RIG_KINDS)})")
+                         f"kind = \"hardware\" in a [rig] table (kinds: {', '.join(kinds)})")
     kind = tables["rig"]["kind"]
-    if not isinstance(kind, str) or kind not in RIG_KINDS:
-        raise InputError(f"{label} {path}: [rig] kind={kind!r} has no driver in this version; kinds: {', '.join(RIG_KINDS)}")
+    if not isinstance(kind, str) or kind not in kinds:
+        raise InputError(f"{label} {path}: [rig] kind={kind!r} has no driver in this version; kinds: {', '.join(kinds)}")
     return kind, tables
