@@ -49,13 +49,18 @@ def _report(tmp_path, session):
     return doc.items, out.read_text()
 
 
-def test_a_seek_report(tmp_path, capsys):
+def _seek_and_report(tmp_path, capsys, duration):
+    """A simulated seek (20 Hz, 3-min dwells, seed 3) and its report: (result, items, rows, text)."""
     s = tmp_path / "seek"
-    assert main(["run", "seek", "--rate", "20", "--duration", "1h", "--dwell", "3min", "--seed", "3",
+    assert main(["run", "seek", "--rate", "20", "--duration", duration, "--dwell", "3min", "--seed", "3",
                  "--session", str(s), "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     items, text = _report(tmp_path, s)
-    rows = {r[1][0]: r[1][1:] for r in items if r[0] == "row"}
+    return res, items, {r[1][0]: r[1][1:] for r in items if r[0] == "row"}, text
+
+
+def test_a_seek_report(tmp_path, capsys):
+    res, items, rows, text = _seek_and_report(tmp_path, capsys, "1h")
     # the result with its unit and two decimals, not a 16-digit float or raw JSON
     assert rows["heading of the stage zero"] == (f"{res['heading_deg']:.2f}", "deg")
     assert rows["heading 2-sigma"] == (f"{res['heading_two_sigma_deg']:.2f}", "deg")
@@ -116,12 +121,7 @@ def test_a_runs_json_beside_the_report_is_never_overwritten(tmp_path, capsys):
 def test_a_level_stage_is_given_no_direction_and_fig_7_shows_the_whole_run(tmp_path, capsys, saved_figures):
     """A tilt inside its 2-sigma was given a direction; fig. 7's axis was cut at +-6 deg, which hid
     the first hours' errors and bounds."""
-    s = tmp_path / "seek"
-    assert main(["run", "seek", "--rate", "20", "--duration", "2h", "--dwell", "3min", "--seed", "3",
-                 "--session", str(s), "--json"]) == 0
-    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    items, _ = _report(tmp_path, s)
-    rows = {r[1][0]: r[1][1:] for r in items if r[0] == "row"}
+    res, _items, rows, _text = _seek_and_report(tmp_path, capsys, "2h")
     tilt = res["tilt"]
     text = rows["rotation axis tilt (accelerometer, 2-sigma)"][0]
     assert tilt["tilt_deg"] <= tilt["tilt_two_sigma_deg"]  # the default simulated stage is level

@@ -30,25 +30,22 @@ def test_imports_point_down():
     assert "2 kept, 0 broken" in res.stdout
 
 
-def test_the_import_check_catches_an_upward_import(tmp_path):
-    # the same check on a copy in which the numerical core imports the command line must fail
+@pytest.mark.parametrize("module,imported", [
+    # the numerical core importing the command line: an upward import
+    ("core/samples.py", "gyrocompass.cli.main"),
+    # io and devices stand side by side: a recording writer that names a device's type (the layer
+    # order alone let io import devices, and it did: GyroBlock, the rig kinds)
+    ("io/recording_writer.py", "gyrocompass.devices.interfaces"),
+])
+def test_the_import_check_catches_a_forbidden_import(tmp_path, module, imported):
+    # the same check on a copy with the import added must fail, naming it
     shutil.copytree(PACKAGE, tmp_path / "gyrocompass", ignore=shutil.ignore_patterns("__pycache__"))
-    bad = tmp_path / "gyrocompass" / "core" / "samples.py"
-    bad.write_text(bad.read_text() + "\nimport gyrocompass.cli.main  # noqa\n")
+    bad = tmp_path / "gyrocompass" / module
+    bad.write_text(bad.read_text() + f"\nimport {imported}  # noqa\n")
     res = _lint_imports(tmp_path)
     assert res.returncode != 0 and "BROKEN" in res.stdout
-    assert "gyrocompass.core.samples -> gyrocompass.cli.main" in res.stdout
-
-
-def test_the_import_check_catches_io_importing_a_device(tmp_path):
-    # io and devices stand side by side: a recording writer that names a device's type breaks it
-    # (the layer order alone let io import devices, and it did: GyroBlock, the rig kinds)
-    shutil.copytree(PACKAGE, tmp_path / "gyrocompass", ignore=shutil.ignore_patterns("__pycache__"))
-    bad = tmp_path / "gyrocompass" / "io" / "recording_writer.py"
-    bad.write_text(bad.read_text() + "\nimport gyrocompass.devices.interfaces  # noqa\n")
-    res = _lint_imports(tmp_path)
-    assert res.returncode != 0 and "BROKEN" in res.stdout
-    assert "gyrocompass.io.recording_writer -> gyrocompass.devices.interfaces" in res.stdout
+    source = "gyrocompass." + module.removesuffix(".py").replace("/", ".")
+    assert f"{source} -> {imported}" in res.stdout
 
 
 @pytest.mark.slow
