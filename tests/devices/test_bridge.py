@@ -156,3 +156,29 @@ def test_a_part_that_fails_its_start_up_is_one_line():
             BridgeGyro(emu.port, HardwareClock())
     msg = str(info.value)
     assert "start-up failed" in msg and "after 2 soft resets" in msg and "\n" not in msg
+
+
+def test_the_clock_mapping_keeps_the_devices_spacing_under_a_loaded_host():
+    """Device stamps 1 ms apart delivered by a host that is descheduled now and then (deliveries
+    late by up to 300 ms, in bursts): the mapped stamps keep the device's spacing within the
+    mapper's slew (0.5 %: an Allan tau off by as much, an ARW by a quarter of it).  A mapping that jumped to each new fastest delivery squeezed samples
+    a microsecond apart and left false gaps (seen in make test as a 26 % low ARW)."""
+    from gyrocompass.devices.hardware.acquisition import ClockMapper
+
+    rng = np.random.default_rng(2)
+    m = ClockMapper(2.0)
+    mapped = []
+    late = 0.0
+    for k in range(20_000):
+        device = 1.0 + k * 1e-3
+        if k % 500 == 0:  # the host thread is not scheduled for a while, then catches up
+            late = float(rng.uniform(0.0, 0.3))
+        late = max(0.0, late - 2e-3)
+        arrival = device + 0.0005 + late + float(rng.exponential(2e-4))
+        m.observe(arrival, device)
+        mapped.append(m.host_s(device))
+    dt = np.diff(mapped)
+    assert dt.min() > 1e-3 * (1 - 5.1e-3) and dt.max() < 1e-3 * (1 + 5.1e-3), (dt.min(), dt.max())
+    # and it still sits on the host's clock: a start that came late is worked off at the slew
+    # (5 ms a second), to within the fastest delivery's delay
+    assert abs(mapped[-1] - (1.0 + 19_999e-3)) < 0.01

@@ -58,15 +58,22 @@ class HardwareClock:
 class ClockMapper:
     """A device's own time stamps placed on the host's clock.
 
-    The offset is the smallest (host arrival - device time) seen over the last ``window_s``: the
-    delay of the fastest delivery, which follows the drift between the two crystals (tens of ppm)
-    while ignoring the jitter of USB delivery.  Mapped times never go back.
+    The target offset is the smallest (host arrival - device time) seen over the last
+    ``window_s``: the delay of the fastest delivery, which follows the drift between the two
+    crystals (tens of ppm) while ignoring the jitter of USB delivery.  The offset in use moves
+    toward it at most ``max_slew`` seconds per device second (0.5 %, fifty times a bad crystal's
+    error), so the mapped stamps keep the device's even spacing: a step of the target (a fast
+    delivery after slow ones on a loaded host, or the window losing its fastest) would otherwise
+    squeeze samples a microsecond apart or leave a false gap, which bends an Allan curve.
+    Mapped times never go back.
     """
 
-    def __init__(self, window_s: float = 2.0) -> None:
-        self.window_s = window_s
+    def __init__(self, window_s: float = 2.0, *, max_slew: float = 5e-3) -> None:
+        self.window_s, self.max_slew = window_s, max_slew
         self._offsets: deque[tuple[float, float]] = deque()
         self._last = -math.inf
+        self._offset: float | None = None
+        self._last_device: float | None = None
 
     def observe(self, arrival_s: float, device_s: float) -> None:
         """A sample stamped ``device_s`` by the device had arrived by ``arrival_s`` (host clock)."""
@@ -76,7 +83,14 @@ class ClockMapper:
 
     def host_s(self, device_s: float) -> float:
         """A device time on the host clock (after at least one :meth:`observe`)."""
-        t = device_s + min(o for _, o in self._offsets)
+        target = min(o for _, o in self._offsets)
+        if self._offset is None or self._last_device is None:
+            self._offset = target
+        else:
+            step = self.max_slew * max(device_s - self._last_device, 0.0)
+            self._offset += min(max(target - self._offset, -step), step)
+        self._last_device = device_s
+        t = device_s + self._offset
         t = max(t, self._last + 1e-6)
         self._last = t
         return t
