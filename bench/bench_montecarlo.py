@@ -64,7 +64,7 @@ def main() -> int:
     tn, sn = timed(["--runs", str(a.runs), "--workers", "2"])
     figures[f"runs_{a.runs}_two_workers_s"] = round(tn, 2)
     e = sn["estimators"]["paper-ekf"]
-    figures["paper_ekf_final_two_sigma_deg_median"] = round(e["final_two_sigma_deg_median"], 3)
+    figures["paper_ekf_final_two_sigma_median_deg"] = round(e["final_two_sigma_median_deg"], 3)
     figures["paper_ekf_coverage_two_sigma"] = round(e["coverage_two_sigma"], 4)
     # side by side, each twice and alternated (the faster of two counts: this machine's speed wanders)
     ones, twos = [], []
@@ -80,7 +80,7 @@ def main() -> int:
     figures["dwell_means_s_per_run"] = round(2 * two / a.scaling_runs, 4)
     tb, sb = timed(["--runs", "1000", "--workers", "2"], estimator="best")
     figures["best_runs_1000_two_workers_s"] = round(tb, 2)
-    figures["best_final_two_sigma_deg_median"] = round(sb["estimators"]["best"]["final_two_sigma_deg_median"], 3)
+    figures["best_final_two_sigma_median_deg"] = round(sb["estimators"]["best"]["final_two_sigma_median_deg"], 3)
     figures["best_coverage_two_sigma"] = round(sb["estimators"]["best"]["coverage_two_sigma"], 4)
     figures["cpu_scaling_pure_python"] = round(_cpu_scaling(), 2)
     figures["targets_met"] = bool(tn < 60 and t1000 < 10 and one / two >= 1.7)

@@ -124,7 +124,7 @@ def main() -> int:
                         "--initial-offset", "random", "--seed", "2026"]
                 summary, _ = campaign([x.replace("LAB.toml", str(rig)) for x in args], tmp / f"{sensor}-{method}")
                 e = summary["estimators"][method]
-                t1 = e["time_to_p95_below_deg_s"]["1"]
+                t1 = e["time_to_p95_below_threshold_s"]["1"]
                 modern.append({"sensor": sensor, "method": method, "dwell_s": dwell, "args": args, "e": e,
                                "crb_time_1deg_s": t_crb, "ratio": (t1 / t_crb) if (t1 and t_crb) else None})
                 print(json.dumps({k: v for k, v in modern[-1].items() if k != "e"}), file=sys.stderr)
@@ -135,7 +135,7 @@ def main() -> int:
     page.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         e = r["e"]
-        t = e["time_to_p95_below_deg_s"]
+        t = e["time_to_p95_below_threshold_s"]
         lo, hi = e["coverage_two_sigma_interval_95"]
         cov = r["coverage_range_1_8h"]
         worst = "-" if r["worst_ratio_2_8h"] is None else f"{r['worst_ratio_2_8h']:.2f}"
@@ -143,9 +143,9 @@ def main() -> int:
         command = " ".join(r["args"])
         start = "" if r["prior"] == "stated" else ", sweep start"
         page.append(f"| `{r['method']}`{start} | {r['file']} | {fmt_h(t['10'])} / {fmt_h(t['5'])} / {fmt_h(t['4'])} / {fmt_h(t['1'])} | "
-                    f"{e['final_abs_error_deg_p95']:.2f} deg ({r['crb_8h']:.2f}) | {worst} | "
+                    f"{e['final_abs_error_p95_deg']:.2f} deg ({r['crb_8h']:.2f}) | {worst} | "
                     f"{100 * e['coverage_two_sigma']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | {spread} | "
-                    f"{e['bias_deg']:+.3f} deg | {e['final_abs_error_deg_max']:.1f} deg | {100 * e['warned']:.1f} % | "
+                    f"{e['bias_deg']:+.3f} deg | {e['final_abs_error_max_deg']:.1f} deg | {100 * e['warned']:.1f} % | "
                     f"`gyrocompass montecarlo {command} --out DIR` |")
     page.append(MODERN_HEAD)
     page.append("| sensor | method | dwell | time to p95 < 1 deg | Cramer-Rao time to 1 deg (2-sigma) | ratio | 8-h-or-end coverage | bias | command |")
@@ -154,7 +154,7 @@ def main() -> int:
         e = m["e"]
         ratio = "-" if m["ratio"] is None else f"{m['ratio']:.2f}"
         command = " ".join(m["args"])
-        page.append(f"| {m['sensor']} | `{m['method']}` | {m['dwell_s']} s | {fmt_h(e['time_to_p95_below_deg_s']['1'])} | "
+        page.append(f"| {m['sensor']} | `{m['method']}` | {m['dwell_s']} s | {fmt_h(e['time_to_p95_below_threshold_s']['1'])} | "
                     f"{fmt_h(m['crb_time_1deg_s'])} | {ratio} | {100 * e['coverage_two_sigma']:.1f} % | "
                     f"{e['bias_deg']:+.3f} deg | `gyrocompass montecarlo {command} --out DIR` |")
     page.append(PAGE_TAIL)

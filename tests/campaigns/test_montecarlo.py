@@ -43,9 +43,9 @@ def test_the_summary_json_and_the_dataset(reference, capsys):
     doc = json.loads(capsys.readouterr().out)  # the finished campaign is read back, nothing run again
     assert doc["runs"] == 60 and set(doc["estimators"]) == {"paper-ekf", "batch-gn"}
     e = doc["estimators"]["batch-gn"]
-    for key in ("final_abs_error_deg_p95", "final_two_sigma_deg_median", "coverage_two_sigma", "bias_deg"):
+    for key in ("final_abs_error_p95_deg", "final_two_sigma_median_deg", "coverage_two_sigma", "bias_deg"):
         assert isinstance(e[key], float)
-    assert set(e["time_to_p95_below_deg_s"]) == {"10", "5", "4", "2", "1"}
+    assert set(e["time_to_p95_below_threshold_s"]) == {"10", "5", "4", "2", "1"}
     rows = _finals(reference)
     assert len(rows) == 120 and sorted({r["run"] for r in rows}) == list(range(60))
     steps = pq.read_table(sorted((reference / "steps").glob("chunk-*.parquet")))

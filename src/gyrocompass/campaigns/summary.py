@@ -99,10 +99,10 @@ def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, A
         n = int(e.size)
         series = over_time(steps, name, runs)
         entry: dict[str, Any] = {
-            f"final_abs_error_{unit}_p95": float(np.percentile(np.abs(e), 95)) if n else None,
-            f"final_abs_error_{unit}_p50": float(np.percentile(np.abs(e), 50)) if n else None,
-            f"final_abs_error_{unit}_max": float(np.max(np.abs(e))) if n else None,
-            f"final_two_sigma_{unit}_median": float(np.median(s2)) if n else None,
+            f"final_abs_error_p95_{unit}": float(np.percentile(np.abs(e), 95)) if n else None,
+            f"final_abs_error_p50_{unit}": float(np.percentile(np.abs(e), 50)) if n else None,
+            f"final_abs_error_max_{unit}": float(np.max(np.abs(e))) if n else None,
+            f"final_two_sigma_median_{unit}": float(np.median(s2)) if n else None,
             f"rms_error_{unit}": float(np.sqrt(np.mean(e**2))) if n else None,
             f"rms_reported_sd_{unit}": float(np.sqrt(np.mean((s2 / 2) ** 2))) if n else None,
             f"bias_{unit}": float(np.mean(e)) if n else None,
@@ -112,12 +112,12 @@ def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, A
             "nees_band_95": list(nees_band(n)) if n else None,
             "runs_with_estimate": n,
             "warned": float(np.mean([bool(r.get("warning")) for r in rows])) if rows else None,
-            "elapsed_s_median": float(np.median([r.get("elapsed_s", math.nan) for r in rows])) if rows else None,
+            "elapsed_median_s": float(np.median([r.get("elapsed_s", math.nan) for r in rows])) if rows else None,
         }
         if experiment == "seek":
             t = np.array(series["t_s"])
             p95 = np.array(series["abs_error_p95"])
-            entry["time_to_p95_below_deg_s"] = {f"{x:g}": _time_below(t, p95, x) for x in THRESHOLDS_DEG}
+            entry["time_to_p95_below_threshold_s"] = {f"{x:g}": _time_below(t, p95, x) for x in THRESHOLDS_DEG}
         entry["over_time"] = series
         out["estimators"][name] = entry
     return out

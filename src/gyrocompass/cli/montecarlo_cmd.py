@@ -209,12 +209,12 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                f"results in {out_dir}")
     for name, e in summary["estimators"].items():
         lo, hi = e["coverage_two_sigma_interval_95"]
-        click.echo(f"{name}: |error| p95 {e[f'final_abs_error_{unit}_p95']:.4g}, median 2-sigma "
-                   f"{e[f'final_two_sigma_{unit}_median']:.4g}, bias {e[f'bias_{unit}']:+.3g}, coverage "
+        click.echo(f"{name}: |error| p95 {e[f'final_abs_error_p95_{unit}']:.4g}, median 2-sigma "
+                   f"{e[f'final_two_sigma_median_{unit}']:.4g}, bias {e[f'bias_{unit}']:+.3g}, coverage "
                    f"{100 * e['coverage_two_sigma']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}], NEES {e['nees_mean']:.2f} "
                    f"(band {e['nees_band_95'][0]:.2f}-{e['nees_band_95'][1]:.2f})")
-        if "time_to_p95_below_deg_s" in e:
+        if "time_to_p95_below_threshold_s" in e:
             times = ", ".join(f"{k} deg: {'never' if v is None else f'{v / 3600:.2f} h'}"
-                              for k, v in e["time_to_p95_below_deg_s"].items())
+                              for k, v in e["time_to_p95_below_threshold_s"].items())
             click.echo(f"  95th percentile of |error| stays below {times}")
     return 0
