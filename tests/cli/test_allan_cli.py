@@ -365,3 +365,18 @@ def test_kalibr_writes_the_bound_of_a_random_walk_the_record_does_not_show(tmp_p
     tau = 500.0 / 9
     sigma = 0.01 / math.sqrt(100 * tau)
     assert walk > 0.1 * math.radians(sigma * math.sqrt(3 / tau)), walk
+
+
+def test_rates_and_taus_are_given_to_the_digits_they_are_known(tmp_path, capsys):
+    """A 1-kHz time column gave rate_hz 1000.00000002 and taus like 0.00099999999998."""
+    rng = np.random.default_rng(4)
+    p = tmp_path / "k.csv"
+    with open(p, "w") as fh:
+        fh.write("time_s,rate_deg_s\n")
+        fh.writelines(f"{i * 0.001!r},{v:.6f}\n" for i, v in enumerate(0.01 * rng.normal(size=5000)))
+    assert main(["allan", str(p), "--json", "--csv", str(tmp_path / "t.csv")]) == 0
+    doc = json.loads(capsys.readouterr().out)[0]
+    assert doc["rate_hz"] == 1000.0 and doc["taus_s"][0] == 0.001
+    assert all(len(repr(t)) <= 12 for t in doc["taus_s"])
+    rows = (tmp_path / "t.csv").read_text().splitlines()[1:]
+    assert rows[0].split(",")[3] == "0.001"

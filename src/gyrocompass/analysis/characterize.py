@@ -12,6 +12,8 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from gyrocompass.core.allan import AllanResult, NoiseTerms, Verdict, analyse_source, estimate_noise_terms
 from gyrocompass.core.allan.deviations import DEFAULT_CONFIDENCE, NonFiniteSampleError
 from gyrocompass.core.allan.verdict import gyrocompass_verdict
@@ -21,6 +23,14 @@ from gyrocompass.core.jsonable import json_safe
 from gyrocompass.core.screening import STUCK_RUN, OutlierReport, OutlierScreen
 from gyrocompass.core.errors import InputError
 from gyrocompass.io.recordings import Recording, open_recording
+
+
+def shown(value: float, digits: int = 10) -> float:
+    """A measured figure to ``digits`` significant digits, as the JSON and the CSV give it: a rate
+    from time stamps or a tau of whole samples is not known to the 16th digit, and
+    ``1000.00000002`` Hz or a tau of ``0.00099999999998`` s only puzzles the reader."""
+    v = float(value)
+    return float(f"{v:.{digits}g}") if np.isfinite(v) else v
 
 
 @dataclass
@@ -41,13 +51,13 @@ class Characterization:
         out: dict = {
             "input": rec.path,
             "column": rec.column,
-            "rate_hz": rec.rate_hz,
+            "rate_hz": shown(rec.rate_hz),
             "units": rec.units,
             "angle_units": ANGLE_UNIT_OF_RATE[rec.units],
             "n_samples": rec.n_samples,
             "mean_rate": self.allan.mean_rate,
             "confidence": self.allan.confidence,
-            "taus_s": self.allan.taus_s,
+            "taus_s": [shown(t) for t in np.asarray(self.allan.taus_s, float)],
             "m": self.allan.m,
             "noise_type_alpha": self.allan.alpha,
         }

@@ -76,7 +76,7 @@ def write_deviation_csv(path: str, results) -> None:
         for r in results:
             a = r.allan
             for i, tau in enumerate(a.taus_s):
-                row = [r.recording.path, r.recording.column, r.recording.units, repr(float(tau)), int(a.m[i]),
+                row = [r.recording.path, r.recording.column, r.recording.units, repr(float(f'{float(tau):.10g}')), int(a.m[i]),
                        int(a.alpha[i])]
                 for k in kinds:
                     if k not in r.kinds:
