@@ -368,15 +368,20 @@ def test_kalibr_writes_the_bound_of_a_random_walk_the_record_does_not_show(tmp_p
 
 
 def test_rates_and_taus_are_given_to_the_digits_they_are_known(tmp_path, capsys):
-    """A 1-kHz time column gave rate_hz 1000.00000002 and taus like 0.00099999999998."""
+    """Epoch time stamps in ms steps (float64 resolves 0.24 us at 1.7e9 s) gave rate_hz and taus
+    to 18 digits (0.000999927520753622 s), of which the last eight are the stamps' rounding."""
     rng = np.random.default_rng(4)
     p = tmp_path / "k.csv"
     with open(p, "w") as fh:
         fh.write("time_s,rate_deg_s\n")
-        fh.writelines(f"{i * 0.001!r},{v:.6f}\n" for i, v in enumerate(0.01 * rng.normal(size=5000)))
+        fh.writelines(f"{1_700_000_000 + i * 0.001:.3f},{v:.6f}\n" for i, v in enumerate(0.01 * rng.normal(size=5000)))
     assert main(["allan", str(p), "--json", "--csv", str(tmp_path / "t.csv")]) == 0
     doc = json.loads(capsys.readouterr().out)[0]
-    assert doc["rate_hz"] == 1000.0 and doc["taus_s"][0] == 0.001
-    assert all(len(repr(t)) <= 12 for t in doc["taus_s"])
+    assert doc["rate_hz"] == pytest.approx(1000.0, rel=1e-3)
+    def digits(text):  # significant digits of a number as written
+        mantissa = str(text).lower().split("e")[0].replace("-", "").replace(".", "")
+        return len(mantissa.lstrip("0"))
+
+    assert all(digits(repr(t)) <= 10 for t in [doc["rate_hz"], *doc["taus_s"]]), doc["taus_s"][:3]
     rows = (tmp_path / "t.csv").read_text().splitlines()[1:]
-    assert rows[0].split(",")[3] == "0.001"
+    assert digits(rows[0].split(",")[3]) <= 10
