@@ -44,9 +44,9 @@ def check_scheduler_address(address: str) -> str:
 
 
 def _executor(workers: int | None, scheduler: str | None):
-    """A process pool on this machine, or the executor of a dask.distributed client."""
+    """A process pool on this machine, or the executor of a dask.distributed client (its address
+    checked by :func:`check_scheduler_address`)."""
     if scheduler is not None:
-        scheduler = check_scheduler_address(scheduler)
         from distributed import Client
 
         try:

@@ -55,13 +55,7 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
         from gyrocompass.plots.prediction_plot import plot_prediction
 
         plot_prediction(pred, plot_path, title=f"{model.spec.name}, {protocol}, {latitude_deg:g} deg")
-    notes = list(pred.notes)
-    if model.measured_taus_s and 2 * dwell_s > max(model.measured_taus_s):
-        # a pair's difference spans two dwells; beyond the record's longest tau there is no measurement
-        notes.append(f"the Allan record's longest tau is {max(model.measured_taus_s):g} s, shorter than the pairs' "
-                     f"{2 * dwell_s:g} s (two dwells of {dwell_s:g} s): the Allan variance there comes from the fitted "
-                     "terms, not the measurement; a record of ten times that settles it")
-    for note in notes:
+    for note in pred.notes:
         click.echo(f"gyrocompass: note: {note}", err=True)
     if as_json:
         click.echo(json.dumps(doc, allow_nan=False))

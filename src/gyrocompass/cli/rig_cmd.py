@@ -34,6 +34,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
     Works on a simulated rig file too (kind = "sim"), where the same checks run on the simulator.
     """
     from gyrocompass.cli.configs import hardware_config, read_rig_file, sim_rig_config
+    from gyrocompass.core.conventions import AccelAxes
     from gyrocompass.devices.hardware.acquisition import HardwareClock, StreamAccelerometer
     from gyrocompass.devices.hardware.rig import accel_axes, open_gyro, open_stage
     from gyrocompass.devices.interfaces import DeviceError
@@ -76,7 +77,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
         closers.append(sim.close)
         clock, stage, gyro, accel = sim.clock, sim.stage, sim.gyro, sim.accelerometer
         found.update(stage_device=stage.describe(), gyro_device=gyro.describe(),
-                     accel_axes={"along_sensing_axis": "+x", "left": "+y", "up": "+z", "source": "simulator",
+                     accel_axes={**AccelAxes().describe(), "source": "simulator",
                                  "manual_check": MANUAL_CHECK})
         latitude = sim_config.latitude_deg
     try:

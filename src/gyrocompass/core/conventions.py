@@ -203,23 +203,12 @@ class AccelAxes:
         i = int(np.argmax(np.abs(row)))
         return f"{'+' if row[i] > 0 else '-'}{_AXIS_NAMES[i]}"
 
-    def to_rig(self, x_g: float, y_g: float, z_g: float) -> tuple[float, float, float]:
-        """One reading of the part's axes along the rig's (x sensing axis, y left, z up), g."""
-        m = self.matrix
-        v = (x_g, y_g, z_g)
-        return tuple(float(m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2]) for i in range(3))  # type: ignore[return-value]
-
     def rows_to_rig(self, readings) -> np.ndarray:
         """Rows ``(t_s, x, y, z)`` of the part's axes as rows of the rig's axes (the times kept)."""
         a = np.asarray(readings, dtype=float).reshape(-1, 4)
         out = a.copy()
         out[:, 1:] = a[:, 1:] @ self.matrix.T
         return out
-
-    @property
-    def is_identity(self) -> bool:
-        """Whether the part's axes are the rig's."""
-        return bool(np.array_equal(self.matrix, np.eye(3)))
 
     def describe(self) -> dict[str, str]:
         """The mapping in words: which part axis lies along the rig's x, y and z."""

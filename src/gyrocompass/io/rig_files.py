@@ -16,7 +16,7 @@ from typing import Any
 from gyrocompass.core.errors import InputError
 
 
-def read_rig_file(path: str, *, label: str = "--rig", kinds: tuple[str, ...] = ("sim", "hardware")) -> tuple[str, dict[str, Any]]:
+def read_rig_file(path: str, *, kinds: tuple[str, ...], label: str = "--rig") -> tuple[str, dict[str, Any]]:
     """The rig kind and the tables of a rig file (``label`` names it in the messages: the flag
     or the argument the user typed; ``kinds`` are those the caller has drivers for).
 

@@ -143,6 +143,7 @@ def estimators_figure(by_estimator: dict, true_heading_deg=None) -> bytes:
     ``by_estimator`` maps a name to its times (s), headings (deg) and 1-sigma (deg)."""
     plt = _fig()
     fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    drawn, bands = [np.zeros(0)], [np.zeros(0)]
     for name, (times_s, h, sd) in by_estimator.items():
         t = np.asarray(times_s) / 3600.0
         h, s = np.asarray(h, float), 2 * np.asarray(sd, float)
@@ -150,12 +151,11 @@ def estimators_figure(by_estimator: dict, true_heading_deg=None) -> bytes:
             h = (h - true_heading_deg + 180.0) % 360.0 - 180.0
         line, = ax.plot(t, h, lw=1.4, label=name)
         ax.fill_between(t, h - s, h + s, color=line.get_color(), alpha=0.12)
+        drawn.append(h)
+        bands.append(s)
     if true_heading_deg is not None:
         ax.axhline(0, color="k", lw=0.8)
-        errs = [np.asarray(v[1], float) for v in by_estimator.values()]
-        sds = [2 * np.asarray(v[2], float) for v in by_estimator.values()]
-        _full_error_axis(ax, (np.concatenate(errs) - true_heading_deg + 180.0) % 360.0 - 180.0 if errs else np.zeros(0),
-                         np.concatenate(sds) if sds else np.zeros(0))
+        _full_error_axis(ax, np.concatenate(drawn), np.concatenate(bands))
     return _finish(fig, ax, xlabel="time (h)",
                    ylabel="error vs the simulated truth (deg; log beyond +-1)" if true_heading_deg is not None
                    else "heading (deg)",

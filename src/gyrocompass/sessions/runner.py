@@ -45,6 +45,12 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+def stop_exception(signum: int) -> KeyboardInterrupt:
+    """What a stop signal raises in a run: Ctrl-C a KeyboardInterrupt, the others an
+    :class:`Interrupted` that says which they were."""
+    return KeyboardInterrupt() if signum == signal.SIGINT else Interrupted(signum)
+
+
 class SignalGuard:
     """What :func:`stop_signals_as_interrupts` yields: :meth:`hold` ends the block's raising."""
 
@@ -58,7 +64,7 @@ class SignalGuard:
         so the run looks again between its steps."""
         if self.pending is not None and not self.holding:
             signum, self.pending = self.pending, None
-            raise KeyboardInterrupt if signum == signal.SIGINT else Interrupted(signum)
+            raise stop_exception(signum)
 
     def hold(self) -> None:
         """From now on a stop signal is ignored instead of raised: the run is ending anyway, and
@@ -83,10 +89,9 @@ def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
         if session_store.in_critical_section():  # a record is being written and counted
             session_store.defer_signal(signum)
             return
-        # Ctrl-C is a KeyboardInterrupt, the other stop signals say which they were; kept too, in
-        # case the exception is swallowed where it lands (SignalGuard.check)
+        # kept too, in case the exception is swallowed where it lands (SignalGuard.check)
         guard.pending = signum
-        raise KeyboardInterrupt if signum == signal.SIGINT else Interrupted(signum)
+        raise stop_exception(signum)
 
     # SIGINT too where the process was started with it ignored (a background job of a script, a
     # test runner's worker): a run must always stop on Ctrl-C
@@ -177,7 +182,6 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
             while not experiment.done(state):
                 guard.check()
                 produced = experiment.step(rig, state)
-                guard.check()
                 checkpoint = ({"experiment": experiment.state_to_dict(state), "rig": rig.state_dict()}
                               if out.wants_checkpoints else None)
                 elapsed = experiment.elapsed_s(state)

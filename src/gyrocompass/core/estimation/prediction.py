@@ -181,6 +181,11 @@ def predict_accuracy(
     opt_wf = bounds.optimal_dwell_white_flicker_s(model.spec.arw_deg_rts, model.spec.flicker_floor_deg_s, dead_time_s)
     sources["optimal_dwell_s"] = "minimum of AVAR(T) (T + dead time) under the full model"
     notes = _notes(times, two_sigma, crb_2s, steady, protocol)
+    if model.measured_taus_s and 2 * dwell_s > max(model.measured_taus_s):
+        # a pair's difference spans two dwells; beyond the record's longest tau there is no measurement
+        notes.append(f"the Allan record's longest tau is {max(model.measured_taus_s):g} s, shorter than the pairs' "
+                     f"{2 * dwell_s:g} s (two dwells of {dwell_s:g} s): the Allan variance there comes from the fitted "
+                     "terms, not the measurement; a record of ten times that settles it")
     return Prediction(
         protocol=protocol,
         latitude_deg=lat,

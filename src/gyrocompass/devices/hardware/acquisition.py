@@ -335,7 +335,47 @@ _switch_lock = threading.Lock()
 _switch_users = [0, 0.005]  # threads polling now, the interval to restore
 
 
-class PolledGyro(ThreadedGyro):
+class _HostPolledGyro(ThreadedGyro):
+    """What the two host-polled gyros share: the rates' check, the readings (stamped on the host's
+    monotonic clock by :class:`PollSchedule`) put on the rig's clock and into the hand-off, and
+    the description."""
+
+    def _polled(self, clock: HardwareClock, rate_hz: float, temperature_rate_hz: float) -> None:
+        if not (0 < rate_hz <= 20_000) or not (0 < temperature_rate_hz <= rate_hz):
+            raise ValueError(f"rate_hz={rate_hz} and temperature_rate_hz={temperature_rate_hz} must be > 0, "
+                             "the temperature's no faster than the rate's")
+        self.clock = clock
+        self._temp_period = 1.0 / temperature_rate_hz
+
+    # the sink of the schedule
+    def rate(self, t_mono: float, rate: float, flags: int) -> None:
+        """One rate sample (monotonic time)."""
+        t = self.clock.to_rig(t_mono)
+        self.buffer.add_rate(t, rate, flags)
+        self.stats.add(t, flags)
+
+    def temperature(self, t_mono: float, temp_c: float) -> None:
+        """One temperature reading (monotonic time)."""
+        self.buffer.add_temperature(self.clock.to_rig(t_mono), temp_c)
+
+    def accel(self, t_mono: float, x_g: float, y_g: float, z_g: float) -> None:
+        """One accelerometer reading (monotonic time)."""
+        self.add_accel(self.clock.to_rig(t_mono), x_g, y_g, z_g)
+
+    def count(self, what: str, n: int = 1) -> None:
+        """Count an event of the transport."""
+        self.stats.count(what, n)
+
+    def _part_description(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def describe(self) -> dict[str, Any]:
+        """The sensor, the rates and the sampling path."""
+        return {**self._part_description(), "rate_hz": self._rate_hz, "temperature_rate_hz": 1.0 / self._temp_period,
+                "path": "host-polled"}
+
+
+class PolledGyro(_HostPolledGyro):
     """A :class:`~gyrocompass.devices.interfaces.Gyro` whose thread polls a sensor (see the module notes).
 
     While it samples, the interpreter's switch interval is :data:`POLL_SWITCH_INTERVAL_S` (restored
@@ -365,10 +405,8 @@ class PolledGyro(ThreadedGyro):
                  clock: HardwareClock, *, rate_hz: float, temperature_rate_hz: float = 2.0, range_deg_s: float,
                  describe: Callable[[], dict[str, Any]], close: Callable[[], None],
                  read_accel: Callable[[], tuple[float, float, float] | None] | None = None, accel_rate_hz: float = 10.0) -> None:
-        _check_rates(rate_hz, temperature_rate_hz)
+        self._polled(clock, rate_hz, temperature_rate_hz)
         self._describe, self._close = describe, close
-        self.clock = clock
-        self._temp_period = 1.0 / temperature_rate_hz
         self.has_accelerometer = read_accel is not None
         self._schedule = PollSchedule(_Callables(read_rate, read_temperature, read_accel), rate_hz=rate_hz,
                                       temperature_rate_hz=temperature_rate_hz, accel_rate_hz=accel_rate_hz,
@@ -381,25 +419,6 @@ class PolledGyro(ThreadedGyro):
         self._switch_held = True
         self._start_acquisition(rate_hz, range_deg_s, "gyro acquisition")
 
-    # the sink of the schedule: straight into the hand-off
-    def rate(self, t_mono: float, rate: float, flags: int) -> None:
-        """One rate sample (monotonic time)."""
-        t = self.clock.to_rig(t_mono)
-        self.buffer.add_rate(t, rate, flags)
-        self.stats.add(t, flags)
-
-    def temperature(self, t_mono: float, temp_c: float) -> None:
-        """One temperature reading (monotonic time)."""
-        self.buffer.add_temperature(self.clock.to_rig(t_mono), temp_c)
-
-    def accel(self, t_mono: float, x_g: float, y_g: float, z_g: float) -> None:
-        """One accelerometer reading (monotonic time)."""
-        self.add_accel(self.clock.to_rig(t_mono), x_g, y_g, z_g)
-
-    def count(self, what: str) -> None:
-        """Count an event of the transport."""
-        self.stats.count(what)
-
     def _loop(self) -> None:
         try:
             self._schedule.run(self, self._stop)
@@ -408,10 +427,8 @@ class PolledGyro(ThreadedGyro):
         except Exception as exc:  # a transport's own exception: one line, never a dead thread unnoticed
             self.buffer.fail(f"gyro acquisition stopped: {type(exc).__name__}: {exc}")
 
-    def describe(self) -> dict[str, Any]:
-        """The sensor, the rates, and the stream's figures so far."""
-        return {**self._describe(), "rate_hz": self._rate_hz, "temperature_rate_hz": 1.0 / self._temp_period,
-                "path": "host-polled"}
+    def _part_description(self) -> dict[str, Any]:
+        return self._describe()
 
     def _release(self) -> None:
         with _switch_lock:
@@ -421,12 +438,6 @@ class PolledGyro(ThreadedGyro):
                 if _switch_users[0] == 0:
                     sys.setswitchinterval(_switch_users[1])
         self._close()
-
-
-def _check_rates(rate_hz: float, temperature_rate_hz: float) -> None:
-    if not (0 < rate_hz <= 20_000) or not (0 < temperature_rate_hz <= rate_hz):
-        raise ValueError(f"rate_hz={rate_hz} and temperature_rate_hz={temperature_rate_hz} must be > 0, "
-                         "the temperature's no faster than the rate's")
 
 
 class _Batches:
@@ -515,7 +526,7 @@ def _poll_in_child(opener: Callable[[], Any], rates: tuple[float, float, float],
             pass
 
 
-class ProcessPolledGyro(ThreadedGyro):
+class ProcessPolledGyro(_HostPolledGyro):
     """A host-polled :class:`~gyrocompass.devices.interfaces.Gyro` sampled in a process of its own.
 
     The process opens the part itself (``opener``, a picklable callable that returns an object with
@@ -548,9 +559,7 @@ class ProcessPolledGyro(ThreadedGyro):
                  start_timeout_s: float = 30.0) -> None:
         import multiprocessing
 
-        _check_rates(rate_hz, temperature_rate_hz)
-        self.clock = clock
-        self._temp_period = 1.0 / temperature_rate_hz
+        self._polled(clock, rate_hz, temperature_rate_hz)
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe(duplex=False)
         self._child_stop = ctx.Event()
@@ -573,11 +582,10 @@ class ProcessPolledGyro(ThreadedGyro):
         if hello[0] != "ready":
             self._end_child()
             raise DeviceError(hello[1] if len(hello) > 1 else "the gyro's sampling process failed")
-        self._part_description, self.has_accelerometer = hello[1], bool(hello[2])
+        self._part_info, self.has_accelerometer = hello[1], bool(hello[2])
         self._start_acquisition(rate_hz, range_deg_s, "gyro sampling reader")
 
     def _loop(self) -> None:
-        to_rig = self.clock.to_rig
         try:
             while True:
                 if not self._conn.poll(0.1):
@@ -590,15 +598,13 @@ class ProcessPolledGyro(ThreadedGyro):
                 if msg[0] == "data":
                     _, ts, rs, fs, temps, accels, counts = msg
                     for t, r, f in zip(ts, rs, fs):
-                        tr = to_rig(t)
-                        self.buffer.add_rate(tr, r, f)
-                        self.stats.add(tr, f)
+                        self.rate(t, r, f)
                     for t, c in temps:
-                        self.buffer.add_temperature(to_rig(t), c)
+                        self.temperature(t, c)
                     for t, x, y, z in accels:
-                        self.add_accel(to_rig(t), x, y, z)
+                        self.accel(t, x, y, z)
                     for what, n in counts.items():
-                        self.stats.count(what, n)
+                        self.count(what, n)
                 elif msg[0] == "error":
                     raise DeviceError(msg[1])
                 else:
@@ -609,10 +615,8 @@ class ProcessPolledGyro(ThreadedGyro):
             if not self._stop.is_set():
                 self.buffer.fail("the gyro's sampling process closed its pipe")
 
-    def describe(self) -> dict[str, Any]:
-        """The sensor, the rates, and the sampling path."""
-        return {**self._part_description, "rate_hz": self._rate_hz, "temperature_rate_hz": 1.0 / self._temp_period,
-                "path": "host-polled", "sampling": "a process of its own"}
+    def _part_description(self) -> dict[str, Any]:
+        return {**self._part_info, "sampling": "a process of its own"}
 
     def close(self) -> None:
         """Stop the sampling process (the part is closed there) and the reader; idempotent."""

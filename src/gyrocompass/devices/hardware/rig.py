@@ -279,7 +279,7 @@ def accel_axes(table: dict[str, Any] | None) -> AccelAxes:
     """Where a checked ``[gyro]`` table puts the part's accelerometer axes on the rig (the
     defaults of the module notes where it says nothing)."""
     table = table or {}
-    return AccelAxes(table.get("accel_along", "+x"), table.get("accel_up", "+z"))
+    return AccelAxes(table["accel_along"], table["accel_up"]) if "accel_along" in table else AccelAxes()
 
 
 def open_stage(table: dict[str, Any]) -> Stage:
