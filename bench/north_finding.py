@@ -76,7 +76,7 @@ def main() -> int:
         rig = tmp / "lab.toml"
         rig.write_text(RIG)
         # ---- the paper's sensor at the paper's latitude, 8 h, 5-min dwells, any start
-        pred = predict_accuracy(NoiseModel(load_sensor("scc1300-d02")), latitude_deg=61.449, protocol="seek", dwell_s=300.0,
+        pred = predict_accuracy(NoiseModel(load_sensor("scc1300-d02")), latitude_deg=61.449, schedule="two-position", protocol="seek", dwell_s=300.0,
                                 dead_time_s=20.0, duration_s=8 * 3600.0)
         crb = dict(zip([round(t / 3600, 2) for t in pred.times_s], pred.cramer_rao_two_sigma_deg))
 
@@ -111,10 +111,10 @@ def main() -> int:
         modern = []
         for sensor in ("adis16495", "stim300"):
             model = NoiseModel(load_sensor(sensor))
-            first = predict_accuracy(model, latitude_deg=45.0, protocol="seek", dwell_s=300.0, dead_time_s=20.0,
+            first = predict_accuracy(model, latitude_deg=45.0, schedule="two-position", protocol="seek", dwell_s=300.0, dead_time_s=20.0,
                                      duration_s=8 * 3600.0)
             dwell = round(first.optimal_dwell_s)
-            p = predict_accuracy(model, latitude_deg=45.0, protocol="seek", dwell_s=dwell, dead_time_s=20.0,
+            p = predict_accuracy(model, latitude_deg=45.0, schedule="two-position", protocol="seek", dwell_s=dwell, dead_time_s=20.0,
                                  duration_s=8 * 3600.0)
             t_crb = p.cramer_rao_time_to_two_sigma_s["1"]
             hours = max(2.0, 1.6 * (t_crb or 4 * 3600) / 3600)

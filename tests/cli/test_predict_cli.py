@@ -70,7 +70,7 @@ def test_from_a_recording_to_a_prediction_in_two_commands(tmp_path, capsys):
         name="generator", arw_deg_rth=0.01 / math.sqrt(10) * 60, bias_instability_deg_h=0.0,
         rrw_deg_h_rth=2e-6 * math.sqrt(10) * 3600 * 60, quantization_deg_s=0.0, temp_coeff_deg_s_per_c=0.0,
         sample_rate_hz=10.0, bandwidth_hz=5.0)
-    ref = predict_accuracy(NoiseModel(truth), latitude_deg=45.0, protocol="seek", dwell_s=300.0, dead_time_s=20.0,
+    ref = predict_accuracy(NoiseModel(truth), latitude_deg=45.0, schedule="two-position", protocol="seek", dwell_s=300.0, dead_time_s=20.0,
                            duration_s=8 * 3600)
     # 100,000 samples fit a ramp and an upper bound on flicker besides the walk: the prediction
     # may be pessimistic, by at most 30 %, and never optimistic by more than 5 %

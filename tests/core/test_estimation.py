@@ -236,12 +236,12 @@ def test_optimal_dwell_closed_form():
 
 def test_prediction_for_the_papers_setup():
     model = NoiseModel(load_sensor("scc1300-d02"))
-    p = predict_accuracy(model, latitude_deg=61.449, protocol="seek", dwell_s=300, dead_time_s=20,
+    p = predict_accuracy(model, latitude_deg=61.449, schedule="two-position", protocol="seek", dwell_s=300, dead_time_s=20,
                          duration_s=8 * 3600)
     # the paper measured 4.03 deg 2-sigma after 8 h, including 2 h turning in from 90 deg off east
     assert 3.0 < p.heading_two_sigma_deg[-1] < 5.5
     assert p.cramer_rao_two_sigma_deg[-1] <= p.heading_two_sigma_deg[-1] * 1.02
-    e = predict_accuracy(model, latitude_deg=61.449, protocol="earth-rate", dwell_s=300, dead_time_s=20,
+    e = predict_accuracy(model, latitude_deg=61.449, schedule="four-position", protocol="earth-rate", dwell_s=300, dead_time_s=20,
                          duration_s=16 * 3600)
     # paper, fig. 5: 2-sigma 1.932e-4 deg/s after 16 h
     assert 0.3 < e.earth_rate_two_sigma_deg_s[-1] / 1.932e-4 < 3.0
@@ -251,7 +251,7 @@ def test_the_allan_form_counts_the_pairs_done():
     # sigma_A / (A sqrt(2K)): after the first pair K = 1, after the fourth K = 4, so the curve
     # falls as 1/sqrt(K) from the first entry on (it was once a pair behind: two equal entries)
     model = NoiseModel(load_sensor("scc1300-d02"))
-    p = predict_accuracy(model, latitude_deg=61.449, protocol="seek", dwell_s=300, dead_time_s=20, duration_s=3600)
+    p = predict_accuracy(model, latitude_deg=61.449, schedule="two-position", protocol="seek", dwell_s=300, dead_time_s=20, duration_s=3600)
     a = float(horizontal_earth_rate_rad_s(math.radians(61.449)))
     first = 2 * math.degrees(math.sqrt(model.avar_rad2_s2(300.0)) / (a * math.sqrt(2)))
     assert p.allan_two_sigma_deg[0] == pytest.approx(first, rel=1e-9)
@@ -262,7 +262,7 @@ def test_prediction_without_temperature_sensitivity_stays_near_the_bound():
     model = NoiseModel(load_sensor("adis16495"))  # no temperature coefficient in its preset
     assert model.spec.temp_coeff_deg_s_per_c == 0.0
     for dwell_s in (44.0, 300.0):
-        p = predict_accuracy(model, latitude_deg=61.449, protocol="seek", dwell_s=dwell_s, dead_time_s=20,
+        p = predict_accuracy(model, latitude_deg=61.449, schedule="two-position", protocol="seek", dwell_s=dwell_s, dead_time_s=20,
                              duration_s=2 * 3600)
         assert p.cramer_rao_two_sigma_deg[-1] <= p.heading_two_sigma_deg[-1] < 1.2 * p.cramer_rao_two_sigma_deg[-1]
         assert p.steady_state_two_sigma_deg is not None
@@ -275,11 +275,11 @@ def test_prediction_without_temperature_sensitivity_stays_near_the_bound():
         (dict(dwell_s=0.0), "dwell_s=0.0 must be > 0"),
         (dict(dwell_s=-5.0), "dwell_s=-5.0"),
         (dict(duration_s=100.0), "shorter than one reversal pair"),
-        (dict(protocol="spin"), "unknown"),
+        (dict(schedule="spin"), "unknown"),
     ],
 )
 def test_degenerate_predictions(kwargs, match):
-    args = dict(latitude_deg=61.449, protocol="seek", dwell_s=300.0, dead_time_s=20.0, duration_s=8 * 3600)
+    args = dict(latitude_deg=61.449, schedule="two-position", protocol="seek", dwell_s=300.0, dead_time_s=20.0, duration_s=8 * 3600)
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         predict_accuracy(NoiseModel(load_sensor("scc1300-d02")), **args)

@@ -27,11 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.analysis.replay import characterization_summary, characterize_session, replay_session
+from gyrocompass.analysis.replay import replay_session
+from gyrocompass.analysis.session_analyses import analyses_of
 from gyrocompass.analysis.scoring import score
 from gyrocompass.analysis.sessions import SessionData, open_session, step_rows
 from gyrocompass.core.errors import InputError
 from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
+from gyrocompass.experiments.base import Figure
 from gyrocompass.plots import session_plots
 
 GENERATOR = "gyrocompass report"
@@ -124,16 +126,6 @@ def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
     return rows
 
 
-def _allan_rows(allan: dict[str, Any]) -> list[tuple[str, str, str]]:
-    from gyrocompass.analysis.characterize import noise_term_rows
-
-    rows = [(label, f"{left} (fit: {right})", "") for label, left, right in noise_term_rows(allan.get("noise") or {})]
-    verdict = allan.get("verdict")
-    if verdict:
-        rows.append(("verdict", f"{verdict.get('status', '').upper()}: {verdict.get('reason', '')}", ""))
-    return rows
-
-
 def _warnings(data: SessionData, summary: dict[str, Any]) -> list[str]:
     out = []
     result = summary.get("result") or {}
@@ -141,7 +133,7 @@ def _warnings(data: SessionData, summary: dict[str, Any]) -> list[str]:
         if result.get(key):
             out.append(str(result[key]))
     status = data.status
-    if status != "completed":
+    if not data.complete:
         out.append(f"This session ended {status}: its data up to the last step is kept, and "
                    f"'gyrocompass resume {data.store.dir}' continues it from there.")
     acq = summary.get("acquisition") or {}
@@ -223,6 +215,44 @@ def _raw_rate(data: SessionData, per_step: int = 400):
             [d["stage_angle_deg"] for d in dwells])
 
 
+def _draw(figure: Figure) -> bytes:
+    """A figure an experiment asked for (:class:`~gyrocompass.experiments.base.Figure`), drawn."""
+    d = figure.data
+    if figure.kind == "estimate":
+        q = d["quantity"]
+        if q.is_angle:
+            return session_plots.heading_figure(d["t_s"], d["value"], d["sd"], d["reference"])
+        return session_plots.earth_rate_figure(d["t_s"], d["value"], d["sd"], d["reference"], label=q.label,
+                                               reference_label=q.reference_label, title=f"{q.label} against time")
+    if figure.kind == "estimators":
+        return session_plots.estimators_figure(d["by_estimator"], d["reference"])
+    if figure.kind == "innovations":
+        from scipy.stats import chi2
+
+        return session_plots.innovation_figure(d["t_s"], d["nis"], float(chi2.ppf(0.999, d["dof"])))
+    if figure.kind == "sine":
+        return session_plots.sweep_figure(d["positions_deg"], d["delta_deg_s"], d["heading_deg"], d["amplitude_deg_s"])
+    raise ValueError(f"figure kind {figure.kind!r} is unknown")
+
+
+def _experiment_figures(data: SessionData, summary: dict[str, Any]) -> list[tuple[bytes, str]]:
+    """The experiment's own figures, from its steps' estimates and its result: the recorded one,
+    or (a session that has not ended) a replay of the means its steps stored."""
+    est = data.estimates()
+    if not est:
+        return []
+    result = summary.get("result")
+    if not result:
+        try:
+            result = replay_session(data.store.dir, stored_means=True, analyses=False)
+        except InputError:
+            result = {}
+        summary["replay"] = result
+    q = data.experiment.quantity
+    reference = result.get(q.reference_key) if q is not None else None
+    return [(_draw(f), f.caption) for f in data.experiment.figures(est, result, reference)]
+
+
 def _check_outputs(session_dir: Path, out: Path) -> Path:
     if out.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"--out {out}: the report is HTML; give a .html name (its JSON summary goes beside it)")
@@ -280,57 +310,14 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
     if data.end and data.end.get("acquisition"):
         summary["acquisition"] = data.end["acquisition"]
     rig = data.header.get("rig_description", {})
-    if rig.get("kind") == "hardware":
+    if data.truth is None and rig:  # real devices: what they said of themselves
         summary["rig"] = rig
-    figures = []
-    truth = data.truth
-    est = data.estimates()
-    if data.name == "seek" and any("heading_deg" in e for e in est):
-        h = [e for e in est if "heading_deg" in e]
-        caption = ("Error of the heading estimate against the simulated true heading, with the estimator's own 2-sigma "
-                   "bounds (fig. 7)" if truth else "Heading of the stage zero with its 2-sigma bounds (fig. 7)")
-        figures.append(_img(session_plots.heading_figure(
-            [x["t_s"] for x in h], [x["heading_deg"] for x in h], [x["heading_sd_deg"] for x in h],
-            truth.heading_of_zero_deg if truth else None), caption))
-        multi = [x for x in est if isinstance(x.get("estimates"), dict)]
-        names = list(dict.fromkeys(n for x in multi for n in x["estimates"]))
-        by = {}
-        for n in names:  # an estimator without a heading yet (one pair, say) is null there
-            got = [(x["t_s"], *x["estimates"][n]) for x in multi if x["estimates"].get(n) is not None]
-            if got:
-                by[n] = tuple(map(list, zip(*got)))
-        if len(by) > 1:
-            figures.append(_img(session_plots.estimators_figure(by, truth.heading_of_zero_deg if truth else None),
-                                "The paper EKF and the refits side by side, each with its own 2-sigma"))
-        nis = [x for x in est if isinstance(x.get("nis"), (int, float))]
-        if nis:
-            from scipy.stats import chi2
-
-            figures.append(_img(session_plots.innovation_figure([x["t_s"] for x in nis], [x["nis"] for x in nis],
-                                                                float(chi2.ppf(0.999, 1))),
-                                "The paper EKF's innovations: a running mean far above 1 says its covariance is wrong"))
-    elif data.name == "earth-rate" and est:
-        from gyrocompass.core.earth import horizontal_earth_rate_deg_s
-
-        theo = horizontal_earth_rate_deg_s(cfg.latitude_deg)
-        figures.append(_img(session_plots.earth_rate_figure(
-            [e["t_s"] for e in est], [e["earth_rate_deg_s"] for e in est], [e["earth_rate_sd_deg_s"] for e in est], theo),
-            "Observable Earth rate with 2-sigma and the theoretical value (fig. 5)"))
-    elif data.name == "sweep" and est:
-        res = replay_session(directory)
-        summary["replay"] = res
-        if "heading_deg" in res:
-            figures.append(_img(session_plots.sweep_figure(
-                [e["position_deg"] for e in est], [e["delta_omega_deg_s"] for e in est], res["heading_deg"],
-                res["earth_rate_deg_s"]), "Differenced rates against stage angle with the fitted sine (fig. 6)"))
-    elif data.name == "characterize" and data.steps:
-        from gyrocompass.plots.allan_plot import plot_allan
-
-        res = characterize_session(data)
-        summary["allan"] = characterization_summary(res)
-        buf = io.BytesIO()
-        plot_allan([res], buf, latitude_deg=cfg.latitude_deg)
-        figures.append(_img(buf.getvalue(), "Allan deviation with the observable Earth rate (fig. 1)"))
+    figures = [_img(*drawn) for drawn in _experiment_figures(data, summary)]
+    for analysis in analyses_of(data):
+        if data.steps:
+            res = analysis.run(data)
+            summary[analysis.name] = analysis.summary(res)
+            figures.append(_img(*analysis.figure(res, data)))
     raw = _raw_rate(data)
     if raw is not None:
         figures.append(_img(session_plots.dwell_means_figure(raw[2], raw[3], raw[4]),
@@ -343,8 +330,9 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
     warnings = "".join(f'<div class="warn"><b>Warning:</b> {html.escape(w)}</div>' for w in _warnings(data, summary))
     result = summary.get("result") or {}
     result_html = _table(_result_rows(result), "result") if result else "<p>No result yet.</p>"
-    if summary.get("allan"):
-        result_html += _table(_allan_rows(summary["allan"]), "result")
+    for analysis in analyses_of(data):
+        if summary.get(analysis.name):
+            result_html += _table(analysis.rows(summary[analysis.name]), "result")
     doc = f"""<!doctype html>
 <html><head><meta charset="utf-8"><meta name="generator" content="{GENERATOR}">
 <title>gyrocompass {html.escape(data.name)} session {html.escape(str(data.store.dir.name))}</title>

@@ -21,6 +21,7 @@ from gyrocompass.devices.rigs import rig_truth
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.base import Experiment
 from gyrocompass.experiments.steps import dwell_from_rows
+from gyrocompass.sessions.documents import EndStatus
 from gyrocompass.sessions.runner import LoadedSession, load_session
 from gyrocompass.sessions.store import SessionStore
 
@@ -72,7 +73,7 @@ class SessionData:
     @property
     def complete(self) -> bool:
         """Whether the session ended completed."""
-        return bool(self.end and self.end.get("status") == "completed")
+        return bool(self.end and self.end.get("status") == EndStatus.COMPLETED)
 
     @property
     def status(self) -> str:

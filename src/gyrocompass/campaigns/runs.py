@@ -30,10 +30,8 @@ from gyrocompass.core.conventions import wrap_deg_180
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.sim.fast import FastSimRig
 from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
-from gyrocompass.devices.sim.world import Truth
-from gyrocompass.experiments.base import ExperimentConfig
+from gyrocompass.experiments.base import ExperimentConfig, Quantity
 from gyrocompass.experiments.registry import experiment_class
-from gyrocompass.experiments.seek import Seek, SeekConfig
 from gyrocompass.sessions.documents import Document, StepDone
 from gyrocompass.sessions.runner import run_experiment
 
@@ -51,7 +49,8 @@ class RunSpec:
     rig : SimRigConfig
         The simulated rig (its seed makes the run).
     estimators : tuple of str
-        Further estimators to score on the same dwells (seek only).
+        Further estimators to score on the same dwells (where the experiment
+        :attr:`~gyrocompass.experiments.base.Experiment.scores_estimators`).
     index : int
         The run's index in its campaign.
     full_rate : bool
@@ -74,20 +73,18 @@ class RunResult:
     ----------
     index, seed : int
         The run's index and its rig's seed.
-    true_heading_deg : float
-        The truth (the stage zero's heading).
     finals : dict of str to dict
         Each estimator's scored result (the JSON of ``run``).
     series : dict of str to list
-        Each estimator's estimate after every pair (seek: ``[t_s, heading_deg, sd_deg]``) or
-        dwell (earth-rate: ``[t_s, earth_rate_deg_s, sd_deg_s]``).
+        Each estimator's estimate after every step that gave one, ``[t_s, estimate, sd,
+        reference, error]`` in the unit of the experiment's quantity (seek: the heading against
+        the truth, deg; earth-rate: the Earth rate against the theory, deg/s).
     seconds : float
         Wall time of the run, s.
     """
 
     index: int
     seed: int
-    true_heading_deg: float
     finals: dict[str, dict[str, Any]]
     series: dict[str, list[list[float]]] = field(default_factory=dict)
     seconds: float = 0.0
@@ -114,18 +111,13 @@ class _DwellKeeper:
         return [(str(d.get("role", "")), Dwell.from_dict(d)) for d in self._dwells]
 
 
-def _series(experiment: str, estimates: Iterable[dict[str, Any]], names: Sequence[str]) -> dict[str, list[list[float]]]:
-    out: dict[str, list[list[float]]] = {n: [] for n in names}
-    for e in estimates:
-        if experiment == "seek":
-            for n in names:
-                got = (e.get("estimates") or {}).get(n)
-                if got is not None:
-                    out[n].append([e["t_s"], got[0], got[1]])
-        elif "earth_rate_deg_s" in e:
-            for n in names:
-                out[n].append([e["t_s"], e["earth_rate_deg_s"], e["earth_rate_sd_deg_s"]])
-    return out
+def _against(quantity: Quantity | None, rows: list[list[float]], final: dict[str, Any]) -> list[list[float]]:
+    """``[t_s, estimate, sd]`` rows with the reference the final result names and the error."""
+    if quantity is None:
+        return []
+    reference = final.get(quantity.reference_key)
+    ref = float(reference) if isinstance(reference, (int, float)) and math.isfinite(reference) else math.nan
+    return [[t, v, sd, ref, quantity.error(v, ref)] for t, v, sd in rows]
 
 
 def run_one(spec: RunSpec) -> RunResult:
@@ -134,30 +126,25 @@ def run_one(spec: RunSpec) -> RunResult:
     cls = experiment_class(spec.experiment)
     keeper = _DwellKeeper()
     rig = SimRig(spec.rig) if spec.full_rate else FastSimRig(spec.rig)
-    live = getattr(spec.config, "estimator", spec.experiment)
+    live = str(getattr(spec.config, "estimator")) if cls.scores_estimators else spec.experiment
     names = [live] + [n for n in spec.estimators if n != live]
-
-    def experiment(config: ExperimentConfig, scored: Sequence[str]) -> Any:
-        # a seek's pairs carry only the scored estimators' estimates (the others answer at the end)
-        return Seek(config, every_pair=scored) if isinstance(config, SeekConfig) else cls(config)
-
-    outcome = run_experiment(experiment(spec.config, names), rig, [keeper])
+    experiment = cls.scoring(spec.config, names)
+    outcome = run_experiment(experiment, rig, [keeper])
     truth = spec.rig.truth
     finals = {live: score(outcome.result, truth)}
-    tracked = set((keeper.estimates[-1].get("estimates") or {}) if keeper.estimates else ()) | {live}
-    series = _series(spec.experiment, keeper.estimates, [n for n in names if n in tracked] if spec.experiment == "seek"
-                     else names[:1])
+    series = experiment.campaign_series(keeper.estimates, names)
     dwells = keeper.dwells if len(names) > 1 else []
     for name in names[1:]:
         # the same dwells through the experiment's estimation with this estimator reported
-        other = experiment(spec.config.replace(estimator=name), [name])
+        other = cls.scoring(spec.config.replace(estimator=name), [name])
         state = other.initial_state(0.0)
         added = [other.take(state, d, role) for role, d in dwells]
         state.now_s = state.t0_s + float(outcome.result.get("elapsed_s", 0.0))
         finals[name] = score(other.finish(state)[1], truth)
-        if name not in series:
-            series.update(_series(spec.experiment, [a for a in added if a], [name]))
-    return RunResult(spec.index, spec.rig.seed, truth.heading_of_zero_deg, finals, series, time.perf_counter() - start)
+        if not series.get(name):
+            series[name] = other.campaign_series([a for a in added if a], [name]).get(name, [])
+    rows = {n: _against(cls.quantity, r, finals.get(n, {})) for n, r in series.items()}
+    return RunResult(spec.index, spec.rig.seed, finals, rows, time.perf_counter() - start)
 
 
 def warm_worker(parent_pid: int | None = None) -> None:
@@ -169,12 +156,11 @@ def warm_worker(parent_pid: int | None = None) -> None:
     import os
     import threading
 
-    from gyrocompass.core.estimation._gls_kernel import append_dwell
-    from gyrocompass.devices.sim._kernel import ou_dwell_step
+    from gyrocompass.core.estimation.gls import warm_kernels as warm_estimators
+    from gyrocompass.devices.sim.fast import warm_kernels as warm_simulator
 
-    one = np.zeros(1)
-    ou_dwell_step(np.zeros(1), one, one, one, one, one, one, one, one, one, one)
-    append_dwell(np.zeros((1, 1)), np.zeros((1, 5)), np.zeros((5, 5)), 0, np.zeros(0), 1.0, np.zeros(5))
+    warm_simulator()
+    warm_estimators()
     if parent_pid is None:
         return
 
@@ -197,8 +183,9 @@ def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
     """The specs of a campaign: run ``i`` gets its rig seed (and, with ``initial_offset_deg``
     None, a uniform true heading) from child ``i`` of ``SeedSequence(root_seed)``.
 
-    For a seek the truth is set from the offset: the stage zero lies ``initial_offset_deg`` from
-    east (the paper: 90); other experiments keep the rig's truth.
+    Where the experiment's truth is given from east (the seek), the truth is set from the
+    offset: the stage zero lies ``initial_offset_deg`` from east (the paper: 90); other
+    experiments keep the rig's truth.
     """
     if runs < 1:
         raise ValueError(f"runs={runs} must be >= 1")
@@ -208,7 +195,7 @@ def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
         seed_child, heading_child = child.spawn(2)
         seed = int(seed_child.generate_state(1, dtype=np.uint64)[0])
         truth = rig.truth
-        if experiment == "seek":
+        if experiment_class(experiment).truth_from_east:
             if initial_offset_deg is None:
                 heading = float(np.random.default_rng(heading_child).uniform(-180.0, 180.0))
             else:

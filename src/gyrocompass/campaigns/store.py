@@ -20,12 +20,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.campaigns.runs import RunResult
-from gyrocompass.core.conventions import wrap_deg_180
 from gyrocompass.core.errors import InputError
 
 DEFINITION = "campaign.json"
@@ -143,8 +141,7 @@ def chunk_tables(results: list[RunResult]) -> tuple[pa.Table, pa.Table]:
     finals: dict[str, list[Any]] = {c: [] for c in ("run", "seed", "estimator", "json")}
     for r in results:
         for name, rows in r.series.items():
-            for i, (t, est, sd) in enumerate(rows):
-                truth, err = _truth_and_error(r, name, est)
+            for i, (t, est, sd, truth, err) in enumerate(rows):
                 for c, v in zip(steps, (r.index, r.seed, name, i, t, est, sd, truth, err)):
                     steps[c].append(v)
         for name, final in r.finals.items():
@@ -160,11 +157,3 @@ def run_chunk_tables(specs: list) -> tuple[pa.Table, pa.Table]:
     from gyrocompass.campaigns.runs import run_chunk
 
     return chunk_tables(run_chunk(specs))
-
-
-def _truth_and_error(r: RunResult, name: str, estimate: float) -> tuple[float, float]:
-    final = r.finals.get(name, {})
-    if "theoretical_earth_rate_deg_s" in final:  # earth-rate: the truth is the observable rate
-        truth = float(final["theoretical_earth_rate_deg_s"])
-        return truth, estimate - truth
-    return r.true_heading_deg, float(wrap_deg_180(estimate - r.true_heading_deg)) if np.isfinite(estimate) else np.nan

@@ -24,6 +24,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 from scipy import stats
 
+from gyrocompass.experiments.base import Quantity
+
 THRESHOLDS_DEG = (10.0, 5.0, 4.0, 2.0, 1.0)
 CONFIDENCE = 0.95
 
@@ -79,20 +81,18 @@ def over_time(steps: pa.Table, estimator: str, runs: int) -> dict[str, list[floa
     return out
 
 
-def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, Any]:
-    """The campaign's summary: ``{"runs": N, "estimators": {NAME: {...}}}`` (see the module notes)."""
+def summarize(steps: pa.Table, finals: pa.Table, experiment: str, quantity: Quantity) -> dict[str, Any]:
+    """The campaign's summary: ``{"runs": N, "experiment": NAME, "unit": UNIT, "estimators":
+    {NAME: {...}}}`` (see the module notes) of the experiment's ``quantity``."""
     names = list(dict.fromkeys(finals["estimator"].to_pylist()))
     runs = len(set(finals["run"].to_pylist()))
-    unit = "deg" if experiment == "seek" else "deg_s"
-    out: dict[str, Any] = {"runs": runs, "experiment": experiment, "estimators": {}}
+    unit = quantity.key_unit
+    out: dict[str, Any] = {"runs": runs, "experiment": experiment, "quantity": quantity.label, "unit": quantity.unit,
+                           "estimators": {}}
     for name in names:
         rows = [json.loads(j) for j, e in zip(finals["json"].to_pylist(), finals["estimator"].to_pylist()) if e == name]
-        if experiment == "seek":
-            err = np.array([r.get("error_deg", math.nan) for r in rows], dtype=float)
-            two = np.array([r.get("heading_two_sigma_deg", math.nan) for r in rows], dtype=float)
-        else:
-            err = np.array([r["earth_rate_deg_s"] - r["theoretical_earth_rate_deg_s"] for r in rows], dtype=float)
-            two = np.array([r["earth_rate_two_sigma_deg_s"] for r in rows], dtype=float)
+        err = np.array([quantity.result_error(r) for r in rows], dtype=float)
+        two = np.array([r.get(quantity.two_sigma_key, math.nan) for r in rows], dtype=float)
         ok = np.isfinite(err) & np.isfinite(two) & (two > 0)
         e, s2 = err[ok], two[ok]
         inside = int(np.sum(np.abs(e) <= s2))
@@ -114,7 +114,7 @@ def summarize(steps: pa.Table, finals: pa.Table, experiment: str) -> dict[str, A
             "warned": float(np.mean([bool(r.get("warning")) for r in rows])) if rows else None,
             "elapsed_median_s": float(np.median([r.get("elapsed_s", math.nan) for r in rows])) if rows else None,
         }
-        if experiment == "seek":
+        if quantity.is_angle:  # how long north takes
             t = np.array(series["t_s"])
             p95 = np.array(series["abs_error_p95"])
             entry["time_to_p95_below_threshold_s"] = {f"{x:g}": _time_below(t, p95, x) for x in THRESHOLDS_DEG}

@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.cli.params import ExperimentName, check_latitude, parse_duration_s
 from gyrocompass.core.errors import InputError
 
 #: How long a scheduler may take to answer before it counts as unreachable, s.
@@ -70,9 +70,10 @@ def _executor(workers: int | None, scheduler: str | None):
 
 @click.command()
 @click.option("--runs", type=click.IntRange(min=1), required=True, help="Number of simulated runs.")
-@click.option("--protocol", type=click.Choice(["seek", "earth-rate"]), default="seek", show_default=True)
-@click.option("--estimator", "estimators", default="best", show_default=True,
-              help="Seek: estimators to score on the same runs, comma separated; the first one runs live.")
+@click.option("--protocol", type=ExperimentName(scored=True), default="seek", show_default=True,
+              help="The experiment: any whose result can be scored against the simulation's truth.")
+@click.option("--estimator", "estimators", default=None,
+              help="Seek: estimators to score on the same runs, comma separated; the first one runs live (default best).")
 @click.option("--rig", "rig_file", default="sim", show_default=True,
               help="'sim' or a simulated rig's file: its [truth] tilt, [stage] errors and [environment] for every run.")
 @click.option("--sensor", default=None, help="The simulated gyro: preset or sensor TOML file (default: the rig's, scc1300-d02).")
@@ -81,9 +82,9 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--duration", default=None, help="Length of each run (default: seek 8h, earth-rate 16h).")
 @click.option("--dwell", default="5min", show_default=True, help="Dwell per position.")
 @click.option("--settle", default="10s", show_default=True, help="Discarded after every move.")
-@click.option("--initial-offset", default="90", show_default=True,
-              help="Seek: the stage zero's true offset from east, deg, or 'random' (uniform over 360 deg).")
-@click.option("--prior", type=click.Choice(["stated", "sweep"]), default="stated", show_default=True, help="Seek: the prior.")
+@click.option("--initial-offset", default=None,
+              help="Seek: the stage zero's true offset from east, deg, or 'random' (uniform over 360 deg); default 90.")
+@click.option("--prior", type=click.Choice(["stated", "sweep"]), default=None, help="Seek: the prior (default stated).")
 @click.option("--target-two-sigma", "target_two_sigma_deg", type=float, default=None,
               help="Seek: each run stops once its reported 2-sigma is down to this, deg.")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's); below twice the sensor's bandwidth the bandwidth is lowered to the new Nyquist frequency, with a warning.")
@@ -110,6 +111,10 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     from gyrocompass.experiments.registry import experiment_class
     from gyrocompass.io.sensor_files import load_sensor
 
+    kind = experiment_class(protocol)
+    quantity = kind.quantity
+    assert quantity is not None  # the --protocol choice holds only experiments with one
+
     if workers is not None and scheduler is not None:
         raise InputError("--workers and --scheduler both say where to run; give one")
     if scheduler is not None:
@@ -117,14 +122,16 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     if plot_path is not None and not plot_path.lower().endswith(".png"):
         raise InputError(f"--plot {plot_path}: the figure is PNG; give a .png name")
     check_latitude(latitude_deg)
-    names = [n.strip() for n in estimators.split(",") if n.strip()]
+    if estimators is not None and not kind.scores_estimators:
+        raise InputError(f"--estimator does not apply to {protocol}: it has its own estimation; leave it out")
+    names = [n.strip() for n in (estimators or "best").split(",") if n.strip()] if kind.scores_estimators else []
     unknown = [n for n in names if n not in ESTIMATORS]
-    if not names or unknown:
+    if kind.scores_estimators and (not names or unknown):
         raise InputError(f"--estimator {estimators!r}: {'unknown ' + ', '.join(unknown) if unknown else 'none given'}; "
                          f"use {', '.join(ESTIMATORS)}")
-    if protocol != "seek" and (names not in (["best"], ["paper-ekf"]) or prior != "stated"
-                               or target_two_sigma_deg is not None):
-        raise InputError("--estimator, --prior and --target-two-sigma apply to seek only; earth-rate has its own filter")
+    if initial_offset is not None and not kind.truth_from_east:
+        raise InputError(f"--initial-offset does not apply to {protocol}; its runs keep the rig's true heading")
+    initial_offset = "90" if initial_offset is None else initial_offset
     if initial_offset.strip().lower() == "random":
         offset = None
     else:
@@ -135,14 +142,15 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
         check_finite_deg(offset, "--initial-offset")
     rig = sim_rig_config(rig_file, sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=0,
                          heading_of_zero_deg=0.0)
-    duration_s = parse_duration_s(duration) if duration else experiment_class(protocol).default_duration_s
+    duration_s = parse_duration_s(duration) if duration else kind.default_duration_s
     values: dict[str, Any] = {"dwell_s": parse_duration_s(dwell, "--dwell"),
                               "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s,
                               "tilt_compensation": tilt_compensation}
-    if protocol == "seek":
-        values.update(estimator=names[0], prior=prior, target_two_sigma_deg=target_two_sigma_deg)
-    else:
-        values["known_heading_deg"] = 0.0
+    values.update(prior=prior, target_two_sigma_deg=target_two_sigma_deg)
+    if kind.scores_estimators:
+        values["estimator"] = names[0]
+    if kind.needs_known_heading:
+        values["known_heading_deg"] = rig.truth.heading_of_zero_deg
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig.sensor.sample_rate_hz)
@@ -187,16 +195,16 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     finally:
         close()
     steps, finals = store.read()
-    summary = summarize(steps, finals, protocol)
+    summary = summarize(steps, finals, protocol, quantity)
     if plot_path:
         from gyrocompass.core.estimation.noise_model import NoiseModel
         from gyrocompass.core.estimation.prediction import predict_accuracy
         from gyrocompass.plots.campaign_plot import plot_campaign
 
         crb = None
-        if protocol == "seek":
-            pred = predict_accuracy(NoiseModel(rig.sensor), latitude_deg=latitude_deg, protocol="seek",
-                                    dwell_s=config.dwell_s, dead_time_s=20.0, duration_s=duration_s)
+        if kind.prediction_schedule is not None and quantity.is_angle:  # the bound on a heading
+            pred = predict_accuracy(NoiseModel(rig.sensor), latitude_deg=latitude_deg, schedule=kind.prediction_schedule,
+                                    protocol=protocol, dwell_s=config.dwell_s, dead_time_s=20.0, duration_s=duration_s)
             crb = (pred.times_s, pred.cramer_rao_two_sigma_deg)
         plot_campaign(summary, plot_path, crb=crb, title=f"{rig.sensor.name}, {protocol}, {runs} runs, {latitude_deg:g} deg")
     if as_json:
@@ -204,7 +212,7 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                                                          for n, e in summary["estimators"].items()}}
         click.echo(json.dumps(brief, allow_nan=False))
         return 0
-    unit = "deg" if protocol == "seek" else "deg_s"
+    unit = quantity.key_unit
     click.echo(f"{summary['runs']} runs of {protocol} ({rig.sensor.name}, {latitude_deg:g} deg, {duration_s / 3600:g} h); "
                f"results in {out_dir}")
     for name, e in summary["estimators"].items():

@@ -1,9 +1,13 @@
-"""Parsing values with units at the command line: durations and latitudes."""
+"""Parsing values with units at the command line: durations and latitudes; the names of the
+registered experiments and estimators."""
 
 from __future__ import annotations
 
 import math
 import re
+from typing import Any
+
+import click
 
 from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.errors import InputError
@@ -61,3 +65,58 @@ def check_plot_path(path: str | None, name: str = "--plot") -> str | None:
     if ext not in PLOT_FORMATS:
         raise InputError(f"{name} {path}: name the file .png, .pdf or .svg (the format follows the extension)")
     return path
+
+
+class ExperimentName(click.ParamType):
+    """A registered experiment's name (the registry is read when the command runs, not at start-up).
+
+    Parameters
+    ----------
+    scored : bool
+        Only experiments whose result estimates a quantity (that a campaign can score).
+    predicted : bool
+        Only experiments a prediction models.
+    """
+
+    name = "experiment"
+
+    def __init__(self, *, scored: bool = False, predicted: bool = False) -> None:
+        self.scored, self.predicted = scored, predicted
+
+    def names(self) -> list[str]:
+        """The names this parameter takes."""
+        from gyrocompass.experiments.registry import EXPERIMENTS
+
+        return [n for n, cls in EXPERIMENTS.items() if (not self.scored or cls.quantity is not None)
+                and (not self.predicted or cls.prediction_schedule is not None)]
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> str:
+        """The name, if registered."""
+        names = self.names()
+        if value not in names:
+            self.fail(f"{value!r} is not one of {', '.join(names)}", param, ctx)
+        return str(value)
+
+    def get_metavar(self, param: Any, ctx: Any = None) -> str:
+        """What the help shows."""
+        return "{" + ",".join(self.names()) + "}"
+
+
+class EstimatorName(click.ParamType):
+    """A registered estimator's name, looked up when the command runs (so a registered plugin counts)."""
+
+    name = "estimator"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> str:
+        """The name, if registered."""
+        from gyrocompass.core.estimation.registry import ESTIMATORS
+
+        if value not in ESTIMATORS:
+            self.fail(f"{value!r} is not one of {', '.join(ESTIMATORS)}", param, ctx)
+        return str(value)
+
+    def get_metavar(self, param: Any, ctx: Any = None) -> str:
+        """What the help shows."""
+        from gyrocompass.core.estimation.registry import ESTIMATORS
+
+        return "[" + "|".join(ESTIMATORS) + "]"

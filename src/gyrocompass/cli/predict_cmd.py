@@ -7,7 +7,7 @@ import math
 
 import click
 
-from gyrocompass.cli.params import check_latitude, check_plot_path, parse_duration_s
+from gyrocompass.cli.params import ExperimentName, check_latitude, check_plot_path, parse_duration_s
 from gyrocompass.core.errors import InputError
 
 
@@ -17,7 +17,7 @@ from gyrocompass.core.errors import InputError
 @click.option("--allan", "allan_json", default=None, type=click.Path(dir_okay=False),
               help="JSON written by 'gyrocompass allan --json': use that gyro's measured noise.")
 @click.option("--latitude", "latitude_deg", type=float, required=True, help="Latitude, deg.")
-@click.option("--protocol", type=click.Choice(["seek", "earth-rate", "sweep"]), default="seek", show_default=True,
+@click.option("--protocol", type=ExperimentName(predicted=True), default="seek", show_default=True,
               help="The experiment, as 'gyrocompass run' names it: seek (two positions, once at east), "
                    "earth-rate (N, E, S, W) or sweep.")
 @click.option("--dwell", default="5min", show_default=True, help="Dwell per position (90s, 5min, ...).")
@@ -31,6 +31,7 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     """Predict the heading 2-sigma over time, the time to 5, 2 and 1 deg and the optimal dwell."""
     from gyrocompass.core.estimation.noise_model import NoiseModel
     from gyrocompass.core.estimation.prediction import predict_accuracy
+    from gyrocompass.experiments.registry import experiment_class
     from gyrocompass.io.allan_results import noise_model_from_allan_json
     from gyrocompass.io.sensor_files import load_sensor
 
@@ -45,7 +46,8 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     model = (noise_model_from_allan_json(allan_json, base, base_chosen=sensor is not None) if allan_json
              else NoiseModel(base))
     try:
-        pred = predict_accuracy(model, latitude_deg=latitude_deg, protocol=protocol, dwell_s=dwell_s,
+        pred = predict_accuracy(model, latitude_deg=latitude_deg, schedule=experiment_class(protocol).prediction_schedule,
+                                protocol=protocol, dwell_s=dwell_s,
                                 dead_time_s=dead_s, duration_s=duration_s, stage_position_sd_deg=stage_position_sd_deg)
     except ValueError as exc:
         raise InputError(str(exc)) from None

@@ -8,48 +8,8 @@ from typing import Any
 
 import click
 
-from gyrocompass.cli.params import parse_duration_s
+from gyrocompass.cli.params import EstimatorName, ExperimentName, parse_duration_s
 from gyrocompass.sessions.documents import Document, StepDone
-
-
-class ExperimentName(click.ParamType):
-    """A registered experiment's name (the registry is read when the command runs, not at start-up)."""
-
-    name = "experiment"
-
-    def convert(self, value: Any, param: Any, ctx: Any) -> str:
-        """The name, if registered."""
-        from gyrocompass.experiments.registry import EXPERIMENTS
-
-        if value not in EXPERIMENTS:
-            self.fail(f"{value!r} is not one of {', '.join(EXPERIMENTS)}", param, ctx)
-        return str(value)
-
-    def get_metavar(self, param: Any, ctx: Any = None) -> str:
-        """What the help shows."""
-        from gyrocompass.experiments.registry import EXPERIMENTS
-
-        return "{" + ",".join(EXPERIMENTS) + "}"
-
-
-class EstimatorName(click.ParamType):
-    """A registered estimator's name, looked up when the command runs (so a registered plugin counts)."""
-
-    name = "estimator"
-
-    def convert(self, value: Any, param: Any, ctx: Any) -> str:
-        """The name, if registered."""
-        from gyrocompass.core.estimation.registry import ESTIMATORS
-
-        if value not in ESTIMATORS:
-            self.fail(f"{value!r} is not one of {', '.join(ESTIMATORS)}", param, ctx)
-        return str(value)
-
-    def get_metavar(self, param: Any, ctx: Any = None) -> str:
-        """What the help shows."""
-        from gyrocompass.core.estimation.registry import ESTIMATORS
-
-        return "[" + "|".join(ESTIMATORS) + "]"
 
 
 def _command_line() -> list[str]:
@@ -101,10 +61,11 @@ def _scored(outcome: Any) -> dict[str, Any]:
     if outcome.session is not None and res:
         data = open_session(outcome.session, segments="none")
         res = score(res, data.truth)
-        if data.name == "characterize" and outcome.status in ("completed", "already completed"):
-            from gyrocompass.analysis.replay import characterization_summary, characterize_session
+        if outcome.completed:
+            from gyrocompass.analysis.session_analyses import analyses_of
 
-            res["allan"] = characterization_summary(characterize_session(data))
+            for analysis in analyses_of(data):
+                res[analysis.name] = analysis.summary(analysis.run(data))
     return res
 
 
@@ -191,7 +152,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         check_finite_deg(value, flag)
     if true_heading_deg is not None and initial_offset_deg is not None:
         raise InputError("--true-heading and --initial-offset both set the true heading; give one")
-    if initial_offset_deg is not None and experiment != "seek":
+    kind = experiment_class(experiment)
+    if initial_offset_deg is not None and not kind.truth_from_east:
         raise InputError(f"--initial-offset does not apply to {experiment}; use --true-heading")
     # the seek starts believing the stage zero points east; the truth is offset from that
     offset = 90.0 if initial_offset_deg is None else initial_offset_deg
@@ -200,16 +162,16 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     if is_hardware_rig(rig):
         rig_config = hardware_config(rig, sensor=sensor, latitude_deg=latitude_deg, ignored={
             "--true-heading": true_heading_deg, "--initial-offset": initial_offset_deg, "--seed": seed, "--rate": rate_hz})
-        if experiment in ("earth-rate", "characterize") and known_heading_deg is None:
+        if kind.needs_known_heading and known_heading_deg is None:
             raise InputError(f"{experiment} on real hardware needs --known-heading (the stage zero's heading from "
                              "true north, deg)")
     else:
         rig_config = sim_rig_config(rig, sensor=sensor, rate_hz=rate_hz, latitude_deg=latitude_deg, seed=seed,
                                     heading_of_zero_deg=heading,
-                                    default_heading_of_zero_deg=90.0 - offset if experiment == "seek" else 0.0)
+                                    default_heading_of_zero_deg=90.0 - offset if kind.truth_from_east else 0.0)
     times, shown = durations(dwell, settle, duration)
     if times["duration_s"] is None:
-        times["duration_s"] = experiment_class(experiment).default_duration_s
+        times["duration_s"] = kind.default_duration_s
     values: dict[str, Any] = {**times, "latitude_deg": latitude_deg, "prior": prior, "prior_heading_deg": prior_heading_deg,
                               "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
                               "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg,
@@ -218,7 +180,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig_config.sensor.sample_rate_hz)
-    if experiment in ("earth-rate", "characterize") and known_heading_deg is None:
+    if kind.needs_known_heading and known_heading_deg is None:
         truth = rig_truth(rig_config)
         values["known_heading_deg"] = truth.heading_of_zero_deg if truth is not None else None
     config = experiment_config(experiment, rig_config, values, shown)
@@ -228,7 +190,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                    err=True)
     bar = ProgressSink(config.duration_s, experiment)
     try:
-        outcome = run_session(experiment_class(experiment)(config), rig_config, session_dir, argv=_command_line(), sinks=[bar])
+        outcome = run_session(kind(config), rig_config, session_dir, argv=_command_line(), sinks=[bar])
     finally:
         bar.close()
     _emit(outcome, as_json)

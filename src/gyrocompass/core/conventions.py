@@ -131,6 +131,11 @@ def deg_s2_to_deg_h2(value):
     return value * SECONDS_PER_HOUR**2
 
 
+def two_sigma_deg(var_rad2: float) -> float:
+    """The 2-sigma every result quotes, deg, of an angle's variance in rad^2."""
+    return 2.0 * math.sqrt(var_rad2) * DEG_PER_RAD
+
+
 def wrap_deg_180(angle_deg):
     """Wrap an angle to [-180, 180) deg (a float for a float, an array for an array)."""
     if type(angle_deg) is float:  # the same floor modulo as numpy's, without its call overhead

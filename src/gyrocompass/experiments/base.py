@@ -8,6 +8,12 @@ live estimate by construction.  The state holds what a resume needs (filter stat
 angle the heading refers to, the pair in progress), never the history: what each step added
 goes into its record (:attr:`StepOutput.estimate`).  Experiments never print, never write
 files, and know no command-line flag.
+
+An experiment also answers every question the layers above would otherwise ask by its name
+(what its result estimates and in which unit, whether it needs the stage zero's known heading,
+which estimators a replay may re-estimate it with, its figures, its campaign series, the
+schedule a prediction models): a new protocol is one module and one line of
+:mod:`.registry`, and nothing outside ``experiments/`` compares a protocol's name.
 """
 
 from __future__ import annotations
@@ -16,17 +22,105 @@ import dataclasses
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from collections.abc import Collection
 from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from gyrocompass.core.conventions import SECONDS_PER_HOUR
+from gyrocompass.core.conventions import SECONDS_PER_HOUR, wrap_deg_180
 from gyrocompass.core.earth import check_latitude_deg
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.gyro_model import GyroSpec
 from gyrocompass.core.tilt import TiltSums, heading_error_bound_deg, tilt_pickup_deg_s_per_g
 from gyrocompass.devices.interfaces import Rig
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """What an experiment's result estimates, as its JSON, its records and its figures name it.
+
+    Attributes
+    ----------
+    label : str
+        What it is, for people (``heading of the stage zero``).
+    unit : str
+        Its unit as shown (``deg``, ``deg/s``).
+    value_key, two_sigma_key : str
+        Its keys in the result's JSON.
+    sd_key : str
+        The key of its 1-sigma in each step's estimate (the estimate itself under ``value_key``).
+    reference_key : str
+        The key of what it is compared with in a (scored) result: the simulated truth, or the
+        theory.
+    reference_label : str
+        That reference, for people.
+    is_angle : bool
+        An angle: an error wraps to [-180, 180) deg.
+    """
+
+    label: str
+    unit: str
+    value_key: str
+    two_sigma_key: str
+    sd_key: str
+    reference_key: str
+    reference_label: str
+    is_angle: bool
+
+    @property
+    def key_unit(self) -> str:
+        """The unit as the end of a JSON key (``deg``, ``deg_s``)."""
+        return self.unit.replace("/", "_")
+
+    def error(self, value: Any, reference: Any) -> float:
+        """``value - reference`` (wrapped for an angle); NaN where either is not a finite number."""
+        try:
+            v, r = float(value), float(reference)
+        except (TypeError, ValueError):
+            return math.nan
+        if not (math.isfinite(v) and math.isfinite(r)):
+            return math.nan
+        return float(wrap_deg_180(v - r)) if self.is_angle else v - r
+
+    def result_error(self, result: dict[str, Any]) -> float:
+        """A scored result's error against its reference (NaN without either)."""
+        return self.error(result.get(self.value_key), result.get(self.reference_key))
+
+    def series(self, estimates: list[dict[str, Any]]) -> list[list[float]]:
+        """``[t_s, value, sd]`` of every step estimate that carries the quantity."""
+        return [[float(e["t_s"]), float(e[self.value_key]), float(e[self.sd_key])] for e in estimates
+                if isinstance(e.get(self.value_key), (int, float)) and isinstance(e.get(self.sd_key), (int, float))]
+
+
+#: The heading of the stage zero (seek, sweep), against the simulated truth.
+HEADING = Quantity("heading of the stage zero", "deg", "heading_deg", "heading_two_sigma_deg", "heading_sd_deg",
+                   "true_heading_deg", "true heading (simulated)", True)
+#: The observable Earth rate ``Omega_e cos(lat)`` (earth-rate), against the theory.
+EARTH_RATE = Quantity("observable Earth rate", "deg/s", "earth_rate_deg_s", "earth_rate_two_sigma_deg_s",
+                      "earth_rate_sd_deg_s", "theoretical_earth_rate_deg_s", "theoretical Omega_e cos(lat)", False)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A figure an experiment asks its report for: plain data, drawn by the report.
+
+    Attributes
+    ----------
+    kind : str
+        Which drawing: ``estimate`` (a quantity against time with its 2-sigma band, and its error
+        where a truth is known), ``estimators`` (several heading estimators side by side),
+        ``innovations`` (a filter's NIS against its bound), ``sine`` (differenced rates against
+        stage angle with a fitted sine).
+    caption : str
+        The figure's caption.
+    data : dict
+        What the drawing takes (see :mod:`gyrocompass.analysis.report`).
+    """
+
+    kind: str
+    caption: str
+    data: dict[str, Any]
 
 
 class ConfigError(ValueError):
@@ -231,6 +325,23 @@ class Experiment(ABC, Generic[C, S]):
     config_type: ClassVar[type[ExperimentConfig]] = ExperimentConfig
     #: Default time budget, s.
     default_duration_s: ClassVar[float] = 8 * SECONDS_PER_HOUR
+    #: What the result estimates (None: nothing to score, e.g. a static recording).
+    quantity: ClassVar[Quantity | None] = None
+    #: The configuration takes the stage zero's known heading (``known_heading_deg``): real
+    #: hardware must be told it, a simulation gives its truth.
+    needs_known_heading: ClassVar[bool] = False
+    #: The truth of a simulated run is given as the stage zero's offset from east (the seek
+    #: starts believing it points east); other experiments take a true heading.
+    truth_from_east: ClassVar[bool] = False
+    #: The configuration names its reported estimator (``estimator``), and further ones can be
+    #: scored on the same dwells (:meth:`scoring`).
+    scores_estimators: ClassVar[bool] = False
+    #: Analyses of the recorded samples its sessions get (``allan``; see
+    #: :mod:`gyrocompass.analysis.session_analyses`).
+    session_analyses: ClassVar[tuple[str, ...]] = ()
+    #: The schedule :func:`~gyrocompass.core.estimation.prediction.predict_accuracy` models for
+    #: it (None: no prediction).
+    prediction_schedule: ClassVar[str | None] = None
 
     def __init__(self, config: C) -> None:
         if not isinstance(config, self.config_type):
@@ -328,3 +439,45 @@ class Experiment(ABC, Generic[C, S]):
     @abstractmethod
     def result(self, state: S) -> Any:
         """The typed result (with ``as_dict()``) of the state."""
+
+    # ---------------------------------------------------------------- what the layers above ask
+    @classmethod
+    def scoring(cls, config: C, estimators: Collection[str]) -> Experiment[C, S]:
+        """The experiment a campaign runs, keeping in every step's estimate those of the scored
+        ``estimators`` (the others answer at the end)."""
+        return cls(config)
+
+    @classmethod
+    def replay_config(cls, config: C, estimator: str | None) -> C:
+        """The configuration a replay re-estimates with, given another ``estimator`` (None: the
+        session's own); ValueError, saying why, where the estimator does not apply."""
+        if estimator is not None:
+            raise ValueError(f"--estimator {estimator} does not apply to a {cls.name} session (it has none to choose)")
+        return config
+
+    def replay_result(self, state: S, result: dict[str, Any], estimator: str | None) -> dict[str, Any]:
+        """A replay's result from the state it rebuilt and the result :meth:`finish` gave."""
+        return result
+
+    def campaign_series(self, estimates: list[dict[str, Any]], names: list[str]) -> dict[str, list[list[float]]]:
+        """Each scored estimator's ``[t_s, value, sd]`` after every step that added an estimate,
+        from the steps' estimates (the first name is the live one)."""
+        if self.quantity is None or not names:
+            return {}
+        return {names[0]: self.quantity.series(estimates)}
+
+    def figures(self, estimates: list[dict[str, Any]], result: dict[str, Any],
+                reference: float | None) -> list[Figure]:
+        """The figures of the experiment's own, from the steps' estimates and the (scored) result;
+        ``reference`` is what the quantity is compared with (the simulated truth, the theory),
+        None where nothing is known."""
+        q = self.quantity
+        if q is None:
+            return []
+        series = q.series(estimates)
+        if not series:
+            return []
+        t, v, sd = (list(c) for c in zip(*series))
+        return [Figure("estimate", f"The {q.label} against time with its 2-sigma bounds"
+                       + (f" and the {q.reference_label}" if reference is not None else ""),
+                       {"t_s": t, "value": v, "sd": sd, "reference": reference, "quantity": q})]

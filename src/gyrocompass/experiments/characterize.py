@@ -77,6 +77,9 @@ class Characterize(Experiment[CharacterizeConfig, CharacterizeState]):
     name = "characterize"
     config_type = CharacterizeConfig
     default_duration_s = 2 * SECONDS_PER_HOUR
+    needs_known_heading = True
+    #: its result is the Allan analysis of what it recorded
+    session_analyses = ("allan",)
 
     @property
     def angle_deg(self) -> float:

@@ -18,7 +18,8 @@ from gyrocompass.core.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation.earth_rate import EarthRateKF, earth_rate_filter, earth_rate_tuning
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.base import (EARTH_RATE, ConfigError, Experiment, ExperimentConfig, Figure, RunState,
+                                          StepOutput, _finite)
 from gyrocompass.experiments.steps import StepRecorder, measure_at
 
 
@@ -106,6 +107,21 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
     name = "earth-rate"
     config_type = EarthRateConfig
     default_duration_s = 16 * SECONDS_PER_HOUR
+    quantity = EARTH_RATE
+    needs_known_heading = True
+    prediction_schedule = "four-position"
+
+    @classmethod
+    def replay_config(cls, config: EarthRateConfig, estimator: str | None) -> EarthRateConfig:
+        """Its own Kalman filter only (``paper-ekf`` names it too): no heading estimator applies."""
+        if estimator not in (None, "paper-ekf"):
+            raise ValueError(f"the estimator {estimator!r} does not apply to an earth-rate session (it has its own filter)")
+        return config
+
+    def figures(self, estimates: list[dict[str, Any]], result: dict[str, Any], reference: float | None) -> list[Figure]:
+        """Fig. 5: the Earth-rate estimate with 2-sigma and the theoretical value."""
+        return [Figure(f.kind, "Observable Earth rate with 2-sigma and the theoretical value (fig. 5)", f.data)
+                for f in super().figures(estimates, result, reference)]
 
     def __init__(self, config: EarthRateConfig) -> None:
         super().__init__(config)

@@ -15,6 +15,7 @@ put a one-line warning in the result when they doubt the reported 2-sigma.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Collection
 from dataclasses import dataclass
@@ -29,7 +30,8 @@ from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
 from gyrocompass.core.estimation.registry import ESTIMATORS, make_estimator
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
+                                          _finite)
 from gyrocompass.experiments.steps import StepRecorder, measure_at
 from gyrocompass.experiments.sweep import PairSweep, sweep_positions
 
@@ -134,7 +136,7 @@ class SeekResult:
 
 
 def _deg(report: HeadingReport) -> tuple[float, float]:
-    return float(wrap_deg_180(report.heading_rad * DEG_PER_RAD)), math.sqrt(report.var_rad2) * DEG_PER_RAD
+    return report.heading_deg, report.sd_deg
 
 
 class Seek(Experiment[SeekConfig, SeekState]):
@@ -142,6 +144,10 @@ class Seek(Experiment[SeekConfig, SeekState]):
 
     name = "seek"
     config_type = SeekConfig
+    quantity = HEADING
+    truth_from_east = True
+    scores_estimators = True
+    prediction_schedule = "two-position"
 
     def __init__(self, config: SeekConfig, *, every_pair: Collection[str] | None = None) -> None:
         super().__init__(config)
@@ -154,6 +160,52 @@ class Seek(Experiment[SeekConfig, SeekState]):
         names = list(BASELINES) + ([c.estimator] if c.estimator not in BASELINES else [])
         self.estimator_names = names
         self.steering = c.estimator if ESTIMATORS[c.estimator].steers else "paper-ekf"
+
+    # ---------------------------------------------------------------- what the layers above ask
+    @classmethod
+    def scoring(cls, config: SeekConfig, estimators: Collection[str]) -> Seek:
+        """A seek whose pairs carry only the scored estimators' estimates."""
+        return cls(config, every_pair=estimators)
+
+    @classmethod
+    def replay_config(cls, config: SeekConfig, estimator: str | None) -> SeekConfig:
+        """Any registered heading estimator re-estimates a seek's pairs (it then reports)."""
+        return config if estimator is None else dataclasses.replace(config, estimator=estimator)
+
+    def campaign_series(self, estimates: list[dict[str, Any]], names: list[str]) -> dict[str, list[list[float]]]:
+        """Each scored estimator's heading and 1-sigma after every pair that gave it one."""
+        out: dict[str, list[list[float]]] = {n: [] for n in names}
+        for e in estimates:
+            for n in names:
+                got = (e.get("estimates") or {}).get(n)
+                if got is not None:
+                    out[n].append([e["t_s"], got[0], got[1]])
+        return out
+
+    def figures(self, estimates: list[dict[str, Any]], result: dict[str, Any], reference: float | None) -> list[Figure]:
+        """Fig. 7 (the heading, or its error against the truth, with 2-sigma), the estimators side
+        by side, and the paper EKF's innovations against their bound."""
+        out = super().figures(estimates, result, reference)
+        if out:
+            out[0] = Figure("estimate", "Error of the heading estimate against the simulated true heading, with the "
+                            "estimator's own 2-sigma bounds (fig. 7)" if reference is not None else
+                            "Heading of the stage zero with its 2-sigma bounds (fig. 7)", out[0].data)
+        multi = [x for x in estimates if isinstance(x.get("estimates"), dict)]
+        names = list(dict.fromkeys(n for x in multi for n in x["estimates"]))
+        by = {}
+        for n in names:  # an estimator without a heading yet (one pair, say) is null there
+            got = [(x["t_s"], *x["estimates"][n]) for x in multi if x["estimates"].get(n) is not None]
+            if got:
+                by[n] = tuple(map(list, zip(*got)))
+        if len(by) > 1:
+            out.append(Figure("estimators", "The paper EKF and the refits side by side, each with its own 2-sigma",
+                              {"by_estimator": by, "reference": reference}))
+        nis = [x for x in estimates if isinstance(x.get("nis"), (int, float))]
+        if nis:
+            out.append(Figure("innovations", "The paper EKF's innovations: a running mean far above 1 says its "
+                              "covariance is wrong", {"t_s": [x["t_s"] for x in nis], "nis": [x["nis"] for x in nis],
+                                                       "dof": 1}))
+        return out
 
     # ---------------------------------------------------------------- the tracker
     def _new_tracker(self) -> SeekTracker:
@@ -411,8 +463,8 @@ def seek_summary(reported: tuple[str, HeadingReport] | None, ekf: HeadingReport 
     """
     out: dict[str, Any] = {}
     if reported is not None:
-        h, sd = _deg(reported[1])
-        out.update(estimator=reported[0], heading_deg=h, heading_two_sigma_deg=2 * sd)
+        out.update(estimator=reported[0], heading_deg=reported[1].heading_deg,
+                   heading_two_sigma_deg=reported[1].two_sigma_deg)
     test = nis_test(nis, nis_dof)
     warning = None
     if test is not None:
@@ -424,9 +476,9 @@ def seek_summary(reported: tuple[str, HeadingReport] | None, ekf: HeadingReport 
                        "the wrong quadrant: start from a sweep (--prior sweep)")
     if refit is not None and ekf is not None:
         eh, esd = _deg(ekf)
-        bh, bsd = _deg(refit)
-        out.update(ekf_heading_deg=eh, ekf_heading_two_sigma_deg=2 * esd, batch_gn_heading_deg=bh,
-                   batch_gn_heading_two_sigma_deg=2 * bsd)
+        out.update(ekf_heading_deg=eh, ekf_heading_two_sigma_deg=ekf.two_sigma_deg, batch_gn_heading_deg=refit.heading_deg,
+                   batch_gn_heading_two_sigma_deg=refit.two_sigma_deg)
+        bh = refit.heading_deg
         gap = float(wrap_deg_180(eh - bh))
         if reported is not None and reported[0] == "paper-ekf" and abs(gap) > esd and warning is None:
             warning = (f"the EKF's heading lies {gap:+.2f} deg from the batch fit of the same pairs, more than its "

@@ -15,12 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, wrap_deg_180, wrap_deg_360
+from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, two_sigma_deg, wrap_deg_180, wrap_deg_360
 from gyrocompass.core.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell, difference_pair
+from gyrocompass.core.estimation.noise_model import paper_ekf_tuning
 from gyrocompass.core.estimation.quadrant import SineFit, fit_sine
+from gyrocompass.core.estimation.registry import make_estimator
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
+from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
+                                          _finite)
 from gyrocompass.experiments.steps import StepRecorder, measure_at
 
 
@@ -160,7 +163,7 @@ def sweep_estimate(fit: SineFit, latitude_deg: float) -> dict[str, Any]:
     """The sweep's figures from its sine fit (fig. 6)."""
     theo = float(horizontal_earth_rate_rad_s(latitude_deg * RAD_PER_DEG)) * DEG_PER_RAD
     return {"heading_deg": float(wrap_deg_180(fit.psi0_rad * DEG_PER_RAD)),
-            "heading_two_sigma_deg": 2 * math.sqrt(fit.psi0_var_rad2) * DEG_PER_RAD,
+            "heading_two_sigma_deg": two_sigma_deg(fit.psi0_var_rad2),
             "earth_rate_deg_s": fit.amplitude_rad_s * DEG_PER_RAD,
             "earth_rate_two_sigma_deg_s": 2 * fit.amplitude_sd_rad_s * DEG_PER_RAD,
             "theoretical_earth_rate_deg_s": theo, "residual_sd_deg_s": fit.residual_sd_rad_s * DEG_PER_RAD, "estimator": "sine-fit"}
@@ -171,6 +174,44 @@ class Sweep(Experiment[SweepConfig, SweepState]):
 
     name = "sweep"
     config_type = SweepConfig
+    quantity = HEADING
+    prediction_schedule = "sweep"
+
+    @classmethod
+    def replay_config(cls, config: SweepConfig, estimator: str | None) -> SweepConfig:
+        """The sine fit (its own), or a heading estimator of the registry over the same pairs; not
+        the paper EKF, which needs the loop's turns toward east."""
+        if estimator == "paper-ekf":
+            raise ValueError("the estimator 'paper-ekf' does not apply to a sweep session: use sine-fit or batch-gn")
+        return config
+
+    def replay_result(self, state: SweepState, result: dict[str, Any], estimator: str | None) -> dict[str, Any]:
+        """The sine fit's result, its heading re-estimated by ``estimator`` where one is given."""
+        if estimator in (None, "sine-fit") or "heading_deg" not in result:
+            return result
+        assert state.sweep is not None
+        cfg = self.config
+        tuning = paper_ekf_tuning(cfg.noise_model, latitude_rad=cfg.latitude_deg * RAD_PER_DEG, dwell_s=cfg.dwell_s,
+                                  stage_position_sd_deg=cfg.stage_position_sd_deg)
+        est = make_estimator(estimator, tuning)
+        est.start(0.0, math.pi**2, 0.0)
+        for position_deg, t_s, dw, dT in state.sweep.pairs:
+            est.update(DifferencedRate(t_s, position_deg * RAD_PER_DEG, dw, dT, 0, 0, 0))
+        report = est.estimate()
+        if report is None:
+            raise ValueError(f"{estimator} finds no heading in the sweep's pairs")
+        return {**result, "heading_deg": report.heading_deg, "heading_two_sigma_deg": report.two_sigma_deg,
+                "estimator": estimator}
+
+    def figures(self, estimates: list[dict[str, Any]], result: dict[str, Any], reference: float | None) -> list[Figure]:
+        """Fig. 6: the differenced rates against stage angle with the fitted sine."""
+        pairs = [e for e in estimates if "position_deg" in e]
+        if not pairs or not isinstance(result.get("heading_deg"), (int, float)):
+            return []
+        return [Figure("sine", "Differenced rates against stage angle with the fitted sine (fig. 6)",
+                       {"positions_deg": [e["position_deg"] for e in pairs],
+                        "delta_deg_s": [e["delta_omega_deg_s"] for e in pairs],
+                        "heading_deg": result["heading_deg"], "amplitude_deg_s": result["earth_rate_deg_s"]})]
 
     def _plan(self) -> PairSweep:
         # the positions run on past 360 deg, as the paper's 450 deg rotation does

@@ -17,7 +17,8 @@ def plot_campaign(summary: dict[str, Any], path: str, *, crb: tuple[list[float],
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    unit = "deg" if summary.get("experiment") == "seek" else "deg/s"
+    unit = str(summary.get("unit", ""))
+    quantity = str(summary.get("quantity", "estimate"))
     fig, ax = plt.subplots(figsize=(8, 5))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, entry) in enumerate(summary["estimators"].items()):
@@ -31,7 +32,7 @@ def plot_campaign(summary: dict[str, Any], path: str, *, crb: tuple[list[float],
         ax.plot(np.array(crb[0]) / 3600.0, crb[1], color="black", lw=1.2, label="Cramer-Rao 2-sigma")
     ax.set_yscale("log")
     ax.set_xlabel("time (h)")
-    ax.set_ylabel(f"heading error and 2-sigma ({unit})" if unit == "deg" else f"Earth-rate error and 2-sigma ({unit})")
+    ax.set_ylabel(f"error of the {quantity} and 2-sigma ({unit})")
     ax.grid(True, which="both", alpha=0.3)
     ax.set_title(title or f"{summary['runs']} runs")
     ax.legend(fontsize=7, loc="upper right")

@@ -74,8 +74,10 @@ def heading_figure(times_s, heading_deg, sd_deg, true_heading_deg=None) -> bytes
     return _finish(fig, ax, xlabel="time (h)", title="Heading estimate (fig. 7)")
 
 
-def earth_rate_figure(times_s, rate_deg_s, sd_deg_s, theoretical_deg_s) -> bytes:
-    """Fig. 5: the Earth-rate estimate with 2-sigma and the theoretical value."""
+def earth_rate_figure(times_s, rate_deg_s, sd_deg_s, theoretical_deg_s=None, *, label: str = "observable Earth rate",
+                      reference_label: str = "theoretical", title: str = "Earth-rate estimation (fig. 5)") -> bytes:
+    """Fig. 5: the Earth-rate estimate (or another rate an experiment estimates) with 2-sigma and
+    the theoretical (reference) value where one is known."""
     plt = _fig()
     t = np.asarray(times_s) / 3600.0
     w = np.asarray(rate_deg_s) * 1e3
@@ -83,10 +85,12 @@ def earth_rate_figure(times_s, rate_deg_s, sd_deg_s, theoretical_deg_s) -> bytes
     fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
     ax.plot(t, w, lw=1.6, label="estimate")
     ax.fill_between(t, w - s, w + s, alpha=0.2, label="2-sigma")
-    ax.axhline(theoretical_deg_s * 1e3, color="k", ls="--", lw=1, label=f"theoretical {theoretical_deg_s * 1e3:.3f}")
-    ax.set_ylim(0, 2.5 * theoretical_deg_s * 1e3)
-    return _finish(fig, ax, xlabel="time (h)", ylabel="observable Earth rate (1e-3 deg/s)",
-                   title="Earth-rate estimation (fig. 5)")
+    if theoretical_deg_s is not None:
+        ref = theoretical_deg_s * 1e3
+        ax.axhline(ref, color="k", ls="--", lw=1, label=f"{reference_label} {ref:.3f}")
+        if ref > 0:
+            ax.set_ylim(0, 2.5 * ref)
+    return _finish(fig, ax, xlabel="time (h)", ylabel=f"{label} (1e-3 deg/s)", title=title)
 
 
 def sweep_figure(positions_deg, delta_deg_s, heading_deg, amplitude_deg_s) -> bytes:

@@ -9,9 +9,25 @@ data; a step's rows are numpy arrays.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
+
+
+class EndStatus(StrEnum):
+    """How a run ended, as its end record says (plain strings in the JSON)."""
+
+    COMPLETED = "completed"
+    INTERRUPTED = "interrupted"
+    FAILED = "failed"
+    #: a resume of a session that had completed already: nothing was run
+    ALREADY_COMPLETED = "already completed"
+
+    @property
+    def finished(self) -> bool:
+        """The experiment ran to its end (now or before)."""
+        return self in (EndStatus.COMPLETED, EndStatus.ALREADY_COMPLETED)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from gyrocompass.devices.interfaces import Rig
 from gyrocompass.devices.rigs import RigConfig, build_rig, rig_config_from_dict
 from gyrocompass.experiments.base import Experiment
 from gyrocompass.experiments.registry import make_experiment
-from gyrocompass.sessions.documents import Document, Estimate, RunResume, RunStart, RunStop, StepDone
+from gyrocompass.sessions.documents import Document, EndStatus, Estimate, RunResume, RunStart, RunStop, StepDone
 from gyrocompass.sessions.sinks import Dispatcher, Sink
 from gyrocompass.sessions.store import SessionDamage, SessionError, SessionStore
 
@@ -124,12 +124,17 @@ class RunOutcome:
         The experiment's typed result (a ``SeekResult``, ...) when this process computed it.
     """
 
-    status: str
+    status: EndStatus
     result: dict[str, Any]
     steps: int
     notes: list[str] = field(default_factory=list)
     session: Path | None = None
     typed: Any = None
+
+    @property
+    def completed(self) -> bool:
+        """The experiment ran to its end (in this run or an earlier one)."""
+        return EndStatus(self.status).finished
 
 
 def software_versions() -> dict[str, str]:
@@ -167,7 +172,7 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
     """
     out = Dispatcher(sinks)
     step = first_step
-    status, message = "failed", ""
+    status, message = EndStatus.FAILED, ""
     result: dict[str, Any] = {}
     typed = None
     # the handlers stand from before the first record to after the end record: a stop signal
@@ -193,17 +198,17 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                 step += 1
             guard.check()
             typed, result = experiment.finish(state)
-            status = "completed"
+            status = EndStatus.COMPLETED
         except Interrupted as exc:
             guard.pending = None
-            status, message = "interrupted", f"stopped by {signal.Signals(exc.signum).name}"
+            status, message = EndStatus.INTERRUPTED, f"stopped by {signal.Signals(exc.signum).name}"
             raise
         except KeyboardInterrupt:
             guard.pending = None
-            status, message = "interrupted", "interrupted by the user"
+            status, message = EndStatus.INTERRUPTED, "interrupted by the user"
             raise
         except Exception as exc:
-            status, message = "failed", f"{type(exc).__name__}: {exc}"
+            status, message = EndStatus.FAILED, f"{type(exc).__name__}: {exc}"
             raise
         finally:
             guard.hold()  # what ends now ends with its end record; a signal now changes nothing
@@ -388,11 +393,11 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
         # a finished session: its records say so, and its files must still be the ones recorded
         # (their digests: a flipped byte is damage, as replay and report say, never "completed")
         done, done_problems, _ = store.check(segments="size")
-        if not done_problems and done.end is not None and done.end.get("status") == "completed":
+        if not done_problems and done.end is not None and done.end.get("status") == EndStatus.COMPLETED:
             _, digest_problems, _ = store.check(segments="digest")
             if digest_problems:
                 raise SessionDamage(store.dir, digest_problems)
-            return RunOutcome("already completed", done.end.get("result") or {}, len(done.steps), [], store.dir)
+            return RunOutcome(EndStatus.ALREADY_COMPLETED, done.end.get("result") or {}, len(done.steps), [], store.dir)
         try:
             loaded, notes = load_session(directory, allow_torn=set_aside)
         except SessionDamage as exc:
@@ -404,8 +409,8 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
         loaded.store = store
         store._session = loaded.header["session"]
         _check_version(loaded)
-        if loaded.end is not None and loaded.end.get("status") == "completed":
-            return RunOutcome("already completed", loaded.end.get("result") or {}, len(loaded.steps), [], store.dir)
+        if loaded.end is not None and loaded.end.get("status") == EndStatus.COMPLETED:
+            return RunOutcome(EndStatus.ALREADY_COMPLETED, loaded.end.get("result") or {}, len(loaded.steps), [], store.dir)
         experiment = loaded.experiment
         rig = build_rig(loaded.rig_config)
         try:

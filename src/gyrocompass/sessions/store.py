@@ -47,6 +47,7 @@ import pyarrow.parquet as pq
 
 from gyrocompass.core.errors import GyrocompassError
 from gyrocompass.core.samples import STEP_COLUMNS
+from gyrocompass.sessions.documents import EndStatus
 
 SCHEMA_VERSION = 2
 MANIFEST = "manifest.jsonl"
@@ -508,7 +509,7 @@ class SessionStore:
             if i > 1 and kind == "header":
                 scan.problems.append(f"{where} is a second header")
                 return
-            if ended == "completed":
+            if ended == EndStatus.COMPLETED:
                 scan.problems.append(f"{where} follows the end record of a completed session")
                 return
             if kind == "step":
@@ -524,7 +525,7 @@ class SessionStore:
                     return
                 next_step += 1
             elif kind == "end":
-                ended = rec.get("status") if isinstance(rec.get("status"), str) else "failed"
+                ended = rec.get("status") if isinstance(rec.get("status"), str) else EndStatus.FAILED
             elif kind == "resume":
                 if rec.get("from_step") != next_step:
                     scan.problems.append(f"{where}: a resume from step {rec.get('from_step')!r} after step "

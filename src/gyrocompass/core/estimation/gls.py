@@ -342,3 +342,9 @@ def latitude_from_amplitude_deg(amplitude_rad_s: float, sd_rad_s: float) -> tupl
     lat = math.degrees(math.acos(x))
     sin = math.sqrt(max(1.0 - x * x, 1e-12))
     return lat, math.degrees(sd_rad_s / EARTH_RATE_RAD_S / sin)
+
+
+def warm_kernels() -> None:
+    """Load the compiled kernel this estimator calls (from numba's cache where it is there), so
+    that a worker's first run does not pay for it."""
+    append_dwell(np.zeros((1, 1)), np.zeros((1, 5)), np.zeros((5, 5)), 0, np.zeros(0), 1.0, np.zeros(5))

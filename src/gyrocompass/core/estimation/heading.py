@@ -20,12 +20,13 @@ Radians and rad/s throughout; conventions of :mod:`gyrocompass.core.conventions`
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from collections.abc import Collection
 from typing import Any, ClassVar
 
-from gyrocompass.core.conventions import RAD_PER_DEG, wrap_deg_180
+from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, two_sigma_deg, wrap_deg_180
 from gyrocompass.core.estimation.measurements import DifferencedRate
 from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
 
@@ -45,6 +46,21 @@ class HeadingReport:
 
     heading_rad: float
     var_rad2: float
+
+    @property
+    def heading_deg(self) -> float:
+        """The heading, deg, wrapped to [-180, 180)."""
+        return float(wrap_deg_180(self.heading_rad * DEG_PER_RAD))
+
+    @property
+    def sd_deg(self) -> float:
+        """Its reported 1-sigma, deg."""
+        return math.sqrt(self.var_rad2) * DEG_PER_RAD
+
+    @property
+    def two_sigma_deg(self) -> float:
+        """Its reported 2-sigma, deg: the bound every result quotes."""
+        return two_sigma_deg(self.var_rad2)
 
 
 class HeadingEstimator(ABC):

@@ -1,17 +1,19 @@
 """How accurate can north finding get, and how fast: the prediction behind ``gyrocompass predict``.
 
-For a protocol, a dwell, a dead time (slew plus settling) and a time budget it gives, at the end
-of every cycle:
+For a schedule of positions (the one an experiment declares:
+:attr:`~gyrocompass.experiments.base.Experiment.prediction_schedule`), a dwell, a dead time (slew
+plus settling) and a time budget it gives, at the end of every cycle:
 
-- ``heading_two_sigma_deg``: the protocol's own estimator as the paper predicts it (section 2.4):
-  ``seek`` (two positions, once at east): the ``paper-ekf`` covariance recursion (eqs. 5-6) at the optimum ``psi = 90 deg``
-  with Q and R from the noise model; ``earth-rate`` (four positions): the closed form ``AVAR(T) / (2 A^2 K)``
-  for K sets; ``sweep``: eq. (12) with ``sigma^2 = AVAR(T) / 2``;
+- ``heading_two_sigma_deg``: the schedule's own estimator as the paper predicts it (section 2.4):
+  ``two-position`` (the seek: a reversal pair, once at east): the ``paper-ekf`` covariance
+  recursion (eqs. 5-6) at the optimum ``psi = 90 deg`` with Q and R from the noise model;
+  ``four-position`` (N, E, S, W): the closed form ``AVAR(T) / (2 A^2 K)`` for K sets;
+  ``sweep``: eq. (12) with ``sigma^2 = AVAR(T) / 2``;
 - ``cramer_rao_two_sigma_deg``: the Cramer-Rao bound for the same schedule under the full noise
   model (:func:`~.bounds.cramer_rao_sequence`);
 - ``allan_two_sigma_deg``: the two-position Allan form ``sigma_A(T) / (A sqrt(2K))``;
 - the Riccati steady state (eq. 10), the times to reach 5, 2 and 1 deg, the optimal dwell, and
-  for the the earth-rate experiment the Earth-rate filter's 2-sigma (section 4.1).
+  for the four-position schedule the Earth-rate filter's 2-sigma (section 4.1).
 """
 
 from __future__ import annotations
@@ -29,8 +31,8 @@ from gyrocompass.core.estimation.noise_model import NoiseModel, paper_ekf_tuning
 from gyrocompass.core.estimation.paper_ekf import PaperEKF
 from gyrocompass.core.jsonable import json_safe
 
-#: The experiments a prediction is made for (the names of ``gyrocompass run``).
-PROTOCOLS = ("seek", "earth-rate", "sweep")
+#: The schedules a prediction is made for.
+SCHEDULES = ("two-position", "four-position", "sweep")
 TARGETS_DEG = (5.0, 2.0, 1.0)
 #: A heading 2-sigma at or above this says nothing: the heading could be anywhere.
 NO_INFORMATION_DEG = 180.0
@@ -82,23 +84,26 @@ def predict_accuracy(
     model: NoiseModel,
     *,
     latitude_deg: float,
-    protocol: str,
+    schedule: str,
     dwell_s: float,
     dead_time_s: float,
     duration_s: float,
     stage_position_sd_deg: float = 0.005,
+    protocol: str | None = None,
 ) -> Prediction:
-    """Predict the heading accuracy of a protocol over time (see the module notes).
+    """Predict the heading accuracy of a schedule over time (see the module notes); ``protocol``
+    names the experiment for the result (default: the schedule's name).
 
     Raises
     ------
     ValueError
-        For an unknown protocol, latitude at a pole, a zero or negative dwell, or a budget that
+        For an unknown schedule, latitude at a pole, a zero or negative dwell, or a budget that
         holds no complete cycle or more than :data:`MAX_DWELLS` dwells.
     """
     lat = check_latitude_deg(latitude_deg)
-    if protocol not in PROTOCOLS:
-        raise ValueError(f"protocol={protocol!r} is unknown; use {', '.join(PROTOCOLS)}")
+    if schedule not in SCHEDULES:
+        raise ValueError(f"schedule={schedule!r} is unknown; use {', '.join(SCHEDULES)}")
+    protocol = schedule if protocol is None else protocol
     if not (math.isfinite(dwell_s) and dwell_s > 0):
         raise ValueError(f"dwell_s={dwell_s} must be > 0 s")
     if not (math.isfinite(dead_time_s) and dead_time_s >= 0):
@@ -117,7 +122,7 @@ def predict_accuracy(
                          "angle random walk, bias instability or other noise term): a noiseless gyro has no error "
                          "bound to predict; give the sensor's measured noise")
     sources = {}
-    if protocol == "seek":
+    if schedule == "two-position":
         sched = bounds.two_position_schedule(dwell_s, dead_time_s, duration_s)
         per_cycle = 2
         tun = paper_ekf_tuning(model, latitude_rad=lat * RAD_PER_DEG, dwell_s=dwell_s,
@@ -139,13 +144,13 @@ def predict_accuracy(
         sources["heading_two_sigma_deg"] = "paper-ekf covariance recursion (eqs. 5-6) at psi = 90 deg, Q and R from the noise model"
         sources["steady_state_two_sigma_deg"] = "discrete algebraic Riccati equation (eq. 10) at psi = 90 deg"
         psi0 = math.pi / 2
-    elif protocol == "earth-rate":
+    elif schedule == "four-position":
         sched = bounds.four_position_schedule(dwell_s, dead_time_s, duration_s)
         per_cycle = 4
         k = sched.starts_s.size // 4
         heading_var = avar / (2.0 * a * a * np.arange(1, k + 1))
         steady = None
-        sources["heading_two_sigma_deg"] = "earth-rate (four-position) closed form, AVAR(T) / (2 A^2 K) for K sets of N, E, S, W"
+        sources["heading_two_sigma_deg"] = "four-position closed form, AVAR(T) / (2 A^2 K) for K sets of N, E, S, W"
         psi0 = 0.0
     else:
         sched = bounds.sweep_schedule(dwell_s, dead_time_s, duration_s)
@@ -168,7 +173,7 @@ def predict_accuracy(
     two_sigma = 2.0 * np.sqrt(heading_var) * DEG_PER_RAD
     crb_2s = 2.0 * np.sqrt(crb) * DEG_PER_RAD
     earth = None
-    if protocol == "earth-rate":
+    if schedule == "four-position":
         # the experiment's own filter at the schedule's headings: its covariance needs no data
         kf = earth_rate_filter(*earth_rate_tuning(model, dwell_s))
         earth = []

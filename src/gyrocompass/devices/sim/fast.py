@@ -210,3 +210,12 @@ class FastSimRig:
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def warm_kernels() -> None:
+    """Load the compiled kernel this simulator calls (from numba's cache where it is there), so
+    that a worker's first run does not pay for it."""
+    from gyrocompass.devices.sim import _kernel
+
+    one = np.zeros(1)
+    _kernel.ou_dwell_step(np.zeros(1), one, one, one, one, one, one, one, one, one, one)

@@ -1,0 +1,88 @@
+"""Analyses of a session's recorded samples that an experiment asks for by name
+(:attr:`~gyrocompass.experiments.base.Experiment.session_analyses`).
+
+``allan``: the Allan analysis (eq. 1, section 2.1) of every dwell-phase rate sample, with the
+noise terms and the verdict at the session's latitude: the result of a ``characterize`` session.
+Each analysis gives its summary (plain values: the ``run`` and ``replay`` JSON carry it under its
+name), the rows of the report's result table and the report's figure.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from gyrocompass.analysis.sessions import SessionData, SessionSource
+
+
+@dataclass(frozen=True)
+class SessionAnalysis:
+    """One analysis of a session's samples.
+
+    Attributes
+    ----------
+    name : str
+        Its key in a result.
+    run : callable
+        The session to the analysis (an object the other two take).
+    summary : callable
+        The analysis to plain values.
+    figure : callable
+        The analysis and the session to ``(png_bytes, caption)``.
+    rows : callable
+        The summary to the report's ``(label, value, unit)`` rows.
+    """
+
+    name: str
+    run: Callable[[SessionData], Any]
+    summary: Callable[[Any], dict[str, Any]]
+    figure: Callable[[Any, SessionData], tuple[bytes, str]]
+    rows: Callable[[dict[str, Any]], list[tuple[str, str, str]]]
+
+
+def characterize_session(data: SessionData) -> Any:
+    """The Allan analysis (a :class:`~gyrocompass.analysis.characterize.Characterization`) of a
+    session's dwell samples, with the verdict at its latitude."""
+    from gyrocompass.analysis.characterize import characterize_recording
+    from gyrocompass.io.recordings import Recording, TimeReport
+
+    config = data.experiment.config
+    rate = float(config.sensor.sample_rate_hz)
+    rec = Recording(str(data.store.dir), "rate_deg_s", "deg/s", SessionSource(data), rate, TimeReport("session", rate, True))
+    return characterize_recording(rec, latitude_deg=config.latitude_deg)
+
+
+def characterization_summary(res: Any) -> dict[str, Any]:
+    """The parts of a characterization a session's result and report carry."""
+    d = res.as_dict()
+    return {k: d[k] for k in ("noise", "verdict", "taus_s", "oadev", "oadev_ci", "n_samples", "outliers")}
+
+
+def _allan_figure(res: Any, data: SessionData) -> tuple[bytes, str]:
+    from gyrocompass.plots.allan_plot import plot_allan
+
+    buf = io.BytesIO()
+    plot_allan([res], buf, latitude_deg=data.experiment.config.latitude_deg)
+    return buf.getvalue(), "Allan deviation with the observable Earth rate (fig. 1)"
+
+
+def _allan_rows(allan: dict[str, Any]) -> list[tuple[str, str, str]]:
+    from gyrocompass.analysis.characterize import noise_term_rows
+
+    rows = [(label, f"{left} (fit: {right})", "") for label, left, right in noise_term_rows(allan.get("noise") or {})]
+    verdict = allan.get("verdict")
+    if verdict:
+        rows.append(("verdict", f"{verdict.get('status', '').upper()}: {verdict.get('reason', '')}", ""))
+    return rows
+
+
+ANALYSES: dict[str, SessionAnalysis] = {
+    "allan": SessionAnalysis("allan", characterize_session, characterization_summary, _allan_figure, _allan_rows),
+}
+
+
+def analyses_of(data: SessionData) -> list[SessionAnalysis]:
+    """The analyses the session's experiment asks for."""
+    return [ANALYSES[name] for name in type(data.experiment).session_analyses]
