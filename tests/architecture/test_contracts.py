@@ -27,27 +27,68 @@ def _lint_imports(src_root: Path) -> subprocess.CompletedProcess:
 def test_imports_point_down():
     res = _lint_imports(REPO / "src")
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-2000:]
-    assert "2 kept, 0 broken" in res.stdout
+    assert f"{len(_contracts())} kept, 0 broken" in res.stdout
 
 
-@pytest.mark.parametrize("module,imported", [
-    # the numerical core importing the command line: an upward import
-    ("core/samples.py", "gyrocompass.cli.main"),
-    # io and devices stand side by side: a recording writer that names a device's type (the layer
-    # order alone let io import devices, and it did: GyroBlock, the rig kinds)
-    ("io/recording_writer.py", "gyrocompass.devices.interfaces"),
-])
-def test_the_import_check_catches_a_forbidden_import(tmp_path, module, imported):
-    # the same check on a copy with the import added must fail, naming it
+def _contracts() -> list[dict]:
+    import tomllib
+
+    return tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+
+
+#: One import that breaks each contract, and the start of the contract's name.
+BREAKS = [
+    # the numerical core importing the command line, an upward import
+    ("core/samples.py", "gyrocompass.cli.main", "Layers"),
+    # io and devices stand side by side (the layer order alone once let io import devices)
+    ("io/recording_writer.py", "gyrocompass.devices.interfaces", "Layers"),
+    # the core never opens a file format or draws
+    ("core/earth.py", "pyarrow", "The numerical core"),
+    ("core/tilt.py", "matplotlib", "The numerical core"),
+    # an experiment never asks for the simulator, a driver or the rig kinds, never writes a file
+    ("experiments/seek.py", "gyrocompass.devices.sim.world", "Experiments are written"),
+    ("experiments/sweep.py", "gyrocompass.devices.rigs", "Experiments are written"),
+    ("experiments/base.py", "gyrocompass.io.recordings", "Experiments are written"),
+    # an analysis never reaches into a protocol's module
+    ("analysis/replay.py", "gyrocompass.experiments.steps", "Analyses read sessions"),
+    ("analysis/report.py", "gyrocompass.experiments.seek", "Analyses read sessions"),
+    # an analysis never touches a device (the simulator's truth comes through the rig registry)
+    ("analysis/sessions.py", "gyrocompass.devices.sim.world", "Analyses never touch"),
+    # the sessions never draw or print
+    ("sessions/store.py", "click", "Sessions record"),
+]
+
+
+def test_every_contract_has_an_import_that_breaks_it():
+    # a contract added without a case here fails (and each case is run below)
+    names = [c["name"] for c in _contracts()]
+    uncovered = [n for n in names if not any(n.startswith(b[2]) for b in BREAKS)]
+    assert not uncovered, uncovered
+    assert all(sum(n.startswith(b[2]) for n in names) == 1 for b in BREAKS)
+
+
+def test_every_protocol_module_is_closed_to_the_analyses():
+    # a protocol added to experiments/ is an internal of the analyses' contract from its first day
+    public = {"__init__", "base", "registry"}
+    modules = {f"gyrocompass.experiments.{p.stem}" for p in (PACKAGE / "experiments").glob("*.py")
+               if p.stem not in public}
+    closed = next(set(c["forbidden_modules"]) for c in _contracts() if c["name"].startswith("Analyses read sessions"))
+    assert modules <= closed, sorted(modules - closed)
+
+
+@pytest.mark.parametrize("module,imported,contract", BREAKS)
+def test_the_import_check_catches_a_forbidden_import(tmp_path, module, imported, contract):
+    # the same check on a copy with the import added must fail, naming the import and the contract
     shutil.copytree(PACKAGE, tmp_path / "gyrocompass", ignore=shutil.ignore_patterns("__pycache__"))
     bad = tmp_path / "gyrocompass" / module
     bad.write_text(bad.read_text() + f"\nimport {imported}  # noqa\n")
     res = _lint_imports(tmp_path)
-    assert res.returncode != 0 and "BROKEN" in res.stdout
+    out = " ".join(res.stdout.split())
+    assert res.returncode != 0, out[-2000:]
     source = "gyrocompass." + module.removesuffix(".py").replace("/", ".")
-    assert f"{source} -> {imported}" in res.stdout
-
-
+    assert f"{source} -> {imported}" in out
+    name = next(" ".join(c["name"].split()) for c in _contracts() if c["name"].startswith(contract))
+    assert f"{name} BROKEN" in out, out[-2000:]
 @pytest.mark.slow
 def test_the_package_type_checks():
     res = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(REPO / "pyproject.toml"),

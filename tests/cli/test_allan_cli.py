@@ -212,7 +212,7 @@ def test_no_progress_display_off_a_terminal_or_with_quiet(monkeypatch):
 
     for stderr, quiet, shown in ((io.StringIO(), False, False), (Terminal(), True, False), (Terminal(), False, True)):
         monkeypatch.setattr(progress.sys, "stderr", stderr)
-        monkeypatch.setattr(progress, "QUIET", quiet)
+        monkeypatch.setattr(progress, "command_context", lambda q=quiet: progress.CommandContext([], q))
         made.clear()
         with progress.progress_bar(3000, "x", per_unit=3.0) as tick:
             tick(3000)

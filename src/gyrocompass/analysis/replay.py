@@ -76,4 +76,4 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     if analyses:
         for analysis in analyses_of(data):
             res[analysis.name] = analysis.summary(analysis.run(data))
-    return score(res, data.truth)
+    return score(res, data.true_heading_deg)

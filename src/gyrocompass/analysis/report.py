@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import math
 import os
@@ -161,7 +160,7 @@ def _run_rows(data: SessionData) -> list[tuple[str, str, str]]:
     rows = [("protocol", data.name, ""), ("status", data.status, ""), ("session", str(data.store.dir), ""),
             ("session id", str(h.get("session", "")), ""),
             ("started", _utc(h.get("wall_time")), "UTC"),
-            ("rig", str(rig.get("kind", "")) + (" (simulated)" if data.truth is not None else ""), ""),
+            ("rig", str(rig.get("kind", "")) + (" (simulated)" if data.true_heading_deg is not None else ""), ""),
             ("sensor", cfg.sensor.name, ""), ("latitude", f"{cfg.latitude_deg:.4f}", "deg"),
             ("gyro sample rate", f"{cfg.sensor.sample_rate_hz:g}", "Hz"),
             ("dwell", f"{cfg.dwell_s:g}", "s"), ("settling", f"{cfg.settle_s:g}", "s"),
@@ -306,11 +305,11 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         "versions": data.header.get("versions", {}), "argv": data.header.get("argv", []),
     }
     if data.end and data.end.get("result"):
-        summary["result"] = score(_current_names(data.end["result"]), data.truth)
+        summary["result"] = score(_current_names(data.end["result"]), data.true_heading_deg)
     if data.end and data.end.get("acquisition"):
         summary["acquisition"] = data.end["acquisition"]
     rig = data.header.get("rig_description", {})
-    if data.truth is None and rig:  # real devices: what they said of themselves
+    if data.true_heading_deg is None and rig:  # real devices: what they said of themselves
         summary["rig"] = rig
     figures = [_img(*drawn) for drawn in _experiment_figures(data, summary)]
     for analysis in analyses_of(data):

@@ -14,13 +14,11 @@ from typing import Any
 import numpy as np
 import pyarrow.compute as pc
 
-from gyrocompass.core.estimation.measurements import Dwell
+from gyrocompass.core.estimation.measurements import Dwell, dwell_from_rows
 from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.core.sources import SegmentedSource
-from gyrocompass.devices.rigs import rig_truth
-from gyrocompass.devices.sim.world import Truth
+from gyrocompass.devices.rigs import rig_true_heading_deg
 from gyrocompass.experiments.base import Experiment
-from gyrocompass.experiments.steps import dwell_from_rows
 from gyrocompass.sessions.documents import EndStatus
 from gyrocompass.sessions.runner import LoadedSession, load_session
 from gyrocompass.sessions.store import SessionStore
@@ -66,9 +64,9 @@ class SessionData:
         return self.loaded.experiment.name
 
     @property
-    def truth(self) -> Truth | None:
-        """The simulated truth, for a simulated rig's session."""
-        return rig_truth(self.loaded.rig_config)
+    def true_heading_deg(self) -> float | None:
+        """The stage zero's true heading, deg, for a simulated rig's session (None: real devices)."""
+        return rig_true_heading_deg(self.loaded.rig_config)
 
     @property
     def complete(self) -> bool:

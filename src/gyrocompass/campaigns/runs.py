@@ -30,7 +30,7 @@ from gyrocompass.core.conventions import wrap_deg_180
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.sim.fast import FastSimRig
 from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
-from gyrocompass.experiments.base import ExperimentConfig, Quantity
+from gyrocompass.experiments.base import Experiment, ExperimentConfig, Quantity
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.sessions.documents import Document, StepDone
 from gyrocompass.sessions.runner import run_experiment
@@ -42,8 +42,9 @@ class RunSpec:
 
     Attributes
     ----------
-    experiment : str
-        The experiment's name.
+    experiment : type
+        The experiment's class (carried whole, so a worker needs no registry: a protocol
+        registered at run time runs on a cluster too).
     config : ExperimentConfig
         Its configuration (a seek's ``estimator`` runs live and steers when it can).
     rig : SimRigConfig
@@ -57,7 +58,7 @@ class RunSpec:
         Simulate every sample instead of the dwell means.
     """
 
-    experiment: str
+    experiment: type[Experiment[Any, Any]]
     config: ExperimentConfig
     rig: SimRigConfig
     estimators: tuple[str, ...] = ()
@@ -123,15 +124,15 @@ def _against(quantity: Quantity | None, rows: list[list[float]], final: dict[str
 def run_one(spec: RunSpec) -> RunResult:
     """Run one spec and score every estimator on the same dwells."""
     start = time.perf_counter()
-    cls = experiment_class(spec.experiment)
+    cls = spec.experiment
     keeper = _DwellKeeper()
     rig = SimRig(spec.rig) if spec.full_rate else FastSimRig(spec.rig)
-    live = str(getattr(spec.config, "estimator")) if cls.scores_estimators else spec.experiment
+    live = str(getattr(spec.config, "estimator")) if cls.scores_estimators else cls.name
     names = [live] + [n for n in spec.estimators if n != live]
     experiment = cls.scoring(spec.config, names)
     outcome = run_experiment(experiment, rig, [keeper])
     truth = spec.rig.truth
-    finals = {live: score(outcome.result, truth)}
+    finals = {live: score(outcome.result, truth.heading_of_zero_deg)}
     series = experiment.campaign_series(keeper.estimates, names)
     dwells = keeper.dwells if len(names) > 1 else []
     for name in names[1:]:
@@ -140,7 +141,7 @@ def run_one(spec: RunSpec) -> RunResult:
         state = other.initial_state(0.0)
         added = [other.take(state, d, role) for role, d in dwells]
         state.now_s = state.t0_s + float(outcome.result.get("elapsed_s", 0.0))
-        finals[name] = score(other.finish(state)[1], truth)
+        finals[name] = score(other.finish(state)[1], truth.heading_of_zero_deg)
         if not series.get(name):
             series[name] = other.campaign_series([a for a in added if a], [name]).get(name, [])
     rows = {n: _against(cls.quantity, r, finals.get(n, {})) for n, r in series.items()}
@@ -189,19 +190,20 @@ def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
     """
     if runs < 1:
         raise ValueError(f"runs={runs} must be >= 1")
+    cls = experiment_class(experiment)
     children = np.random.SeedSequence(root_seed).spawn(runs)
     specs = []
     for i, child in enumerate(children):
         seed_child, heading_child = child.spawn(2)
         seed = int(seed_child.generate_state(1, dtype=np.uint64)[0])
         truth = rig.truth
-        if experiment_class(experiment).truth_from_east:
+        if cls.truth_from_east:
             if initial_offset_deg is None:
                 heading = float(np.random.default_rng(heading_child).uniform(-180.0, 180.0))
             else:
                 heading = float(wrap_deg_180(90.0 - initial_offset_deg))
             truth = replace(truth, heading_of_zero_deg=heading)
-        specs.append(RunSpec(experiment, config, replace(rig, seed=seed, truth=truth), tuple(estimators), i, full_rate))
+        specs.append(RunSpec(cls, config, replace(rig, seed=seed, truth=truth), tuple(estimators), i, full_rate))
     return specs
 
 

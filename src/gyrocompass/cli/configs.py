@@ -14,7 +14,7 @@ from typing import Any
 from gyrocompass.cli.params import parse_duration_s
 from gyrocompass.core.errors import InputError
 from gyrocompass.devices.hardware.rig import HardwareRigConfig, hardware_rig_config
-from gyrocompass.devices.rigs import RIG_KINDS, RigConfig
+from gyrocompass.devices.rigs import RIG_KINDS, RigConfig, rig_kind
 from gyrocompass.devices.sim.rig import SimRigConfig, SimRigFile
 from gyrocompass.experiments.base import ConfigError, ExperimentConfig
 from gyrocompass.experiments.registry import experiment_class
@@ -35,6 +35,8 @@ def read_rig_file(path: str, *, label: str = "--rig") -> tuple[str, dict[str, An
     return rig_files.read_rig_file(path, label=label, kinds=tuple(RIG_KINDS))
 
 
+#: ``--rig`` without a file: the simulated rig with every default
+BUILTIN_RIG = "sim"
 DEFAULT_SENSOR = "scc1300-d02"
 DEFAULT_LATITUDE_DEG = 61.449
 
@@ -76,10 +78,13 @@ def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latit
 
     ``rate_hz`` replaces the sensor's sample rate (:func:`sensor_at_rate`).
     """
-    if rig == "sim":
-        rig_file = SimRigFile.from_tables({}, "sim")
+    if rig == BUILTIN_RIG:
+        rig_file = SimRigFile.from_tables({}, BUILTIN_RIG)
     else:
-        _kind, tables = read_rig_file(rig)
+        kind, tables = read_rig_file(rig)
+        if not rig_kind(kind).simulated:
+            raise InputError(f"--rig {rig}: [rig] kind={kind!r} is real hardware; this command simulates (give 'sim' "
+                             "or a simulated rig's file)")
         try:
             rig_file = SimRigFile.from_tables(tables, f"--rig {rig}")
         except ValueError as exc:
@@ -99,9 +104,10 @@ def sim_rig_config(rig: str, *, sensor: str | None, rate_hz: float | None, latit
         raise InputError(f"rig: {text}") from None
 
 
-def is_hardware_rig(rig: str) -> bool:
-    """Whether ``--rig`` names a hardware rig file (``[rig] kind = "hardware"``)."""
-    return rig != "sim" and read_rig_file(rig)[0] == "hardware"
+def is_simulated_rig(rig: str) -> bool:
+    """Whether ``--rig`` is the built-in simulated rig or a file of a simulated kind (the rig
+    registry says which kinds simulate)."""
+    return rig == BUILTIN_RIG or rig_kind(read_rig_file(rig)[0]).simulated
 
 
 def hardware_config(rig: str, *, sensor: str | None, latitude_deg: float | None, ignored: dict[str, Any]) -> HardwareRigConfig:

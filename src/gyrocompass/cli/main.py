@@ -12,17 +12,17 @@ import sys
 import click
 
 from gyrocompass import __version__
+from gyrocompass.cli.progress import CommandContext
 from gyrocompass.core.errors import GyrocompassError
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="gyrocompass")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display (there is none when stderr is not a terminal).")
-def cli(quiet: bool) -> None:
+@click.pass_context
+def cli(ctx: click.Context, quiet: bool) -> None:
     """Find true north with one MEMS gyroscope on a one-axis rotary stage."""
-    from gyrocompass.cli import progress
-
-    progress.QUIET = quiet
+    ctx.ensure_object(CommandContext).quiet = quiet
 
 
 def _register() -> None:
@@ -56,19 +56,26 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     click.echo(f"gyrocompass: warning: {text}", err=True)
 
 
-#: The command line being run, as the user gave it (a session records it).
-COMMAND_LINE: list[str] = []
+def _interrupted(exc: BaseException | None) -> int:
+    """The exit code of an interrupt, said in one line: 130 for Ctrl-C, 128 + N for signal N
+    (SIGTERM, SIGHUP, SIGQUIT: the run stopped the stage and recorded it)."""
+    signum = getattr(exc, "signum", None)
+    if signum is not None:
+        click.echo(f"gyrocompass: stopped by signal {signum}", err=True)
+        return 128 + int(signum)
+    click.echo("gyrocompass: interrupted", err=True)
+    return 130
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     import warnings
 
-    COMMAND_LINE[:] = ["gyrocompass", *(sys.argv[1:] if argv is None else argv)]
+    context = CommandContext(["gyrocompass", *(sys.argv[1:] if argv is None else argv)])
     warnings.showwarning = _one_line_warning
     _SHOWN.clear()
     try:
-        rv = cli.main(args=argv, prog_name="gyrocompass", standalone_mode=False)
+        rv = cli.main(args=argv, prog_name="gyrocompass", standalone_mode=False, obj=context)
         return int(rv) if isinstance(rv, int) else 0
     except click.exceptions.Exit as exc:
         return exc.exit_code
@@ -83,19 +90,9 @@ def main(argv: list[str] | None = None) -> int:
         click.echo(f"gyrocompass: error: {exc.format_message()}{where}", err=True)
         return 2
     except click.exceptions.Abort as exc:  # click turns an interrupt into Abort
-        signum = getattr(exc.__context__, "signum", None)
-        if signum is not None:  # SIGTERM, SIGHUP, SIGQUIT: the run stopped the stage and recorded it
-            click.echo(f"gyrocompass: stopped by signal {signum}", err=True)
-            return 128 + int(signum)
-        click.echo("gyrocompass: interrupted", err=True)
-        return 130
+        return _interrupted(exc.__context__)
     except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", None)
-        if signum is not None:  # SIGTERM, SIGHUP, SIGQUIT: the run stopped the stage and recorded it
-            click.echo(f"gyrocompass: stopped by signal {signum}", err=True)
-            return 128 + int(signum)
-        click.echo("gyrocompass: interrupted", err=True)
-        return 130
+        return _interrupted(exc)
     except GyrocompassError as exc:
         click.echo(f"gyrocompass: error: {exc}", err=True)
         return 2

@@ -33,7 +33,7 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
 
     Works on a simulated rig file too (kind = "sim"), where the same checks run on the simulator.
     """
-    from gyrocompass.cli.configs import hardware_config, read_rig_file, sim_rig_config
+    from gyrocompass.cli.configs import BUILTIN_RIG, hardware_config, read_rig_file, sim_rig_config
     from gyrocompass.core.conventions import AccelAxes
     from gyrocompass.devices.hardware.acquisition import HardwareClock, StreamAccelerometer
     from gyrocompass.devices.hardware.rig import accel_axes, open_gyro, open_stage
@@ -41,11 +41,13 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
     from gyrocompass.devices.sim.rig import SimRig
     from gyrocompass.experiments.rig_check import check_gyro, check_level, check_stage
 
-    kind, _tables = ("sim", {}) if rig_file == "sim" else read_rig_file(rig_file, label="rig file")
+    from gyrocompass.devices.rigs import rig_kind
+
+    kind, _tables = (BUILTIN_RIG, {}) if rig_file == BUILTIN_RIG else read_rig_file(rig_file, label="rig file")
     found: dict = {"rig": rig_file, "kind": kind}
     problems: list[str] = []
     closers = []
-    if kind == "hardware":
+    if not rig_kind(kind).simulated:
         config = hardware_config(rig_file, sensor=None, latitude_deg=latitude_deg, ignored={})
         clock = HardwareClock()
         stage = gyro = accel = None

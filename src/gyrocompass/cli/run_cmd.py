@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 from typing import Any
 
 import click
@@ -13,9 +12,9 @@ from gyrocompass.sessions.documents import Document, StepDone
 
 
 def _command_line() -> list[str]:
-    from gyrocompass.cli.main import COMMAND_LINE
+    from gyrocompass.cli.progress import command_context
 
-    return list(COMMAND_LINE) or ["gyrocompass", *sys.argv[1:]]
+    return list(command_context().argv)
 
 
 class ProgressSink:
@@ -60,7 +59,7 @@ def _scored(outcome: Any) -> dict[str, Any]:
     res = dict(outcome.result)
     if outcome.session is not None and res:
         data = open_session(outcome.session, segments="none")
-        res = score(res, data.truth)
+        res = score(res, data.true_heading_deg)
         if outcome.completed:
             from gyrocompass.analysis.session_analyses import analyses_of
 
@@ -138,9 +137,9 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, session_dir, as_json):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
-                                          is_hardware_rig, sim_rig_config)
+                                          is_simulated_rig, sim_rig_config)
     from gyrocompass.core.errors import InputError
-    from gyrocompass.devices.rigs import rig_truth
+    from gyrocompass.devices.rigs import rig_true_heading_deg
     from gyrocompass.experiments.registry import experiment_class
     from gyrocompass.io.sensor_files import load_sensor
     from gyrocompass.sessions.runner import run_session
@@ -159,7 +158,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     offset = 90.0 if initial_offset_deg is None else initial_offset_deg
     heading = true_heading_deg if initial_offset_deg is None else 90.0 - offset
     rig_config: Any
-    if is_hardware_rig(rig):
+    if not is_simulated_rig(rig):
         rig_config = hardware_config(rig, sensor=sensor, latitude_deg=latitude_deg, ignored={
             "--true-heading": true_heading_deg, "--initial-offset": initial_offset_deg, "--seed": seed, "--rate": rate_hz})
         if kind.needs_known_heading and known_heading_deg is None:
@@ -181,8 +180,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig_config.sensor.sample_rate_hz)
     if kind.needs_known_heading and known_heading_deg is None:
-        truth = rig_truth(rig_config)
-        values["known_heading_deg"] = truth.heading_of_zero_deg if truth is not None else None
+        values["known_heading_deg"] = rig_true_heading_deg(rig_config)
     config = experiment_config(experiment, rig_config, values, shown)
     if "dwell_s" not in config.unused and config.settle_s > config.dwell_s:
         click.echo(f"gyrocompass: warning: the settling ({config.settle_s:g} s) is longer than the dwell "

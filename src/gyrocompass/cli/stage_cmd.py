@@ -15,8 +15,10 @@ def _open_stage(rig_file: str):
     from gyrocompass.core.errors import InputError
     from gyrocompass.devices.hardware.rig import STAGE_DRIVERS, check_driver_table, open_stage
 
+    from gyrocompass.devices.rigs import rig_kind
+
     kind, tables = read_rig_file(rig_file, label="rig file")
-    if kind != "hardware":
+    if rig_kind(kind).simulated:
         raise InputError(f"{rig_file}: [rig] kind={kind!r}; the stage command drives real hardware (kind = \"hardware\")")
     if "stage" not in tables:
         raise InputError(f"{rig_file}: no [stage] table")

@@ -51,17 +51,21 @@ class RigKind:
         The typed configuration to a rig (DeviceError when the devices cannot be opened).
     truth : callable
         The truth a configuration holds (simulated rigs), or None.
+    simulated : bool
+        Its rigs simulate the physics (they take a seed and a true heading, and their sessions
+        can be scored); False: real devices, driven by hand too (``gyrocompass stage``).
     """
 
     name: str
     config_from_dict: Callable[[dict[str, Any]], Any]
     build: Callable[[Any], Rig]
     truth: Callable[[Any], Truth | None]
+    simulated: bool
 
 
 RIG_KINDS: dict[str, RigKind] = {
-    "sim": RigKind("sim", SimRigConfig.from_dict, SimRig, lambda config: config.truth),
-    "hardware": RigKind("hardware", HardwareRigConfig.from_dict, HardwareRig, lambda config: None),
+    "sim": RigKind("sim", SimRigConfig.from_dict, SimRig, lambda config: config.truth, True),
+    "hardware": RigKind("hardware", HardwareRigConfig.from_dict, HardwareRig, lambda config: None, False),
 }
 
 
@@ -90,6 +94,12 @@ def rig_config_from_dict(d: dict[str, Any]) -> RigConfig:
 def build_rig(config: RigConfig) -> Rig:
     """Build the rig a configuration describes."""
     return rig_kind(config.kind).build(config)
+
+
+def rig_true_heading_deg(config: RigConfig) -> float | None:
+    """The stage zero's true heading, deg, of a simulated rig's configuration; None for real hardware."""
+    truth = rig_truth(config)
+    return None if truth is None else float(truth.heading_of_zero_deg)
 
 
 def rig_truth(config: RigConfig) -> Truth | None:

@@ -1,4 +1,9 @@
-"""The experiments by name: what ``run``, ``predict``, ``replay`` and ``report`` offer and dispatch on."""
+"""The experiments by name: what ``run``, ``predict``, ``replay``, ``report`` and ``montecarlo``
+offer and dispatch on.
+
+A new protocol is one module under ``experiments/`` and one line here (or a call of
+:func:`register_experiment`); everything the other layers need they ask its class.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,15 @@ from gyrocompass.experiments.seek import Seek
 from gyrocompass.experiments.sweep import Sweep
 
 EXPERIMENTS: dict[str, type[Experiment[Any, Any]]] = {cls.name: cls for cls in (EarthRate, Sweep, Seek, Characterize)}
+
+
+def register_experiment(cls: type[Experiment[Any, Any]]) -> None:
+    """Add an experiment class under its ``name`` (ValueError if the name is taken by another)."""
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} has no name")
+    if EXPERIMENTS.get(cls.name, cls) is not cls:
+        raise ValueError(f"experiment {cls.name!r} is registered already")
+    EXPERIMENTS[cls.name] = cls
 
 
 def experiment_class(name: str) -> type[Experiment[Any, Any]]:

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.estimation.measurements import Dwell, summarize_dwell
+from gyrocompass.core.estimation.measurements import Dwell, dwell_from_rows
 from gyrocompass.core.samples import (CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL, PHASE_MOVING,
                                       PHASE_SETTLING, STEP_COLUMNS)
 from gyrocompass.devices.interfaces import Accelerometer, DeviceError, GyroBlock, Rig
@@ -91,38 +91,6 @@ class StepRecorder:
         return dwell_from_rows({k: np.concatenate([p[k] for p in parts]) if parts else np.empty(0)
                                 for k in ("time_s", "rate_deg_s", "temperature_c", "phase", "channel", "flags", "accel_g")},
                                stage_angle_deg=stage_angle_deg)
-
-
-def dwell_from_rows(rows: dict[str, np.ndarray], *, stage_angle_deg: float, skip_s: float = 0.0) -> Dwell:
-    """The dwell summary of a step's rows (those in phase dwell), as live and as replayed.
-
-    Parameters
-    ----------
-    rows : dict of str to ndarray
-        Columns ``time_s``, ``rate_deg_s``, ``temperature_c``, ``phase``, ``channel``, ``flags``,
-        and ``accel_g`` where the accelerometer was recorded (its means then join the dwell's).
-    stage_angle_deg : float
-        The stage angle during the dwell.
-    skip_s : float
-        Leave out this much more of the dwell's start (a replay's extra settling), s.
-    """
-    dwelling = rows["phase"] == PHASE_DWELL
-    channel = rows["channel"]
-    rate = dwelling & (channel == CHANNEL_RATE)
-    temp = dwelling & (channel == CHANNEL_TEMPERATURE)
-    kept = dwelling
-    if skip_s > 0 and np.any(rate):
-        t0 = float(rows["time_s"][rate][0]) + skip_s - 1e-9
-        kept = dwelling & (rows["time_s"] >= t0)
-        rate &= kept
-        temp &= kept
-    d = summarize_dwell(rows["time_s"][rate], rows["rate_deg_s"][rate], rows["flags"][rate],
-                        rows["time_s"][temp], rows["temperature_c"][temp], stage_angle_deg=stage_angle_deg)
-    if "accel_g" in rows:
-        axes = [rows["accel_g"][kept & (channel == c)] for c in CHANNELS_ACCEL]
-        if all(a.size for a in axes):
-            d = d.with_accel((float(np.mean(axes[0])), float(np.mean(axes[1])), float(np.mean(axes[2]))))
-    return d
 
 
 def turn_to(rig: Rig, rec: StepRecorder, angle_deg: float, *, timeout_s: float = 600.0) -> None:

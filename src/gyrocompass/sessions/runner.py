@@ -16,9 +16,7 @@ import os
 import platform
 import signal
 import sys
-import threading
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,80 +27,12 @@ from gyrocompass.devices.rigs import RigConfig, build_rig, rig_config_from_dict
 from gyrocompass.experiments.base import Experiment
 from gyrocompass.experiments.registry import make_experiment
 from gyrocompass.sessions.documents import Document, EndStatus, Estimate, RunResume, RunStart, RunStop, StepDone
+from gyrocompass.sessions.signals import Interrupted, stop_signals_as_interrupts
 from gyrocompass.sessions.sinks import Dispatcher, Sink
 from gyrocompass.sessions.store import SessionDamage, SessionError, SessionStore
 
 #: How long a resumed real rig may take to home and return, s.
 REACQUIRE_TIMEOUT_S = 600.0
-STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
-
-
-class Interrupted(KeyboardInterrupt):
-    """A stop signal (SIGTERM, SIGHUP, SIGQUIT) ended the run; ``signum`` says which."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def stop_exception(signum: int) -> KeyboardInterrupt:
-    """What a stop signal raises in a run: Ctrl-C a KeyboardInterrupt, the others an
-    :class:`Interrupted` that says which they were."""
-    return KeyboardInterrupt() if signum == signal.SIGINT else Interrupted(signum)
-
-
-class SignalGuard:
-    """What :func:`stop_signals_as_interrupts` yields: :meth:`hold` ends the block's raising."""
-
-    def __init__(self) -> None:
-        self.holding = False
-        self.pending: int | None = None  # the last stop signal raised, until it ends the run
-
-    def check(self) -> None:
-        """Raise the stop signal that came and has not ended the run: a handler's exception raised
-        inside a callback from C (numba's, llvmlite's) is printed as "Exception ignored" and lost,
-        so the run looks again between its steps."""
-        if self.pending is not None and not self.holding:
-            signum, self.pending = self.pending, None
-            raise stop_exception(signum)
-
-    def hold(self) -> None:
-        """From now on a stop signal is ignored instead of raised: the run is ending anyway, and
-        its end record must be written whole."""
-        self.holding = True
-
-
-@contextmanager
-def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
-    """Within the block, a stop signal raises :class:`Interrupted` (main thread only), until the
-    guard it yields is told to :meth:`~SignalGuard.hold`."""
-    guard = SignalGuard()
-    if threading.current_thread() is not threading.main_thread():
-        yield guard
-        return
-
-    from gyrocompass.sessions import store as session_store
-
-    def handler(signum: int, frame: object) -> None:
-        if guard.holding:
-            return
-        if session_store.in_critical_section():  # a record is being written and counted
-            session_store.defer_signal(signum)
-            return
-        # kept too, in case the exception is swallowed where it lands (SignalGuard.check)
-        guard.pending = signum
-        raise stop_exception(signum)
-
-    # SIGINT too where the process was started with it ignored (a background job of a script, a
-    # test runner's worker): a run must always stop on Ctrl-C
-    old = {s: signal.signal(s, handler) for s in (*STOP_SIGNALS, signal.SIGINT)}
-    try:
-        yield guard
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 @dataclass
 class RunOutcome:
     """How a run ended.

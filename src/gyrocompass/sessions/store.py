@@ -31,12 +31,8 @@ import hashlib
 import json
 import os
 import re
-import signal
-import threading
 import time
 import uuid
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +44,7 @@ import pyarrow.parquet as pq
 from gyrocompass.core.errors import GyrocompassError
 from gyrocompass.core.samples import STEP_COLUMNS
 from gyrocompass.sessions.documents import EndStatus
+from gyrocompass.sessions.signals import stop_signals_deferred
 
 SCHEMA_VERSION = 2
 MANIFEST = "manifest.jsonl"
@@ -104,49 +101,6 @@ def _fsync_dir(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
-
-
-_DEFERRED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
-
-
-_CRITICAL = 0
-_PENDING: list[int] = []
-
-
-def in_critical_section() -> bool:
-    """Whether the main thread is inside a write whose bookkeeping a stop signal must not cut."""
-    return _CRITICAL > 0
-
-
-def defer_signal(signum: int) -> None:
-    """Keep a stop signal for the end of the critical section (a handler's first step)."""
-    _PENDING.append(signum)
-
-
-@contextmanager
-def _stop_signals_deferred() -> Iterator[None]:
-    """Hold back stop signals for the block (main thread); they are delivered when it ends.
-
-    Two holds: the main thread's signal mask, and, for a signal the kernel hands to another
-    thread (pyarrow's pool, say; Python then runs the handler in the main thread at once), the
-    handlers' own check of :func:`in_critical_section`, which keeps the signal here and raises it
-    again when the block is done.
-    """
-    global _CRITICAL
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
-    _CRITICAL += 1
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a blocked signal's handler defers it, too
-        _CRITICAL -= 1
-        if _CRITICAL == 0 and _PENDING:
-            signum = _PENDING[0]
-            _PENDING.clear()
-            signal.raise_signal(signum)  # now outside: its handler acts
 
 
 def _lock_holder(fd: int) -> str:
@@ -359,7 +313,7 @@ class SessionStore:
             self._size = os.fstat(self._fd).st_size
         # a stop signal (Ctrl-C, SIGTERM) waits until the line is down and counted: an interrupt
         # between the write and the bookkeeping would chain the next record to the wrong one
-        with _stop_signals_deferred():
+        with stop_signals_deferred():
             try:
                 _write_all(self._fd, line + b"\n")
                 os.fsync(self._fd)

@@ -50,7 +50,7 @@ from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import append_dwell
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
-from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
+from gyrocompass.core.estimation.measurements import DifferencedRate
 from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
 
 #: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor.  Campaigns

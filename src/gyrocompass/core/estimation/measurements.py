@@ -14,6 +14,7 @@ import numpy as np
 from gyrocompass.core.conventions import RAD_PER_DEG
 from gyrocompass.core.earth import differenced_rate_rad_s
 from gyrocompass.core.errors import MeasurementError
+from gyrocompass.core.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL
 
 
 @dataclass(frozen=True)
@@ -172,3 +173,35 @@ def difference_pair(plus: Dwell, minus: Dwell) -> DifferencedRate:
         plus=plus,
         minus=minus,
     )
+
+
+def dwell_from_rows(rows: dict[str, np.ndarray], *, stage_angle_deg: float, skip_s: float = 0.0) -> Dwell:
+    """The dwell summary of a step's rows (those in phase dwell), as live and as replayed.
+
+    Parameters
+    ----------
+    rows : dict of str to ndarray
+        Columns ``time_s``, ``rate_deg_s``, ``temperature_c``, ``phase``, ``channel``, ``flags``,
+        and ``accel_g`` where the accelerometer was recorded (its means then join the dwell's).
+    stage_angle_deg : float
+        The stage angle during the dwell.
+    skip_s : float
+        Leave out this much more of the dwell's start (a replay's extra settling), s.
+    """
+    dwelling = rows["phase"] == PHASE_DWELL
+    channel = rows["channel"]
+    rate = dwelling & (channel == CHANNEL_RATE)
+    temp = dwelling & (channel == CHANNEL_TEMPERATURE)
+    kept = dwelling
+    if skip_s > 0 and np.any(rate):
+        t0 = float(rows["time_s"][rate][0]) + skip_s - 1e-9
+        kept = dwelling & (rows["time_s"] >= t0)
+        rate &= kept
+        temp &= kept
+    d = summarize_dwell(rows["time_s"][rate], rows["rate_deg_s"][rate], rows["flags"][rate],
+                        rows["time_s"][temp], rows["temperature_c"][temp], stage_angle_deg=stage_angle_deg)
+    if "accel_g" in rows:
+        axes = [rows["accel_g"][kept & (channel == c)] for c in CHANNELS_ACCEL]
+        if all(a.size for a in axes):
+            d = d.with_accel((float(np.mean(axes[0])), float(np.mean(axes[1])), float(np.mean(axes[2]))))
+    return d
