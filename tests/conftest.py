@@ -40,7 +40,9 @@ def pytest_addoption(parser):
 #: two that the CPU-bound tests keep busy.
 REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py::test_emulated_lab",
             "tests/campaigns/test_montecarlo.py::test_an_unreachable_scheduler",
-            "tests/devices/test_polled_rate.py::test_a_cpu_bound_main_thread")
+            "tests/devices/test_polled_rate.py::test_a_cpu_bound_main_thread",
+            "tests/devices/test_spi_transports.py::test_host_polled_acquisition_thread",
+            "tests/devices/test_spi_transports.py::test_the_polled_accelerometer")
 
 
 #: The whole life of a session on every driver combination: real time too, in a group of its own

@@ -53,7 +53,7 @@ BREAKS = [
     ("analysis/replay.py", "gyrocompass.experiments.steps", "Analyses read sessions"),
     ("analysis/report.py", "gyrocompass.experiments.seek", "Analyses read sessions"),
     # an analysis never touches a device (the simulator's truth comes through the rig registry)
-    ("analysis/sessions.py", "gyrocompass.devices.sim.world", "Analyses never touch"),
+    ("analysis/scoring.py", "gyrocompass.devices.sim.world", "Analyses never touch"),
     # the sessions never draw or print
     ("sessions/store.py", "click", "Sessions record"),
 ]

@@ -58,7 +58,7 @@ def test_bad_angles(tmp_path, capsys, emu):
 
 
 def test_ctrl_c_during_a_move_kills_it(emu):
-    st = VXMStage(emu.port)
+    st = VXMStage.open(emu.port)
     emu.time_scale = 1.0
     st.move_to(300.0)
     calls = {"n": 0}

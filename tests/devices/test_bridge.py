@@ -75,7 +75,7 @@ def bridge():
 def test_stream_at_one_kilohertz_with_faults_counted(bridge):
     bridge.drop_every, bridge.duplicate_every, bridge.corrupt_every = 50, 70, 110
     bridge.part.parity_every = 201  # not a multiple of the dropped ones
-    g = BridgeGyro(bridge.port, HardwareClock())
+    g = BridgeGyro.open(bridge.port, HardwareClock())
     time.sleep(1.5)
     b = g.read()
     g.close()
@@ -102,7 +102,7 @@ def test_stream_at_one_kilohertz_with_faults_counted(bridge):
 def test_clock_drift_is_followed(bridge):
     bridge.clock_ppm = 500.0  # a bad crystal: half a millisecond a second
     clock = HardwareClock()
-    g = BridgeGyro(bridge.port, clock)
+    g = BridgeGyro.open(bridge.port, clock)
     time.sleep(3.0)
     b = g.read()
     now = clock.now_s()
@@ -116,10 +116,10 @@ def test_not_a_bridge_and_a_bridge_that_stops():
 
     with VXMEmulator() as other:
         with pytest.raises(DeviceError, match="no answer to I|not 'gyrocompass-bridge"):
-            BridgeGyro(other.port, HardwareClock(), timeout_s=0.5)
+            BridgeGyro.open(other.port, HardwareClock(), timeout_s=0.5)
     part = SCC1300Emulator(powered_at_s=0.0, startup_s=0.0)
     with BridgeEmulator(part) as emu:
-        g = BridgeGyro(emu.port, HardwareClock())
+        g = BridgeGyro.open(emu.port, HardwareClock())
         time.sleep(0.3)
         first = g.read()
         assert first.n > 100
@@ -137,7 +137,7 @@ def test_the_32_bit_stamps_wrap_without_a_gap():
     with no gap and no step in the time stamps."""
     part = SCC1300Emulator(rate_deg_s=lambda t: 0.5, powered_at_s=0.0, startup_s=0.0)
     with BridgeEmulator(part, rate_hz=1000.0, t_start_us=(1 << 32) - 500_000) as emu:
-        g = BridgeGyro(emu.port, HardwareClock())
+        g = BridgeGyro.open(emu.port, HardwareClock())
         time.sleep(1.5)
         b = g.read()
         g.close()
@@ -153,7 +153,7 @@ def test_a_part_that_fails_its_start_up_is_one_line():
     part.dead = True  # MISO stuck high: the STATUS word's parity fails every time
     with BridgeEmulator(part) as emu:
         with pytest.raises(DeviceError) as info:
-            BridgeGyro(emu.port, HardwareClock())
+            BridgeGyro.open(emu.port, HardwareClock())
     msg = str(info.value)
     assert "start-up failed" in msg and "after 2 soft resets" in msg and "\n" not in msg
 

@@ -10,6 +10,7 @@ import pytest
 
 from gyrocompass.devices.emulators.bridge import BridgeEmulator
 from gyrocompass.devices.emulators.scc1300 import SCC1300Emulator
+from gyrocompass.devices.emulators.scripted import ScriptedLink
 from gyrocompass.devices.emulators.serial_lines import LineGyroEmulator
 from gyrocompass.devices.emulators.vxm import VXMEmulator
 from gyrocompass.devices.emulators.zaber import ZaberEmulator
@@ -39,13 +40,13 @@ def sim_stage():
 
 def vxm_stage():
     emu = VXMEmulator(time_scale=50)
-    st = VXMStage(emu.port)
+    st = VXMStage.open(emu.port)
     return st, HardwareClock(), lambda: (st.close(), emu.close())
 
 
 def zaber_stage():
     emu = ZaberEmulator(time_scale=50)
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     return st, HardwareClock(), lambda: (st.close(), emu.close())
 
 
@@ -79,7 +80,7 @@ def sim_gyro():
 def bridge_gyro():
     emu = BridgeEmulator(SCC1300Emulator(lambda t: 0.1, powered_at_s=0.0, startup_s=0.0), rate_hz=500.0)
     clock = HardwareClock()
-    g = BridgeGyro(emu.port, clock)
+    g = BridgeGyro.open(emu.port, clock)
     return g, clock, lambda: (g.close(), emu.close())
 
 
@@ -96,7 +97,7 @@ def polled_gyro():
 def lines_gyro():
     emu = LineGyroEmulator(lambda t: 0.1, rate_hz=200.0)
     clock = HardwareClock()
-    g = SerialLinesGyro(emu.port, clock, rate_hz=200.0, columns=("t_s", "rate_deg_s", "temperature_c"))
+    g = SerialLinesGyro.open(emu.port, clock, rate_hz=200.0, columns=("t_s", "rate_deg_s", "temperature_c"))
     return g, clock, lambda: (g.close(), emu.close())
 
 
@@ -128,7 +129,7 @@ def test_gyro_contract(make):
 def test_serial_lines_without_time_and_with_line_noise():
     emu = LineGyroEmulator(lambda t: -0.2, rate_hz=200.0, with_time=False)
     emu.bad_every = 10
-    g = SerialLinesGyro(emu.port, HardwareClock(), rate_hz=200.0, columns=("rate_deg_s", "temperature_c"))
+    g = SerialLinesGyro.open(emu.port, HardwareClock(), rate_hz=200.0, columns=("rate_deg_s", "temperature_c"))
     time.sleep(0.6)
     g.close()
     b = g.read()
@@ -137,4 +138,4 @@ def test_serial_lines_without_time_and_with_line_noise():
     assert st["malformed_lines"] == pytest.approx(b.n / 9, rel=0.3)
     emu.close()
     with pytest.raises(ValueError, match="columns"):
-        SerialLinesGyro("/dev/null", HardwareClock(), rate_hz=10.0, columns=("speed",))
+        SerialLinesGyro(ScriptedLink([]), HardwareClock(), rate_hz=10.0, columns=("speed",))

@@ -124,6 +124,7 @@ def test_ftdi_that_cannot_open_is_one_line():
         FtdiPort.open("ftdi://ftdi:232h/1", [0], spi_module=Module)
 
 
+@pytest.mark.slow  # real time: a rate held over 1.2 s of the wall clock (the real-time group's)
 def test_host_polled_acquisition_thread():
     emu = _emu()
     fake = FakeSpidev(emu)
@@ -157,12 +158,17 @@ def test_a_transport_that_fails_mid_stream_ends_reads_in_one_line():
 
     g = PolledGyro(flaky, part.read_temperature, HardwareClock(), rate_hz=500.0, range_deg_s=100.0,
                    describe=part.describe, close=part.close)
-    time.sleep(0.3)
-    first = g.read()
-    assert first.n == 50  # what came before the failure is handed over
-    with pytest.raises(DeviceError, match="transfer failed"):
-        g.read()
+    got, failure = 0, None
+    deadline = time.monotonic() + 30.0  # 0.1 s unloaded; a loaded machine may take far longer
+    while failure is None and time.monotonic() < deadline:
+        try:
+            got += g.read().n
+        except DeviceError as exc:
+            failure = str(exc)
+        time.sleep(0.02)
     g.close()
+    assert got == 50  # what came before the failure is handed over, whatever the timing
+    assert failure is not None and "transfer failed" in failure
 
 
 @pytest.mark.slow  # real time: the polling thread

@@ -29,7 +29,7 @@ def emu():
 
 
 def test_connect_puts_the_controller_on_line_and_asks_its_status(emu):
-    st = VXMStage(emu.port)
+    st = VXMStage.open(emu.port)
     assert emu.online and not emu.echo
     assert heard(emu, lambda b: len(b) >= 2).startswith(b"FV")
     assert st.describe()["status_at_connect"] == "R"
@@ -38,7 +38,7 @@ def test_connect_puts_the_controller_on_line_and_asks_its_status(emu):
 
 @pytest.mark.parametrize("direction,steps", [("ccw", -9000), ("cw", 9000)])
 def test_move_maps_clockwise_degrees_to_steps_in_one_place(emu, direction, steps):
-    st = VXMStage(emu.port, direction=direction)
+    st = VXMStage.open(emu.port, direction=direction)
     emu.received.clear()
     st.move_to(90.0)
     # one program: clear, speed, acceleration, absolute index, run
@@ -54,7 +54,7 @@ def test_move_maps_clockwise_degrees_to_steps_in_one_place(emu, direction, steps
 
 def test_position_reply_with_an_axis_letter_is_read():
     with VXMEmulator(time_scale=50, position_prefix=b"X") as e:
-        st = VXMStage(e.port, direction="cw")
+        st = VXMStage.open(e.port, direction="cw")
         st.move_to(1.5)
         st.wait_until_stopped(30)
         assert st.angle_deg() == 1.5
@@ -62,7 +62,7 @@ def test_position_reply_with_an_axis_letter_is_read():
 
 
 def test_home_runs_to_the_switch_and_zeroes_there(emu):
-    st = VXMStage(emu.port, direction="cw")
+    st = VXMStage.open(emu.port, direction="cw")
     st.move_to(30.0)
     st.wait_until_stopped(30)
     st.home(60)
@@ -94,7 +94,7 @@ def test_ten_homings_from_random_angles_find_one_zero_on_a_hysteretic_switch():
     rng = random.Random(20)
     with VXMEmulator(time_scale=50, home_switch_steps=-12345, switch_span_steps=50, switch_hysteresis_steps=15,
                      switch_latency_s=0.002, seed=4) as e:
-        st = VXMStage(e.port, direction="cw")
+        st = VXMStage.open(e.port, direction="cw")
         edge = e.home_switch_steps
         turn = e.steps_per_turn
         # once homed, the switch is pressed from count -50 to 0: the last three starts lie on it
@@ -129,7 +129,7 @@ def test_ten_homings_from_random_angles_find_one_zero_on_a_hysteretic_switch():
 
 
 def test_a_table_without_home_switch_says_how_to_zero(emu):
-    st = VXMStage(emu.port, home="none")
+    st = VXMStage.open(emu.port, home="none")
     with pytest.raises(DeviceError, match="no home switch"):
         st.home(10)
     st.close()
@@ -143,7 +143,7 @@ def _timed(fn):
 
 
 def test_silent_controller_one_line_within_the_timeout(emu):
-    st = VXMStage(emu.port, timeout_s=1.0)
+    st = VXMStage.open(emu.port, timeout_s=1.0)
     emu.fault = "silent"
     msg, took = _timed(st.angle_deg)
     assert "no answer to X within 1 s" in msg and "\n" not in msg and took < 2.0
@@ -151,7 +151,7 @@ def test_silent_controller_one_line_within_the_timeout(emu):
 
 
 def test_silent_mid_move_stops_the_stage_and_ends_in_one_line(emu):
-    st = VXMStage(emu.port, timeout_s=1.0)
+    st = VXMStage.open(emu.port, timeout_s=1.0)
     emu.time_scale = 1.0  # a long move
     emu.silent_after_run = True
     st.move_to(180.0)
@@ -163,7 +163,7 @@ def test_silent_mid_move_stops_the_stage_and_ends_in_one_line(emu):
 
 
 def test_garbage_and_late_answers(emu):
-    st = VXMStage(emu.port, timeout_s=0.5)
+    st = VXMStage.open(emu.port, timeout_s=0.5)
     emu.fault = "garbage"
     msg, _ = _timed(st.angle_deg)
     assert "VXM on" in msg and ("not a signed step count" in msg or "no answer" in msg)
@@ -177,11 +177,11 @@ def test_garbage_and_late_answers(emu):
 def test_wrong_device_on_the_port_is_named(emu):
     emu.fault = "garbage"
     with pytest.raises(DeviceError, match="not R/B/J|no answer to V"):
-        VXMStage(emu.port, timeout_s=0.5)
+        VXMStage.open(emu.port, timeout_s=0.5)
 
 
 def test_unplugged_adapter(emu):
-    st = VXMStage(emu.port)
+    st = VXMStage.open(emu.port)
     emu.vanish()
     msg, took = _timed(st.angle_deg)
     assert "vanished" in msg and took < 1.0
@@ -189,7 +189,7 @@ def test_unplugged_adapter(emu):
 
 
 def test_read_back_that_disagrees_is_an_error(emu):
-    st = VXMStage(emu.port, direction="cw")
+    st = VXMStage.open(emu.port, direction="cw")
     emu.time_scale = 1.0
     st.move_to(90.0)
     time.sleep(0.2)
@@ -200,7 +200,7 @@ def test_read_back_that_disagrees_is_an_error(emu):
 
 
 def test_moving_timeout_stops_the_stage(emu):
-    st = VXMStage(emu.port)
+    st = VXMStage.open(emu.port)
     emu.time_scale = 1.0
     st.move_to(300.0)
     msg, took = _timed(lambda: st.wait_until_stopped(0.5))
@@ -211,11 +211,14 @@ def test_moving_timeout_stops_the_stage(emu):
 
 def test_no_such_port_and_bad_settings():
     with pytest.raises(DeviceError, match="cannot open the port"):
-        VXMStage("/dev/does-not-exist")
+        VXMStage.open("/dev/does-not-exist")
+    # refused before a byte is sent
+    from gyrocompass.devices.emulators.scripted import ScriptedLink
+
     with pytest.raises(ValueError, match="direction"):
-        VXMStage("/dev/null", direction="up")
+        VXMStage(ScriptedLink([]), direction="up")
     with pytest.raises(ValueError, match="speed_steps_s"):
-        VXMStage("/dev/null", speed_steps_s=10_000)
+        VXMStage(ScriptedLink([]), speed_steps_s=10_000)
 
 
 @pytest.mark.parametrize("where", ["write", "flush", "read", "in_waiting"])

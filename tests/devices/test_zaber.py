@@ -18,7 +18,7 @@ def emu():
 
 
 def test_scale_from_the_device_and_moves_read_back(emu):
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     # 1 536 000 microsteps a turn, read from limit.cycle.dist
     assert st.steps_per_deg == pytest.approx(1_536_000 / 360)
     st.move_to(90.0)
@@ -30,7 +30,7 @@ def test_scale_from_the_device_and_moves_read_back(emu):
 
 
 def test_direction_flip(emu):
-    st = ZaberStage(emu.port, direction="ccw", steps_per_deg=1000.0)
+    st = ZaberStage.open(emu.port, direction="ccw", steps_per_deg=1000.0)
     st.move_to(10.0)
     st.wait_until_stopped(30)
     assert emu.position == -10_000 and st.angle_deg() == pytest.approx(10.0)
@@ -38,14 +38,14 @@ def test_direction_flip(emu):
 
 
 def test_refusal_is_an_error_line(emu):
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     with pytest.raises(DeviceError, match=r"refused 'spin' \(BADCOMMAND\)"):
         st._ask("spin")
     st.close()
 
 
 def test_silent_after_move_and_garbage(emu):
-    st = ZaberStage(emu.port, timeout_s=0.5)
+    st = ZaberStage.open(emu.port, timeout_s=0.5)
     emu.time_scale = 1.0
     emu.silent_after_move = True
     st.move_to(180.0)
@@ -61,7 +61,7 @@ def test_silent_after_move_and_garbage(emu):
 
 def test_a_stall_ends_the_move_in_one_line(emu):
     """The motor stalls a third of the way: the reply's FS flag, not a wrong read-back later."""
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     st.home(30)
     emu.stall_at = 128_000.0
     st.move_to(90.0)
@@ -76,7 +76,7 @@ def test_a_stall_ends_the_move_in_one_line(emu):
 
 
 def test_a_lost_reference_after_homing_is_an_error_and_before_homing_is_not(emu):
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     assert st.flags_at_connect == ["WR"]  # never homed: said, not fatal
     st.move_to(1.0)
     st.wait_until_stopped(30)
@@ -89,7 +89,7 @@ def test_a_lost_reference_after_homing_is_an_error_and_before_homing_is_not(emu)
 @pytest.mark.parametrize("flag,fatal", [("WL", True), ("WM", True), ("FD", True), ("WV", False), ("WT", False),
                                         ("NI", False)])
 def test_standing_flags(emu, flag, fatal):
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     st.home(30)
     emu.flag = flag
     if fatal:
@@ -105,6 +105,6 @@ def test_standing_flags(emu, flag, fatal):
 def test_flags_standing_at_connect_are_reported_and_cleared(emu):
     emu.homed = True
     emu.flag = "FS"  # left by whatever ran before
-    st = ZaberStage(emu.port)
+    st = ZaberStage.open(emu.port)
     assert st.flags_at_connect == ["FS"] and emu.flag is None
     st.close()

@@ -65,13 +65,13 @@ def test_a_replays_extra_settling_leaves_out_the_first_seconds_of_each_dwell(tmp
     # read the recorded rows with pyarrow, apart from the package's own dwell code, and compare
     import pyarrow.parquet as pq
 
-    from gyrocompass.analysis.sessions import open_session, recorded_dwells
+    from gyrocompass.sessions.reader import open_session
     from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
 
     d = tmp_path / "st"
     _run(capsys, "seek", "--rate", "20", "--duration", "20min", "--dwell", "2min", "--seed", "3", "--session", str(d))
-    full = [dw for _, dw in recorded_dwells(open_session(d))]
-    cut = [dw for _, dw in recorded_dwells(open_session(d), skip_s=30.0)]
+    full = [dw for _, dw in open_session(d).recorded_dwells()]
+    cut = [dw for _, dw in open_session(d).recorded_dwells(skip_s=30.0)]
     means = []
     for seg in sorted((d / "segments").glob("*.parquet")):
         t = pq.read_table(seg).to_pydict()

@@ -17,10 +17,10 @@ from typing import Any
 
 from gyrocompass.analysis.scoring import score
 from gyrocompass.analysis.session_analyses import analyses_of
-from gyrocompass.analysis.sessions import open_session, recorded_dwells
 from gyrocompass.core.errors import InputError
 from gyrocompass.core.estimation.registry import ESTIMATORS
 from gyrocompass.core.gyro_model import GyroSpec
+from gyrocompass.sessions.reader import open_session
 
 
 def replay_session(directory: str | os.PathLike[str], *, estimator: str | None = None, extra_settle_s: float = 0.0,
@@ -59,7 +59,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     state = experiment.initial_state(float(data.header["t0_s"]))
     n = 0
     try:
-        for role, dwell in recorded_dwells(data, skip_s=extra_settle_s, from_samples=not stored_means):
+        for role, dwell in data.recorded_dwells(skip_s=extra_settle_s, from_samples=not stored_means):
             experiment.take(state, dwell, role)
             n += 1
     except ValueError as exc:

@@ -29,11 +29,11 @@ import numpy as np
 from gyrocompass.analysis.replay import replay_session
 from gyrocompass.analysis.session_analyses import analyses_of
 from gyrocompass.analysis.scoring import score
-from gyrocompass.analysis.sessions import SessionData, open_session, step_rows
 from gyrocompass.core.errors import InputError
 from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.experiments.base import Figure
 from gyrocompass.plots import session_plots
+from gyrocompass.sessions.reader import Session, open_session
 
 GENERATOR = "gyrocompass report"
 
@@ -125,7 +125,7 @@ def _result_rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
     return rows
 
 
-def _warnings(data: SessionData, summary: dict[str, Any]) -> list[str]:
+def _warnings(data: Session, summary: dict[str, Any]) -> list[str]:
     out = []
     result = summary.get("result") or {}
     for key in ("warning", "note"):
@@ -152,7 +152,7 @@ def _utc(wall_time: Any) -> str:
     return datetime.datetime.fromtimestamp(wall_time, datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
 
 
-def _run_rows(data: SessionData) -> list[tuple[str, str, str]]:
+def _run_rows(data: Session) -> list[tuple[str, str, str]]:
     h = data.header
     cfg = data.experiment.config
     rig = h.get("rig", {})
@@ -180,10 +180,10 @@ def _run_rows(data: SessionData) -> list[tuple[str, str, str]]:
     return rows
 
 
-def _environment(data: SessionData, max_points: int = 20000):
+def _environment(data: Session, max_points: int = 20000):
     ts, temps, angles = [], [], []
     for step in data.steps:
-        rows = step_rows(data, step, ("time_s", "temperature_c", "stage_angle_deg", "channel"))
+        rows = data.step_rows(step, ("time_s", "temperature_c", "stage_angle_deg", "channel"))
         keep = rows["channel"] == CHANNEL_RATE
         k = max(1, int(np.count_nonzero(keep)) // 200)
         ts.append(rows["time_s"][keep][::k])
@@ -196,11 +196,11 @@ def _environment(data: SessionData, max_points: int = 20000):
     return t[::k] - t[0], T[::k], A[::k]
 
 
-def _raw_rate(data: SessionData, per_step: int = 400):
+def _raw_rate(data: Session, per_step: int = 400):
     """A decimated trace of the recorded rate (dwell samples), with the dwell means."""
     ts, ys = [], []
     for step in data.steps:
-        rows = step_rows(data, step, ("time_s", "rate_deg_s", "phase", "channel"))
+        rows = data.step_rows(step, ("time_s", "rate_deg_s", "phase", "channel"))
         keep = (rows["channel"] == CHANNEL_RATE) & (rows["phase"] == PHASE_DWELL)
         k = max(1, int(np.count_nonzero(keep)) // per_step)
         ts.append(rows["time_s"][keep][::k])
@@ -234,7 +234,7 @@ def _draw(figure: Figure) -> bytes:
     raise ValueError(f"figure kind {figure.kind!r} is unknown")
 
 
-def _experiment_figures(data: SessionData, summary: dict[str, Any]) -> list[tuple[bytes, str]]:
+def _experiment_figures(data: Session, summary: dict[str, Any]) -> list[tuple[bytes, str]]:
     """The experiment's own figures, from its steps' estimates and its result: the recorded one,
     or (a session that has not ended) a replay of the means its steps stored."""
     est = data.estimates()

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from gyrocompass.analysis.sessions import SessionData, SessionSource
+from gyrocompass.sessions.reader import Session, SessionSource
 
 
 @dataclass(frozen=True)
@@ -36,13 +36,13 @@ class SessionAnalysis:
     """
 
     name: str
-    run: Callable[[SessionData], Any]
+    run: Callable[[Session], Any]
     summary: Callable[[Any], dict[str, Any]]
-    figure: Callable[[Any, SessionData], tuple[bytes, str]]
+    figure: Callable[[Any, Session], tuple[bytes, str]]
     rows: Callable[[dict[str, Any]], list[tuple[str, str, str]]]
 
 
-def characterize_session(data: SessionData) -> Any:
+def characterize_session(data: Session) -> Any:
     """The Allan analysis (a :class:`~gyrocompass.analysis.characterize.Characterization`) of a
     session's dwell samples, with the verdict at its latitude."""
     from gyrocompass.analysis.characterize import characterize_recording
@@ -60,7 +60,7 @@ def characterization_summary(res: Any) -> dict[str, Any]:
     return {k: d[k] for k in ("noise", "verdict", "taus_s", "oadev", "oadev_ci", "n_samples", "outliers")}
 
 
-def _allan_figure(res: Any, data: SessionData) -> tuple[bytes, str]:
+def _allan_figure(res: Any, data: Session) -> tuple[bytes, str]:
     from gyrocompass.plots.allan_plot import plot_allan
 
     buf = io.BytesIO()
@@ -83,6 +83,6 @@ ANALYSES: dict[str, SessionAnalysis] = {
 }
 
 
-def analyses_of(data: SessionData) -> list[SessionAnalysis]:
+def analyses_of(data: Session) -> list[SessionAnalysis]:
     """The analyses the session's experiment asks for."""
     return [ANALYSES[name] for name in type(data.experiment).session_analyses]

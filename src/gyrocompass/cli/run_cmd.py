@@ -54,7 +54,7 @@ class ProgressSink:
 
 def _scored(outcome: Any) -> dict[str, Any]:
     from gyrocompass.analysis.scoring import score
-    from gyrocompass.analysis.sessions import open_session
+    from gyrocompass.sessions.reader import open_session
 
     res = dict(outcome.result)
     if outcome.session is not None and res:

@@ -23,10 +23,10 @@ from typing import Any
 
 from gyrocompass import __version__
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.devices.rigs import RigConfig, build_rig, rig_config_from_dict
+from gyrocompass.devices.rigs import RigConfig, build_rig
 from gyrocompass.experiments.base import Experiment
-from gyrocompass.experiments.registry import make_experiment
 from gyrocompass.sessions.documents import Document, EndStatus, Estimate, RunResume, RunStart, RunStop, StepDone
+from gyrocompass.sessions.reader import Session, load_session
 from gyrocompass.sessions.signals import Interrupted, stop_signals_as_interrupts
 from gyrocompass.sessions.sinks import Dispatcher, Sink
 from gyrocompass.sessions.store import SessionDamage, SessionError, SessionStore
@@ -240,51 +240,7 @@ def run_session(experiment: Experiment[Any, Any], rig_config: RigConfig, directo
     return outcome
 
 
-@dataclass
-class LoadedSession:
-    """A checked session, ready to continue or to analyse."""
-
-    store: SessionStore
-    experiment: Experiment[Any, Any]
-    rig_config: RigConfig
-    header: dict[str, Any]
-    steps: list[dict[str, Any]]
-    end: dict[str, Any] | None
-
-
-def load_session(directory: str | os.PathLike[str], *, segments: str = "digest",
-                 allow_torn: bool = False) -> tuple[LoadedSession, list[str]]:
-    """Check a session completely (reads only) and parse its header; returns it and its notes.
-
-    Raises
-    ------
-    SessionDamage
-        For any damage (a torn last line is allowed with ``allow_torn``).
-    """
-    store = SessionStore(directory)
-    recs, problems, notes = store.check(segments=segments)
-    scan_torn = [p for p in problems if " is torn: " in p]
-    if problems and not (allow_torn and problems == scan_torn):
-        raise SessionDamage(store.dir, problems)
-    header = recs.header
-    try:
-        experiment = make_experiment(str(header.get("experiment")), header.get("config"))  # type: ignore[arg-type]
-        rig_config = rig_config_from_dict(header.get("rig"))  # type: ignore[arg-type]
-    except (ValueError, TypeError) as exc:
-        raise SessionDamage(store.dir, [f"its header cannot be used: {exc}"]) from None
-    store._session = header["session"]
-    if recs.steps:  # the state a resume would continue from must be one this experiment can use
-        last = recs.steps[-1]
-        try:
-            experiment.state_from_dict(store.load_checkpoint(last)["experiment"])
-        except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, SessionDamage):
-                raise
-            raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
-    return LoadedSession(store, experiment, rig_config, header, recs.steps, recs.end), notes
-
-
-def _check_version(loaded: LoadedSession) -> None:
+def _check_version(loaded: Session) -> None:
     recorded = (loaded.header.get("versions") or {}).get("gyrocompass")
     if recorded != __version__:
         raise SessionError(f"session {loaded.store.dir} was recorded by gyrocompass {recorded}; this is {__version__}: "
@@ -337,7 +293,6 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
                                                 "continues"]) from None
             raise
         loaded.store = store
-        store._session = loaded.header["session"]
         _check_version(loaded)
         if loaded.end is not None and loaded.end.get("status") == EndStatus.COMPLETED:
             return RunOutcome(EndStatus.ALREADY_COMPLETED, loaded.end.get("result") or {}, len(loaded.steps), [], store.dir)

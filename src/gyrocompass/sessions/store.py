@@ -526,6 +526,8 @@ class SessionStore:
         ends = [r for r in records if r.get("type") == "end"]
         # an end record counts only when nothing but steps of a later resume follows it
         last_end = ends[-1] if ends and records[-1] is ends[-1] else None
+        if isinstance(header.get("session"), str):  # what this store appends belongs to that session
+            self._session = header["session"]
         return SessionRecords(header, steps, last_end, records), problems, notes
 
     def _leftover_paths(self, steps: list[dict[str, Any]]) -> list[Path]:

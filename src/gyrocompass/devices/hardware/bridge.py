@@ -18,7 +18,7 @@ from typing import Any
 from gyrocompass.devices.hardware import bridge_protocol as bp
 from gyrocompass.devices.hardware import scc1300_protocol as sp
 from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
-from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.hardware.serial_link import Link, SerialLink
 from gyrocompass.devices.interfaces import DeviceError
 
 #: how long the offset between the bridge's clock and the host's is tracked back, s
@@ -33,29 +33,40 @@ class BridgeGyro(ThreadedGyro):
 
     Parameters
     ----------
-    port : str
-        The bridge's USB serial port (``/dev/ttyACM0``).
+    link : Link
+        The connection to the bridge (:meth:`open` opens its USB serial port, ``/dev/ttyACM0``).
     clock : HardwareClock
         The rig's clock.
-    baud : int
-        Ignored by USB CDC devices; kept for UART bridges.
     sensitivity_lsb_per_deg_s, temp_offset_lsb, temp_lsb_per_c : float
         The part's scale factors (:class:`~gyrocompass.devices.hardware.scc1300.SCC1300`).
     range_deg_s : float
         Samples at the range are flagged saturated.
     """
 
-    def __init__(self, port: str, clock: HardwareClock, *, baud: int = 115200,
+    @classmethod
+    def open(cls, port: str, clock: HardwareClock, *, baud: int = 115200, timeout_s: float = 2.0,
+             **options: Any) -> BridgeGyro:
+        """The bridge on a serial port (``baud`` matters to UART bridges only; USB CDC ignores it),
+        every answer awaited at most ``timeout_s``; ``options`` as the class takes them."""
+        link = SerialLink(port, baud, what="gyro bridge", timeout_s=timeout_s)
+        try:
+            return cls(link, clock, **options)
+        except BaseException:
+            link.close()
+            raise
+
+    def __init__(self, link: Link, clock: HardwareClock, *,
                  sensitivity_lsb_per_deg_s: float = sp.D02_LSB_PER_DEG_S, temp_offset_lsb: float = sp.TEMP_OFFSET_LSB,
                  temp_lsb_per_c: float = sp.TEMP_LSB_PER_C, temp_confirmed: bool = False,
-                 range_deg_s: float = sp.D02_RANGE_DEG_S, timeout_s: float = 2.0) -> None:
+                 range_deg_s: float = sp.D02_RANGE_DEG_S) -> None:
+        port = link.port
         self.port, self.clock = port, clock
         self.lsb_per_deg_s, self.temp_offset_lsb, self.temp_lsb_per_c = sensitivity_lsb_per_deg_s, temp_offset_lsb, temp_lsb_per_c
         self.temp_confirmed = temp_confirmed
-        self._link = SerialLink(port, baud, what="gyro bridge", timeout_s=timeout_s)
+        self._link = link
         try:
             self._link.write(bp.HALT)
-            time.sleep(0.05)
+            self._link.pause(0.05)
             self._link.discard_input()
             self._link.write(bp.IDENTIFY)
             line = self._link.read_until(b"\n", asked="I (identify)").decode(errors="replace").strip()

@@ -288,12 +288,12 @@ def open_stage(table: dict[str, Any]) -> Stage:
     if table["driver"] == "vxm":
         from gyrocompass.devices.hardware.vxm import VXMStage
 
-        return VXMStage(kw.pop("port"), **kw)
+        return VXMStage.open(kw.pop("port"), **kw)
     from gyrocompass.devices.hardware.zaber import ZaberStage
 
     if not kw.get("steps_per_deg"):
         kw["steps_per_deg"] = None
-    return ZaberStage(kw.pop("port"), **kw)
+    return ZaberStage.open(kw.pop("port"), **kw)
 
 
 def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
@@ -301,7 +301,7 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
     if table["driver"] == "serial-lines":
         from gyrocompass.devices.hardware.serial_lines import SerialLinesGyro
 
-        return SerialLinesGyro(table["port"], clock, rate_hz=table["rate_hz"], columns=tuple(table["columns"]),
+        return SerialLinesGyro.open(table["port"], clock, rate_hz=table["rate_hz"], columns=tuple(table["columns"]),
                                baud=table["baud"], range_deg_s=table["range_deg_s"])
     defaults = SCC1300Table()
     confirmed = (table["temp_offset_lsb"], table["temp_lsb_per_c"]) != (defaults.temp_offset_lsb, defaults.temp_lsb_per_c)
@@ -310,7 +310,7 @@ def open_gyro(table: dict[str, Any], clock: HardwareClock) -> Gyro:
     if table["transport"] == "bridge":
         from gyrocompass.devices.hardware.bridge import BridgeGyro
 
-        return BridgeGyro(table["port"], clock, range_deg_s=table["range_deg_s"], **scale)
+        return BridgeGyro.open(table["port"], clock, range_deg_s=table["range_deg_s"], **scale)
     from gyrocompass.devices.hardware.acquisition import ProcessPolledGyro
 
     return ProcessPolledGyro(functools.partial(open_polled_part, dict(table), scale), clock, rate_hz=table["rate_hz"],

@@ -16,7 +16,7 @@ from typing import Any
 
 from gyrocompass.core.samples import FLAG_SENSOR_FAULT
 from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
-from gyrocompass.devices.hardware.serial_link import SerialLink
+from gyrocompass.devices.hardware.serial_link import Link, SerialLink
 from gyrocompass.devices.interfaces import DeviceError
 
 COLUMNS = ("t_s", "rate_deg_s", "temperature_c", "flags")
@@ -24,18 +24,30 @@ _SPLIT = re.compile(r"[,;\s]+")
 
 
 class SerialLinesGyro(ThreadedGyro):
-    """A :class:`~gyrocompass.devices.interfaces.Gyro` reading lines (see the module notes)."""
+    """A :class:`~gyrocompass.devices.interfaces.Gyro` reading lines (see the module notes) from a
+    :class:`~gyrocompass.devices.hardware.serial_link.Link` (:meth:`open` opens a serial port)."""
 
-    def __init__(self, port: str, clock: HardwareClock, *, rate_hz: float, columns: tuple[str, ...] = ("rate_deg_s",),
-                 baud: int = 115200, range_deg_s: float = math.inf, timeout_s: float = 2.0) -> None:
+    @classmethod
+    def open(cls, port: str, clock: HardwareClock, *, baud: int = 115200, timeout_s: float = 2.0,
+             **options: Any) -> SerialLinesGyro:
+        """The gyro on a serial port at ``baud``; ``options`` as the class takes them."""
+        link = SerialLink(port, baud, what="serial gyro", timeout_s=timeout_s)
+        try:
+            return cls(link, clock, **options)
+        except BaseException:
+            link.close()
+            raise
+
+    def __init__(self, link: Link, clock: HardwareClock, *, rate_hz: float, columns: tuple[str, ...] = ("rate_deg_s",),
+                 range_deg_s: float = math.inf) -> None:
         bad = [c for c in columns if c not in COLUMNS]
         if bad or "rate_deg_s" not in columns or len(set(columns)) != len(columns):
             raise ValueError(f"columns={list(columns)}: each of {', '.join(COLUMNS)} at most once, rate_deg_s among them")
         if not rate_hz > 0:
             raise ValueError(f"rate_hz={rate_hz} must be > 0")
-        self.port, self.clock, self.columns = port, clock, tuple(columns)
+        self.port, self.clock, self.columns = link.port, clock, tuple(columns)
         self._idx = {c: i for i, c in enumerate(columns)}
-        self._link = SerialLink(port, baud, what="serial gyro", timeout_s=timeout_s)
+        self._link = link
         self._clock_map = ClockMapper()
         self._start_acquisition(rate_hz, range_deg_s if math.isfinite(range_deg_s) else None, "serial gyro acquisition")
 

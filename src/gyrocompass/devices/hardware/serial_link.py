@@ -1,6 +1,12 @@
 """A serial port with deadlines: every read ends by a stated time, every failure is one line.
 
-The stage drivers talk through :class:`SerialLink`; it opens a port with pyserial
+The serial drivers (the stages, the bridge and line gyros) talk through a :class:`Link` they are
+given, never a port they open: :class:`SerialLink` is the real one; the scripted link of
+:mod:`gyrocompass.devices.emulators.scripted` plays a list of (bytes sent, bytes replied) pairs,
+so a driver's protocol is tested byte for byte with no thread and no sleep.  The link also keeps
+the time the drivers wait by (:meth:`SerialLink.pause`, :meth:`SerialLink.now_s`).
+
+:class:`SerialLink` opens a port with pyserial
 (``serial.serial_for_url``, so a device path, ``COM3`` or a pyserial URL such as ``loop://`` all
 work) and turns pyserial's and the OS's errors into :class:`~gyrocompass.devices.interfaces.DeviceError`
 lines that say what to check (the port's name, its permissions, the baud rate, the cable).
@@ -11,6 +17,7 @@ from __future__ import annotations
 import errno
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 import serial
 
@@ -56,6 +63,49 @@ def open_serial(port: str, baud: int, *, what: str) -> serial.SerialBase:
         raise DeviceError(f"{what} on {port}: cannot open the port ({exc})") from None
 
 
+class Link(Protocol):
+    """What a serial driver needs of its connection: bytes both ways, every wait bounded, and the
+    time it waits by."""
+
+    port: str
+    baud: int
+    what: str
+    timeout_s: float
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the connection is still open."""
+        ...
+
+    def write(self, data: bytes) -> None:
+        """Send ``data`` (DeviceError when it cannot)."""
+        ...
+
+    def read_until(self, terminators: bytes, *, asked: str, timeout_s: float | None = None) -> bytes:
+        """Bytes up to and including the first of ``terminators`` (DeviceError past the timeout)."""
+        ...
+
+    def read_some(self, timeout_s: float) -> bytes:
+        """What has arrived, waiting up to ``timeout_s`` for the first byte."""
+        ...
+
+    def discard_input(self) -> bytes:
+        """Drop and return what was received and not read."""
+        ...
+
+    def pause(self, seconds: float) -> None:
+        """Let ``seconds`` pass (a device's settling between commands)."""
+        ...
+
+    def now_s(self) -> float:
+        """A monotonic time, s, for the driver's deadlines."""
+        ...
+
+    def close(self) -> None:
+        """Close; idempotent, never raises."""
+        ...
+
+
 class SerialLink:
     """Bytes to and from one device, every wait bounded.
 
@@ -84,6 +134,14 @@ class SerialLink:
     def is_open(self) -> bool:
         """Whether the port is still open."""
         return self._ser is not None
+
+    def pause(self, seconds: float) -> None:
+        """Sleep ``seconds``."""
+        time.sleep(seconds)
+
+    def now_s(self) -> float:
+        """``time.monotonic()``, s."""
+        return time.monotonic()
 
     def write(self, data: bytes) -> None:
         """Send ``data``; DeviceError if the port is gone or the write does not finish."""
@@ -169,8 +227,9 @@ class SerialLink:
 
 
 def wait_for_rest(is_moving: Callable[[], bool], *, stop: Callable[[], None], kill: Callable[[], None],
-                  timeout_s: float, what: str, count: Callable[[], int], target: int | None) -> None:
-    """Poll a controller until its motion ends, then check the count it reads back.
+                  timeout_s: float, what: str, count: Callable[[], int], target: int | None, link: Link) -> None:
+    """Poll a controller until its motion ends, then check the count it reads back (the
+    deadline and the polls on the ``link``'s time).
 
     Past ``timeout_s`` the stage is stopped; a failed poll stops it too; Ctrl-C kills it.
 
@@ -180,19 +239,23 @@ def wait_for_rest(is_moving: Callable[[], bool], *, stop: Callable[[], None], ki
         Still moving after ``timeout_s``, no answer, or a count other than ``target`` (a stall,
         a kill at the front panel, a controller reset).
     """
-    deadline = time.monotonic() + timeout_s
+    deadline = link.now_s() + timeout_s
+    overdue = False
     try:
         while is_moving():
-            if time.monotonic() > deadline:
-                stop()
-                raise DeviceError(f"{what}: still moving after {timeout_s:g} s; stopped it")
-            time.sleep(0.02)
+            if link.now_s() > deadline:
+                overdue = True
+                break
+            link.pause(0.02)
     except KeyboardInterrupt:
         kill()
         raise
     except DeviceError:
         stop()
         raise
+    if overdue:
+        stop()
+        raise DeviceError(f"{what}: still moving after {timeout_s:g} s; stopped it")
     if target is not None:
         got = count()
         if got != target:

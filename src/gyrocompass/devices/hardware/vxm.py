@@ -18,10 +18,9 @@ is the one place where the controller's count becomes the project's clockwise st
 from __future__ import annotations
 
 import re
-import time
 from typing import Any
 
-from gyrocompass.devices.hardware.serial_link import SerialLink, wait_for_rest
+from gyrocompass.devices.hardware.serial_link import Link, SerialLink, wait_for_rest
 from gyrocompass.devices.interfaces import DeviceError
 
 _POSITION = re.compile(rb"^[A-Za-z]?\s*([+-]?\d{1,9})\s*$")
@@ -45,10 +44,9 @@ class VXMStage:
 
     Parameters
     ----------
-    port : str
-        Serial device (``/dev/ttyUSB0``, ``COM3``) or pyserial URL.
-    baud : int
-        9600 unless the controller was set otherwise.
+    link : Link
+        The connection to the controller (:meth:`open` opens a serial port at 9600 baud, the
+        controller's default, and makes it).
     steps_per_deg : float
         Motor steps per degree of the table (100 on the B5990TS).
     direction : {"ccw", "cw"}
@@ -58,8 +56,6 @@ class VXMStage:
     home : {"negative-limit", "positive-limit", "none"}
         How :meth:`home` finds the reference: by running to the home/limit switch in that
         direction, or not at all (a table without a switch).
-    timeout_s : float
-        The longest wait for any answer, s.
     home_backoff_deg : float
         How far :meth:`home` backs off the switch, deg: more than the switch's pressed span and
         hysteresis together.
@@ -67,8 +63,19 @@ class VXMStage:
         The speed of the final approach to the switch, steps/s.
     """
 
-    def __init__(self, port: str, *, baud: int = 9600, steps_per_deg: float = 100.0, direction: str = "ccw",
-                 speed_steps_s: int = 2000, accel: int = 2, home: str = "negative-limit", timeout_s: float = 2.0,
+    @classmethod
+    def open(cls, port: str, *, baud: int = 9600, timeout_s: float = 2.0, **options: Any) -> VXMStage:
+        """The stage on a serial port (device path, ``COM3`` or pyserial URL), every answer
+        awaited at most ``timeout_s``; ``options`` as the class takes them."""
+        link = SerialLink(port, baud, what="VXM", timeout_s=timeout_s)
+        try:
+            return cls(link, **options)
+        except BaseException:
+            link.close()
+            raise
+
+    def __init__(self, link: Link, *, steps_per_deg: float = 100.0, direction: str = "ccw",
+                 speed_steps_s: int = 2000, accel: int = 2, home: str = "negative-limit",
                  home_backoff_deg: float = 2.0, home_slow_steps_s: int = 100) -> None:
         self._sign = direction_sign(direction)
         if not SPEED_RANGE[0] <= speed_steps_s <= SPEED_RANGE[1]:
@@ -84,14 +91,14 @@ class VXMStage:
         if not SPEED_RANGE[0] <= home_slow_steps_s <= SPEED_RANGE[1]:
             raise ValueError(f"home_slow_steps_s={home_slow_steps_s} must be within {SPEED_RANGE[0]}..{SPEED_RANGE[1]}")
         self.home_backoff_deg, self.home_slow_steps_s = float(home_backoff_deg), int(home_slow_steps_s)
-        self.port, self.baud, self.steps_per_deg, self.direction = port, int(baud), float(steps_per_deg), direction
+        self.port, self.baud, self.steps_per_deg, self.direction = link.port, link.baud, float(steps_per_deg), direction
         self.speed_steps_s, self.accel, self.home_mode = int(speed_steps_s), int(accel), home
-        self._link = SerialLink(port, baud, what="VXM", timeout_s=timeout_s)
+        self._link = link
         self._target_steps: int | None = None
         self._moving = False
         try:
             self._link.write(b"F")  # on-line, no echo
-            time.sleep(0.05)
+            self._link.pause(0.05)
             self._link.discard_input()
             self.status_char = self._status()
         except DeviceError:
@@ -157,7 +164,7 @@ class VXMStage:
             back is not the commanded one (a stall, a kill, a controller reset).
         """
         wait_for_rest(self.is_moving, stop=self.stop, kill=self.kill, timeout_s=timeout_s, what=f"VXM on {self.port}",
-                      count=self.count, target=self._target_steps)
+                      count=self.count, target=self._target_steps, link=self._link)
 
     def angle_deg(self) -> float:
         """The table's angle from the count (``X``), deg, clockwise."""
@@ -188,7 +195,7 @@ class VXMStage:
     def zero(self) -> None:
         """Make the table's present angle the zero (``N``), checked by reading the count."""
         self._link.write(b"N")
-        time.sleep(0.05)
+        self._link.pause(0.05)
         self._target_steps = 0
         got = self.count()
         if got != 0:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from gyrocompass.devices.hardware.serial_link import SerialLink, wait_for_rest
+from gyrocompass.devices.hardware.serial_link import Link, SerialLink, wait_for_rest
 from gyrocompass.devices.hardware.vxm import direction_sign
 from gyrocompass.devices.interfaces import DeviceError
 
@@ -46,25 +46,34 @@ class ZaberStage:
 
     Parameters
     ----------
-    port : str
-        Serial device or pyserial URL.
-    baud : int
-        115200 (the ASCII protocol's default).
+    link : Link
+        The connection to the stage (:meth:`open` opens a serial port at 115200 baud, the
+        ASCII protocol's default, and makes it).
     device, axis : int
         The device's number in the chain and the axis (1).
     steps_per_deg : float or None
         Microsteps per degree; None reads ``limit.cycle.dist`` (microsteps per turn) / 360.
     direction : {"cw", "ccw"}
         Which way a positive count turns the stage, seen from above.
-    timeout_s : float
-        The longest wait for any answer, s.
     """
 
-    def __init__(self, port: str, *, baud: int = 115200, device: int = 1, axis: int = 1,
-                 steps_per_deg: float | None = None, direction: str = "cw", timeout_s: float = 2.0) -> None:
+    @classmethod
+    def open(cls, port: str, *, baud: int = 115200, timeout_s: float = 2.0, **options: Any) -> ZaberStage:
+        """The stage on a serial port (device path or pyserial URL), every answer awaited at most
+        ``timeout_s``; ``options`` as the class takes them."""
+        link = SerialLink(port, baud, what="Zaber stage", timeout_s=timeout_s)
+        try:
+            return cls(link, **options)
+        except BaseException:
+            link.close()
+            raise
+
+    def __init__(self, link: Link, *, device: int = 1, axis: int = 1, steps_per_deg: float | None = None,
+                 direction: str = "cw") -> None:
         self._sign = direction_sign(direction)
-        self.port, self.baud, self.device, self.axis, self.direction = port, int(baud), int(device), int(axis), direction
-        self._link = SerialLink(port, baud, what="Zaber stage", timeout_s=timeout_s)
+        self.port, self.baud, self.device, self.axis, self.direction = link.port, link.baud, int(device), int(axis), direction
+        self._link = link
+        port = link.port
         self._last_flag: str = "--"
         self._homed = False
         self._checking = False  # flags are read once the connection's own are cleared
@@ -139,7 +148,7 @@ class ZaberStage:
     def wait_until_stopped(self, timeout_s: float) -> None:
         """Poll until idle, then check the position against the target."""
         wait_for_rest(self.is_moving, stop=self.stop, kill=self.stop, timeout_s=timeout_s,
-                      what=f"Zaber stage on {self.port}", count=self.count, target=self._target)
+                      what=f"Zaber stage on {self.port}", count=self.count, target=self._target, link=self._link)
 
     def count(self) -> int:
         """The position in microsteps."""
