@@ -18,7 +18,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from gyrocompass.devices.sim.rig import make_sim_rig  # noqa: E402
+from gyrocompass.devices.sim.sim_rig import make_sim_rig  # noqa: E402
 from gyrocompass.devices.sim.world import Truth  # noqa: E402
 from gyrocompass.io.sensor_files import load_sensor  # noqa: E402
 

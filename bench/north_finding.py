@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from gyrocompass.campaigns.store import CampaignDir
+from gyrocompass.campaigns.results_dir import CampaignDir
 from gyrocompass.campaigns.summary import at_hours, over_time
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.estimation.prediction import predict_accuracy

@@ -5,7 +5,7 @@ How the adis16405 preset was made (its held-out test is tests/io/test_sensor_fil
     .venv/bin/python tools/fit_sensor_preset.py ../shared/data/adis16405_static_100hz.csv.gz \
         --column gyro_x_deg_s --rate 100 --first-half --base adis16405
 
-The model is :func:`gyrocompass.core.gyro_model.analytic_adev` (band-limited white noise,
+The model is :func:`gyrocompass.core.physics.gyro_model.analytic_adev` (band-limited white noise,
 quantisation, flicker, a first-order Gauss-Markov bias and rate random walk); the residual of
 each octave tau is the log ratio of model to measurement in units of the half width of its 68 %
 interval (log scale), so short taus, measured to a fraction of a per cent, and long ones, to tens
@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from gyrocompass.core.allan import allan_deviation
-from gyrocompass.core.gyro_model import analytic_adev
+from gyrocompass.core.physics.gyro_model import analytic_adev
 from gyrocompass.io.recordings import open_recording
 from gyrocompass.io.sensor_files import load_sensor
 

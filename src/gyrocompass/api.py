@@ -15,9 +15,9 @@ Record a session instead with :func:`run_session` (a directory) and read it back
 from gyrocompass.analysis.replay import replay_session
 from gyrocompass.analysis.scoring import score
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
-from gyrocompass.core.estimation.registry import ESTIMATORS, register_estimator
-from gyrocompass.devices.rigs import build_rig
-from gyrocompass.devices.sim.rig import SimRigConfig
+from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, register_estimator
+from gyrocompass.devices.rig_kinds import build_rig
+from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.devices.sim.stage import StageSpec
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.characterize import Characterize, CharacterizeConfig

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import shared_file
-from gyrocompass.analysis.characterize import characterize_path
+from gyrocompass.analysis.allan_analysis import characterize_path
 
 
 @pytest.fixture(scope="module")

@@ -39,18 +39,18 @@ def _contracts() -> list[dict]:
 #: One import that breaks each contract, and the start of the contract's name.
 BREAKS = [
     # the numerical core importing the command line, an upward import
-    ("core/samples.py", "gyrocompass.cli.main", "Layers"),
+    ("core/records/samples.py", "gyrocompass.cli.main", "Layers"),
     # io and devices stand side by side (the layer order alone once let io import devices)
     ("io/recording_writer.py", "gyrocompass.devices.interfaces", "Layers"),
     # the core never opens a file format or draws
-    ("core/earth.py", "pyarrow", "The numerical core"),
-    ("core/tilt.py", "matplotlib", "The numerical core"),
+    ("core/physics/earth.py", "pyarrow", "The numerical core"),
+    ("core/physics/tilt.py", "matplotlib", "The numerical core"),
     # an experiment never asks for the simulator, a driver or the rig kinds, never writes a file
     ("experiments/seek.py", "gyrocompass.devices.sim.world", "Experiments are written"),
-    ("experiments/sweep.py", "gyrocompass.devices.rigs", "Experiments are written"),
+    ("experiments/sweep.py", "gyrocompass.devices.rig_kinds", "Experiments are written"),
     ("experiments/base.py", "gyrocompass.io.recordings", "Experiments are written"),
     # an analysis never reaches into a protocol's module
-    ("analysis/replay.py", "gyrocompass.experiments.steps", "Analyses read sessions"),
+    ("analysis/replay.py", "gyrocompass.experiments.measuring", "Analyses read sessions"),
     ("analysis/report.py", "gyrocompass.experiments.seek", "Analyses read sessions"),
     # an analysis never touches a device (the simulator's truth comes through the rig registry)
     ("analysis/scoring.py", "gyrocompass.devices.sim.world", "Analyses never touch"),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from gyrocompass.devices.rigs import RIG_KINDS
+from gyrocompass.devices.rig_kinds import RIG_KINDS
 from gyrocompass.experiments.registry import EXPERIMENTS
 
 PACKAGE = Path(__file__).resolve().parents[2] / "src" / "gyrocompass"

@@ -12,7 +12,7 @@ from scipy import stats
 from gyrocompass.campaigns.runs import campaign, make_specs
 from gyrocompass.core.conventions import RAD_PER_DEG, SECONDS_PER_HOUR
 from gyrocompass.core.estimation.noise_model import NoiseModel
-from gyrocompass.devices.sim.rig import SimRigConfig
+from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.earth_rate import EarthRateConfig
 from gyrocompass.experiments.seek import SeekConfig
@@ -30,8 +30,8 @@ RUNS = 300
 
 def _means_matrix(full_rate: bool) -> np.ndarray:
     from gyrocompass.campaigns.runs import _DwellKeeper
-    from gyrocompass.devices.sim.fast import FastSimRig
-    from gyrocompass.devices.sim.rig import SimRig
+    from gyrocompass.devices.sim.dwell_means import FastSimRig
+    from gyrocompass.devices.sim.sim_rig import SimRig
     from gyrocompass.experiments.earth_rate import EarthRate
     from gyrocompass.sessions.runner import run_experiment
 

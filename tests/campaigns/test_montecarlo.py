@@ -63,7 +63,7 @@ def test_an_in_process_dask_cluster_gives_the_same_results(reference):
     from distributed import Client, LocalCluster
 
     from gyrocompass.campaigns.runs import campaign, make_specs
-    from gyrocompass.campaigns.store import chunk_tables
+    from gyrocompass.campaigns.results_dir import chunk_tables
     from gyrocompass.cli.configs import experiment_config, sim_rig_config
 
     rig = sim_rig_config("sim", sensor=None, rate_hz=None, latitude_deg=61.449, seed=0, heading_of_zero_deg=0.0)

@@ -4,7 +4,7 @@ import warnings
 import numpy as np
 import pytest
 
-from gyrocompass.core import earth
+from gyrocompass.core.physics import earth
 from gyrocompass.core.conventions import wrap_deg_180, wrap_deg_360, rate_to_deg_s
 
 

@@ -7,10 +7,10 @@ import pytest
 from scipy import stats
 
 from gyrocompass.core.conventions import RAD_PER_DEG, wrap_rad_pi
-from gyrocompass.core.earth import horizontal_earth_rate_rad_s
+from gyrocompass.core.physics.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation import bounds
 from gyrocompass.core.estimation.batch import gauss_newton_heading
-from gyrocompass.core.estimation.earth_rate import EarthRateKF
+from gyrocompass.core.estimation.earth_rate_filter import EarthRateKF
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
 from gyrocompass.core.estimation.paper_ekf import PaperEKF

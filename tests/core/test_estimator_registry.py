@@ -8,7 +8,7 @@ import pytest
 
 from gyrocompass.cli.main import main
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
-from gyrocompass.core.estimation.registry import ESTIMATORS, register_estimator
+from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, register_estimator
 
 
 class PriorOnly(HeadingEstimator):

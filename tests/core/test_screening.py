@@ -1,7 +1,7 @@
 import numpy as np
 
-from gyrocompass.core.screening import screen_outliers
-from gyrocompass.core.sources import ArraySource
+from gyrocompass.core.records.screening import screen_outliers
+from gyrocompass.core.records.sources import ArraySource
 
 
 def test_clean_noise_with_drift_is_not_flagged():
@@ -30,7 +30,7 @@ def test_quantised_record_is_not_flagged():
 
 def test_identical_runs_across_chunks_match_a_plain_count():
     # runs counted chunk by chunk (the screening pass) against a sample-by-sample count
-    from gyrocompass.core.screening import _Runs
+    from gyrocompass.core.records.screening import _Runs
 
     def plain(y):
         runs, start = [], 0
@@ -58,7 +58,7 @@ def test_identical_runs_across_chunks_match_a_plain_count():
 def test_spikes_found_chunk_by_chunk_match_the_definition():
     # a spike: residual |y_i - (y_{i-1} + y_{i+1}) / 2| above the limit and at least both
     # neighbours' (the record's two end samples have none); fed in chunks of any size
-    from gyrocompass.core.screening import OutlierScreen
+    from gyrocompass.core.records.screening import OutlierScreen
 
     rng = np.random.default_rng(5)
     for trial in range(80):

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from gyrocompass.core.tilt import fit_axis_tilt, heading_error_bound_deg
+from gyrocompass.core.physics.tilt import fit_axis_tilt, heading_error_bound_deg
 
 
 def _readings(tilt_deg, toward_deg, angles_deg, offsets=(0.003, -0.002), noise_g=0.0, seed=0):

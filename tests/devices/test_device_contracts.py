@@ -22,7 +22,7 @@ from gyrocompass.devices.hardware.spi import FunctionPort
 from gyrocompass.devices.hardware.vxm import VXMStage
 from gyrocompass.devices.hardware.zaber import ZaberStage
 from gyrocompass.devices.interfaces import Clock, Gyro, Stage
-from gyrocompass.devices.sim.rig import make_sim_rig
+from gyrocompass.devices.sim.sim_rig import make_sim_rig
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.io.sensor_files import load_sensor
 

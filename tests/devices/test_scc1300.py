@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from gyrocompass.core.samples import FLAG_LOOP, FLAG_PARITY, FLAG_STATUS
+from gyrocompass.core.records.samples import FLAG_LOOP, FLAG_PARITY, FLAG_STATUS
 from gyrocompass.devices.emulators.scc1300 import SCC1300Emulator
 from gyrocompass.devices.hardware import scc1300_protocol as p
 from gyrocompass.devices.hardware.scc1300 import SCC1300

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from gyrocompass.core.allan import allan_deviation
-from gyrocompass.core.earth import EARTH_RATE_DEG_S
-from gyrocompass.core.gyro_model import GyroSpec, analytic_adev
+from gyrocompass.core.physics.earth import EARTH_RATE_DEG_S
+from gyrocompass.core.physics.gyro_model import GyroSpec, analytic_adev
 from gyrocompass.devices.interfaces import DeviceError, Gyro, Stage
-from gyrocompass.devices.sim.rig import make_sim_rig
+from gyrocompass.devices.sim.sim_rig import make_sim_rig
 from gyrocompass.devices.sim.stage import StageSpec
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.io.sensor_files import load_sensor
@@ -173,7 +173,7 @@ def test_temperature_channel_at_its_own_rate():
 
 
 def test_flicker_floor_is_flat_over_more_than_three_decades():
-    from gyrocompass.core.gyro_model import flicker_components, gauss_markov_avar
+    from gyrocompass.core.physics.gyro_model import flicker_components, gauss_markov_avar
 
     # white noise low enough that the generated band spans several decades
     spec = load_sensor("scc1300-d02").with_changes(arw_deg_rth=0.1)

@@ -20,7 +20,7 @@ import pytest
 from gyrocompass.campaigns.runs import campaign, make_specs
 from gyrocompass.cli.main import main
 from gyrocompass.core.conventions import SECONDS_PER_HOUR
-from gyrocompass.devices.sim.rig import SimRigConfig
+from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.devices.sim.stage import StageSpec
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.seek import SeekConfig
@@ -94,7 +94,7 @@ def test_the_result_states_its_uncertainty_budget_and_checks_the_latitude(tmp_pa
 def test_a_wrong_latitude_is_called_out():
     import math
 
-    from gyrocompass.core.earth import horizontal_earth_rate_rad_s
+    from gyrocompass.core.physics.earth import horizontal_earth_rate_rad_s
     from gyrocompass.core.estimation.measurements import Dwell, difference_pair
     from gyrocompass.experiments.seek import Seek
 

@@ -66,7 +66,7 @@ def test_a_replays_extra_settling_leaves_out_the_first_seconds_of_each_dwell(tmp
     import pyarrow.parquet as pq
 
     from gyrocompass.sessions.reader import open_session
-    from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
+    from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
 
     d = tmp_path / "st"
     _run(capsys, "seek", "--rate", "20", "--duration", "20min", "--dwell", "2min", "--seed", "3", "--session", str(d))

@@ -8,7 +8,7 @@ import pytest
 
 from gyrocompass.campaigns.runs import campaign, make_specs
 from gyrocompass.core.conventions import SECONDS_PER_HOUR
-from gyrocompass.devices.sim.rig import SimRigConfig
+from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.devices.sim.world import Truth
 from gyrocompass.experiments.earth_rate import EarthRateConfig
 from gyrocompass.experiments.seek import SeekConfig

@@ -22,7 +22,7 @@ from gyrocompass.core.conventions import wrap_deg_360
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.experiments import registry
 from gyrocompass.experiments.base import EARTH_RATE, ConfigError, Experiment, ExperimentConfig, RunState, StepOutput
-from gyrocompass.experiments.steps import StepRecorder, measure_at
+from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 # WGS84 Earth rate, written here from the constant, not taken from the package
 OMEGA_E_DEG_S = math.degrees(7.292115e-5)
@@ -90,7 +90,7 @@ class Meridian(Experiment[MeridianConfig, MeridianState]):
         d = measure_at(rig, rec, self._angle_deg(south), dwell_s=c.dwell_s, settle_s=c.settle_s)
         role = "south" if south else "north"
         rec.dwells[-1]["role"] = role
-        estimate = self.take(state, d, role)
+        estimate = self.feed_dwell(state, d, role)
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from conftest import shared_file
-from gyrocompass.core.gyro_model import analytic_adev
+from gyrocompass.core.physics.gyro_model import analytic_adev
 from gyrocompass.core.errors import InputError
 from gyrocompass.io.sensor_files import load_sensor, preset_names
 
@@ -78,7 +78,7 @@ def test_the_field_reference_names_every_field_with_its_unit_and_range():
     import dataclasses
     from pathlib import Path
 
-    from gyrocompass.core.gyro_model import _GYRO_LIMITS, GyroSpec
+    from gyrocompass.core.physics.gyro_model import _GYRO_LIMITS, GyroSpec
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "sensor-files.md").read_text()
     rows = {line.split("|")[1].strip().strip("`"): [c.strip() for c in line.split("|")[2:-1]]

@@ -133,7 +133,7 @@ class _SignalOn:
 def test_a_stop_signal_as_a_run_starts_or_ends_still_gives_its_end_record(when):
     # the two edges of a run: just after its first record (the handlers must already stand) and
     # while its end record goes out (the end is said whole, the signal changes nothing)
-    from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+    from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
     from gyrocompass.devices.sim.world import Truth
     from gyrocompass.experiments.registry import experiment_class
     from gyrocompass.experiments.earth_rate import EarthRateConfig
@@ -164,7 +164,7 @@ def test_a_stop_signal_as_a_run_starts_or_ends_still_gives_its_end_record(when):
 def test_a_stop_signal_while_the_stage_homes_stops_it(tmp_path, monkeypatch):
     # homing comes before the session's first record (a real stage can take a minute): a SIGTERM
     # then must still tell the stage to stop and end in one line, not leave it running
-    from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+    from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
     from gyrocompass.devices.sim.world import Truth
     from gyrocompass.experiments.earth_rate import EarthRateConfig
     from gyrocompass.experiments.registry import experiment_class

@@ -18,8 +18,8 @@ from typing import Any
 from gyrocompass.analysis.scoring import score
 from gyrocompass.analysis.session_analyses import analyses_of
 from gyrocompass.core.errors import InputError
-from gyrocompass.core.estimation.registry import ESTIMATORS
-from gyrocompass.core.gyro_model import GyroSpec
+from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
+from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.sessions.reader import open_session
 
 
@@ -60,7 +60,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     n = 0
     try:
         for role, dwell in data.recorded_dwells(skip_s=extra_settle_s, from_samples=not stored_means):
-            experiment.take(state, dwell, role)
+            experiment.feed_dwell(state, dwell, role)
             n += 1
     except ValueError as exc:
         raise InputError(f"session {data.store.dir}: {exc}") from None

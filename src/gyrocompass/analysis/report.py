@@ -30,7 +30,7 @@ from gyrocompass.analysis.replay import replay_session
 from gyrocompass.analysis.session_analyses import analyses_of
 from gyrocompass.analysis.scoring import score
 from gyrocompass.core.errors import InputError
-from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
+from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.experiments.base import Figure
 from gyrocompass.plots import session_plots
 from gyrocompass.sessions.reader import Session, open_session

@@ -43,9 +43,9 @@ class SessionAnalysis:
 
 
 def characterize_session(data: Session) -> Any:
-    """The Allan analysis (a :class:`~gyrocompass.analysis.characterize.Characterization`) of a
+    """The Allan analysis (a :class:`~gyrocompass.analysis.allan_analysis.Characterization`) of a
     session's dwell samples, with the verdict at its latitude."""
-    from gyrocompass.analysis.characterize import characterize_recording
+    from gyrocompass.analysis.allan_analysis import characterize_recording
     from gyrocompass.io.recordings import Recording, TimeReport
 
     config = data.experiment.config
@@ -69,7 +69,7 @@ def _allan_figure(res: Any, data: Session) -> tuple[bytes, str]:
 
 
 def _allan_rows(allan: dict[str, Any]) -> list[tuple[str, str, str]]:
-    from gyrocompass.analysis.characterize import noise_term_rows
+    from gyrocompass.analysis.allan_analysis import noise_term_rows
 
     rows = [(label, f"{left} (fit: {right})", "") for label, left, right in noise_term_rows(allan.get("noise") or {})]
     verdict = allan.get("verdict")

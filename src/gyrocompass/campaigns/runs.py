@@ -2,7 +2,7 @@
 
 A :class:`RunSpec` is an experiment's configuration, a simulated rig's configuration and the
 estimators to score.  :func:`run_one` runs the experiment once with no session on disk, on the
-dwell-mean simulator (:mod:`gyrocompass.devices.sim.fast`, the default) or on the full-rate one,
+dwell-mean simulator (:mod:`gyrocompass.devices.sim.dwell_means`, the default) or on the full-rate one,
 keeping the dwells; every further estimator then takes those very dwells through the
 experiment's own estimation, so all of them see the same measurements.  Each estimator's
 estimate after every pair (or dwell) is kept with the truth.
@@ -28,8 +28,8 @@ import numpy as np
 from gyrocompass.analysis.scoring import score
 from gyrocompass.core.conventions import wrap_deg_180
 from gyrocompass.core.estimation.measurements import Dwell
-from gyrocompass.devices.sim.fast import FastSimRig
-from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+from gyrocompass.devices.sim.dwell_means import FastSimRig
+from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
 from gyrocompass.experiments.base import Experiment, ExperimentConfig, Quantity
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.sessions.documents import Document, StepDone
@@ -139,7 +139,7 @@ def run_one(spec: RunSpec) -> RunResult:
         # the same dwells through the experiment's estimation with this estimator reported
         other = cls.scoring(spec.config.replace(estimator=name), [name])
         state = other.initial_state(0.0)
-        added = [other.take(state, d, role) for role, d in dwells]
+        added = [other.feed_dwell(state, d, role) for role, d in dwells]
         state.now_s = state.t0_s + float(outcome.result.get("elapsed_s", 0.0))
         finals[name] = score(other.finish(state)[1], truth.heading_of_zero_deg)
         if not series.get(name):
@@ -158,7 +158,7 @@ def warm_worker(parent_pid: int | None = None) -> None:
     import threading
 
     from gyrocompass.core.estimation.gls import warm_kernels as warm_estimators
-    from gyrocompass.devices.sim.fast import warm_kernels as warm_simulator
+    from gyrocompass.devices.sim.dwell_means import warm_kernels as warm_simulator
 
     warm_simulator()
     warm_estimators()

@@ -93,7 +93,7 @@ def _print_table(res) -> None:
     noise = d["noise"]  # in the channel's own names and units (an accelerometer's in m/s^2)
     if noise is not None:
         click.echo(f"noise terms (read-off from the OADEV slopes | weighted fit of the {noise['model']} model):")
-        from gyrocompass.analysis.characterize import noise_term_rows
+        from gyrocompass.analysis.allan_analysis import noise_term_rows
 
         for label, left, right in noise_term_rows(noise):
             click.echo(f"  {label:42s} {left:48s} | {right}")
@@ -150,7 +150,7 @@ def _print_table(res) -> None:
 def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, window, split_gaps,
           csv_path, kalibr_path, plot_path, as_json):
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
-    from gyrocompass.analysis.characterize import characterize_recording
+    from gyrocompass.analysis.allan_analysis import characterize_recording
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.io.recordings import list_rate_columns, open_recording, recording_pieces
 
@@ -177,7 +177,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     for path, col in jobs:
         rec = open_recording(path, column=col, units=units, rate_hz=rate_hz)
         if input_kind == "phase":
-            from gyrocompass.core.sources import PhaseToRateSource
+            from gyrocompass.core.records.sources import PhaseToRateSource
 
             rec.source = PhaseToRateSource(rec.source, rec.rate_hz)
         start_s, end_s = window if window is not None else (0.0, None)

@@ -13,9 +13,9 @@ from typing import Any
 
 from gyrocompass.cli.params import parse_duration_s
 from gyrocompass.core.errors import InputError
-from gyrocompass.devices.hardware.rig import HardwareRigConfig, hardware_rig_config
-from gyrocompass.devices.rigs import RIG_KINDS, RigConfig, rig_kind
-from gyrocompass.devices.sim.rig import SimRigConfig, SimRigFile
+from gyrocompass.devices.hardware.hardware_rig import HardwareRigConfig, hardware_rig_config
+from gyrocompass.devices.rig_kinds import RIG_KINDS, RigConfig, rig_kind
+from gyrocompass.devices.sim.sim_rig import SimRigConfig, SimRigFile
 from gyrocompass.experiments.base import ConfigError, ExperimentConfig
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.io import rig_files
@@ -55,7 +55,7 @@ def check_finite_deg(value: float | None, flag: str) -> None:
 
 
 def sensor_at_rate(spec, rate_hz: float):
-    """The sensor sampled at ``--rate`` (:meth:`~gyrocompass.core.gyro_model.GyroSpec.at_rate`),
+    """The sensor sampled at ``--rate`` (:meth:`~gyrocompass.core.physics.gyro_model.GyroSpec.at_rate`),
     with a one-line warning where its bandwidth had to be lowered: ``run`` and ``simulate``."""
     import click
 

@@ -103,11 +103,11 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
     from gyrocompass.campaigns.runs import campaign, make_specs
-    from gyrocompass.campaigns.store import CampaignDir, run_chunk_tables
+    from gyrocompass.campaigns.results_dir import CampaignDir, run_chunk_tables
     from gyrocompass.campaigns.summary import summarize
     from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
     from gyrocompass.cli.progress import progress_bar
-    from gyrocompass.core.estimation.registry import ESTIMATORS
+    from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
     from gyrocompass.experiments.registry import experiment_class
     from gyrocompass.io.sensor_files import load_sensor
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from gyrocompass.core.earth import check_latitude_deg
+from gyrocompass.core.physics.earth import check_latitude_deg
 from gyrocompass.core.errors import InputError
 
 _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|sec|min|m|h|hr|d)?\s*$")
@@ -109,7 +109,7 @@ class EstimatorName(click.ParamType):
 
     def convert(self, value: Any, param: Any, ctx: Any) -> str:
         """The name, if registered."""
-        from gyrocompass.core.estimation.registry import ESTIMATORS
+        from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
 
         if value not in ESTIMATORS:
             self.fail(f"{value!r} is not one of {', '.join(ESTIMATORS)}", param, ctx)
@@ -117,6 +117,6 @@ class EstimatorName(click.ParamType):
 
     def get_metavar(self, param: Any, ctx: Any = None) -> str:
         """What the help shows."""
-        from gyrocompass.core.estimation.registry import ESTIMATORS
+        from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
 
         return "[" + "|".join(ESTIMATORS) + "]"

@@ -36,12 +36,12 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
     from gyrocompass.cli.configs import BUILTIN_RIG, hardware_config, read_rig_file, sim_rig_config
     from gyrocompass.core.conventions import AccelAxes
     from gyrocompass.devices.hardware.acquisition import HardwareClock, StreamAccelerometer
-    from gyrocompass.devices.hardware.rig import accel_axes, open_gyro, open_stage
+    from gyrocompass.devices.hardware.hardware_rig import accel_axes, open_gyro, open_stage
     from gyrocompass.devices.interfaces import DeviceError
-    from gyrocompass.devices.sim.rig import SimRig
+    from gyrocompass.devices.sim.sim_rig import SimRig
     from gyrocompass.experiments.rig_check import check_gyro, check_level, check_stage
 
-    from gyrocompass.devices.rigs import rig_kind
+    from gyrocompass.devices.rig_kinds import rig_kind
 
     kind, _tables = (BUILTIN_RIG, {}) if rig_file == BUILTIN_RIG else read_rig_file(rig_file, label="rig file")
     found: dict = {"rig": rig_file, "kind": kind}

@@ -139,7 +139,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
                                           is_simulated_rig, sim_rig_config)
     from gyrocompass.core.errors import InputError
-    from gyrocompass.devices.rigs import rig_true_heading_deg
+    from gyrocompass.devices.rig_kinds import rig_true_heading_deg
     from gyrocompass.experiments.registry import experiment_class
     from gyrocompass.io.sensor_files import load_sensor
     from gyrocompass.sessions.runner import run_session

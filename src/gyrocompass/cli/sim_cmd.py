@@ -26,7 +26,7 @@ def simulate(sensor, latitude_deg, heading_deg, duration, rate_hz, seed, out_pat
 
     from gyrocompass import __version__
     from gyrocompass.cli.progress import progress_bar
-    from gyrocompass.devices.sim.rig import make_sim_rig
+    from gyrocompass.devices.sim.sim_rig import make_sim_rig
     from gyrocompass.devices.sim.world import Truth
     from gyrocompass.experiments.static import record_static
     from gyrocompass.io.recording_writer import RecordingWriter

@@ -13,9 +13,9 @@ MOVE_TIMEOUT_S = 600.0
 def _open_stage(rig_file: str):
     from gyrocompass.cli.configs import read_rig_file
     from gyrocompass.core.errors import InputError
-    from gyrocompass.devices.hardware.rig import STAGE_DRIVERS, check_driver_table, open_stage
+    from gyrocompass.devices.hardware.hardware_rig import STAGE_DRIVERS, check_driver_table, open_stage
 
-    from gyrocompass.devices.rigs import rig_kind
+    from gyrocompass.devices.rig_kinds import rig_kind
 
     kind, tables = read_rig_file(rig_file, label="rig file")
     if rig_kind(kind).simulated:

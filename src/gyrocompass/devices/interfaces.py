@@ -17,7 +17,7 @@ from gyrocompass.core.errors import GyrocompassError
 from gyrocompass.core.estimation.measurements import Dwell
 # the samples a gyro hands over are plain numbers, defined with the row schema in the core (io
 # writes them without knowing any device); devices and everything above name them from here too
-from gyrocompass.core.samples import GyroBlock as GyroBlock, saturation_flags as saturation_flags
+from gyrocompass.core.records.samples import GyroBlock as GyroBlock, saturation_flags as saturation_flags
 
 
 class DeviceError(GyrocompassError):

@@ -2,8 +2,9 @@
 
 An experiment is written once against a :class:`~gyrocompass.devices.interfaces.Rig` and never
 asks what kind of rig it has.  Each :meth:`Experiment.step` measures one dwell (or one block of
-a static recording) and hands it to :meth:`Experiment.consume`, the experiment's estimation; a
-replay feeds the recorded dwells to the same :meth:`~Experiment.consume`, so it reproduces the
+a static recording) and hands it to :meth:`Experiment.feed_dwell`, which prepares it (flagged
+samples, tilt) for :meth:`Experiment.consume`, the experiment's own estimation; a replay feeds
+the recorded dwells through the same :meth:`~Experiment.feed_dwell`, so it reproduces the
 live estimate by construction.  The state holds what a resume needs (filter states, the stage
 angle the heading refers to, the pair in progress), never the history: what each step added
 goes into its record (:attr:`StepOutput.estimate`).  Experiments never print, never write
@@ -28,11 +29,11 @@ from typing import Any, ClassVar, Generic, TypeVar
 import numpy as np
 
 from gyrocompass.core.conventions import SECONDS_PER_HOUR, wrap_deg_180
-from gyrocompass.core.earth import check_latitude_deg
+from gyrocompass.core.physics.earth import check_latitude_deg
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.estimation.noise_model import NoiseModel
-from gyrocompass.core.gyro_model import GyroSpec
-from gyrocompass.core.tilt import TiltSums, heading_error_bound_deg, tilt_pickup_deg_s_per_g
+from gyrocompass.core.physics.gyro_model import GyroSpec
+from gyrocompass.core.physics.tilt import TiltSums, heading_error_bound_deg, tilt_pickup_deg_s_per_g
 from gyrocompass.devices.interfaces import Rig
 
 
@@ -175,7 +176,7 @@ class ExperimentConfig:
     tilt_compensation : bool
         Remove from every dwell mean what the rotation axis' tilt adds (the vertical Earth rate
         and the g-sensitivity through the sensing axis' elevation, from the dwell's accelerometer
-        mean: :func:`~gyrocompass.core.tilt.tilt_pickup_deg_s_per_g`) before the estimation; it
+        mean: :func:`~gyrocompass.core.physics.tilt.tilt_pickup_deg_s_per_g`) before the estimation; it
         acts only on dwells that carry the accelerometer's means.
     """
 
@@ -293,7 +294,7 @@ class StepOutput:
     Attributes
     ----------
     samples : dict of str to ndarray
-        The step's rows (:data:`~gyrocompass.core.samples.STEP_COLUMNS`).
+        The step's rows (:data:`~gyrocompass.core.records.samples.STEP_COLUMNS`).
     moves : list of dict
         Every move, as commanded and as read back.
     dwells : list of dict
@@ -368,9 +369,10 @@ class Experiment(ABC, Generic[C, S]):
 
     @abstractmethod
     def consume(self, state: S, dwell: Dwell, role: str) -> dict[str, Any] | None:
-        """The estimation: take one dwell in its role; returns what it added to the estimate."""
+        """The protocol's estimation: take one prepared dwell in its role; returns what it added
+        to the estimate.  Called by :meth:`feed_dwell` only."""
 
-    def take(self, state: S, dwell: Dwell, role: str) -> dict[str, Any] | None:
+    def feed_dwell(self, state: S, dwell: Dwell, role: str) -> dict[str, Any] | None:
         """Count the dwell's flagged samples, add its accelerometer means to the tilt fit and,
         with ``tilt_compensation``, remove the tilt's share from its mean; then :meth:`consume`
         it (live and in a replay)."""

@@ -13,7 +13,7 @@ from gyrocompass.core.conventions import SECONDS_PER_HOUR, wrap_deg_360
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.base import ConfigError, Experiment, ExperimentConfig, RunState, StepOutput, _finite
-from gyrocompass.experiments.steps import StepRecorder, dwell, settle, turn_to
+from gyrocompass.experiments.measuring import StepRecorder, dwell, settle, turn_to
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -114,7 +114,7 @@ class Characterize(Experiment[CharacterizeConfig, CharacterizeState]):
         left = c.duration_s - self.elapsed_s(state)
         d = dwell(rig, rec, min(c.block_s, max(left, 1e-3)))
         rec.dwells[-1]["role"] = "static"
-        self.take(state, d, "static")
+        self.feed_dwell(state, d, "static")
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         return StepOutput(rec.columns(), rec.moves, rec.dwells, None)

@@ -3,7 +3,7 @@
 The stage turns 90 deg after every dwell, for hours: by default back and forth (N, E, S, W, then
 W, S, E, N), so that a real stage's cables never wind up; ``turns = "one-way"`` keeps turning
 clockwise as the paper's stage did (16 h of 5-min dwells: 48 turns).  The Earth-rate Kalman filter
-(:mod:`gyrocompass.core.estimation.earth_rate`) estimates ``Omega_e cos(lat)`` from the dwell
+(:mod:`gyrocompass.core.estimation.earth_rate_filter`) estimates ``Omega_e cos(lat)`` from the dwell
 means at their known headings, with its 2-sigma over time.
 """
 
@@ -14,13 +14,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, SECONDS_PER_HOUR, wrap_deg_360
-from gyrocompass.core.earth import horizontal_earth_rate_rad_s
-from gyrocompass.core.estimation.earth_rate import EarthRateKF, earth_rate_filter, earth_rate_tuning
+from gyrocompass.core.physics.earth import horizontal_earth_rate_rad_s
+from gyrocompass.core.estimation.earth_rate_filter import EarthRateKF, earth_rate_filter, earth_rate_tuning
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.base import (EARTH_RATE, ConfigError, Experiment, ExperimentConfig, Figure, RunState,
                                           StepOutput, _finite)
-from gyrocompass.experiments.steps import StepRecorder, measure_at
+from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -166,7 +166,7 @@ class EarthRate(Experiment[EarthRateConfig, EarthRateState]):
         rec = StepRecorder(last_temperature_c=state.last_temperature_c)
         d = measure_at(rig, rec, self._angle(state.k), dwell_s=c.dwell_s, settle_s=c.settle_s)
         rec.dwells[-1].update(role="earth-rate", heading_deg=heading_of_dwell_deg(state.k, self.config.turns))
-        estimate = self.take(state, d, "earth-rate")
+        estimate = self.feed_dwell(state, d, "earth-rate")
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)

@@ -3,7 +3,7 @@
 The gyro: a few seconds of samples (how many, at what rate and jitter, the mean and the noise,
 flagged samples by cause, the temperature).  The stage: a turn of +10 deg and back, each read
 back.  The levelling: the stage at ``angles`` stage angles round a turn, the accelerometer
-averaged at each, the rotation axis' tilt fitted (:func:`~gyrocompass.core.tilt.fit_axis_tilt`)
+averaged at each, the rotation axis' tilt fitted (:func:`~gyrocompass.core.physics.tilt.fit_axis_tilt`)
 with the heading error it would cause through the vertical Earth rate.  Each part reports its
 figures or its one-line problem; a problem in one part does not stop the others.
 """
@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.samples import FLAG_NAMES
-from gyrocompass.core.tilt import fit_axis_tilt, heading_error_bound_deg
+from gyrocompass.core.records.samples import FLAG_NAMES
+from gyrocompass.core.physics.tilt import fit_axis_tilt, heading_error_bound_deg
 from gyrocompass.devices.interfaces import Accelerometer, Clock, DeviceError, Gyro, Stage
 
 #: tilts below this cost less than a tenth of the paper's 2-sigma at 61 deg: 4.03 / 10 / tan(61.4 deg)

@@ -28,11 +28,11 @@ from gyrocompass.core.estimation.gls import QUADRANT_DELTA_CHI2
 from gyrocompass.core.estimation.heading import HeadingReport, SeekTracker
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
-from gyrocompass.core.estimation.registry import ESTIMATORS, make_estimator
+from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, make_estimator
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
                                           _finite)
-from gyrocompass.experiments.steps import StepRecorder, measure_at
+from gyrocompass.experiments.measuring import StepRecorder, measure_at
 from gyrocompass.experiments.sweep import PairSweep, sweep_positions
 
 #: The estimators every seek runs beside the chosen one, for its result and its checks.
@@ -52,7 +52,7 @@ class SeekConfig(ExperimentConfig):
     prior_heading_deg, prior_sd_deg : float
         The stated prior on the heading of the stage zero and its 1-sigma, deg (0 < sd <= 180).
     estimator : str
-        The reported estimator (:mod:`gyrocompass.core.estimation.registry`); ``best`` (the default)
+        The reported estimator (:mod:`gyrocompass.core.estimation.estimator_registry`); ``best`` (the default)
         is ``gls``, ``paper-ekf`` the paper's EKF.
     target_two_sigma_deg : float or None
         End once the reported 2-sigma is down to this and no check doubts it, deg.
@@ -299,7 +299,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         rec = StepRecorder(last_temperature_c=state.last_temperature_c)
         d = measure_at(rig, rec, angle, dwell_s=dwell_s, settle_s=self.config.settle_s)
         rec.dwells[-1]["role"] = role
-        estimate = self.take(state, d, role)
+        estimate = self.feed_dwell(state, d, role)
         state.last_temperature_c = rec.last_temperature_c
         if role == "plus":  # the end condition is checked after whole pairs only
             state.now_s = rig.clock.now_s()

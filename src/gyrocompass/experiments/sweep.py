@@ -16,15 +16,15 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, two_sigma_deg, wrap_deg_180, wrap_deg_360
-from gyrocompass.core.earth import horizontal_earth_rate_rad_s
+from gyrocompass.core.physics.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import paper_ekf_tuning
 from gyrocompass.core.estimation.quadrant import SineFit, fit_sine
-from gyrocompass.core.estimation.registry import make_estimator
+from gyrocompass.core.estimation.estimator_registry import make_estimator
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
                                           _finite)
-from gyrocompass.experiments.steps import StepRecorder, measure_at
+from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 
 def sweep_positions(step_deg: float, span_deg: float, *, include_end: bool) -> list[float]:
@@ -241,7 +241,7 @@ class Sweep(Experiment[SweepConfig, SweepState]):
         role = state.sweep.next_role()
         d = measure_at(rig, rec, state.sweep.next_angle_deg(), dwell_s=c.dwell_s, settle_s=c.settle_s)
         rec.dwells[-1].update(role=role, position_deg=state.sweep.positions[state.sweep.i])
-        estimate = self.take(state, d, role)
+        estimate = self.feed_dwell(state, d, role)
         state.last_temperature_c = rec.last_temperature_c
         self.tick(state, rig.clock.now_s())
         if state.sweep.finished:

@@ -10,7 +10,7 @@ import os
 from gyrocompass.core.allan.kinds import ANGLE_KINDS
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE, RATE_UNITS_TO_DEG_S
 from gyrocompass.core.estimation.noise_model import NoiseModel
-from gyrocompass.core.gyro_model import GyroSpec
+from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.core.errors import InputError
 
 

@@ -15,8 +15,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from gyrocompass.core.samples import RECORDING_COLUMNS
-from gyrocompass.core.samples import GyroBlock
+from gyrocompass.core.records.samples import RECORDING_COLUMNS
+from gyrocompass.core.records.samples import GyroBlock
 from gyrocompass.io.recordings import METADATA_KEY
 
 SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in RECORDING_COLUMNS])

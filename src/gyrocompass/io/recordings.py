@@ -1,7 +1,7 @@
 """Reading rate recordings: CSV/TSV (optionally gzip), NumPy .npy/.npz and Parquet.
 
 Whatever the format, a recording opens as a :class:`Recording`: one rate channel as a
-random-access :class:`~gyrocompass.core.sources.RateSource` (Parquet and .npy are read piecewise,
+random-access :class:`~gyrocompass.core.records.sources.RateSource` (Parquet and .npy are read piecewise,
 so a record far larger than memory is fine), its sampling rate, its declared unit and a report of
 its time stamps.  Units come from ``units=`` or from the column name's suffix (``_deg_s``,
 ``_rad_s``, ``_deg_h``, ``_mdeg_s``).  Time stamps, where there is a time column, are checked:
@@ -25,7 +25,7 @@ import numpy as np
 
 from gyrocompass.core.conventions import (ACCEL_UNIT_SUFFIXES, ACCEL_UNITS_TO_M_S2, RATE_UNIT_SUFFIXES,
                                           RATE_UNITS_TO_DEG_S)
-from gyrocompass.core.sources import ArraySource, RateSource, SegmentedSource
+from gyrocompass.core.records.sources import ArraySource, RateSource, SegmentedSource
 from gyrocompass.core.errors import InputError
 
 #: Time columns by name, with the factor to seconds; None: seconds, unless the stamps' size says
@@ -739,7 +739,7 @@ def recording_pieces(rec: Recording, *, start_s: float = 0.0, end_s: float | Non
     """
     from dataclasses import replace
 
-    from gyrocompass.core.sources import SliceSource
+    from gyrocompass.core.records.sources import SliceSource
 
     n = rec.n_samples
     if start_s == 0.0 and end_s is None and not split_gaps:

@@ -2,9 +2,9 @@
 
 A simulated rig's file has ``[rig]`` (``kind = "sim"``, ``seed``, ``sensor``, ``latitude_deg``),
 ``[truth]``, ``[stage]`` and ``[environment]``, every key checked
-(:class:`~gyrocompass.devices.sim.rig.SimRigFile`).  Errors are one line naming the file.  This
+(:class:`~gyrocompass.devices.sim.sim_rig.SimRigFile`).  Errors are one line naming the file.  This
 module reads the file and knows nothing of devices: which kinds have a driver is the rig
-registry's to say (``gyrocompass.devices.rigs``), asked by the caller.
+registry's to say (``gyrocompass.devices.rig_kinds``), asked by the caller.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Sensor files: the shipped presets and users' own TOML files, validated field by field.
 
-A sensor file is TOML with the fields of :class:`~gyrocompass.core.gyro_model.GyroSpec`; units are
+A sensor file is TOML with the fields of :class:`~gyrocompass.core.physics.gyro_model.GyroSpec`; units are
 in the field names.  Unknown fields, wrong types and out-of-range values are errors that name the
 file, the field, its unit and the allowed range.
 """
@@ -11,8 +11,8 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-from gyrocompass.core.gyro_model import GyroSpec
-from gyrocompass.core.validation import check_table
+from gyrocompass.core.physics.gyro_model import GyroSpec
+from gyrocompass.core.support.validation import check_table
 from gyrocompass.core.errors import InputError
 
 def _preset_dir():

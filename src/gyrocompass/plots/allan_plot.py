@@ -21,7 +21,7 @@ from gyrocompass.core.conventions import (
     deg_rth_to_deg_rts,
     SECONDS_PER_HOUR,
 )
-from gyrocompass.core.earth import horizontal_earth_rate_deg_s
+from gyrocompass.core.physics.earth import horizontal_earth_rate_deg_s
 
 
 def _term_avars(taus: np.ndarray, fit: dict) -> dict[str, np.ndarray]:
@@ -65,7 +65,7 @@ def plot_allan(results: Sequence, path: str | IO[bytes], *, latitude_deg: float 
     Parameters
     ----------
     results : sequence of Characterization
-        From :func:`gyrocompass.analysis.characterize.characterize_recording`.
+        From :func:`gyrocompass.analysis.allan_analysis.characterize_recording`.
     path : str or binary file object
         Output file (any format matplotlib knows by the extension), or a file object for PNG.
     latitude_deg : float, optional

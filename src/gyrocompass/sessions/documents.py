@@ -54,7 +54,7 @@ class StepDone:
     step : int
         Its index, from 0.
     samples : dict of str to ndarray
-        Its rows (:data:`~gyrocompass.core.samples.STEP_COLUMNS`).
+        Its rows (:data:`~gyrocompass.core.records.samples.STEP_COLUMNS`).
     moves, dwells : list of dict
         Its moves (commanded and read back) and its dwell.
     estimate : dict or None

@@ -20,9 +20,9 @@ import numpy as np
 import pyarrow.compute as pc
 
 from gyrocompass.core.estimation.measurements import Dwell, dwell_from_rows
-from gyrocompass.core.samples import CHANNEL_RATE, PHASE_DWELL
-from gyrocompass.core.sources import SegmentedSource
-from gyrocompass.devices.rigs import RigConfig, rig_config_from_dict, rig_true_heading_deg
+from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
+from gyrocompass.core.records.sources import SegmentedSource
+from gyrocompass.devices.rig_kinds import RigConfig, rig_config_from_dict, rig_true_heading_deg
 from gyrocompass.experiments.base import Experiment
 from gyrocompass.experiments.registry import make_experiment
 from gyrocompass.sessions.documents import EndStatus

@@ -23,7 +23,7 @@ from typing import Any
 
 from gyrocompass import __version__
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.devices.rigs import RigConfig, build_rig
+from gyrocompass.devices.rig_kinds import RigConfig, build_rig
 from gyrocompass.experiments.base import Experiment
 from gyrocompass.sessions.documents import Document, EndStatus, Estimate, RunResume, RunStart, RunStop, StepDone
 from gyrocompass.sessions.reader import Session, load_session

@@ -42,7 +42,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.core.errors import GyrocompassError
-from gyrocompass.core.samples import STEP_COLUMNS
+from gyrocompass.core.records.samples import STEP_COLUMNS
 from gyrocompass.sessions.documents import EndStatus
 from gyrocompass.sessions.signals import stop_signals_deferred
 

@@ -41,7 +41,7 @@ import numpy as np
 from gyrocompass.core.allan import _kernels as _k
 from gyrocompass.core.allan import confidence as _ci
 from gyrocompass.core.allan.taus import averaging_factors, max_averaging_factor
-from gyrocompass.core.sources import ArraySource, RateSource
+from gyrocompass.core.records.sources import ArraySource, RateSource
 
 from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KIND_ORDER, KINDS  # noqa: F401 (re-exported)
 

@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, SECONDS_PER_HOUR
-from gyrocompass.core.earth import horizontal_earth_rate_deg_s
+from gyrocompass.core.physics.earth import horizontal_earth_rate_deg_s
 
 #: The floor must be at most this fraction of the observable Earth rate.
 FLOOR_FRACTION_REQUIRED = 0.2

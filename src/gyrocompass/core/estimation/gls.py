@@ -47,7 +47,7 @@ import numpy as np
 from scipy import special
 
 from gyrocompass.core.conventions import wrap_rad_pi
-from gyrocompass.core.earth import EARTH_RATE_RAD_S
+from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import append_dwell
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import RAD_PER_DEG
-from gyrocompass.core.earth import differenced_rate_rad_s
+from gyrocompass.core.physics.earth import differenced_rate_rad_s
 from gyrocompass.core.errors import MeasurementError
-from gyrocompass.core.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL
+from gyrocompass.core.records.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL
 
 
 @dataclass(frozen=True)
@@ -25,7 +25,7 @@ class Dwell:
     settling time was discarded), ``n`` and ``n_temperature`` their counts.  Where the rig has an
     accelerometer, ``accel_x_g``, ``accel_y_g`` and ``accel_z_g`` are its mean readings over the
     dwell (x along the sensing axis, y to its left, z up; NaN without one): the tilt of the
-    rotation axis comes from them (:mod:`gyrocompass.core.tilt`).
+    rotation axis comes from them (:mod:`gyrocompass.core.physics.tilt`).
     """
 
     t_start_s: float

@@ -1,7 +1,7 @@
 """The sensor's noise as the estimators need it: Allan variance at a dwell, covariance of dwell
 means, and the Q and R of the filters, all derived from the gyro model (no hand-tuned constants).
 
-A noise model is built from a :class:`~gyrocompass.core.gyro_model.GyroSpec` (a preset, a user's
+A noise model is built from a :class:`~gyrocompass.core.physics.gyro_model.GyroSpec` (a preset, a user's
 file, or the terms fitted by ``gyrocompass allan``), optionally with a measured Allan curve that
 then takes precedence for the Allan variance at a dwell.
 """
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import RAD_PER_DEG
-from gyrocompass.core.gyro_model import GyroSpec, analytic_avar, flicker_components
+from gyrocompass.core.physics.gyro_model import GyroSpec, analytic_avar, flicker_components
 
 
 @dataclass(frozen=True)
@@ -247,7 +247,7 @@ def paper_ekf_tuning(
     spec = model.spec
     if not (dwell_s > 0 and math.isfinite(dwell_s)):
         raise ValueError(f"dwell_s={dwell_s} must be > 0 s")
-    from gyrocompass.core.earth import horizontal_earth_rate_rad_s
+    from gyrocompass.core.physics.earth import horizontal_earth_rate_rad_s
 
     n_t = max(1.0, dwell_s * spec.temperature_rate_hz)
     sig_t2 = spec.temperature_noise_c**2 + spec.temperature_resolution_c**2 / 12.0

@@ -24,12 +24,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
-from gyrocompass.core.earth import check_latitude_deg, horizontal_earth_rate_rad_s
+from gyrocompass.core.physics.earth import check_latitude_deg, horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation import bounds
-from gyrocompass.core.estimation.earth_rate import earth_rate_filter, earth_rate_tuning
+from gyrocompass.core.estimation.earth_rate_filter import earth_rate_filter, earth_rate_tuning
 from gyrocompass.core.estimation.noise_model import NoiseModel, paper_ekf_tuning
 from gyrocompass.core.estimation.paper_ekf import PaperEKF
-from gyrocompass.core.jsonable import json_safe
+from gyrocompass.core.support.jsonable import json_safe
 
 #: The schedules a prediction is made for.
 SCHEDULES = ("two-position", "four-position", "sweep")

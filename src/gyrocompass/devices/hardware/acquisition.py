@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.conventions import AccelAxes
-from gyrocompass.core.samples import FLAG_NAMES
+from gyrocompass.core.records.samples import FLAG_NAMES
 from gyrocompass.devices.interfaces import DeviceError, GyroBlock, saturation_flags
 
 
@@ -174,7 +174,7 @@ class SampleBuffer:
             self._tc.append(temperature_c)
 
     def fail(self, message: str) -> None:
-        """The sampling side broke: :meth:`take` raises with this line (after handing over what came)."""
+        """The sampling side broke: :meth:`feed_dwell` raises with this line (after handing over what came)."""
         self.error = message
 
     def take(self) -> GyroBlock:

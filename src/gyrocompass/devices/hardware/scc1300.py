@@ -1,7 +1,7 @@
 """The SCC1300-D02 gyro (and its accelerometer) over an SPI port: start-up, rate, status,
 temperature, acceleration, each frame checked (:mod:`.scc1300_protocol` has the frame format).
 
-Every rate sample carries its flags (:mod:`gyrocompass.core.samples`): a broken parity on either
+Every rate sample carries its flags (:mod:`gyrocompass.core.records.samples`): a broken parity on either
 word sets ``FLAG_PARITY``, S_OK low in the rate word ``FLAG_STATUS``, LOOPF_OK low in the status
 word ``FLAG_LOOP``.  Flagged samples are kept in the session and left out of dwell means (a dwell
 says how many it left out).

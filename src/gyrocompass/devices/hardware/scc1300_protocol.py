@@ -27,7 +27,7 @@ Accelerometer port (its own chip select): 8-bit registers, a frame of an address
 
 from __future__ import annotations
 
-from gyrocompass.core.samples import FLAG_LOOP, FLAG_PARITY, FLAG_STATUS
+from gyrocompass.core.records.samples import FLAG_LOOP, FLAG_PARITY, FLAG_STATUS
 
 RATE_X = 0x00
 IC_ID = 0x07
@@ -105,7 +105,7 @@ def encode_rate_word(value_lsb: int, *, s_ok: bool = True) -> int:
 def sample_flags(status: int, rate_word: int) -> int:
     """A rate sample's flags from the frame's two words: a broken parity on either word sets
     ``FLAG_PARITY``, S_OK low in the rate word ``FLAG_STATUS``, LOOPF_OK low in the status word
-    ``FLAG_LOOP`` (:mod:`gyrocompass.core.samples`)."""
+    ``FLAG_LOOP`` (:mod:`gyrocompass.core.records.samples`)."""
     _v, s_ok, par = decode_rate_word(rate_word)
     flags = 0
     if not par or not parity_ok(status):

@@ -14,7 +14,7 @@ import re
 import time
 from typing import Any
 
-from gyrocompass.core.samples import FLAG_SENSOR_FAULT
+from gyrocompass.core.records.samples import FLAG_SENSOR_FAULT
 from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
 from gyrocompass.devices.hardware.serial_link import Link, SerialLink
 from gyrocompass.devices.interfaces import DeviceError

@@ -78,7 +78,7 @@ def slow_bias(draws, a, innov_sd, states, rrw_step_sd, rrw_state, out):
 @njit(cache=True, nogil=True)
 def ou_dwell_step(x, a_gap, innov_gap, z_gap, a, c, l11, l21, l22, z1, z2):
     """Propagate the Gauss-Markov states over a gap, then over a dwell; returns the dwell mean of
-    their sum (:mod:`gyrocompass.core.dwell_noise`).  ``x`` is updated in place."""
+    their sum (:mod:`gyrocompass.core.physics.dwell_noise`).  ``x`` is updated in place."""
     m = 0.0
     for i in range(x.size):
         xi = a_gap[i] * x[i] + innov_gap[i] * z_gap[i]

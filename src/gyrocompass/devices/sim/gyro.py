@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from gyrocompass.core.gyro_model import GyroSpec, flicker_components
-from gyrocompass.core.jsonable import decode_array, encode_array, generator_state, set_generator_state
+from gyrocompass.core.physics.gyro_model import GyroSpec, flicker_components
+from gyrocompass.core.support.jsonable import decode_array, encode_array, generator_state, set_generator_state
 from gyrocompass.devices.interfaces import GyroBlock, saturation_flags
 from gyrocompass.devices.sim.world import SimWorld
 

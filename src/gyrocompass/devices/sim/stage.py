@@ -14,8 +14,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from gyrocompass.core.jsonable import generator_state, set_generator_state
-from gyrocompass.core.validation import Limit, check_fields
+from gyrocompass.core.support.jsonable import generator_state, set_generator_state
+from gyrocompass.core.support.validation import Limit, check_fields
 from gyrocompass.devices.interfaces import DeviceError
 from gyrocompass.devices.sim.world import SimWorld, _Move
 

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
-from gyrocompass.core.earth import check_latitude_deg, observable_rate_deg_s, observable_rate_rad_s
-from gyrocompass.core.gyro_model import EnvironmentSpec
+from gyrocompass.core.physics.earth import check_latitude_deg, observable_rate_deg_s, observable_rate_rad_s
+from gyrocompass.core.physics.gyro_model import EnvironmentSpec
 
 
 class SimClock:
@@ -288,7 +288,7 @@ class SimWorld:
         Earth rate at the axis' heading and elevation (eq. 2a plus the vertical pickup), the stage
         rotation seen through the axis' elevation and the gyro's cross-axis sensitivity, and
         ``g_sens`` times the specific force along the axis (``+g sin(e)``: what an accelerometer
-        along the sensing axis reads, :mod:`gyrocompass.core.tilt`).  Floats in, a float out (a
+        along the sensing axis reads, :mod:`gyrocompass.core.physics.tilt`).  Floats in, a float out (a
         dwell of the dwell-mean simulator); arrays otherwise.
         """
         tr = self.truth

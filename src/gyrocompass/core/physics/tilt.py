@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
-from gyrocompass.core.earth import EARTH_RATE_DEG_S
+from gyrocompass.core.physics.earth import EARTH_RATE_DEG_S
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.estimation.measurements import Dwell, dwell_from_rows
-from gyrocompass.core.samples import (CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL, PHASE_MOVING,
+from gyrocompass.core.records.samples import (CHANNEL_RATE, CHANNEL_TEMPERATURE, CHANNELS_ACCEL, PHASE_DWELL, PHASE_MOVING,
                                       PHASE_SETTLING, STEP_COLUMNS)
 from gyrocompass.devices.interfaces import Accelerometer, DeviceError, GyroBlock, Rig
 
@@ -30,7 +30,7 @@ class StepRecorder:
     """Everything one experiment step measured, ready to become a segment and a record.
 
     Rows are kept block by block in acquisition order: a block's rate samples, then the
-    temperature readings that came with it (:mod:`gyrocompass.core.samples`).
+    temperature readings that came with it (:mod:`gyrocompass.core.records.samples`).
     """
 
     last_temperature_c: float = math.nan
@@ -59,7 +59,7 @@ class StepRecorder:
 
     def add_accel(self, readings: np.ndarray, stage_angle_deg: float, phase: int) -> None:
         """Record accelerometer readings ``(t_s, x_g, y_g, z_g)``, shape (m, 4), taken in
-        ``phase`` at ``stage_angle_deg``: three rows each (:data:`~gyrocompass.core.samples.CHANNELS_ACCEL`)."""
+        ``phase`` at ``stage_angle_deg``: three rows each (:data:`~gyrocompass.core.records.samples.CHANNELS_ACCEL`)."""
         r = np.asarray(readings, dtype=float).reshape(-1, 4)
         m = r.shape[0]
         if m == 0:
@@ -76,7 +76,7 @@ class StepRecorder:
         })
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The step's rows as columns (:data:`~gyrocompass.core.samples.STEP_COLUMNS`)."""
+        """The step's rows as columns (:data:`~gyrocompass.core.records.samples.STEP_COLUMNS`)."""
         if not self._parts:
             return dict(_NO_ROWS)
         return {name: np.concatenate([p[name] for p in self._parts]).astype(dtype) for name, dtype in STEP_COLUMNS}

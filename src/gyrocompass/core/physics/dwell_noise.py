@@ -1,7 +1,7 @@
 """The noise of a dwell's mean, drawn exactly, dwell after dwell.
 
 A dwell-based experiment only ever uses the means of its dwells.  Under the gyro model of
-:mod:`gyrocompass.core.gyro_model` those means are jointly Gaussian (apart from the deterministic
+:mod:`gyrocompass.core.physics.gyro_model` those means are jointly Gaussian (apart from the deterministic
 terms), and every correlated part of the bias is a Markov process: each flicker component and
 the Gauss-Markov wander an Ornstein-Uhlenbeck process ``dx = -x/tau dt + sqrt(2 s^2/tau) dW`` of
 stationary variance ``s^2``, the rate random walk a Brownian motion of intensity ``K^2``.  So the

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from gyrocompass.core.sources import RateSource
+from gyrocompass.core.records.sources import RateSource
 
 #: Gaussian MAD to standard deviation.
 MAD_TO_SD = 1.482602218505602

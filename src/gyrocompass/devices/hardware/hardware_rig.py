@@ -48,8 +48,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
 from gyrocompass.core.conventions import AccelAxes
-from gyrocompass.core.gyro_model import GyroSpec
-from gyrocompass.core.validation import check_table
+from gyrocompass.core.physics.gyro_model import GyroSpec
+from gyrocompass.core.support.validation import check_table
 from gyrocompass.devices.hardware import scc1300_protocol as sp
 from gyrocompass.devices.hardware.acquisition import HardwareClock, StreamAccelerometer
 from gyrocompass.devices.interfaces import DeviceError, Gyro, Stage

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gyrocompass.core.gyro_model import EnvironmentSpec, GyroSpec
+from gyrocompass.core.physics.gyro_model import EnvironmentSpec, GyroSpec
 from gyrocompass.devices.sim.accelerometer import SimAccelerometer
 from gyrocompass.devices.sim.gyro import SimGyro
 from gyrocompass.devices.sim.stage import SimStage, StageSpec
@@ -152,7 +152,7 @@ class RigTable:
 
 @dataclass(frozen=True)
 class SimRigFile:
-    """A simulated rig's file, every table checked (:func:`~gyrocompass.core.validation.check_table`)."""
+    """A simulated rig's file, every table checked (:func:`~gyrocompass.core.support.validation.check_table`)."""
 
     rig: RigTable
     truth: dict[str, Any]
@@ -169,7 +169,7 @@ class SimRigFile:
         ValueError
             One line naming the file, the table, the key and what is wrong.
         """
-        from gyrocompass.core.validation import check_table
+        from gyrocompass.core.support.validation import check_table
 
         unknown = sorted(set(tables) - set(SIM_RIG_TABLES))
         if unknown:

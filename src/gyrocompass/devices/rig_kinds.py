@@ -11,9 +11,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from gyrocompass.devices.hardware.rig import HardwareRig, HardwareRigConfig
+from gyrocompass.devices.hardware.hardware_rig import HardwareRig, HardwareRigConfig
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.devices.sim.rig import SimRig, SimRigConfig
+from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
 from gyrocompass.devices.sim.world import Truth
 
 

@@ -18,9 +18,9 @@ from gyrocompass.core.allan import AllanResult, NoiseTerms, Verdict, analyse_sou
 from gyrocompass.core.allan.deviations import DEFAULT_CONFIDENCE, NonFiniteSampleError
 from gyrocompass.core.allan.verdict import gyrocompass_verdict
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
-from gyrocompass.core.earth import check_latitude_deg
-from gyrocompass.core.jsonable import json_safe
-from gyrocompass.core.screening import STUCK_RUN, OutlierReport, OutlierScreen
+from gyrocompass.core.physics.earth import check_latitude_deg
+from gyrocompass.core.support.jsonable import json_safe
+from gyrocompass.core.records.screening import STUCK_RUN, OutlierReport, OutlierScreen
 from gyrocompass.core.errors import InputError
 from gyrocompass.io.recordings import Recording, open_recording
 

@@ -78,7 +78,7 @@ class GyroBlock:
     temperature_c : ndarray, shape (m,)
         The readings, degC.
     flags : ndarray of int16, shape (n,), optional
-        Per-sample flag bits (:mod:`gyrocompass.core.samples`); zeros when absent.
+        Per-sample flag bits (:mod:`gyrocompass.core.records.samples`); zeros when absent.
     """
 
     time_s: np.ndarray
@@ -145,5 +145,5 @@ _EMPTY_BLOCK = _empty_block()
 
 
 def saturation_flags(rate_deg_s: np.ndarray, range_deg_s: float) -> np.ndarray:
-    """:data:`~gyrocompass.core.samples.FLAG_SATURATED` where a sample sits at the range limit."""
+    """:data:`~gyrocompass.core.records.samples.FLAG_SATURATED` where a sample sits at the range limit."""
     return np.where(np.abs(rate_deg_s) >= range_deg_s, FLAG_SATURATED, 0).astype(np.int16)

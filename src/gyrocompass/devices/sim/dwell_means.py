@@ -1,8 +1,8 @@
 """A simulated rig that gives dwell means directly: statistically exact, a thousand times faster.
 
-The rig's stage, clock and motion are those of :class:`~gyrocompass.devices.sim.rig.SimRig`
+The rig's stage, clock and motion are those of :class:`~gyrocompass.devices.sim.sim_rig.SimRig`
 (the same stage errors for the same seed); its gyro draws each dwell's mean and its temperature
-average from the gyro model's joint distribution (:mod:`gyrocompass.core.dwell_noise`) instead
+average from the gyro model's joint distribution (:mod:`gyrocompass.core.physics.dwell_noise`) instead
 of producing every sample: white noise and dithered quantisation, every flicker component and
 the Gauss-Markov wander, the rate random walk, the rate ramp, the turn-on bias, the temperature
 coefficient over the thermal environment, the Earth rate at the stage's true angle and tilt, scale
@@ -12,7 +12,7 @@ session of it has none), the sensor's bandwidth (it shapes nothing a dwell mean 
 dwell is much longer than the filter's time constant), saturation and quantisation without
 dithering noise.
 
-An experiment sees the difference only in :func:`gyrocompass.experiments.steps.dwell`, which asks
+An experiment sees the difference only in :func:`gyrocompass.experiments.measuring.dwell`, which asks
 a rig that has :meth:`FastSimRig.dwell_summary` for the summary instead of averaging samples.
 """
 
@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.dwell_noise import ou_dwell, ou_gap, walk_dwell
+from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
 from gyrocompass.core.estimation.measurements import Dwell
-from gyrocompass.core.gyro_model import flicker_components
-from gyrocompass.core.jsonable import decode_array, encode_array, generator_state, set_generator_state
+from gyrocompass.core.physics.gyro_model import flicker_components
+from gyrocompass.core.support.jsonable import decode_array, encode_array, generator_state, set_generator_state
 from gyrocompass.devices.interfaces import GyroBlock
 from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ, SimAccelerometer
-from gyrocompass.devices.sim.rig import SimRigConfig
+from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.devices.sim.stage import SimStage
 from gyrocompass.devices.sim.world import SimClock, SimWorld, Truth
 

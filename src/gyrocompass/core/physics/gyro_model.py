@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from gyrocompass.core.allan.noise_terms import FLICKER_FLOOR_FACTOR
-from gyrocompass.core.validation import Limit, check_fields
+from gyrocompass.core.support.validation import Limit, check_fields
 from gyrocompass.core.conventions import (
     SECONDS_PER_HOUR,
     deg_h_rth_to_deg_s_rts,

@@ -1,0 +1,1 @@
+"""Plain-value helpers of the core: JSON-safe values and checked configuration fields."""
