@@ -18,7 +18,7 @@ from typing import Any
 from gyrocompass.devices.hardware import bridge_protocol as bp
 from gyrocompass.devices.hardware import scc1300_protocol as sp
 from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
-from gyrocompass.devices.hardware.serial_link import Link, SerialLink
+from gyrocompass.devices.hardware.serial_link import Link, on_port
 from gyrocompass.devices.interfaces import DeviceError
 
 #: how long the offset between the bridge's clock and the host's is tracked back, s
@@ -48,12 +48,7 @@ class BridgeGyro(ThreadedGyro):
              **options: Any) -> BridgeGyro:
         """The bridge on a serial port (``baud`` matters to UART bridges only; USB CDC ignores it),
         every answer awaited at most ``timeout_s``; ``options`` as the class takes them."""
-        link = SerialLink(port, baud, what="gyro bridge", timeout_s=timeout_s)
-        try:
-            return cls(link, clock, **options)
-        except BaseException:
-            link.close()
-            raise
+        return on_port(lambda link: cls(link, clock, **options), port, baud, what="gyro bridge", timeout_s=timeout_s)
 
     def __init__(self, link: Link, clock: HardwareClock, *,
                  sensitivity_lsb_per_deg_s: float = sp.D02_LSB_PER_DEG_S, temp_offset_lsb: float = sp.TEMP_OFFSET_LSB,

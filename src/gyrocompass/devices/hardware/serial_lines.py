@@ -16,7 +16,7 @@ from typing import Any
 
 from gyrocompass.core.records.samples import FLAG_SENSOR_FAULT
 from gyrocompass.devices.hardware.acquisition import ClockMapper, HardwareClock, ThreadedGyro
-from gyrocompass.devices.hardware.serial_link import Link, SerialLink
+from gyrocompass.devices.hardware.serial_link import Link, on_port
 from gyrocompass.devices.interfaces import DeviceError
 
 COLUMNS = ("t_s", "rate_deg_s", "temperature_c", "flags")
@@ -31,12 +31,7 @@ class SerialLinesGyro(ThreadedGyro):
     def open(cls, port: str, clock: HardwareClock, *, baud: int = 115200, timeout_s: float = 2.0,
              **options: Any) -> SerialLinesGyro:
         """The gyro on a serial port at ``baud``; ``options`` as the class takes them."""
-        link = SerialLink(port, baud, what="serial gyro", timeout_s=timeout_s)
-        try:
-            return cls(link, clock, **options)
-        except BaseException:
-            link.close()
-            raise
+        return on_port(lambda link: cls(link, clock, **options), port, baud, what="serial gyro", timeout_s=timeout_s)
 
     def __init__(self, link: Link, clock: HardwareClock, *, rate_hz: float, columns: tuple[str, ...] = ("rate_deg_s",),
                  range_deg_s: float = math.inf) -> None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import errno
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import serial
 
@@ -224,6 +224,20 @@ class SerialLink:
                 ser.close()
             except PORT_ERRORS:
                 pass
+
+
+T = TypeVar("T")
+
+
+def on_port(build: Callable[[SerialLink], T], port: str, baud: int, *, what: str, timeout_s: float) -> T:
+    """A driver built on a :class:`SerialLink` opened on ``port``; the port is closed again if
+    the driver cannot be built (its handshake failed)."""
+    link = SerialLink(port, baud, what=what, timeout_s=timeout_s)
+    try:
+        return build(link)
+    except BaseException:
+        link.close()
+        raise
 
 
 def wait_for_rest(is_moving: Callable[[], bool], *, stop: Callable[[], None], kill: Callable[[], None],

@@ -20,7 +20,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from gyrocompass.devices.hardware.serial_link import Link, SerialLink, wait_for_rest
+from gyrocompass.devices.hardware.serial_link import Link, on_port, wait_for_rest
 from gyrocompass.devices.interfaces import DeviceError
 
 _POSITION = re.compile(rb"^[A-Za-z]?\s*([+-]?\d{1,9})\s*$")
@@ -67,12 +67,7 @@ class VXMStage:
     def open(cls, port: str, *, baud: int = 9600, timeout_s: float = 2.0, **options: Any) -> VXMStage:
         """The stage on a serial port (device path, ``COM3`` or pyserial URL), every answer
         awaited at most ``timeout_s``; ``options`` as the class takes them."""
-        link = SerialLink(port, baud, what="VXM", timeout_s=timeout_s)
-        try:
-            return cls(link, **options)
-        except BaseException:
-            link.close()
-            raise
+        return on_port(lambda link: cls(link, **options), port, baud, what="VXM", timeout_s=timeout_s)
 
     def __init__(self, link: Link, *, steps_per_deg: float = 100.0, direction: str = "ccw",
                  speed_steps_s: int = 2000, accel: int = 2, home: str = "negative-limit",

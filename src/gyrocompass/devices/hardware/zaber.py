@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from gyrocompass.devices.hardware.serial_link import Link, SerialLink, wait_for_rest
+from gyrocompass.devices.hardware.serial_link import Link, on_port, wait_for_rest
 from gyrocompass.devices.hardware.vxm import direction_sign
 from gyrocompass.devices.interfaces import DeviceError
 
@@ -61,12 +61,7 @@ class ZaberStage:
     def open(cls, port: str, *, baud: int = 115200, timeout_s: float = 2.0, **options: Any) -> ZaberStage:
         """The stage on a serial port (device path or pyserial URL), every answer awaited at most
         ``timeout_s``; ``options`` as the class takes them."""
-        link = SerialLink(port, baud, what="Zaber stage", timeout_s=timeout_s)
-        try:
-            return cls(link, **options)
-        except BaseException:
-            link.close()
-            raise
+        return on_port(lambda link: cls(link, **options), port, baud, what="Zaber stage", timeout_s=timeout_s)
 
     def __init__(self, link: Link, *, device: int = 1, axis: int = 1, steps_per_deg: float | None = None,
                  direction: str = "cw") -> None:
