@@ -69,7 +69,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     if data.steps:
         state.now_s = state.t0_s + float(data.steps[-1]["elapsed_s"])
     try:
-        res = experiment.replay_result(state, experiment.finish(state)[1], estimator)
+        res = experiment.replay_result(state, experiment.finish(state).as_dict(), estimator)
     except ValueError as exc:
         raise InputError(f"session {data.store.dir}: {exc}") from None
     res["complete"] = data.complete

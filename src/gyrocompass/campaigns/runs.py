@@ -141,7 +141,7 @@ def run_one(spec: RunSpec) -> RunResult:
         state = other.initial_state(0.0)
         added = [other.feed_dwell(state, d, role) for role, d in dwells]
         state.now_s = state.t0_s + float(outcome.result.get("elapsed_s", 0.0))
-        finals[name] = score(other.finish(state)[1], truth.heading_of_zero_deg)
+        finals[name] = score(other.finish(state).as_dict(), truth.heading_of_zero_deg)
         if not series.get(name):
             series[name] = other.campaign_series([a for a in added if a], [name]).get(name, [])
     rows = {n: _against(cls.quantity, r, finals.get(n, {})) for n, r in series.items()}

@@ -309,6 +309,49 @@ class StepOutput:
     estimate: dict[str, Any] | None = None
 
 
+@dataclass(frozen=True)
+class Finished:
+    """How an experiment ended: its protocol's typed result, the rotation axis' tilt the dwells'
+    accelerometer means gave, and the samples flagged (saturated or faulty, left out of the
+    means).  Turned into JSON once, by :meth:`as_dict`, at the edge.
+
+    Attributes
+    ----------
+    result : object
+        The protocol's typed result (a ``SeekResult``, ...; with ``as_dict()``).
+    tilt : dict or None
+        The tilt summary (:meth:`Experiment.tilt_summary`), None without three stage angles.
+    flagged_samples, flagged_dwells : int
+        Samples left out of the means, and the dwells they were in.
+    """
+
+    result: Any
+    tilt: dict[str, Any] | None = None
+    flagged_samples: int = 0
+    flagged_dwells: int = 0
+
+    @property
+    def warning(self) -> str | None:
+        """The result's own warning and, where samples were flagged, one line about them."""
+        own = getattr(self.result, "warning", None)
+        if not self.flagged_samples:
+            return own
+        note = (f"{self.flagged_samples} samples in {self.flagged_dwells} dwells were flagged (saturated or "
+                "faulty) and left out of the means: check the sensor's range and its connection")
+        return f"{own}; {note}" if own else note
+
+    def as_dict(self) -> dict[str, Any]:
+        """The result's JSON object, with the tilt, the flagged counts and the warning."""
+        out = self.result.as_dict()
+        if self.tilt is not None:
+            out["tilt"] = self.tilt
+        if self.flagged_samples:
+            out["flagged_samples"] = self.flagged_samples
+            out["flagged_dwells"] = self.flagged_dwells
+            out["warning"] = self.warning
+        return out
+
+
 C = TypeVar("C", bound=ExperimentConfig)
 S = TypeVar("S", bound=RunState)
 
@@ -398,22 +441,10 @@ class Experiment(ABC, Generic[C, S]):
                 "heading_error_bound_deg": heading_error_bound_deg(fit.tilt_deg, self.config.latitude_deg),
                 "compensated": self.config.tilt_compensation, "n_dwells": state.tilt.n}
 
-    def finish(self, state: S) -> tuple[Any, dict[str, Any]]:
-        """The typed result and its JSON object, which also says how many samples were flagged
-        (saturated or faulty, left out of the means) and warns in one line when any were, and
-        gives the rotation axis' tilt where the dwells carry the accelerometer's means."""
-        typed = self.result(state)
-        out = typed.as_dict()
-        tilt = self.tilt_summary(state)
-        if tilt is not None:
-            out["tilt"] = tilt
-        if state.flagged_samples:
-            out["flagged_samples"] = state.flagged_samples
-            out["flagged_dwells"] = state.flagged_dwells
-            note = (f"{state.flagged_samples} samples in {state.flagged_dwells} dwells were flagged (saturated or "
-                    "faulty) and left out of the means: check the sensor's range and its connection")
-            out["warning"] = f"{out['warning']}; {note}" if out.get("warning") else note
-        return typed, out
+    def finish(self, state: S) -> Finished:
+        """How the experiment ended (:class:`Finished`): its typed result, the rotation axis'
+        tilt where the dwells carry the accelerometer's means, and the samples flagged."""
+        return Finished(self.result(state), self.tilt_summary(state), state.flagged_samples, state.flagged_dwells)
 
     def done(self, state: S) -> bool:
         """Whether the experiment has finished."""

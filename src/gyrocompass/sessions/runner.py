@@ -127,7 +127,8 @@ def run_experiment(experiment: Experiment[Any, Any], rig: Rig, sinks: Iterable[S
                     out.emit(Estimate(step, elapsed, produced.estimate))
                 step += 1
             guard.check()
-            typed, result = experiment.finish(state)
+            finished = experiment.finish(state)
+            typed, result = finished.result, finished.as_dict()
             status = EndStatus.COMPLETED
         except Interrupted as exc:
             guard.pending = None
