@@ -299,21 +299,36 @@ def test_gyro_and_accelerometer_axes_in_one_call(tmp_path, capsys):
     assert "leave the accelerometer columns out" in capsys.readouterr().err
 
 
+#: ``python -m gyrocompass`` that writes its own peak resident memory (VmHWM, kB) at exit to the
+#: file $PEAK_FILE.  Not the rusage of the child: Linux carries the RSS from before the exec
+#: (the test worker's, hundreds of MB) into a child's ru_maxrss.
+_PEAK_WRAPPER = """
+import atexit, os, runpy, sys
+def _peak():
+    with open("/proc/self/status") as f:
+        hwm = next(line for line in f if line.startswith("VmHWM:"))
+    with open(os.environ["PEAK_FILE"], "w") as out:
+        out.write(hwm.split()[1])
+atexit.register(_peak)
+sys.argv = ["gyrocompass", *sys.argv[1:]]
+runpy.run_module("gyrocompass", run_name="__main__")
+"""
+
+
 def _allan_bounded(path, *extra):
-    """``gyrocompass allan PATH`` in a process of its own: (exit code, stderr, peak RSS in MB, s)."""
-    import resource
+    """``gyrocompass allan PATH`` in a process of its own: (exit code, stderr, its peak resident
+    memory in MB, s)."""
+    import os
     import subprocess
     import sys
     import time
 
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    peak_file = path.with_name(path.name + ".peak")
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "gyrocompass", "allan", str(path), *extra], capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-c", _PEAK_WRAPPER, "allan", str(path), *extra], capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "PEAK_FILE": str(peak_file)})
     took = time.monotonic() - t0
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    assert peak_mb >= before / 1024 - 1e-9
-    return r.returncode, r.stderr.strip(), peak_mb, took
+    return r.returncode, r.stderr.strip(), int(peak_file.read_text()) / 1024, took
 
 
 @pytest.mark.parametrize("name,size,fill,match", [

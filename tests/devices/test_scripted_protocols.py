@@ -126,3 +126,20 @@ def test_vxm_refuses_a_move_while_one_is_under_way_after_asking():
     with pytest.raises(DeviceError, match="a move is still under way"):
         st.move_to(2.0)
     link.check_done()
+
+
+def test_bridge_handshake_drains_what_a_killed_host_left_streaming():
+    # a host killed mid-run never said H: the bridge's frames are still arriving after the new
+    # host's H; they are drained, and the identity is the line that starts with the prefix
+    from gyrocompass.devices.hardware.acquisition import HardwareClock
+    from gyrocompass.devices.hardware.bridge import BridgeGyro
+
+    frame = b"\xa5\x5a" + bytes(20)  # a frame's worth of stream, no line end in it
+    ident = b"gyrocompass-bridge 2 scc1300-d02 rate_hz=1000 t_bits=32 startup=ok\n"
+    link = ScriptedLink([(b"H", frame * 3), (b"I", frame[:7] + ident), (b"G", b""), (b"H", b"")], what="gyro bridge")
+    g = BridgeGyro(link, HardwareClock())
+    try:
+        assert g.identity.startswith("gyrocompass-bridge 2") and "t_bits=32" in g.identity
+    finally:
+        g.close()
+    assert link.sent == [b"H", b"I", b"G", b"H"]  # and halted again on close

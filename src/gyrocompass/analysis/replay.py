@@ -67,7 +67,7 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
     if n == 0:
         raise InputError(f"session {data.store.dir}: no dwell recorded")
     if data.steps:
-        state.now_s = state.t0_s + float(data.steps[-1]["elapsed_s"])
+        state.now_s = state.t0_s + data.steps[-1].elapsed_s
     try:
         res = experiment.replay_result(state, experiment.finish(state).as_dict(), estimator)
     except ValueError as exc:

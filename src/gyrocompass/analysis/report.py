@@ -207,7 +207,7 @@ def _raw_rate(data: Session, per_step: int = 400):
         ys.append(rows["rate_deg_s"][keep][::k])
     if not ts or not sum(t.size for t in ts):
         return None
-    dwells = [d for step in data.steps for d in step.get("dwells", [])]
+    dwells = [d for step in data.steps for d in step.dwells]
     t0 = float(np.concatenate(ts)[0])
     return (np.concatenate(ts) - t0, np.concatenate(ys),
             [0.5 * (d["t_start_s"] + d["t_end_s"]) - t0 for d in dwells], [d["rate_deg_s"] for d in dwells],
@@ -304,10 +304,10 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         "config": {k: v for k, v in cfg.as_dict().items() if k != "sensor"},
         "versions": data.header.get("versions", {}), "argv": data.header.get("argv", []),
     }
-    if data.end and data.end.get("result"):
-        summary["result"] = score(_current_names(data.end["result"]), data.true_heading_deg)
-    if data.end and data.end.get("acquisition"):
-        summary["acquisition"] = data.end["acquisition"]
+    if data.end and data.end.result:
+        summary["result"] = score(_current_names(data.end.result), data.true_heading_deg)
+    if data.end and data.end.acquisition:
+        summary["acquisition"] = data.end.acquisition
     rig = data.header.get("rig_description", {})
     if data.true_heading_deg is None and rig:  # real devices: what they said of themselves
         summary["rig"] = rig

@@ -32,6 +32,78 @@ from gyrocompass.sessions.store import SessionDamage, SessionStore
 ROW_COLUMNS = ("time_s", "rate_deg_s", "temperature_c", "phase", "channel", "flags")
 
 
+@dataclass(frozen=True)
+class StepRecord:
+    """One step as its (checked) record says.
+
+    Attributes
+    ----------
+    step : int
+        Its index, from 0.
+    elapsed_s : float
+        Time since the run's start when it ended, s.
+    segment : str
+        The file of its rows under ``segments/``.
+    moves, dwells : list of dict
+        Its moves (commanded and read back) and its dwell.
+    estimate : dict or None
+        What it added to the estimate.
+    record : dict
+        The record itself (what the store's checkpoint reader takes).
+    """
+
+    step: int
+    elapsed_s: float
+    segment: str
+    moves: list[dict[str, Any]]
+    dwells: list[dict[str, Any]]
+    estimate: dict[str, Any] | None
+    record: dict[str, Any]
+
+    @classmethod
+    def of(cls, rec: dict[str, Any]) -> StepRecord:
+        """The step of a record the store checked."""
+        return cls(int(rec["step"]), float(rec["elapsed_s"]), str(rec["segment"]["name"]), list(rec.get("moves") or []),
+                   list(rec.get("dwells") or []), rec.get("estimate") or None, rec)
+
+
+@dataclass(frozen=True)
+class EndRecord:
+    """How a run ended, as its end record says.
+
+    Attributes
+    ----------
+    status : EndStatus or None
+        The end status (None: one this version does not know).
+    status_text : str
+        The status as recorded.
+    message : str
+        Why (the signal, the error).
+    result : dict
+        The result's JSON object (empty unless completed).
+    acquisition : dict
+        What the acquisition said of itself (lost frames, CRC errors; real devices).
+    """
+
+    status: EndStatus | None
+    status_text: str
+    message: str
+    result: dict[str, Any]
+    acquisition: dict[str, Any]
+
+    @classmethod
+    def of(cls, rec: dict[str, Any]) -> EndRecord:
+        """The end of a record the store checked."""
+        text = str(rec.get("status"))
+        try:
+            status: EndStatus | None = EndStatus(text)
+        except ValueError:
+            status = None
+        result, acq = rec.get("result"), rec.get("acquisition")
+        return cls(status, text, str(rec.get("message") or ""), result if isinstance(result, dict) else {},
+                   acq if isinstance(acq, dict) else {})
+
+
 @dataclass
 class Session:
     """A checked session: its experiment and rig as recorded, its header, steps and end record.
@@ -46,9 +118,9 @@ class Session:
         The rig's configuration as recorded.
     header : dict
         The header record.
-    steps : list of dict
-        The step records, in order.
-    end : dict or None
+    steps : list of StepRecord
+        The steps, in order.
+    end : EndRecord or None
         The last end record, when nothing follows it.
     running_pid : str or None
         The process that holds the session's lock (a writer at work), if any.
@@ -58,8 +130,8 @@ class Session:
     experiment: Experiment[Any, Any]
     rig_config: RigConfig
     header: dict[str, Any]
-    steps: list[dict[str, Any]]
-    end: dict[str, Any] | None
+    steps: list[StepRecord]
+    end: EndRecord | None
     running_pid: str | None = None
 
     @property
@@ -75,12 +147,7 @@ class Session:
     @property
     def end_status(self) -> EndStatus | None:
         """How the session ended (None: no end record, or one a newer version wrote)."""
-        if self.end is None:
-            return None
-        try:
-            return EndStatus(str(self.end.get("status")))
-        except ValueError:
-            return None
+        return None if self.end is None else self.end.status
 
     @property
     def complete(self) -> bool:
@@ -94,16 +161,16 @@ class Session:
         if self.running_pid is not None:
             return f"running (process {self.running_pid})"
         if self.end is not None:
-            return str(self.end.get("status"))
+            return self.end.status_text
         return "no end record (interrupted; resume it)"
 
     def estimates(self) -> list[dict[str, Any]]:
         """What every step added to the estimate, in order (steps that added nothing left out)."""
-        return [s["estimate"] for s in self.steps if s.get("estimate")]
+        return [s.estimate for s in self.steps if s.estimate]
 
-    def step_rows(self, step: dict[str, Any], columns: tuple[str, ...] = ROW_COLUMNS) -> dict[str, np.ndarray]:
+    def step_rows(self, step: StepRecord, columns: tuple[str, ...] = ROW_COLUMNS) -> dict[str, np.ndarray]:
         """A step's recorded rows as numpy columns."""
-        table = self.store.read_segment(step["segment"]["name"], list(columns))
+        table = self.store.read_segment(step.segment, list(columns))
         return {c: table[c].to_numpy() for c in columns}
 
     def recorded_dwells(self, *, skip_s: float = 0.0, from_samples: bool = True) -> Iterator[tuple[str, Dwell]]:
@@ -123,14 +190,14 @@ class Session:
             If ``skip_s`` leaves a dwell without a sample.
         """
         for step in self.steps:
-            for d in step["dwells"]:
+            for d in step.dwells:
                 role = str(d.get("role", ""))
                 stored = Dwell.from_dict(d)
                 if not from_samples:
                     yield role, stored
                     continue
                 # the accelerometer's means come from its rows, as live (where the segment has them)
-                with_accel = "accel_g" in self.store.segment_columns(step["segment"]["name"])
+                with_accel = "accel_g" in self.store.segment_columns(step.segment)
                 rows = self.step_rows(step, ROW_COLUMNS + (("accel_g",) if with_accel else ()))
                 yield role, dwell_from_rows(rows, stage_angle_deg=stored.stage_angle_deg, skip_s=skip_s)
 
@@ -165,7 +232,8 @@ def load_session(directory: str | os.PathLike[str], *, segments: str = "digest",
             if isinstance(exc, SessionDamage):
                 raise
             raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
-    return Session(store, experiment, rig_config, header, recs.steps, recs.end), notes
+    return (Session(store, experiment, rig_config, header, [StepRecord.of(r) for r in recs.steps],
+                    None if recs.end is None else EndRecord.of(recs.end)), notes)
 
 
 def open_session(directory: str | os.PathLike[str], *, segments: str = "digest") -> Session:
@@ -186,7 +254,7 @@ class SessionSource(SegmentedSource):
         self.session = session
         counts = []
         for step in session.steps:
-            t = session.store.read_segment(step["segment"]["name"], ["phase", "channel"])
+            t = session.store.read_segment(step.segment, ["phase", "channel"])
             keep = pc.and_(pc.equal(t["phase"], PHASE_DWELL), pc.equal(t["channel"], CHANNEL_RATE))
             counts.append(int(pc.sum(keep).as_py() or 0))
         super().__init__(counts, self._dwell_rates)

@@ -295,22 +295,23 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
             raise
         loaded.store = store
         _check_version(loaded)
-        if loaded.end is not None and loaded.end.get("status") == EndStatus.COMPLETED:
-            return RunOutcome(EndStatus.ALREADY_COMPLETED, loaded.end.get("result") or {}, len(loaded.steps), [], store.dir)
+        if loaded.complete:
+            return RunOutcome(EndStatus.ALREADY_COMPLETED, loaded.end.result if loaded.end else {}, len(loaded.steps), [],
+                              store.dir)
         experiment = loaded.experiment
         rig = build_rig(loaded.rig_config)
         try:
             with stop_signals_as_interrupts():  # a stop signal while re-homing stops the stage, too
                 if loaded.steps:
                     last = loaded.steps[-1]
-                    ckpt = store.load_checkpoint(last)
+                    ckpt = store.load_checkpoint(last.record)
                     try:
                         state = experiment.state_from_dict(ckpt["experiment"])
                         rig.load_state_dict(ckpt["rig"])
                     except (KeyError, TypeError, ValueError) as exc:
-                        raise SessionDamage(store.dir, [f"checkpoint {last['checkpoint']['name']} cannot be used: {exc}"]) from None
-                    first = last["step"] + 1
-                    moves = [m for s in loaded.steps for m in s["moves"]]
+                        raise SessionDamage(store.dir, [f"checkpoint {last.record['checkpoint']['name']} cannot be used: {exc}"]) from None
+                    first = last.step + 1
+                    moves = [m for s in loaded.steps for m in s.moves]
                     if moves:
                         rig.reacquire(float(moves[-1]["read_back_after_deg"]), timeout_s=REACQUIRE_TIMEOUT_S)
                 else:

@@ -61,10 +61,9 @@ class BridgeGyro(ThreadedGyro):
         self._link = link
         try:
             self._link.write(bp.HALT)
-            self._link.pause(0.05)
-            self._link.discard_input()
+            self._drain()
             self._link.write(bp.IDENTIFY)
-            line = self._link.read_until(b"\n", asked="I (identify)").decode(errors="replace").strip()
+            line = self._identity_line()
             if not line.startswith(bp.IDENT_PREFIX):
                 raise DeviceError(f"gyro bridge on {port}: answered {line[:60]!r} to I, not '{bp.IDENT_PREFIX} ...' "
                                   "(is the bridge firmware flashed?)")
@@ -90,6 +89,28 @@ class BridgeGyro(ThreadedGyro):
         self._ticks = bp.TickUnwrapper(t_bits)
         self.has_accelerometer = True  # the firmware reads the part's accelerometer at 10 Hz
         self._start_acquisition(rate_hz, range_deg_s, "bridge acquisition")
+
+    def _drain(self, quiet_s: float = 0.1) -> None:
+        """Drop what a bridge left streaming (a host killed mid-run never said HALT) sends until it
+        has been quiet for ``quiet_s``: the frames already in the USB and pty buffers keep
+        arriving after the HALT."""
+        deadline = self._link.now_s() + self._link.timeout_s
+        while self._link.read_some(quiet_s):
+            if self._link.now_s() > deadline:
+                raise DeviceError(f"gyro bridge on {self.port}: still streaming {self._link.timeout_s:g} s after HALT "
+                                  "(is the bridge firmware flashed?)")
+
+    def _identity_line(self) -> str:
+        """The reply to I: the line that starts with the identity prefix (a frame that slipped in
+        before it, or ends in it, is not the reply)."""
+        deadline = self._link.now_s() + self._link.timeout_s
+        while True:
+            line = self._link.read_until(b"\n", asked="I (identify)").decode(errors="replace")
+            at = line.find(bp.IDENT_PREFIX)
+            if at >= 0:
+                return line[at:].strip()
+            if self._link.now_s() > deadline:
+                return line.strip()  # said as it is: not the bridge's identity
 
     def _loop(self) -> None:
         last_frame = time.monotonic()
