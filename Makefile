@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench clean
+.PHONY: demo test test-fast bench clean browser
 
 $(STAMP): requirements.lock requirements-dev.lock requirements-firmware.lock pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,8 +17,12 @@ $(STAMP): requirements.lock requirements-dev.lock requirements-firmware.lock pyp
 demo: $(STAMP)
 	$(PY) -m gyrocompass.demo
 
+# the live view's browser tests need a Chromium: Debian's, installed where it is missing and can be
+browser:
+	@bash tools/ensure_chromium.sh
+
 # the whole suite, what CI runs, on both cores
-test: $(STAMP)
+test: $(STAMP) browser
 	$(PY) -m pytest -q -n 3 --dist loadgroup
 
 # for iteration: everything but the tests marked slow (statistics over many seeds, kills, the wheel)

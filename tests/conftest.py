@@ -49,6 +49,9 @@ REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py
 #: so that it runs beside the first one.
 LIFECYCLE = ("tests/sessions/test_every_driver.py::", "tests/cli/test_rig_check.py::test_a_part_mounted_turned")
 
+#: The live view in a headless browser beside a run: one at a time.
+BROWSER = ("tests/view/test_view_browser.py::",)
+
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
@@ -56,6 +59,8 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group("realtime"))
         elif item.nodeid.startswith(LIFECYCLE):
             item.add_marker(pytest.mark.xdist_group("lifecycle"))
+        elif item.nodeid.startswith(BROWSER):
+            item.add_marker(pytest.mark.xdist_group("browser"))
     if config.getoption("--hardware"):
         return
     skip = pytest.mark.skip(reason="needs real hardware: pytest --hardware RIG.toml")

@@ -118,3 +118,30 @@ def test_the_installed_wheel_runs_every_command(built, tmp_path):
     rep = gc("report", str(session), "--out", str(cwd / "r.html"))
     assert rep.returncode == 0, rep.stderr
     assert "data:image/png;base64," in (cwd / "r.html").read_text()
+    # the live view serves its page and the plotting library from the installed wheel alone
+    view = subprocess.Popen([str(venv / "bin" / "gyrocompass"), "view", str(session), "--port", "0"], cwd=cwd, env=env,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        line = view.stderr.readline()
+        assert "http://127.0.0.1:" in line, line
+        url = line.split(" at ")[1].split()[0]
+        import time
+        import urllib.request
+
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                page = urllib.request.urlopen(url, timeout=5).read().decode()
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.3)
+        assert "uPlot.iife.min.js" in page
+        lib = urllib.request.urlopen(url + "static/vendor/uPlot.iife.min.js", timeout=5).read()
+        assert b"uPlot" in lib and len(lib) > 10_000
+        snap = json.load(urllib.request.urlopen(url + "snapshot", timeout=10))
+        assert snap["protocol"] == "seek" and snap["state"] == "completed"
+    finally:
+        view.terminate()
+        view.wait(timeout=30)

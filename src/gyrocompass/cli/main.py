@@ -26,7 +26,8 @@ def cli(ctx: click.Context, quiet: bool) -> None:
 
 
 def _register() -> None:
-    from gyrocompass.cli import allan_cmd, emulate_cmd, montecarlo_cmd, predict_cmd, rig_cmd, run_cmd, sim_cmd, stage_cmd
+    from gyrocompass.cli import (allan_cmd, emulate_cmd, montecarlo_cmd, predict_cmd, rig_cmd, run_cmd, sim_cmd, stage_cmd,
+                                 view_cmd)
 
     cli.add_command(allan_cmd.allan)
     cli.add_command(sim_cmd.simulate)
@@ -36,6 +37,7 @@ def _register() -> None:
     cli.add_command(stage_cmd.stage)
     cli.add_command(rig_cmd.rig)
     cli.add_command(emulate_cmd.emulate)
+    cli.add_command(view_cmd.view)
     for cmd in (run_cmd.run, run_cmd.resume, run_cmd.replay, run_cmd.report):
         cli.add_command(cmd)
 

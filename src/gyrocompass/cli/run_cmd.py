@@ -132,9 +132,14 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Simulation seed (default 0).")
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
+@click.option("--view", "with_view", is_flag=True,
+              help="Serve the live view of the session while it runs (a process of its own, read-only).")
+@click.option("--port", "view_port", type=int, default=8765, show_default=True, help="--view: TCP port (0: any free one).")
+@click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
         turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
-        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, session_dir, as_json):
+        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, session_dir, as_json, with_view, view_port,
+        view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
                                           is_simulated_rig, sim_rig_config)
@@ -186,13 +191,62 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         click.echo(f"gyrocompass: warning: the settling ({config.settle_s:g} s) is longer than the dwell "
                    f"({config.dwell_s:g} s): most of the run is thrown away; settle only as long as the stage needs",
                    err=True)
+    if not with_view and (view_port != 8765 or view_host != "127.0.0.1"):
+        raise InputError("--port and --host are the live view's: give --view too")
+    viewer = start_view(session_dir, view_host, view_port) if with_view else None
     bar = ProgressSink(config.duration_s, experiment)
+    outcome = None
     try:
         outcome = run_session(kind(config), rig_config, session_dir, argv=_command_line(), sinks=[bar])
     finally:
         bar.close()
+        if viewer is not None:
+            stop_view(viewer, graceful=outcome is not None)
     _emit(outcome, as_json)
     return 0
+
+
+#: How long a run's view goes on serving after the run has ended, s (the page gets the end).
+VIEW_LINGER_S = 2.0
+
+
+def start_view(session_dir: str, host: str, port: int):
+    """``gyrocompass view`` of a session about to be written, in a process of its own on a socket
+    bound here (so a port in use is one line before the run starts); the line says where."""
+    import subprocess
+    import sys
+
+    from gyrocompass.cli.view_cmd import bind_view, is_loopback, view_url
+
+    sock = bind_view(host, port)
+    if not is_loopback(host):
+        click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
+                   "(read-only)", err=True)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "view", session_dir, "--fd", str(sock.fileno()),
+                                 "--wait", "--linger", f"{VIEW_LINGER_S:g}"], pass_fds=(sock.fileno(),),
+                                stdin=subprocess.DEVNULL)
+        click.echo(f"gyrocompass: view of the run at {view_url(host, sock)}", err=True)
+    finally:
+        sock.close()
+    return proc
+
+
+def stop_view(proc, *, graceful: bool) -> None:
+    """Let the view show the end (``graceful``: the run ended and recorded it), then make sure it
+    is gone; it never holds the command up for long."""
+    import subprocess
+
+    try:
+        if not graceful:
+            raise subprocess.TimeoutExpired(proc.args, 0)
+        proc.wait(timeout=VIEW_LINGER_S + 10.0)
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
 
 
 @click.command()

@@ -1,0 +1,86 @@
+"""``gyrocompass view SESSION_DIR``: the live view of a session in a browser (read-only)."""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+
+import click
+
+from gyrocompass.core.errors import InputError
+
+DEFAULT_PORT = 8765
+LOOPBACK = "127.0.0.1"
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def bind_view(host: str, port: int):
+    """The view's listening socket, or one line on why it cannot be had."""
+    from gyrocompass.view.server import bind
+
+    if not 0 <= port <= 65535:
+        raise InputError(f"--port {port} must lie within 0..65535")
+    try:
+        return bind(host, port)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise InputError(f"--host {host} --port {port}: cannot listen there ({reason}); "
+                         f"{'choose another --port' if 'in use' in reason else 'give an address of this machine'}") from None
+
+
+def view_url(host: str, sock) -> str:
+    """Where to point the browser."""
+    port = sock.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    return f"http://{shown}:{port}/"
+
+
+def check_session_dir(session_dir: str) -> None:
+    """A directory that is a session, undamaged: else one line (what ``resume`` would say)."""
+    from gyrocompass.sessions.reader import open_session
+
+    if not os.path.isdir(session_dir):
+        raise InputError(f"{session_dir}: no such session directory")
+    if not os.path.exists(os.path.join(session_dir, "manifest.jsonl")):
+        raise InputError(f"{session_dir}: not a session (no manifest.jsonl); give the --session directory of a run")
+    open_session(session_dir, segments="none")  # damage: its one line, exit 2
+
+
+@click.command()
+@click.argument("session_dir", type=click.Path(file_okay=False))
+@click.option("--port", type=int, default=DEFAULT_PORT, show_default=True, help="TCP port (0: any free one).")
+@click.option("--host", default=LOOPBACK, show_default=True,
+              help="Address to listen on; another than loopback lets other machines see the page (a warning says so).")
+@click.option("--fd", "fd", type=int, default=None, hidden=True, help="Serve on this inherited listening socket.")
+@click.option("--wait", "wait", is_flag=True, hidden=True, help="The session may not exist yet (run --view).")
+@click.option("--linger", "linger_s", type=float, default=None, hidden=True,
+              help="End this long after the session has ended, s (run --view).")
+def view(session_dir, port, host, fd, wait, linger_s):
+    """Serve a live, read-only page of a session, running or finished (Ctrl-C stops serving)."""
+    import socket
+
+    from gyrocompass.view.follow import SessionFollower
+    from gyrocompass.view.server import create_app, serve
+
+    if not wait:
+        check_session_dir(session_dir)
+    if fd is not None:
+        sock = socket.socket(fileno=fd)
+    else:
+        sock = bind_view(host, port)
+        if not is_loopback(host):
+            click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
+                       "(read-only; an SSH tunnel to 127.0.0.1 keeps it private)", err=True)
+        click.echo(f"gyrocompass: view of {session_dir} at {view_url(host, sock)} (Ctrl-C stops it)", err=True)
+    app = create_app(SessionFollower(session_dir), linger_s=linger_s)
+    serve(app, sock)
+    return 0
