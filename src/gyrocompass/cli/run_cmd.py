@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from typing import Any
 
 import click
@@ -206,8 +207,9 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     return 0
 
 
-#: How long a run's view goes on serving after the run has ended, s (the page gets the end).
-VIEW_LINGER_S = 2.0
+#: How long a run's view goes on serving after the run has ended, s: the open pages get the end,
+#: while the command itself returns at once.
+VIEW_LINGER_S = 5.0
 
 
 def start_view(session_dir: str, host: str, port: int):
@@ -224,8 +226,9 @@ def start_view(session_dir: str, host: str, port: int):
                    "(read-only)", err=True)
     try:
         proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "view", session_dir, "--fd", str(sock.fileno()),
-                                 "--wait", "--linger", f"{VIEW_LINGER_S:g}"], pass_fds=(sock.fileno(),),
-                                stdin=subprocess.DEVNULL)
+                                 "--wait", "--linger", f"{VIEW_LINGER_S:g}", "--parent", str(os.getpid())],
+                                pass_fds=(sock.fileno(),), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)  # it outlives the command by its linger: never hold a pipe
         click.echo(f"gyrocompass: view of the run at {view_url(host, sock)}", err=True)
     finally:
         sock.close()
@@ -233,20 +236,18 @@ def start_view(session_dir: str, host: str, port: int):
 
 
 def stop_view(proc, *, graceful: bool) -> None:
-    """Let the view show the end (``graceful``: the run ended and recorded it), then make sure it
-    is gone; it never holds the command up for long."""
+    """After a run that ended and recorded it (``graceful``), leave the view to show the end to
+    the open pages: it ends by itself :data:`VIEW_LINGER_S` later (or once this process is gone),
+    and the command does not wait for it.  Otherwise stop it now."""
     import subprocess
 
+    if graceful:
+        return
+    proc.terminate()
     try:
-        if not graceful:
-            raise subprocess.TimeoutExpired(proc.args, 0)
-        proc.wait(timeout=VIEW_LINGER_S + 10.0)
+        proc.wait(timeout=5.0)
     except subprocess.TimeoutExpired:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        proc.kill()
 
 
 @click.command()

@@ -64,13 +64,20 @@ def check_session_dir(session_dir: str) -> None:
 @click.option("--wait", "wait", is_flag=True, hidden=True, help="The session may not exist yet (run --view).")
 @click.option("--linger", "linger_s", type=float, default=None, hidden=True,
               help="End this long after the session has ended, s (run --view).")
-def view(session_dir, port, host, fd, wait, linger_s):
+@click.option("--parent", "parent_pid", type=int, default=None, hidden=True,
+              help="The run's process: its end (with --linger) ends the view too.")
+def view(session_dir, port, host, fd, wait, linger_s, parent_pid):
     """Serve a live, read-only page of a session, running or finished (Ctrl-C stops serving)."""
     import socket
 
     from gyrocompass.view.follow import SessionFollower
     from gyrocompass.view.server import create_app, serve
 
+    if parent_pid is not None:
+        try:  # a run's view yields the CPU to the run it shows
+            os.nice(10)
+        except OSError:
+            pass
     if not wait:
         check_session_dir(session_dir)
     if fd is not None:
@@ -81,6 +88,6 @@ def view(session_dir, port, host, fd, wait, linger_s):
             click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
                        "(read-only; an SSH tunnel to 127.0.0.1 keeps it private)", err=True)
         click.echo(f"gyrocompass: view of {session_dir} at {view_url(host, sock)} (Ctrl-C stops it)", err=True)
-    app = create_app(SessionFollower(session_dir), linger_s=linger_s)
+    app = create_app(SessionFollower(session_dir), linger_s=linger_s, parent_pid=parent_pid)
     serve(app, sock)
     return 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import socket
 import tempfile
 from collections.abc import AsyncIterator
@@ -37,8 +38,10 @@ STATIC = Path(__file__).with_name("static")
 class ViewState:
     """The follower, the poller's wake-up for the streams, and what the poller is told."""
 
-    def __init__(self, follower: SessionFollower, *, poll_s: float, heartbeat_s: float, linger_s: float | None) -> None:
+    def __init__(self, follower: SessionFollower, *, poll_s: float, heartbeat_s: float, linger_s: float | None,
+                 parent_pid: int | None = None) -> None:
         self.follower, self.poll_s, self.heartbeat_s, self.linger_s = follower, poll_s, heartbeat_s, linger_s
+        self.parent_pid = parent_pid
         self.changed = asyncio.Event()
         self.report_dir = tempfile.TemporaryDirectory(prefix="gyrocompass-view-")
         self.finished_at: float | None = None
@@ -57,7 +60,10 @@ class ViewState:
             if changed:
                 self.changed.set()
                 self.changed = asyncio.Event()
-            if self.linger_s is not None and self.follower.finished:
+            # a run's view: the session has ended, or the run that started it is gone (a run that
+            # failed before its session began leaves nothing to wait for)
+            orphaned = self.parent_pid is not None and os.getppid() != self.parent_pid
+            if self.linger_s is not None and (self.follower.finished or orphaned):
                 if self.finished_at is None:
                     self.finished_at = loop.time()
                 elif loop.time() - self.finished_at >= self.linger_s:
@@ -70,9 +76,10 @@ def _event(snapshot: dict[str, Any]) -> str:
 
 
 def create_app(follower: SessionFollower, *, poll_s: float = 0.5, heartbeat_s: float = 10.0,
-               linger_s: float | None = None) -> Starlette:
-    """The view's application over a follower (see the module notes)."""
-    state = ViewState(follower, poll_s=poll_s, heartbeat_s=heartbeat_s, linger_s=linger_s)
+               linger_s: float | None = None, parent_pid: int | None = None) -> Starlette:
+    """The view's application over a follower (see the module notes); with ``linger_s`` it ends
+    that long after the session has ended, or after its ``parent_pid`` is gone."""
+    state = ViewState(follower, poll_s=poll_s, heartbeat_s=heartbeat_s, linger_s=linger_s, parent_pid=parent_pid)
 
     async def page(request: Request) -> Response:
         return FileResponse(STATIC / "index.html", media_type="text/html")

@@ -1,0 +1,144 @@
+"""The live view over a whole run: flat memory, and no cost to the run.
+
+    python bench/bench_view.py [--rate 100] [--hours 8] [--repeats 3]
+
+A simulated seek (8 h at 100 Hz, faster than real time) runs with ``--view`` while a headless
+Chromium (Playwright, Debian's chromium) shows the page, and the same seek runs without a view,
+alternately, ``--repeats`` times.  Printed as JSON:
+
+- the view process's resident memory (VmRSS) and the page's JS heap (after a forced garbage
+  collection, through the DevTools protocol) at the first reading past 1 h of the run and at
+  its end, and their relative difference (the target: under 10 %);
+- the runs' wall times from process start, viewed and not, and the ratio of their medians (the
+  target: within 5 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _view_pid(run_pid: int) -> int | None:
+    for task in Path(f"/proc/{run_pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            if b"view" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return int(child)
+    return None
+
+
+def _argv(session: Path, rate: float, hours: float, view: bool) -> list[str]:
+    out = [sys.executable, "-m", "gyrocompass", "--quiet", "run", "seek", "--rate", f"{rate:g}", "--duration",
+           f"{hours:g}h", "--seed", "5", "--session", str(session), "--json"]
+    return out + (["--view", "--port", "0"] if view else [])
+
+
+def _plain(session: Path, rate: float, hours: float) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(_argv(session, rate, hours, False), check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def _viewed(browser, session: Path, rate: float, hours: float, every_s: float) -> dict:
+    import threading
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(_argv(session, rate, hours, True), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end_at: list[float] = []
+    threading.Thread(target=lambda: (proc.wait(), end_at.append(time.perf_counter())), daemon=True).start()
+    url = None
+    while url is None:
+        line = proc.stderr.readline()
+        if not line:
+            raise SystemExit("run --view said nothing of its view")
+        m = re.search(r"view of the run at (http://\S+/)", line)
+        url = m.group(1) if m else None
+    page = browser.new_page()
+    page.goto(url)
+    cdp = page.context.new_cdp_session(page)
+    pid = None
+    samples = []
+
+    def sample() -> None:
+        nonlocal pid
+        pid = pid or _view_pid(proc.pid)
+        cdp.send("HeapProfiler.collectGarbage")
+        heap = cdp.send("Runtime.getHeapUsage")["usedSize"] / 2**20
+        elapsed = page.inner_text("#elapsed")
+        h, m, s = (int(x) for x in elapsed.split(":")) if elapsed.count(":") == 2 else (0, 0, 0)
+        samples.append({"run_h": h + m / 60 + s / 3600, "state": page.get_attribute("#state", "data-state"),
+                        "view_rss_mb": _rss_mb(pid) if pid else float("nan"), "page_heap_mb": heap})
+
+    ended = None
+    while True:
+        try:
+            sample()
+        except Exception:  # the view ends after the run: the last sample is the one before
+            break
+        if samples[-1]["state"] == "completed":
+            break
+        if ended is None and proc.poll() is not None:
+            ended = time.perf_counter()
+        if ended is not None and time.perf_counter() - ended > 4.0:
+            break
+        time.sleep(every_s)
+    proc.communicate(timeout=120)
+    while not end_at:
+        time.sleep(0.01)
+    wall = end_at[0] - t0  # the run's command from its start to its exit
+    page.close()
+    first = next((s for s in samples if s["run_h"] >= 1.0), samples[0] if samples else None)
+    return {"wall_s": wall, "at_1h": first, "at_end": samples[-1] if samples else None, "n_samples": len(samples)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rate", type=float, default=100.0)
+    ap.add_argument("--hours", type=float, default=8.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--every", type=float, default=1.0, help="Seconds between readings of the page and the view.")
+    a = ap.parse_args()
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        raise SystemExit("no chromium: bash tools/ensure_chromium.sh installs Debian's")
+    from playwright.sync_api import sync_playwright
+
+    plain, viewed = [], []
+    with tempfile.TemporaryDirectory() as tmp, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--disable-gpu"])
+        _plain(Path(tmp) / "warm", a.rate, 1.0)  # numba's cache and the page cache, once
+        for k in range(a.repeats):
+            plain.append(_plain(Path(tmp) / f"plain{k}", a.rate, a.hours))
+            viewed.append(_viewed(browser, Path(tmp) / f"viewed{k}", a.rate, a.hours, a.every))
+        browser.close()
+    last = viewed[-1]
+    rel = {}
+    for key in ("view_rss_mb", "page_heap_mb"):
+        x0, x1 = last["at_1h"][key], last["at_end"][key]
+        rel[key] = (x1 - x0) / x0
+    out = {"rate_hz": a.rate, "hours": a.hours, "repeats": a.repeats,
+           "wall_s_plain": plain, "wall_s_viewed": [v["wall_s"] for v in viewed],
+           "wall_ratio_viewed_to_plain": statistics.median(v["wall_s"] for v in viewed) / statistics.median(plain),
+           "memory_at_1h": last["at_1h"], "memory_at_end": last["at_end"],
+           "memory_relative_change": rel, "page_readings": last["n_samples"]}
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
