@@ -102,3 +102,39 @@ def test_a_finished_session_is_served_read_only(session):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+@pytest.mark.slow
+def test_montecarlo_view_fills_in_and_ends_on_the_campaigns_summary(tmp_path):
+    out = tmp_path / "camp"
+    proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "montecarlo", "--runs", "600", "--chunk", "10",
+                             "--workers", "1", "--duration", "8h", "--out", str(out), "--json", "--view", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = ""
+    while "view of the campaign at" not in line:
+        line = proc.stderr.readline()
+        assert line, "montecarlo --view did not say where its view is"
+    url = line.split(" at ")[1].split()[0]
+    seen = []
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline:
+        try:
+            snap = json.load(urllib.request.urlopen(url + "snapshot", timeout=5))
+            seen.append(snap)
+            if snap.get("state") == "completed":
+                break
+        except OSError:
+            pass
+        time.sleep(0.2)
+    stdout, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    final = seen[-1]
+    assert final["state"] == "completed" and final["n_estimates"] == summary["runs"] == 600
+    # the percentiles filled in as the chunks finished
+    assert any(s.get("state") == "running" and 0 < s["n_estimates"] < 600 for s in seen), [s.get("n_estimates") for s in seen]
+    best = summary["estimators"]["best"]
+    assert final["readout"]["value"] == best["final_abs_error_p95_deg"]
+    assert final["estimators"]["best"]["coverage_two_sigma"] == best["coverage_two_sigma"]
+    curve = final["figures"][0]["data"]["estimators"]["best"]
+    assert len(curve["t_s"]) > 10 and all(a <= b for a, b in zip(curve["t_s"], curve["t_s"][1:]))

@@ -98,8 +98,12 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Results directory (resumable).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+@click.option("--view", "with_view", is_flag=True, help="Serve the live view of the campaign as its runs finish.")
+@click.option("--port", "view_port", type=int, default=8765, show_default=True, help="--view: TCP port (0: any free one).")
+@click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
 def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
-               prior, target_two_sigma_deg, rate_hz, tilt_compensation, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json):
+               prior, target_two_sigma_deg, rate_hz, tilt_compensation, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json,
+               with_view, view_port, view_host):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
     from gyrocompass.campaigns.runs import campaign, make_specs
@@ -115,6 +119,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     quantity = kind.quantity
     assert quantity is not None  # the --protocol choice holds only experiments with one
 
+    if not with_view and (view_port != 8765 or view_host != "127.0.0.1"):
+        raise InputError("--port and --host are the live view's: give --view too")
     if workers is not None and scheduler is not None:
         raise InputError("--workers and --scheduler both say where to run; give one")
     if scheduler is not None:
@@ -172,6 +178,16 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
         close()
         raise
     total = math.ceil(runs / chunk_size)
+    viewer = None
+    if with_view:
+        from gyrocompass.cli.view_cmd import start_view
+
+        try:
+            viewer = start_view(out_dir, view_host, view_port, campaign=True)
+        except BaseException:
+            close()
+            raise
+    completed = False
     try:
         with progress_bar(runs, "montecarlo", unit="run", enabled=True) as tick:
             tick(sum(min(chunk_size, runs - k * chunk_size) for k in finished if k < total))
@@ -192,8 +208,13 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                         raise
                     close()
                     executor, close = _executor(workers, None)
+        completed = True
     finally:
         close()
+        if viewer is not None:
+            from gyrocompass.cli.view_cmd import stop_view
+
+            stop_view(viewer, graceful=completed)
     steps, finals = store.read()
     summary = summarize(steps, finals, protocol, quantity)
     if plot_path:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from typing import Any
 
 import click
@@ -194,6 +193,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                    err=True)
     if not with_view and (view_port != 8765 or view_host != "127.0.0.1"):
         raise InputError("--port and --host are the live view's: give --view too")
+    from gyrocompass.cli.view_cmd import start_view, stop_view
+
     viewer = start_view(session_dir, view_host, view_port) if with_view else None
     bar = ProgressSink(config.duration_s, experiment)
     outcome = None
@@ -205,49 +206,6 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
             stop_view(viewer, graceful=outcome is not None)
     _emit(outcome, as_json)
     return 0
-
-
-#: How long a run's view goes on serving after the run has ended, s: the open pages get the end,
-#: while the command itself returns at once.
-VIEW_LINGER_S = 5.0
-
-
-def start_view(session_dir: str, host: str, port: int):
-    """``gyrocompass view`` of a session about to be written, in a process of its own on a socket
-    bound here (so a port in use is one line before the run starts); the line says where."""
-    import subprocess
-    import sys
-
-    from gyrocompass.cli.view_cmd import bind_view, is_loopback, view_url
-
-    sock = bind_view(host, port)
-    if not is_loopback(host):
-        click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
-                   "(read-only)", err=True)
-    try:
-        proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "view", session_dir, "--fd", str(sock.fileno()),
-                                 "--wait", "--linger", f"{VIEW_LINGER_S:g}", "--parent", str(os.getpid())],
-                                pass_fds=(sock.fileno(),), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)  # it outlives the command by its linger: never hold a pipe
-        click.echo(f"gyrocompass: view of the run at {view_url(host, sock)}", err=True)
-    finally:
-        sock.close()
-    return proc
-
-
-def stop_view(proc, *, graceful: bool) -> None:
-    """After a run that ended and recorded it (``graceful``), leave the view to show the end to
-    the open pages: it ends by itself :data:`VIEW_LINGER_S` later (or once this process is gone),
-    and the command does not wait for it.  Otherwise stop it now."""
-    import subprocess
-
-    if graceful:
-        return
-    proc.terminate()
-    try:
-        proc.wait(timeout=5.0)
-    except subprocess.TimeoutExpired:
-        proc.kill()
 
 
 @click.command()

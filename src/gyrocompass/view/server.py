@@ -22,7 +22,7 @@ import socket
 import tempfile
 from collections.abc import AsyncIterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from starlette.applications import Starlette
 from starlette.requests import Request
@@ -35,10 +35,22 @@ from gyrocompass.view.follow import SessionFollower
 STATIC = Path(__file__).with_name("static")
 
 
+class Follower(Protocol):
+    """What the server needs of what it follows (a session, a campaign)."""
+
+    dir: Path
+    snapshot: dict[str, Any]
+    finished: bool
+
+    def refresh(self) -> bool:
+        """Read what was added; True when the snapshot changed."""
+        ...
+
+
 class ViewState:
     """The follower, the poller's wake-up for the streams, and what the poller is told."""
 
-    def __init__(self, follower: SessionFollower, *, poll_s: float, heartbeat_s: float, linger_s: float | None,
+    def __init__(self, follower: Follower, *, poll_s: float, heartbeat_s: float, linger_s: float | None,
                  parent_pid: int | None = None) -> None:
         self.follower, self.poll_s, self.heartbeat_s, self.linger_s = follower, poll_s, heartbeat_s, linger_s
         self.parent_pid = parent_pid
@@ -75,7 +87,7 @@ def _event(snapshot: dict[str, Any]) -> str:
     return f"id: {snapshot['version']}\nevent: snapshot\ndata: {json.dumps(snapshot, allow_nan=False)}\n\n"
 
 
-def create_app(follower: SessionFollower, *, poll_s: float = 0.5, heartbeat_s: float = 10.0,
+def create_app(follower: Follower, *, poll_s: float = 0.5, heartbeat_s: float = 10.0,
                linger_s: float | None = None, parent_pid: int | None = None) -> Starlette:
     """The view's application over a follower (see the module notes); with ``linger_s`` it ends
     that long after the session has ended, or after its ``parent_pid`` is gone."""
@@ -109,6 +121,8 @@ def create_app(follower: SessionFollower, *, poll_s: float = 0.5, heartbeat_s: f
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
     async def report(request: Request) -> Response:
+        if not isinstance(state.follower, SessionFollower):
+            return HTMLResponse("<p>A campaign has no report: its summary is montecarlo's --json.</p>", status_code=404)
         if not state.follower.finished:
             return HTMLResponse("<p>The report is made once the session has ended.</p>", status_code=409)
         out = Path(state.report_dir.name) / "report.html"

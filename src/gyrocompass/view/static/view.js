@@ -96,7 +96,23 @@ function figureSine(i, f, parent) {
                data, {xlabel: "stage angle (deg)", ylabel: "1e-3 deg/s"});
 }
 
-const FIGURES = {estimate: figureEstimate, estimators: figureEstimators, innovations: figureInnovations, sine: figureSine};
+function figureCampaign(i, f, parent) {
+  const names = Object.keys(f.data.estimators);
+  const palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"];
+  const tables = [], series = [];
+  names.forEach((n, k) => {
+    const e = f.data.estimators[n], c = palette[k % palette.length], t = e.t_s.map(x => x / H);
+    tables.push([t, e.abs_error_p95], [t, e.abs_error_p50], [t, e.two_sigma_median]);
+    series.push(line(`${n}: p95 |error|`, c, {width: 2}), line(`${n}: median |error|`, c, {width: 1}),
+                line(`${n}: median 2-sigma`, c, {dash: [4, 3]}));
+  });
+  if (!tables.length) return null;
+  return chart(`figure-${i}`, parent, f.caption, `campaign-${names.join(",")}`, series, uPlot.join(tables),
+               {ylabel: f.data.unit, uplot: {scales: {x: {time: false}, y: {distr: 3}}}});
+}
+
+const FIGURES = {estimate: figureEstimate, estimators: figureEstimators, innovations: figureInnovations, sine: figureSine,
+                 campaign: figureCampaign};
 
 function show(snap) {
   $("event-id").dataset.id = String(snap.version);
@@ -115,15 +131,21 @@ function show(snap) {
   $("elapsed").textContent = hms(snap.elapsed_s);
   $("remaining").textContent = snap.state === "running" ? hms(snap.remaining_s) : "-";
   $("n-estimates").textContent = String(snap.n_estimates);
+  $("n-estimates-label").textContent = snap.counter_label || "estimates";
   const r = snap.readout || {};
   $("readout-label").textContent = r.label || "";
   $("readout-value").textContent = fmt(r.value, r.unit === "deg" ? 2 : 6);
   $("readout-two-sigma").textContent = fmt(r.two_sigma, r.unit === "deg" ? 2 : 6);
   $("readout-unit").textContent = r.unit || "";
+  const noSigma = r.two_sigma === null || r.two_sigma === undefined;
+  $("readout-pm").hidden = $("readout-two-sigma").hidden = noSigma;
+  $("readout-note").textContent = r.note !== undefined ? (r.note ? `(${r.note})` : "") : "(2-sigma)";
   $("readout-value").dataset.final = r.final ? "1" : "0";
-  const a = snap.acquisition || {};
+  const a = snap.acquisition;
+  if (!a) { $("acquisition").textContent = "-"; } else {
   const lost = ["dropped_frames", "crc_errors", "duplicates", "gaps"].filter(k => a[k]).map(k => `${k.replace("_", " ")} ${a[k]}`);
   $("acquisition").textContent = `${a.rate_hz} Hz, ${a.samples} samples, ${a.flagged} flagged` + (lost.length ? `, ${lost.join(", ")}` : "");
+  }
   const w = $("warning");
   w.hidden = !snap.warning;
   w.textContent = snap.warning ? `Warning: ${snap.warning}` : "";
@@ -142,6 +164,9 @@ function show(snap) {
   // how many points the protocol's first figure draws (the pairs of a seek)
   parent.dataset.drawn = charts["figure-0"] ? charts["figure-0"].box.dataset.drawn : "0";
   const rate = snap.rate, dw = snap.dwells;
+  $("rate-panel").hidden = !(rate && rate.t_s.length);
+  $("temperature-panel").hidden = !(snap.temperature && snap.temperature.t_s.length);
+  $("stage-panel").hidden = !(snap.moves && snap.moves.t_s.length);
   if (rate && rate.t_s.length) {
     const data = uPlot.join([[rate.t_s.map(x => x / H), rate.min, rate.max], [dw.t_s.map(x => x / H), dw.rate_deg_s]]);
     chart("rate", $("rate-plot"), "", "rate", [line("min", "#9ecae1", {width: 1}), line("max", "#9ecae1", {width: 1}), dots("dwell mean", "#d62728")],
