@@ -27,18 +27,24 @@ import time
 from pathlib import Path
 
 
-def _rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
+def _rss_mb(pid: int | None) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except (OSError, TypeError):
+        pass
     return float("nan")
 
 
 def _view_pid(run_pid: int) -> int | None:
-    for task in Path(f"/proc/{run_pid}/task").iterdir():
-        for child in (task / "children").read_text().split():
-            if b"view" in Path(f"/proc/{child}/cmdline").read_bytes():
-                return int(child)
+    try:
+        for task in Path(f"/proc/{run_pid}/task").iterdir():
+            for child in (task / "children").read_text().split():
+                if b"view" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    return int(child)
+    except OSError:
+        pass
     return None
 
 
@@ -68,21 +74,22 @@ def _viewed(browser, session: Path, rate: float, hours: float, every_s: float) -
             raise SystemExit("run --view said nothing of its view")
         m = re.search(r"view of the run at (http://\S+/)", line)
         url = m.group(1) if m else None
+    pid = None
+    while pid is None and proc.poll() is None:
+        pid = _view_pid(proc.pid)
     page = browser.new_page()
     page.goto(url)
     cdp = page.context.new_cdp_session(page)
-    pid = None
     samples = []
 
     def sample() -> None:
-        nonlocal pid
-        pid = pid or _view_pid(proc.pid)
         cdp.send("HeapProfiler.collectGarbage")
         heap = cdp.send("Runtime.getHeapUsage")["usedSize"] / 2**20
         elapsed = page.inner_text("#elapsed")
         h, m, s = (int(x) for x in elapsed.split(":")) if elapsed.count(":") == 2 else (0, 0, 0)
         samples.append({"run_h": h + m / 60 + s / 3600, "state": page.get_attribute("#state", "data-state"),
-                        "view_rss_mb": _rss_mb(pid) if pid else float("nan"), "page_heap_mb": heap})
+                        "received": int(page.get_attribute("body", "data-received") or 0),
+                        "view_rss_mb": _rss_mb(pid), "page_heap_mb": heap})
 
     ended = None
     while True:
@@ -102,7 +109,9 @@ def _viewed(browser, session: Path, rate: float, hours: float, every_s: float) -
         time.sleep(0.01)
     wall = end_at[0] - t0  # the run's command from its start to its exit
     page.close()
-    first = next((s for s in samples if s["run_h"] >= 1.0), samples[0] if samples else None)
+    # the first reading past 1 h of the run once the page has drawn a few snapshots (right after
+    # loading it has drawn nothing yet, and its heap says nothing of a long run)
+    first = next((s for s in samples if s["run_h"] >= 1.0 and s["received"] >= 3), samples[0] if samples else None)
     return {"wall_s": wall, "at_1h": first, "at_end": samples[-1] if samples else None, "n_samples": len(samples)}
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 import os
 import socket
 import tempfile
@@ -54,6 +55,8 @@ class ViewState:
                  parent_pid: int | None = None) -> None:
         self.follower, self.poll_s, self.heartbeat_s, self.linger_s = follower, poll_s, heartbeat_s, linger_s
         self.parent_pid = parent_pid
+        #: the shortest time between two snapshots sent to one page, s
+        self.min_push_s = 1.0
         self.changed = asyncio.Event()
         self.report_dir = tempfile.TemporaryDirectory(prefix="gyrocompass-view-")
         self.finished_at: float | None = None
@@ -104,12 +107,22 @@ def create_app(follower: Follower, *, poll_s: float = 0.5, heartbeat_s: float = 
 
         async def stream() -> AsyncIterator[str]:
             sent = int(last) if last is not None and last.isdigit() else -1
+            loop = asyncio.get_running_loop()
+            pushed = -math.inf
             yield "retry: 2000\n\n"
             while True:
                 waiting = state.changed  # taken before the snapshot: a change in between wakes it
                 snap = state.follower.snapshot
                 if snap.get("version", 0) != sent:
+                    # at most one snapshot a min_push_s: a run faster than real time does not make
+                    # the page redraw for every step (the latest is sent, none is lost)
+                    wait = pushed + state.min_push_s - loop.time()
+                    if wait > 0 and not state.follower.finished:
+                        await asyncio.sleep(wait)
+                        continue
+                    snap = state.follower.snapshot
                     sent = snap.get("version", 0)
+                    pushed = loop.time()
                     yield _event(snap)
                     continue
                 try:

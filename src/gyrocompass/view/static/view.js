@@ -185,7 +185,11 @@ function show(snap) {
 }
 
 const source = new EventSource("events");
-source.addEventListener("snapshot", ev => { try { show(JSON.parse(ev.data)); } catch (e) { console.error(e); } });
+let received = 0;  // snapshots this page has drawn (a benchmark reads it)
+source.addEventListener("snapshot", ev => {
+  try { show(JSON.parse(ev.data)); received += 1; document.body.dataset.received = String(received); }
+  catch (e) { console.error(e); }
+});
 source.onerror = () => {
   const st = $("state");
   if (["completed", "failed", "interrupted", "damaged"].includes(st.dataset.state)) {
