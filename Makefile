@@ -29,13 +29,14 @@ test: $(STAMP) browser
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -n 2 -m "not slow"
 
-bench: $(STAMP)
+bench: $(STAMP) browser
 	$(PY) bench/bench_sim.py
 	$(PY) bench/bench_simulate.py
 	$(PY) bench/bench_allan.py --samples 1e8
 	$(PY) bench/bench_allan_cli.py --samples 1e8
 	$(PY) bench/bench_montecarlo.py
 	$(PY) bench/bench_sessions.py
+	$(PY) bench/bench_view.py
 
 clean:
 	rm -rf $(VENV) out

@@ -63,6 +63,8 @@ def _plain(session: Path, rate: float, hours: float) -> float:
 def _viewed(browser, session: Path, rate: float, hours: float, every_s: float) -> dict:
     import threading
 
+    page = browser.new_page()  # the tab is open before the run, as on a bench: only the page loads during it
+    page.goto("about:blank")
     t0 = time.perf_counter()
     proc = subprocess.Popen(_argv(session, rate, hours, True), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     end_at: list[float] = []
@@ -77,27 +79,36 @@ def _viewed(browser, session: Path, rate: float, hours: float, every_s: float) -
     pid = None
     while pid is None and proc.poll() is None:
         pid = _view_pid(proc.pid)
-    page = browser.new_page()
     page.goto(url)
     cdp = page.context.new_cdp_session(page)
-    samples = []
-
-    def sample() -> None:
-        cdp.send("HeapProfiler.collectGarbage")
-        heap = cdp.send("Runtime.getHeapUsage")["usedSize"] / 2**20
+    def reading() -> dict:
+        """The run's time and the page's state as the page shows them (cheap: no GC)."""
         elapsed = page.inner_text("#elapsed")
         h, m, s = (int(x) for x in elapsed.split(":")) if elapsed.count(":") == 2 else (0, 0, 0)
-        samples.append({"run_h": h + m / 60 + s / 3600, "state": page.get_attribute("#state", "data-state"),
-                        "received": int(page.get_attribute("body", "data-received") or 0),
-                        "view_rss_mb": _rss_mb(pid), "page_heap_mb": heap})
+        return {"run_h": h + m / 60 + s / 3600, "state": page.get_attribute("#state", "data-state"),
+                "received": int(page.get_attribute("body", "data-received") or 0)}
 
+    def measured(now: dict) -> dict:
+        """The memory figures, twice a run only (a forced garbage collection costs the run CPU)."""
+        cdp.send("HeapProfiler.collectGarbage")
+        heap = cdp.send("Runtime.getHeapUsage")["usedSize"] / 2**20
+        return {**now, "view_rss_mb": _rss_mb(pid), "page_heap_mb": heap}
+
+    at_1h = at_end = None
+    readings = 0
     ended = None
     while True:
         try:
-            sample()
-        except Exception:  # the view ends after the run: the last sample is the one before
+            now = reading()
+        except Exception:  # the view ends after the run
             break
-        if samples[-1]["state"] == "completed":
+        readings += 1
+        # past 1 h of the run, once the page has drawn a few snapshots (right after loading it
+        # has drawn nothing yet, and its heap says nothing of a long run)
+        if at_1h is None and now["run_h"] >= 1.0 and now["received"] >= 3 and now["state"] == "running":
+            at_1h = measured(now)
+        if now["state"] == "completed":
+            at_end = measured(now)
             break
         if ended is None and proc.poll() is not None:
             ended = time.perf_counter()
@@ -109,10 +120,7 @@ def _viewed(browser, session: Path, rate: float, hours: float, every_s: float) -
         time.sleep(0.01)
     wall = end_at[0] - t0  # the run's command from its start to its exit
     page.close()
-    # the first reading past 1 h of the run once the page has drawn a few snapshots (right after
-    # loading it has drawn nothing yet, and its heap says nothing of a long run)
-    first = next((s for s in samples if s["run_h"] >= 1.0 and s["received"] >= 3), samples[0] if samples else None)
-    return {"wall_s": wall, "at_1h": first, "at_end": samples[-1] if samples else None, "n_samples": len(samples)}
+    return {"wall_s": wall, "at_1h": at_1h, "at_end": at_end, "n_samples": readings}
 
 
 def main() -> int:
@@ -135,11 +143,16 @@ def main() -> int:
             plain.append(_plain(Path(tmp) / f"plain{k}", a.rate, a.hours))
             viewed.append(_viewed(browser, Path(tmp) / f"viewed{k}", a.rate, a.hours, a.every))
         browser.close()
-    last = viewed[-1]
+    # the memory of the last run that could be read at 1 h (a short run may end before its page
+    # has drawn three snapshots past 1 h)
+    last = next((v for v in reversed(viewed) if v["at_1h"] and v["at_end"]), viewed[-1])
     rel = {}
     for key in ("view_rss_mb", "page_heap_mb"):
-        x0, x1 = last["at_1h"][key], last["at_end"][key]
-        rel[key] = (x1 - x0) / x0
+        if last["at_1h"] and last["at_end"]:
+            x0, x1 = last["at_1h"][key], last["at_end"][key]
+            rel[key] = (x1 - x0) / x0
+        else:
+            rel[key] = None
     out = {"rate_hz": a.rate, "hours": a.hours, "repeats": a.repeats,
            "wall_s_plain": plain, "wall_s_viewed": [v["wall_s"] for v in viewed],
            "wall_ratio_viewed_to_plain": statistics.median(v["wall_s"] for v in viewed) / statistics.median(plain),
