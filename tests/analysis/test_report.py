@@ -133,3 +133,31 @@ def test_a_level_stage_is_given_no_direction_and_fig_7_shows_the_whole_run(tmp_p
 
     err = ax["lines"]["estimation error"][1]
     assert np.nanmax(np.abs(err)) > 0  # every point of the run is drawn, the first hours too
+
+
+def test_the_raw_rate_panel_keeps_every_samples_extremes(tmp_path, capsys):
+    # the panel drew every k-th sample before: on a quantised gyro only the quantisation steps,
+    # and a spike between the picks was lost; now each column holds its least and largest
+    # sample. The reference is the segments read with pyarrow, apart from the package's reader.
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from gyrocompass.analysis.report import _raw_rate
+    from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
+    from gyrocompass.sessions.reader import open_session
+
+    d = tmp_path / "s"
+    assert main(["--quiet", "run", "seek", "--rate", "200", "--duration", "2h", "--dwell", "3min", "--seed", "4",
+                 "--session", str(d)]) == 0
+    capsys.readouterr()
+    rates = []
+    for seg in sorted((d / "segments").glob("*.parquet")):
+        t = pq.read_table(seg, columns=["rate_deg_s", "phase", "channel", "flags"]).to_pydict()
+        rates += [r for r, ph, ch, fl in zip(t["rate_deg_s"], t["phase"], t["channel"], t["flags"])
+                  if ph == PHASE_DWELL and ch == CHANNEL_RATE and fl == 0]
+    rates = np.array(rates)
+    t, lo, hi, mean, *_ = _raw_rate(open_session(d))
+    assert t.size <= 800 and np.all(np.diff(t) > 0)
+    assert lo.min() == rates.min() and hi.max() == rates.max()  # the extremes of every sample survive
+    assert np.all(lo <= mean) and np.all(mean <= hi)
+    assert rates.size > 100 * t.size  # and they stand for far more samples than they are

@@ -37,8 +37,8 @@ def browser():
             b.close()
 
 
-def _start_run(session: Path, *, rate_hz: int = 1000, view: bool = True) -> tuple[subprocess.Popen, str | None]:
-    argv = [sys.executable, "-m", "gyrocompass", "--quiet", "run", "seek", "--rate", str(rate_hz), "--duration", "8h",
+def _start_run(session: Path, *, rate_hz: int = 1000, hours: int = 8, view: bool = True) -> tuple[subprocess.Popen, str | None]:
+    argv = [sys.executable, "-m", "gyrocompass", "--quiet", "run", "seek", "--rate", str(rate_hz), "--duration", f"{hours}h",
             "--seed", "11", "--session", str(session), "--json"]
     if view:
         argv += ["--view", "--port", "0"]
@@ -64,7 +64,8 @@ def _read(page) -> dict:
 
 
 def test_the_page_follows_the_run_catches_up_after_a_reload_and_ends_on_its_result(browser, tmp_path):
-    proc, url = _start_run(tmp_path / "s")
+    # 16 h at 1000 Hz: long enough (about 20 s unloaded) to watch it grow on a loaded machine
+    proc, url = _start_run(tmp_path / "s", hours=16)
     page = browser.new_page()
     try:
         page.goto(url)

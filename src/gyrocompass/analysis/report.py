@@ -30,6 +30,7 @@ from gyrocompass.analysis.replay import replay_session
 from gyrocompass.analysis.session_analyses import analyses_of
 from gyrocompass.analysis.scoring import score
 from gyrocompass.core.errors import InputError
+from gyrocompass.core.records.decimation import MinMaxSeries
 from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.experiments.base import Figure
 from gyrocompass.plots import session_plots
@@ -196,20 +197,23 @@ def _environment(data: Session, max_points: int = 20000):
     return t[::k] - t[0], T[::k], A[::k]
 
 
-def _raw_rate(data: Session, per_step: int = 400):
-    """A decimated trace of the recorded rate (dwell samples), with the dwell means."""
-    ts, ys = [], []
+def _raw_rate(data: Session, columns: int = 800):
+    """Every recorded dwell sample of the rate as its minimum, maximum and mean per time column
+    (decimating by picking samples drew the quantisation steps, and lost the spikes), with the
+    dwell means."""
+    trace = MinMaxSeries(columns, first_width_s=0.01)
+    t0 = None
     for step in data.steps:
-        rows = data.step_rows(step, ("time_s", "rate_deg_s", "phase", "channel"))
-        keep = (rows["channel"] == CHANNEL_RATE) & (rows["phase"] == PHASE_DWELL)
-        k = max(1, int(np.count_nonzero(keep)) // per_step)
-        ts.append(rows["time_s"][keep][::k])
-        ys.append(rows["rate_deg_s"][keep][::k])
-    if not ts or not sum(t.size for t in ts):
+        rows = data.step_rows(step, ("time_s", "rate_deg_s", "phase", "channel", "flags"))
+        keep = (rows["channel"] == CHANNEL_RATE) & (rows["phase"] == PHASE_DWELL) & (rows["flags"] == 0)
+        if t0 is None and np.any(keep):
+            t0 = float(rows["time_s"][keep][0])
+        trace.add(rows["time_s"][keep], rows["rate_deg_s"][keep])
+    if t0 is None:
         return None
+    c = trace.columns()
     dwells = [d for step in data.steps for d in step.dwells]
-    t0 = float(np.concatenate(ts)[0])
-    return (np.concatenate(ts) - t0, np.concatenate(ys),
+    return (np.array(c["t_s"]) - t0, np.array(c["min"]), np.array(c["max"]), np.array(c["mean"]),
             [0.5 * (d["t_start_s"] + d["t_end_s"]) - t0 for d in dwells], [d["rate_deg_s"] for d in dwells],
             [d["stage_angle_deg"] for d in dwells])
 
@@ -319,10 +323,11 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
             figures.append(_img(*analysis.figure(res, data)))
     raw = _raw_rate(data)
     if raw is not None:
-        figures.append(_img(session_plots.dwell_means_figure(raw[2], raw[3], raw[4]),
+        figures.append(_img(session_plots.dwell_means_figure(raw[4], raw[5], raw[6]),
                             "Dwell means against time, by stage angle: what every estimate is made of"))
-        figures.append(_img(session_plots.raw_rate_figure(raw[0], raw[1]),
-                            "The recorded rate while dwelling, decimated for display"))
+        figures.append(_img(session_plots.raw_rate_figure(raw[0], raw[1], raw[2], raw[3]),
+                            "The recorded rate while dwelling, every sample: its least and largest value and its mean "
+                            "per column (spikes stay visible)"))
     env = _environment(data)
     if env is not None:
         figures.append(_img(session_plots.environment_figure(*env), "Temperature and stage angle over time"))

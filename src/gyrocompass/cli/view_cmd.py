@@ -10,6 +10,8 @@ import click
 from gyrocompass.core.errors import InputError
 
 DEFAULT_PORT = 8765
+#: how much a run's view lowers its priority
+VIEW_NICE = 3
 LOOPBACK = "127.0.0.1"
 
 
@@ -124,8 +126,8 @@ def view(session_dir, port, host, fd, wait, linger_s, parent_pid, campaign):
     from gyrocompass.view.server import create_app, serve
 
     if parent_pid is not None:
-        try:  # a run's view yields the CPU to the run it shows
-            os.nice(10)
+        try:  # a run's view yields the CPU to the run it shows, a little (at 10 it starved on a loaded machine)
+            os.nice(VIEW_NICE)
         except OSError:
             pass
     if not wait:

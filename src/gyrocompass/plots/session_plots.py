@@ -132,12 +132,15 @@ def dwell_means_figure(times_s, means_deg_s, stage_angles_deg) -> bytes:
     return _finish(fig, ax, xlabel="time (h)", ylabel="dwell mean rate (1e-3 deg/s)", title="Dwell means")
 
 
-def raw_rate_figure(times_s, rate_deg_s) -> bytes:
-    """The recorded rate while dwelling, decimated for display (PNG bytes)."""
+def raw_rate_figure(times_s, min_deg_s, max_deg_s, mean_deg_s) -> bytes:
+    """The recorded rate per time column: the band from its least to its largest sample and its
+    mean (PNG bytes)."""
     plt = _fig()
     fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
-    ax.plot(np.asarray(times_s) / 3600.0, rate_deg_s, ",", alpha=0.6, label="rate samples")
-    return _finish(fig, ax, xlabel="time (h)", ylabel="rate (deg/s)", title="Raw rate (decimated)")
+    t = np.asarray(times_s) / 3600.0
+    ax.fill_between(t, min_deg_s, max_deg_s, step="mid", alpha=0.35, lw=0, label="least to largest sample")
+    ax.plot(t, mean_deg_s, lw=0.8, color="k", label="mean per column")
+    return _finish(fig, ax, xlabel="time (h)", ylabel="rate (deg/s)", title="Raw rate (min/max per column)")
 
 
 def estimators_figure(by_estimator: dict, true_heading_deg=None) -> bytes:

@@ -3,7 +3,7 @@
 :class:`SessionFollower` opens the session through the one session reader at every
 :meth:`~SessionFollower.refresh` (the manifest is small; the segments' digests are not
 recomputed), reads the rows of the steps it has not seen yet into fixed-size buffers
-(:mod:`.buffers`), and builds one JSON snapshot: what the run is, how far it is, the read-out of
+(:mod:`gyrocompass.core.records.decimation`), and builds one JSON snapshot: what the run is, how far it is, the read-out of
 its estimate, the protocol's own figures (from the protocol), the decimated rate with the dwell
 means, the temperature, the stage angle commanded and read back, the acquisition's figures and
 the latest warning.  A damaged session's snapshot carries the line ``resume`` would print.
@@ -24,7 +24,7 @@ from gyrocompass.core.errors import GyrocompassError
 from gyrocompass.core.records.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE
 from gyrocompass.core.support.jsonable import json_safe
 from gyrocompass.sessions.reader import Session, open_session
-from gyrocompass.view.buffers import MinMaxSeries, PointSeries
+from gyrocompass.core.records.decimation import MinMaxSeries, PointSeries
 
 #: The most points of a protocol figure's series sent to the page.
 FIGURE_POINTS = 2000

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gyrocompass.view.buffers import MinMaxSeries, PointSeries
+from gyrocompass.core.records.decimation import MinMaxSeries, PointSeries
 
 
 def test_a_sixteen_hour_trace_fits_the_buckets_and_keeps_its_spikes():
