@@ -127,3 +127,33 @@ def test_closing_the_browser_mid_run_leaves_the_session_as_an_unviewed_runs(brow
     seg_p, res_p = _digests(tmp_path / "plain")
     assert seg_v == seg_p and len(seg_v) > 10  # every recorded sample byte for byte
     assert res_v == res_p
+
+
+@pytest.mark.parametrize("protocol,extra,figure", [
+    ("earth-rate", ["--duration", "2h"], "Observable Earth rate"),
+    ("sweep", ["--step", "30", "--span", "360", "--dwell", "1min"], "fitted sine"),
+    ("characterize", ["--duration", "20min"], None),
+])
+def test_every_protocols_page_draws_without_a_script_error(browser, tmp_path, protocol, extra, figure):
+    from gyrocompass.cli.main import main
+
+    d = tmp_path / protocol
+    assert main(["--quiet", "run", protocol, "--rate", "25", "--seed", "2", "--session", str(d), *extra]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "view", str(d), "--port", "0"],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        url = re.search(r"(http://\S+/)", proc.stderr.readline()).group(1)
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_function("document.getElementById('state').dataset.state === 'completed'", timeout=120_000)
+        assert not errors, errors
+        text = page.inner_text("body")
+        assert protocol in page.inner_text("#protocol")
+        if figure:
+            assert figure in text and int(page.get_attribute("#figures", "data-drawn") or 0) > 0
+        assert not page.is_hidden("#rate-panel") and not page.is_hidden("#stage-panel")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

@@ -42,6 +42,7 @@ class Follower(Protocol):
     dir: Path
     snapshot: dict[str, Any]
     finished: bool
+    version: int
 
     def refresh(self) -> bool:
         """Read what was added; True when the snapshot changed."""
@@ -70,7 +71,9 @@ class ViewState:
             try:
                 changed = await asyncio.to_thread(self.follower.refresh)
             except Exception as exc:  # a view that cannot read says so on the page, it does not die
-                self.follower.snapshot = {**self.follower.snapshot, "message": f"the view cannot read the session: {exc}"}
+                f = self.follower
+                f.version += 1
+                f.snapshot = {**f.snapshot, "version": f.version, "message": f"the view cannot read the session: {exc}"}
                 changed = True
             if changed:
                 self.changed.set()

@@ -134,8 +134,9 @@ function show(snap) {
   $("n-estimates-label").textContent = snap.counter_label || "estimates";
   const r = snap.readout || {};
   $("readout-label").textContent = r.label || "";
-  $("readout-value").textContent = fmt(r.value, r.unit === "deg" ? 2 : 6);
-  $("readout-two-sigma").textContent = fmt(r.two_sigma, r.unit === "deg" ? 2 : 6);
+  const digits = r.unit === "deg" ? 2 : (r.unit ? 6 : 0);  // a count (a static recording's samples) has none
+  $("readout-value").textContent = fmt(r.value, digits);
+  $("readout-two-sigma").textContent = fmt(r.two_sigma, digits);
   $("readout-unit").textContent = r.unit || "";
   const noSigma = r.two_sigma === null || r.two_sigma === undefined;
   $("readout-pm").hidden = $("readout-two-sigma").hidden = noSigma;
