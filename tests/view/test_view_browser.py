@@ -81,8 +81,9 @@ def test_the_page_follows_the_run_catches_up_after_a_reload_and_ends_on_its_resu
                 page.reload()
                 page.wait_for_function("Number(document.getElementById('event-id').dataset.id) > 0")
                 after = _read(page)
+                drawn_h = page.evaluate("charts['figure-0'].plot.data[0]")  # the times of the pairs drawn
                 served = json.load(urllib.request.urlopen(url + "snapshot", timeout=10))
-                reloaded = (before, after, served)
+                reloaded = (before, after, drawn_h, served)
             time.sleep(0.3)
         out, err = proc.communicate(timeout=120)
     finally:
@@ -96,10 +97,12 @@ def test_the_page_follows_the_run_catches_up_after_a_reload_and_ends_on_its_resu
     assert len({s["value"] for s in running}) >= 2
     # a reload mid-run catches up at once: every pair recorded so far is drawn again, none missing
     assert reloaded is not None, "the run ended before the page could be reloaded mid-run"
-    before, after, served = reloaded
-    assert after["drawn"] >= before["drawn"]
-    est = served["figures"][0]["data"]["t_s"]
-    assert after["drawn"] in (len(est), len(est) - 1, len(est) + 1)  # one step may land in between
+    before, after, drawn_h, served = reloaded
+    assert after["drawn"] >= before["drawn"] and len(drawn_h) == after["drawn"]
+    # every pair from the first on, none missing: what the reloaded page drew is the start of what
+    # the server holds now (the run may have gone on meanwhile)
+    est_h = [t / 3600.0 for t in served["figures"][0]["data"]["t_s"]]
+    assert drawn_h == pytest.approx(est_h[: len(drawn_h)], abs=1e-9)
     # the finished page says what run --json says
     final = seen[-1]
     assert final["state"] == "completed"
