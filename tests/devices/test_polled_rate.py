@@ -51,26 +51,40 @@ def _busy(seconds: float) -> int:
     return x
 
 
+def _rate_hz(b, t0: float, t1: float) -> float:
+    inside = (b.time_s >= t0) & (b.time_s <= t1)
+    return (int(inside.sum()) - 1) / (t1 - t0)
+
+
 @pytest.mark.slow  # real time
 def test_a_cpu_bound_main_thread_costs_the_sampling_nothing():
+    # side by side in one run: the rate held while the main thread sleeps, then computes, then
+    # sleeps again; the computing window is compared with the sleeping ones around it, so the
+    # load other processes put on the machine counts in both (a thread of the main process,
+    # sharing its interpreter lock, falls to a fraction while the main thread computes)
     clock = HardwareClock()
     g = ProcessPolledGyro(open_stub, clock, rate_hz=1000.0, range_deg_s=100.0)
     try:
         time.sleep(0.5)  # the process's start is not measured
         g.read()
         g.take_accel()
-        t0 = clock.now_s()
+        marks = [clock.now_s()]
+        time.sleep(2.0)
+        marks.append(clock.now_s())
         _busy(4.0)
-        t1 = clock.now_s()
+        marks.append(clock.now_s())
+        time.sleep(2.0)
+        marks.append(clock.now_s())
         time.sleep(0.2)  # the last batch arrives
         b = g.read()
         acc = g.take_accel()
     finally:
         g.close()
-    inside = (b.time_s >= t0) & (b.time_s <= t1)
-    rate_hz = (int(inside.sum()) - 1) / (t1 - t0)
-    assert rate_hz == pytest.approx(1000.0, rel=0.02), rate_hz
-    assert b.temperature_c.size >= 8 and len(acc) >= 40  # 2 Hz and 10 Hz beside it
+    idle = 0.5 * (_rate_hz(b, marks[0], marks[1]) + _rate_hz(b, marks[2], marks[3]))
+    busy = _rate_hz(b, marks[1], marks[2])
+    assert busy >= 0.97 * idle, (busy, idle)
+    assert idle == pytest.approx(1000.0, rel=0.1), idle  # and it is the rate asked for, give or take the load
+    assert b.temperature_c.size >= 12 and len(acc) >= 60  # 2 Hz and 10 Hz beside it, for 8 s
     assert g.describe()["sampling"] == "a process of its own"
 
 
