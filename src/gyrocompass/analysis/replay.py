@@ -16,7 +16,7 @@ import os
 from typing import Any
 
 from gyrocompass.analysis.scoring import score
-from gyrocompass.analysis.session_analyses import analyses_of
+from gyrocompass.analysis.session_analyses import analysis_summaries
 from gyrocompass.core.errors import InputError
 from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
 from gyrocompass.core.physics.gyro_model import GyroSpec
@@ -74,6 +74,5 @@ def replay_session(directory: str | os.PathLike[str], *, estimator: str | None =
         raise InputError(f"session {data.store.dir}: {exc}") from None
     res["complete"] = data.complete
     if analyses:
-        for analysis in analyses_of(data):
-            res[analysis.name] = analysis.summary(analysis.run(data))
+        res.update(analysis_summaries(data))
     return score(res, data.true_heading_deg)

@@ -252,7 +252,7 @@ def _experiment_figures(data: Session, summary: dict[str, Any]) -> list[tuple[by
             result = {}
         summary["replay"] = result
     q = data.experiment.quantity
-    reference = result.get(q.reference_key) if q is not None else None
+    reference = q.reference(result, data.true_heading_deg) if q is not None else None
     return [(_draw(f), f.caption) for f in data.experiment.figures(est, result, reference)]
 
 

@@ -86,3 +86,9 @@ ANALYSES: dict[str, SessionAnalysis] = {
 def analyses_of(data: Session) -> list[SessionAnalysis]:
     """The analyses the session's experiment asks for."""
     return [ANALYSES[name] for name in type(data.experiment).session_analyses]
+
+
+def analysis_summaries(data: Session) -> dict[str, Any]:
+    """Each analysis the experiment asks for, run on the session's samples, as its summary under
+    its name (what ``run`` and ``replay`` add to a result)."""
+    return {a.name: a.summary(a.run(data)) for a in analyses_of(data)}

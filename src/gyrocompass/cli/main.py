@@ -12,7 +12,7 @@ import sys
 import click
 
 from gyrocompass import __version__
-from gyrocompass.cli.progress import CommandContext
+from gyrocompass.cli.context import CommandContext
 from gyrocompass.core.errors import GyrocompassError
 
 

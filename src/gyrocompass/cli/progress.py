@@ -5,32 +5,8 @@ from __future__ import annotations
 
 import sys
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 
-
-@dataclass
-class CommandContext:
-    """What the whole command line says beyond a command's own options (click's ``ctx.obj``).
-
-    Attributes
-    ----------
-    argv : list of str
-        The command line as the user gave it (a session records it).
-    quiet : bool
-        ``gyrocompass --quiet``: no progress display.
-    """
-
-    argv: list[str] = field(default_factory=list)
-    quiet: bool = False
-
-
-def command_context() -> CommandContext:
-    """The running command's context (a default one outside a command)."""
-    import click
-
-    ctx = click.get_current_context(silent=True)
-    found = ctx.find_object(CommandContext) if ctx is not None else None
-    return found if found is not None else CommandContext(["gyrocompass", *sys.argv[1:]])
+from gyrocompass.cli.context import CommandContext as CommandContext, command_context
 
 
 def show_progress(quiet: bool | None = None) -> bool:

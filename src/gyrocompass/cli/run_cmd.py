@@ -12,7 +12,7 @@ from gyrocompass.sessions.documents import Document, StepDone
 
 
 def _command_line() -> list[str]:
-    from gyrocompass.cli.progress import command_context
+    from gyrocompass.cli.context import command_context
 
     return list(command_context().argv)
 
@@ -61,10 +61,9 @@ def _scored(outcome: Any) -> dict[str, Any]:
         data = open_session(outcome.session, segments="none")
         res = score(res, data.true_heading_deg)
         if outcome.completed:
-            from gyrocompass.analysis.session_analyses import analyses_of
+            from gyrocompass.analysis.session_analyses import analysis_summaries
 
-            for analysis in analyses_of(data):
-                res[analysis.name] = analysis.summary(analysis.run(data))
+            res.update(analysis_summaries(data))
     return res
 
 

@@ -26,17 +26,22 @@ def is_loopback(host: str) -> bool:
 
 
 def bind_view(host: str, port: int):
-    """The view's listening socket, or one line on why it cannot be had."""
+    """The view's listening socket, or one line on why it cannot be had; a warning once it is
+    bound on an address other machines can reach."""
     from gyrocompass.view.server import bind
 
     if not 0 <= port <= 65535:
         raise InputError(f"--port {port} must lie within 0..65535")
     try:
-        return bind(host, port)
+        sock = bind(host, port)
     except OSError as exc:
         reason = exc.strerror or str(exc)
         raise InputError(f"--host {host} --port {port}: cannot listen there ({reason}); "
                          f"{'choose another --port' if 'in use' in reason else 'give an address of this machine'}") from None
+    if not is_loopback(host):
+        click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
+                   "(read-only; an SSH tunnel to 127.0.0.1 keeps it private)", err=True)
+    return sock
 
 
 def view_url(host: str, sock) -> str:
@@ -74,9 +79,6 @@ def start_view(directory: str, host: str, port: int, *, campaign: bool = False):
     import sys
 
     sock = bind_view(host, port)
-    if not is_loopback(host):
-        click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
-                   "(read-only)", err=True)
     try:
         proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "view", directory, "--fd", str(sock.fileno()),
                                  "--wait", "--linger", f"{VIEW_LINGER_S:g}", "--parent", str(os.getpid()),
@@ -136,9 +138,6 @@ def view(session_dir, port, host, fd, wait, linger_s, parent_pid, campaign):
         sock = socket.socket(fileno=fd)
     else:
         sock = bind_view(host, port)
-        if not is_loopback(host):
-            click.echo(f"gyrocompass: warning: --host {host}: the page is visible to other machines on that network "
-                       "(read-only; an SSH tunnel to 127.0.0.1 keeps it private)", err=True)
         click.echo(f"gyrocompass: view of {session_dir} at {view_url(host, sock)} (Ctrl-C stops it)", err=True)
     follower = CampaignFollower(session_dir) if campaign or is_campaign_dir(session_dir) else SessionFollower(session_dir)
     app = create_app(follower, linger_s=linger_s, parent_pid=parent_pid)

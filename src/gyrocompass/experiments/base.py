@@ -84,6 +84,14 @@ class Quantity:
             return math.nan
         return float(wrap_deg_180(v - r)) if self.is_angle else v - r
 
+    def reference(self, result: dict[str, Any], true_heading_deg: float | None) -> float | None:
+        """What the quantity is compared with: the (scored) result's reference, else, for an
+        angle, the simulated truth where it is known (a session not ended yet has no result)."""
+        ref = result.get(self.reference_key)
+        if isinstance(ref, (int, float)) and not isinstance(ref, bool):
+            return float(ref)
+        return true_heading_deg if self.is_angle else None
+
     def result_error(self, result: dict[str, Any]) -> float:
         """A scored result's error against its reference (NaN without either)."""
         return self.error(result.get(self.value_key), result.get(self.reference_key))

@@ -143,10 +143,7 @@ class SessionFollower:
                 readout.update(value=latest[q.value_key], two_sigma=2 * float(latest.get(q.sd_key, math.nan)), final=False)
         else:
             readout.update(value=self.samples, two_sigma=None, final=bool(result))
-        reference: float | None = None
-        if q is not None:
-            ref = result.get(q.reference_key)
-            reference = float(ref) if isinstance(ref, (int, float)) else (session.true_heading_deg if q.is_angle else None)
+        reference = q.reference(result, session.true_heading_deg) if q is not None else None
         figures = [{"kind": f.kind, "caption": f.caption, "data": _thin(f.data)}
                    for f in exp.figures(estimates, result, reference)]
         warning = result.get("warning") or next((e["warning"] for e in reversed(estimates) if e.get("warning")), None)
