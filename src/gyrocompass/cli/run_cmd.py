@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 import click
@@ -129,6 +130,9 @@ def _emit(outcome: Any, as_json: bool) -> None:
               help="Remove what the rotation axis' tilt adds to each dwell, from the accelerometer's means "
                    "(default on where the rig has an accelerometer).")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Simulation seed (default 0).")
+@click.option("--time-scale", "time_scale", type=float, default=None,
+              help="Simulation: run at most this many times faster than real time (1: real time; default: as fast "
+                   "as it computes); the session is the same, only the wall time changes.")
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
 @click.option("--view", "with_view", is_flag=True,
@@ -137,8 +141,8 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
         turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
-        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, session_dir, as_json, with_view, view_port,
-        view_host):
+        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, time_scale, session_dir, as_json, with_view,
+        view_port, view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
                                           is_simulated_rig, sim_rig_config)
@@ -153,6 +157,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                         (prior_sd_deg, "--prior-sd"), (stage_position_sd_deg, "--stage-position-sd"),
                         (step_deg, "--step"), (span_deg, "--span")):
         check_finite_deg(value, flag)
+    if time_scale is not None and not (math.isfinite(time_scale) and time_scale > 0):
+        raise InputError(f"--time-scale {time_scale:g}: give a finite number > 0 (1: real time)")
     if true_heading_deg is not None and initial_offset_deg is not None:
         raise InputError("--true-heading and --initial-offset both set the true heading; give one")
     kind = experiment_class(experiment)
@@ -164,7 +170,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     rig_config: Any
     if not is_simulated_rig(rig):
         rig_config = hardware_config(rig, sensor=sensor, latitude_deg=latitude_deg, ignored={
-            "--true-heading": true_heading_deg, "--initial-offset": initial_offset_deg, "--seed": seed, "--rate": rate_hz})
+            "--true-heading": true_heading_deg, "--initial-offset": initial_offset_deg, "--seed": seed, "--rate": rate_hz,
+            "--time-scale": time_scale})
         if kind.needs_known_heading and known_heading_deg is None:
             raise InputError(f"{experiment} on real hardware needs --known-heading (the stage zero's heading from "
                              "true north, deg)")
@@ -198,7 +205,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
     bar = ProgressSink(config.duration_s, experiment)
     outcome = None
     try:
-        outcome = run_session(kind(config), rig_config, session_dir, argv=_command_line(), sinks=[bar])
+        outcome = run_session(kind(config), rig_config, session_dir, argv=_command_line(), sinks=[bar],
+                              time_scale=time_scale)
     finally:
         bar.close()
         if viewer is not None:

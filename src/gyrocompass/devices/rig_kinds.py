@@ -52,8 +52,9 @@ class RigKind:
     truth : callable
         The truth a configuration holds (simulated rigs), or None.
     simulated : bool
-        Its rigs simulate the physics (they take a seed and a true heading, and their sessions
-        can be scored); False: real devices, driven by hand too (``gyrocompass stage``).
+        Its rigs simulate the physics (they take a seed and a true heading, their sessions can
+        be scored, and they run as fast as they compute or paced, ``rig.pace(time_scale)``);
+        False: real devices, driven by hand too (``gyrocompass stage``).
     """
 
     name: str
@@ -91,9 +92,16 @@ def rig_config_from_dict(d: dict[str, Any]) -> RigConfig:
     return rig_kind(str(d.get("kind"))).config_from_dict(d)
 
 
-def build_rig(config: RigConfig) -> Rig:
-    """Build the rig a configuration describes."""
-    return rig_kind(config.kind).build(config)
+def build_rig(config: RigConfig, *, time_scale: float | None = None) -> Rig:
+    """Build the rig a configuration describes; a simulated one paced at ``time_scale`` times
+    real time where given (ValueError for a real rig: it runs in real time)."""
+    kind = rig_kind(config.kind)
+    if time_scale is not None and not kind.simulated:
+        raise ValueError("a time scale is a simulation's: real devices run in real time")
+    rig = kind.build(config)
+    if time_scale is not None:
+        rig.pace(time_scale)  # type: ignore[attr-defined]  # every simulated kind's rig paces
+    return rig
 
 
 def rig_true_heading_deg(config: RigConfig) -> float | None:

@@ -225,10 +225,13 @@ def _stop_and_close(rig: Rig) -> None:
 
 
 def run_session(experiment: Experiment[Any, Any], rig_config: RigConfig, directory: str | os.PathLike[str], *,
-                argv: list[str] | None = None, sinks: Iterable[Sink] = ()) -> RunOutcome:
-    """Create a session, run the experiment on the rig the configuration describes, to its end."""
+                argv: list[str] | None = None, sinks: Iterable[Sink] = (),
+                time_scale: float | None = None) -> RunOutcome:
+    """Create a session, run the experiment on the rig the configuration describes, to its end
+    (a simulated rig paced at ``time_scale`` times real time where given: the session is the
+    same, only its wall time changes)."""
     check_new_session(directory)
-    rig = build_rig(rig_config)
+    rig = build_rig(rig_config, time_scale=time_scale)
     try:
         with stop_signals_as_interrupts():  # a stop signal while homing stops the stage, too
             rig.prepare(timeout_s=REACQUIRE_TIMEOUT_S)

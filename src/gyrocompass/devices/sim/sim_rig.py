@@ -117,6 +117,10 @@ class SimRig:
         self.gyro.load_state_dict(gyro)
         self.stage.load_state_dict(stage)
 
+    def pace(self, time_scale: float | None) -> None:
+        """Run at most ``time_scale`` times faster than real time (see :meth:`SimClock.pace`)."""
+        self.clock.pace(time_scale)
+
     def prepare(self, *, timeout_s: float = 600.0) -> None:
         """Nothing to do: the simulated stage starts at its zero."""
 

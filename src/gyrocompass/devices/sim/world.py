@@ -2,13 +2,15 @@
 
 Everything simulated reads the same :class:`SimWorld`, so the gyro senses exactly the motion the
 stage made.  A simulated rig never waits: ``sleep`` only moves the clock, and 8 simulated hours
-take seconds.
+take seconds; unless it is paced (:meth:`SimClock.pace`), when it runs a given number of times
+faster than real time (a demonstration, or the live view watched as on a bench).
 """
 
 from __future__ import annotations
 
 import bisect
 import math
+import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -25,16 +27,33 @@ class SimClock:
 
     def __init__(self, start_s: float = 0.0) -> None:
         self._t = float(start_s)
+        self._time_scale: float | None = None
+        self._paced_from = (0.0, 0.0)  # (wall monotonic s, simulated s) when the pacing began
 
     def now_s(self) -> float:
         """Simulated seconds since the start."""
         return self._t
 
+    def pace(self, time_scale: float | None) -> None:
+        """From now on, let simulated time run at most ``time_scale`` times faster than real
+        time (1: real time; None: as fast as it computes, the default).  Only the wall time
+        changes: every simulated value, and so the session, is the same as unpaced."""
+        if time_scale is not None and not (math.isfinite(time_scale) and time_scale > 0):
+            raise ValueError(f"time_scale={time_scale} must be a finite number > 0")
+        self._time_scale = None if time_scale is None else float(time_scale)
+        self._paced_from = (time.monotonic(), self._t)
+
     def sleep(self, duration_s: float) -> None:
-        """Advance the clock by ``duration_s`` (>= 0) at once."""
+        """Advance the clock by ``duration_s`` (>= 0): at once, or when paced once the wall
+        clock has caught up with it."""
         if not (math.isfinite(duration_s) and duration_s >= 0):
             raise ValueError(f"duration_s={duration_s} must be finite and >= 0")
         self._t += float(duration_s)
+        if self._time_scale is not None:
+            wall0, sim0 = self._paced_from
+            ahead_s = (self._t - sim0) / self._time_scale - (time.monotonic() - wall0)
+            if ahead_s > 0:
+                time.sleep(ahead_s)
 
 
 @dataclass(frozen=True)
