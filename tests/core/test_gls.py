@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from gyrocompass.core.conventions import RAD_PER_DEG, wrap_rad_pi
-from gyrocompass.core.physics.earth import horizontal_earth_rate_rad_s
 from gyrocompass.core.estimation import bounds
 from gyrocompass.core.estimation.gls import GLSEstimator
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair

@@ -5,7 +5,6 @@ duplicated and corrupted frames counted, never passed on."""
 from __future__ import annotations
 
 import importlib.util
-import math
 import random
 import time
 from pathlib import Path
