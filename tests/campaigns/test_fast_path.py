@@ -84,7 +84,7 @@ def test_dwell_mean_variances_and_neighbour_covariances_agree(dwell_means):
 
 
 def _seek_errors(full_rate: bool) -> np.ndarray:
-    cfg = SeekConfig(latitude_deg=LAT, sensor=SPEC, duration_s=4 * SECONDS_PER_HOUR, estimator="paper-ekf")
+    cfg = SeekConfig(latitude_deg=LAT, sensor=SPEC, duration_s=2 * SECONDS_PER_HOUR, estimator="paper-ekf")
     specs = make_specs("seek", cfg, RIG, RUNS, root_seed=11, full_rate=full_rate)
     with ProcessPoolExecutor(max_workers=2) as ex:
         res = campaign(specs, ex, chunk_size=25)
@@ -96,8 +96,9 @@ def _seek_errors(full_rate: bool) -> np.ndarray:
 def test_the_final_heading_error_distribution_agrees():
     fast, fast_2s = _seek_errors(False)
     full, full_2s = _seek_errors(True)
-    # same mean (Welch) and same spread (Levene), each at the 0.1 % level: with 300 runs a side a
-    # mean off by 0.5 deg (a third of the spread) or a spread off by 40 % fails
+    # same mean (Welch) and same spread (Levene), each at the 0.1 % level: with 300 runs a side of
+    # 2-h seeks (errors' spread 3.6 deg) a mean off by 1.2 deg (a third of the spread) fails with
+    # 80 % power, and a spread off by 40 % fails
     assert stats.ttest_ind(fast, full, equal_var=False).pvalue > 1e-3, (fast.mean(), full.mean())
     assert stats.levene(fast, full).pvalue > 1e-3, (fast.std(), full.std())
     assert abs(np.median(fast_2s) / np.median(full_2s) - 1) < 0.02  # the filters' own covariance

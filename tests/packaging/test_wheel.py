@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tarfile
 import zipfile
 from pathlib import Path
@@ -78,8 +79,15 @@ def test_the_installed_wheel_runs_every_command(built, tmp_path):
     venv = work / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps"]
-    res = subprocess.run(pip + ["-r", str(REPO / "requirements.lock")], capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stderr[-2000:]
+    # the pinned dependencies are the ones this interpreter runs (requirements.lock), reached
+    # through a path line at the end of the new environment's sys.path: a path line, not a site
+    # directory, so the editable install's own .pth files there are never read, and the wheel
+    # installed into the new environment comes first.  (Installing the lock's 800 MB again costs
+    # 20 s of CPU and tests pip, not the wheel.)
+    ours = sysconfig.get_paths()["purelib"]
+    theirs = subprocess.run([str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                            check=True, capture_output=True, text=True).stdout.strip()
+    (Path(theirs) / "zz_pinned_dependencies.pth").write_text(ours + "\n")
     res = subprocess.run(pip + [str(wheel)], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
@@ -90,7 +98,7 @@ def test_the_installed_wheel_runs_every_command(built, tmp_path):
                               text=True, timeout=timeout)
 
     where = subprocess.run([str(venv / "bin" / "python"), "-c", "import gyrocompass, sys; print(gyrocompass.__file__); "
-                            "print(all('/src' not in p for p in sys.path))"], cwd=cwd, env=env, capture_output=True,
+                            "print(all('/src' not in p for p in sys.path)); import numpy, pyarrow, starlette"], cwd=cwd, env=env, capture_output=True,
                            text=True, check=True).stdout.split()
     assert Path(where[0]).is_relative_to(venv) and where[1] == "True"
 

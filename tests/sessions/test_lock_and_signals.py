@@ -177,7 +177,7 @@ def test_a_stop_signal_while_the_stage_homes_stops_it(tmp_path, monkeypatch):
     stops = []
     monkeypatch.setattr(rig, "prepare", lambda **_: os.kill(os.getpid(), signal.SIGTERM))
     monkeypatch.setattr(rig.stage, "stop", lambda: stops.append("stop"))
-    monkeypatch.setattr(runner, "build_rig", lambda _config: rig)
+    monkeypatch.setattr(runner, "build_rig", lambda _config, **_: rig)
     config = EarthRateConfig(latitude_deg=61.449, sensor=spec, dwell_s=60.0, settle_s=5.0, duration_s=600.0,
                              known_heading_deg=0.0)
     fallback = signal.signal(signal.SIGTERM, lambda *_: stops.append("killed"))  # a regression must not end pytest

@@ -37,11 +37,16 @@ def browser():
             b.close()
 
 
-def _start_run(session: Path, *, rate_hz: int = 1000, hours: int = 8, view: bool = True) -> tuple[subprocess.Popen, str | None]:
+#: Simulated over real time for a viewed run: an 8-h seek in 24 s, whatever else the machine does
+#: (a paced run uses a few seconds of CPU in them, so a loaded machine does not stretch it).
+TIME_SCALE = 1200
+
+
+def _start_run(session: Path, *, rate_hz: int = 100, hours: int = 8, view: bool = True) -> tuple[subprocess.Popen, str | None]:
     argv = [sys.executable, "-m", "gyrocompass", "--quiet", "run", "seek", "--rate", str(rate_hz), "--duration", f"{hours}h",
             "--seed", "11", "--session", str(session), "--json"]
     if view:
-        argv += ["--view", "--port", "0"]
+        argv += ["--view", "--port", "0", "--time-scale", str(TIME_SCALE)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     if not view:
         return proc, None
@@ -64,8 +69,8 @@ def _read(page) -> dict:
 
 
 def test_the_page_follows_the_run_catches_up_after_a_reload_and_ends_on_its_result(browser, tmp_path):
-    # 16 h at 1000 Hz: long enough (about 20 s unloaded) to watch it grow on a loaded machine
-    proc, url = _start_run(tmp_path / "s", hours=16)
+    # an 8-h seek paced to 24 s: long enough to watch it grow, on a loaded machine too
+    proc, url = _start_run(tmp_path / "s")
     page = browser.new_page()
     try:
         page.goto(url)
@@ -119,12 +124,12 @@ def _digests(session: Path) -> tuple[list[str], dict]:
 
 
 def test_closing_the_browser_mid_run_leaves_the_session_as_an_unviewed_runs(browser, tmp_path):
-    viewed, url = _start_run(tmp_path / "viewed", rate_hz=300)
+    viewed, url = _start_run(tmp_path / "viewed")
     page = browser.new_page()
     page.goto(url)
     page.wait_for_function("Number(document.getElementById('n-estimates').textContent) >= 3", timeout=300_000)
     page.close()  # the viewer goes away mid-run
-    plain, _ = _start_run(tmp_path / "plain", rate_hz=300, view=False)
+    plain, _ = _start_run(tmp_path / "plain", view=False)  # unpaced: pacing changes no recorded byte
     assert viewed.wait(timeout=600) == 0 and plain.wait(timeout=600) == 0
     seg_v, res_v = _digests(tmp_path / "viewed")
     seg_p, res_p = _digests(tmp_path / "plain")

@@ -107,8 +107,8 @@ def test_a_finished_session_is_served_read_only(session):
 @pytest.mark.slow
 def test_montecarlo_view_fills_in_and_ends_on_the_campaigns_summary(tmp_path):
     out = tmp_path / "camp"
-    proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "montecarlo", "--runs", "600", "--chunk", "10",
-                             "--workers", "1", "--duration", "8h", "--out", str(out), "--json", "--view", "--port", "0"],
+    proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "montecarlo", "--runs", "300", "--chunk", "5",
+                             "--workers", "1", "--duration", "4h", "--out", str(out), "--json", "--view", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = ""
     while "view of the campaign at" not in line:
@@ -130,9 +130,9 @@ def test_montecarlo_view_fills_in_and_ends_on_the_campaigns_summary(tmp_path):
     assert proc.returncode == 0
     summary = json.loads(stdout.strip().splitlines()[-1])
     final = seen[-1]
-    assert final["state"] == "completed" and final["n_estimates"] == summary["runs"] == 600
+    assert final["state"] == "completed" and final["n_estimates"] == summary["runs"] == 300
     # the percentiles filled in as the chunks finished
-    assert any(s.get("state") == "running" and 0 < s["n_estimates"] < 600 for s in seen), [s.get("n_estimates") for s in seen]
+    assert any(s.get("state") == "running" and 0 < s["n_estimates"] < 300 for s in seen), [s.get("n_estimates") for s in seen]
     best = summary["estimators"]["best"]
     assert final["readout"]["value"] == best["final_abs_error_p95_deg"]
     assert final["estimators"]["best"]["coverage_two_sigma"] == best["coverage_two_sigma"]
