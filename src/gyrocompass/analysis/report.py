@@ -230,9 +230,9 @@ def _draw(figure: Figure) -> bytes:
     if figure.kind == "estimators":
         return session_plots.estimators_figure(d["by_estimator"], d["reference"])
     if figure.kind == "innovations":
-        from scipy.stats import chi2
+        from scipy.special import chdtri  # the chi-square quantile, without importing scipy.stats (0.4 s)
 
-        return session_plots.innovation_figure(d["t_s"], d["nis"], float(chi2.ppf(0.999, d["dof"])))
+        return session_plots.innovation_figure(d["t_s"], d["nis"], float(chdtri(d["dof"], 0.001)))
     if figure.kind == "sine":
         return session_plots.sweep_figure(d["positions_deg"], d["delta_deg_s"], d["heading_deg"], d["amplitude_deg_s"])
     raise ValueError(f"figure kind {figure.kind!r} is unknown")
