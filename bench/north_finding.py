@@ -213,7 +213,9 @@ PAGE_TAIL = """
   `stage_two_sigma_deg`, `temperature_two_sigma_deg`), the latitude fitted from the data as a
   check, and a start that settles the quadrant: its first two pairs a quarter turn apart, then the
   axis turned to its estimated east; while the fit's mirror minimum is within reach the result
-  says `quadrant_ambiguous` in one warning line and its 2-sigma spans both.
+  says `quadrant_ambiguous` in one warning line and its 2-sigma spans both.  `best` adds outlier
+  screening (a dwell more than 5 robust sigmas off the fit is left out and reported, see the
+  README's `[spikes]`); on these quiet runs it leaves nothing out, so its figures are `gls`'s.
 
 The other start tried, measured in the rows marked "sweep start": a sine fit over a sweep of
 dwells (section 2.3, `--prior sweep`) hands the paper's EKF or the batch refit a prior in the right

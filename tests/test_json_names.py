@@ -71,7 +71,7 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
                 "pairs", "dwells", "estimator", "quadrant_ambiguous", "variance_factor", "relative_error", "warning",
                 "note", "sweep_prior", "ekf_mean_nis", "ekf_nis_bound", "allan", "noise", "verdict", "outliers", "time",
                 "oadev", "oadev_ci", "oadev_edf", "oadev_n", "mdev", "mdev_ci", "mdev_edf", "mdev_n",
-                "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells"}
+                "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells", "excluded_dwells"}
     for command in ("allan", "predict", "run seek", "run earth-rate", "run sweep", "run characterize"):
         for k in _documented(command) - unitless:
             assert k.endswith(UNITS), (command, k)

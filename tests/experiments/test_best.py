@@ -1,4 +1,4 @@
-"""The default north finder (``best`` = ``gls``) from any start: never confidently wrong, its
+"""The default north finder (``best``: ``gls`` with outlier screening) from any start: never confidently wrong, its
 2-sigma honest at 1, 2 and 8 h, with the sensor file right and 30 % off, and what it reports.
 
 Each claim is checked over 200 runs (dwell-mean simulator, a tilted stage with backlash, the true

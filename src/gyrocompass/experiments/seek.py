@@ -24,7 +24,7 @@ from typing import Any
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, wrap_deg_180, wrap_deg_360
 from gyrocompass.core.estimation.batch import BatchGNEstimator
 from gyrocompass.core.estimation.consistency import nis_test
-from gyrocompass.core.estimation.gls import QUADRANT_DELTA_CHI2
+from gyrocompass.core.estimation.gls import OUTLIER_SIGMA, QUADRANT_DELTA_CHI2
 from gyrocompass.core.estimation.heading import HeadingReport, SeekTracker
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
@@ -125,6 +125,8 @@ class SeekResult:
     variance_factor: float | None = None
     fitted_latitude_deg: float | None = None
     fitted_latitude_two_sigma_deg: float | None = None
+    excluded_dwells: int | None = None
+    excluded_dwell_starts_s: list[float] | None = None
     warning: str | None = None
     note: str | None = None
     sweep_prior: dict[str, float] | None = None
@@ -372,7 +374,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         shown = self._reported(reports)
         fields = seek_summary(shown, reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
         if shown is not None and shown[0] != "paper-ekf":
-            fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning")))
+            fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning"), state.t0_s))
         elif shown is not None and state.sweep_fit is None:  # a sweep prior settled the quadrant itself
             fields.update(self._mirror_check(tracker, fields.get("warning")))
         elif shown is None:
@@ -401,7 +403,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
             out["warning"] = note if warning is None else f"{warning}; {note}"
         return out
 
-    def _diagnosed(self, diag: dict[str, Any], warning: str | None) -> dict[str, Any]:
+    def _diagnosed(self, diag: dict[str, Any], warning: str | None, t0_s: float = 0.0) -> dict[str, Any]:
         """An estimator's diagnostics in the result, with a warning line for an unsettled quadrant
         or a latitude the data contradict; the EKF checks' warnings concern the EKF only then."""
         out = {k: v for k, v in diag.items() if k in SeekResult.__dataclass_fields__}
@@ -415,6 +417,13 @@ class Seek(Experiment[SeekConfig, SeekState]):
             notes.append(f"the data put the latitude at {lat:.1f} +- {lat2:.1f} deg, not {given:g} deg: check the "
                          "latitude given, the gyro's scale factor and the stage's level")
         out["warning"] = "; ".join(notes) if notes else None
+        left_out = [t - t0_s for t in diag.get("excluded_dwell_starts_s") or []]
+        if "excluded_dwell_starts_s" in out:
+            out["excluded_dwell_starts_s"] = left_out  # from the run's start
+        if left_out:
+            at = ", ".join(f"{t / 3600.0:.2f}" for t in left_out[:6]) + (", ..." if len(left_out) > 6 else "")
+            out["note"] = (f"left out {len(left_out)} dwell(s) whose mean stood more than {OUTLIER_SIGMA:g} sigma off the "
+                           f"fit (a spike, a knock), starting {at} h into the run; the 2-sigma is that of the dwells kept")
         return out
 
     def status(self, state: SeekState) -> str:

@@ -35,6 +35,18 @@ What it reports, honestly:
 
 It steers: its first two pairs are a quarter turn apart (0 and 90 deg), which resolves the quadrant
 from any start; then it turns the axis to its estimated east like the paper's loop.
+
+``best`` (:class:`BestEstimator`) is this fit with outlier screening, beyond the paper: a lab's
+spikes, knocks and slammed doors put a dwell's mean far off (a 1 deg/s spike of 2 s moves a
+5-min dwell's mean by 24 deg/h, ten times its noise), and one such dwell among ninety moves an 8-h
+heading by a couple of degrees.  At every fit from :data:`SCREEN_FROM_DWELLS` dwells on, each
+dwell's whitened residual (its innovation against the dwells before it, under the noise model,
+less the fitted model) is compared with their robust scale (1.4826 times their median absolute
+value, never below the noise model's 1); the worst beyond :data:`OUTLIER_SIGMA` of it is left
+out, the factor rebuilt without it, and the fit repeated, up to :data:`MAX_EXCLUDED_SHARE` of the
+dwells.  Early dwells are screened too, once there are enough to judge them.  What is left out is
+reported (``excluded_dwells`` and their times); the 2-sigma is that of the dwells kept.  At
+5 sigma a Gaussian dwell is left out once in about two million.
 """
 
 from __future__ import annotations
@@ -60,6 +72,12 @@ from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterT
 NU0 = 1.0
 #: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
 QUADRANT_DELTA_CHI2 = 16.0
+#: A dwell whose whitened residual stands beyond this many robust sigmas is left out (``best``).
+OUTLIER_SIGMA = 5.0
+#: Screening starts at this many dwells (the residuals' robust scale needs them).
+SCREEN_FROM_DWELLS = 12
+#: At most this share of the dwells is left out: beyond it the model is wrong, not the dwells.
+MAX_EXCLUDED_SHARE = 0.2
 _GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
 _GRID_COS, _GRID_SIN = np.cos(_GRID), np.sin(_GRID)
 _BEFORE = np.roll(np.arange(_GRID.size), 1)
@@ -107,6 +125,8 @@ class GLSEstimator(HeadingEstimator):
 
     name = "gls"
     steers = True
+    #: Whether dwells far off the fit are left out (see the module notes); ``best`` does.
+    screens_outliers = False
 
     def __init__(self, tuning: FilterTuning, *, model: NoiseModel | None = None, stage_position_sd_deg: float = 0.0) -> None:
         super().__init__(tuning, model=model, stage_position_sd_deg=stage_position_sd_deg)
@@ -118,12 +138,16 @@ class GLSEstimator(HeadingEstimator):
 
     def _reset(self, prior_rad: float, prior_var: float) -> None:
         self.prior_rad, self.prior_var_rad2 = float(prior_rad), float(prior_var)
+        self.moves = 0
+        self.excluded: list[list[float]] = []  # the dwells left out as outliers, as self.dwells holds them
+        self._clear_dwells()
+
+    def _clear_dwells(self) -> None:
         self.dwells: list[list[float]] = []  # start, duration, stage angle, temperature, mean (rad/s)
         self._rows = DwellCovarianceRows(self.noise)
         self._L = np.zeros((16, 16))  # the Cholesky factor of the dwells' covariance (grown by doubling)
         self._W = np.zeros((16, 5))  # whitened columns: cos, sin, 1, T, mu
         self._G = np.zeros((5, 5))  # their Gram matrix, a dwell's outer product at a time
-        self.moves = 0
         self._angles: set[float] = set()
         self._fit: GLSFit | None = None
         self._fit_n = -1
@@ -169,11 +193,50 @@ class GLSEstimator(HeadingEstimator):
         self._angles.add(round(angle % (2 * math.pi), 6))
 
     def fit(self) -> GLSFit | None:
-        """The fit of the dwells so far, or None before three distinct positions."""
+        """The fit of the dwells so far (less those left out), or None before three distinct
+        positions."""
         n = len(self.dwells)
         if n != self._fit_n:
-            self._fit_n, self._fit = n, self._compute()
+            fit = self._compute()
+            while self.screens_outliers and fit is not None and len(self.dwells) >= SCREEN_FROM_DWELLS:
+                worst = self._worst_outlier(fit)
+                total = len(self.dwells) + len(self.excluded)
+                if worst is None or len(self.excluded) + 1 > MAX_EXCLUDED_SHARE * total:
+                    break
+                self._leave_out(worst)
+                fit = self._compute()
+            self._fit_n, self._fit = len(self.dwells), fit
         return self._fit
+
+    def _worst_outlier(self, f: GLSFit) -> int | None:
+        """The dwell whose whitened residual is largest, if it stands beyond :data:`OUTLIER_SIGMA`
+        robust sigmas; else None."""
+        n = len(self.dwells)
+        G = self._G
+        a = self.tuning.amplitude_rad_s
+        b0, b1 = a * math.cos(f.heading_rad), -a * math.sin(f.heading_rad)
+        # the nuisances at this heading: the bias, and the temperature coefficient where the fit has it
+        r2 = G[2, 4] - G[2, 0] * b0 - G[2, 1] * b1
+        r3 = G[3, 4] - G[3, 0] * b0 - G[3, 1] * b1
+        g22, g23, g33 = G[2, 2], G[2, 3], G[3, 3]
+        det = g22 * g33 - g23 * g23
+        if g33 - g23 * g23 / g22 > 1e-9 * max(g33, 1e-300) and det > 0:
+            c, k = (g33 * r2 - g23 * r3) / det, (g22 * r3 - g23 * r2) / det
+        else:
+            c, k = r2 / g22, 0.0
+        W = self._W[:n]
+        e = np.abs(W[:, 4] - W[:, 0] * b0 - W[:, 1] * b1 - W[:, 2] * c - W[:, 3] * k)
+        scale = max(1.482602218505602 * float(np.median(e)), 1.0)
+        i = int(np.argmax(e))
+        return i if e[i] > OUTLIER_SIGMA * scale else None
+
+    def _leave_out(self, i: int) -> None:
+        """Leave dwell ``i`` out: the factor is rebuilt from the others, in their order."""
+        kept = self.dwells[:i] + self.dwells[i + 1 :]
+        self.excluded.append(self.dwells[i])
+        self._clear_dwells()
+        for d in kept:
+            self._add(d)
 
     def estimate(self) -> HeadingReport | None:
         """The heading of the stage zero and its variance, scaled so that twice its square root is
@@ -215,6 +278,9 @@ class GLSEstimator(HeadingEstimator):
         if math.isfinite(f.amplitude_rad_s):
             lat, sd = latitude_from_amplitude_deg(f.amplitude_rad_s, f.amplitude_sd_rad_s)
             out.update(fitted_latitude_deg=lat, fitted_latitude_two_sigma_deg=2 * sd)
+        if self.screens_outliers:
+            out.update(excluded_dwells=len(self.excluded),
+                       excluded_dwell_starts_s=sorted(float(d[0]) for d in self.excluded))
         return out
 
     # ---------------------------------------------------------------- the fit
@@ -311,9 +377,13 @@ class GLSEstimator(HeadingEstimator):
 
     # ---------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:
-        """The prior, the moves and the dwells (the factor and the whitened rows are rebuilt)."""
-        return {"prior_rad": self.prior_rad, "prior_var_rad2": self.prior_var_rad2, "moves": self.moves,
-                "dwells": [list(d) for d in self.dwells]}
+        """The prior, the moves, the dwells and those left out (the factor and the whitened rows
+        are rebuilt)."""
+        out = {"prior_rad": self.prior_rad, "prior_var_rad2": self.prior_var_rad2, "moves": self.moves,
+               "dwells": [list(d) for d in self.dwells]}
+        if self.excluded:
+            out["excluded"] = [list(d) for d in self.excluded]
+        return out
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state_dict` (the factor rebuilt dwell by dwell, as it was built)."""
@@ -321,18 +391,22 @@ class GLSEstimator(HeadingEstimator):
             self._reset(float(state["prior_rad"]), float(state["prior_var_rad2"]))
             self.moves = int(state["moves"])
             dwells = [[float(v) for v in d] for d in state["dwells"]]
+            excluded = [[float(v) for v in d] for d in state.get("excluded", [])]
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"gls: malformed state ({exc})") from None
-        if any(len(d) != 5 for d in dwells):
+        if any(len(d) != 5 for d in dwells + excluded):
             raise ValueError("gls: malformed state (a dwell is start, duration, angle, temperature, mean)")
         for d in dwells:
             self._add(d)
+        self.excluded = excluded
 
 
 class BestEstimator(GLSEstimator):
-    """``best``: the method the north-finding campaigns found best (docs/north-finding.md)."""
+    """``best``: the method the north-finding campaigns found best (docs/north-finding.md), with
+    outlier screening (see the module notes)."""
 
     name = "best"
+    screens_outliers = True
 
 
 def latitude_from_amplitude_deg(amplitude_rad_s: float, sd_rad_s: float) -> tuple[float, float]:

@@ -5,8 +5,8 @@ The rig's stage, clock and motion are those of :class:`~gyrocompass.devices.sim.
 average from the gyro model's joint distribution (:mod:`gyrocompass.core.physics.dwell_noise`) instead
 of producing every sample: white noise and dithered quantisation, every flicker component and
 the Gauss-Markov wander, the rate random walk, the rate ramp, the turn-on bias, the temperature
-coefficient over the thermal environment, the Earth rate at the stage's true angle and tilt, scale
-factor and nonlinearity, g-sensitivity; and the accelerometer's mean over each dwell (the
+coefficient over the thermal environment, the rate spikes where the lab has them, the Earth rate
+at the stage's true angle and tilt, scale factor and nonlinearity, g-sensitivity; and the accelerometer's mean over each dwell (the
 specific force through the stage's tilt, the readings' noise averaged).  What it leaves out: samples (a
 session of it has none), the sensor's bandwidth (it shapes nothing a dwell mean sees once the
 dwell is much longer than the filter's time constant), saturation and quantisation without
@@ -111,6 +111,8 @@ class DwellMeanGyro:
         env = self.world.environment
         x = float(np.asarray(self.world.input_rate_deg_s(true_angle_deg, 0.0, spec.cross_axis_sensitivity,
                                                          spec.g_sensitivity_deg_s_per_g)))
+        if self.world.spikes.on:  # the spikes' share of the samples' mean (each sample holds 1/fs)
+            x += self.world.spike_mean_deg_s(t1, t2 + 1.0 / fs)
         xs = x * (1.0 + (self._sf_pos if x >= 0 else self._sf_neg)) + (self._nl if x >= 0 else -self._nl) * x * x
         bias = (self.turn_on_bias_deg_s + spec.rate_ramp_deg_s2 * (0.5 * (t1 + t2) - self._t0)
                 + spec.temp_coeff_deg_s_per_c * (env.mean_temperature_c(t1, t2) - spec.temp_ref_c))
@@ -154,7 +156,7 @@ class FastSimRig:
         self.config = config
         # the first two children are the full-rate rig's (the same stage errors for a seed)
         g_seed, s_seed, a_seed = np.random.SeedSequence(config.seed).spawn(3)
-        self.world = SimWorld(config.truth, config.environment, SimClock())
+        self.world = SimWorld(config.truth, config.environment, SimClock(), spikes=config.spikes, seed=config.seed)
         self.clock = self.world.clock
         self.gyro = DwellMeanGyro(config, self.world, g_seed)
         self.stage = SimStage(config.stage, self.world, s_seed)

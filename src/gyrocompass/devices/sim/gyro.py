@@ -161,6 +161,9 @@ class SimGyro:
                 self.world.input_rate_deg_s(ang, rate, self.spec.cross_axis_sensitivity, self.spec.g_sensitivity_deg_s_per_g),
                 dtype=float,
             )
+        spikes = self.world.spike_rate_deg_s(self._t0 + (k0 + np.arange(n)) / fs) if self.world.spikes.on else None
+        if spikes is not None:  # a knock adds to the rate the sensing element feels
+            rate_in = np.broadcast_to(rate_in, (n,)) + spikes
         self._ensure_slow((k0 + n - 1) // self._decim + 1)
         white = self._white[: n * self._osr]
         self._rng_white.standard_normal(n * self._osr, out=white)

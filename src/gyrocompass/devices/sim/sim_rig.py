@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gyrocompass.core.physics.disturbances import SpikeSpec
 from gyrocompass.core.physics.gyro_model import EnvironmentSpec, GyroSpec
 from gyrocompass.devices.sim.accelerometer import SimAccelerometer
 from gyrocompass.devices.sim.gyro import SimGyro
@@ -37,6 +38,9 @@ class SimRigConfig:
         The simulated stage.
     environment : EnvironmentSpec
         The thermal environment.
+    spikes : SpikeSpec
+        Rate spikes of a lab (a door, a knock; :mod:`~gyrocompass.core.physics.disturbances`),
+        none by default.
     """
 
     kind: ClassVar[str] = "sim"
@@ -46,6 +50,7 @@ class SimRigConfig:
     seed: int = 0
     stage: StageSpec = field(default_factory=StageSpec)
     environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
+    spikes: SpikeSpec = field(default_factory=SpikeSpec)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -63,8 +68,11 @@ class SimRigConfig:
 
     def as_dict(self) -> dict[str, Any]:
         """Plain JSON values (the session header keeps them)."""
-        return {"kind": self.kind, "seed": self.seed, "sensor": self.sensor.as_dict(), "truth": self.truth.as_dict(),
-                "stage": self.stage.as_dict(), "environment": self.environment.as_dict()}
+        out = {"kind": self.kind, "seed": self.seed, "sensor": self.sensor.as_dict(), "truth": self.truth.as_dict(),
+               "stage": self.stage.as_dict(), "environment": self.environment.as_dict()}
+        if self.spikes.on:  # a quiet lab's header is as it was before spikes existed
+            out["spikes"] = self.spikes.as_dict()
+        return out
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> SimRigConfig:
@@ -73,7 +81,8 @@ class SimRigConfig:
             if d.get("kind") != "sim":
                 raise ValueError(f"kind {d.get('kind')!r} is not 'sim'")
             return SimRigConfig(sensor=GyroSpec.from_dict(d["sensor"]), truth=Truth(**d["truth"]), seed=d["seed"],
-                                stage=StageSpec(**d["stage"]), environment=EnvironmentSpec(**d["environment"]))
+                                stage=StageSpec(**d["stage"]), environment=EnvironmentSpec(**d["environment"]),
+                                spikes=SpikeSpec(**d.get("spikes", {})))
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"simulated rig: malformed configuration ({exc})") from None
 
@@ -84,7 +93,7 @@ class SimRig:
     def __init__(self, config: SimRigConfig) -> None:
         self.config = config
         g_seed, s_seed = np.random.SeedSequence(config.seed).spawn(2)
-        self.world = SimWorld(config.truth, config.environment, SimClock())
+        self.world = SimWorld(config.truth, config.environment, SimClock(), spikes=config.spikes, seed=config.seed)
         self.clock = self.world.clock
         self.gyro = SimGyro(config.sensor, self.world, g_seed)
         self.stage = SimStage(config.stage, self.world, s_seed)
@@ -141,7 +150,7 @@ def make_sim_rig(spec: GyroSpec, truth: Truth, *, seed: int, stage: StageSpec | 
 
 
 #: Tables of a simulated rig's file.
-SIM_RIG_TABLES = ("rig", "truth", "stage", "environment")
+SIM_RIG_TABLES = ("rig", "truth", "stage", "environment", "spikes")
 
 
 @dataclass(frozen=True)
@@ -163,6 +172,7 @@ class SimRigFile:
     stage: StageSpec
     environment: EnvironmentSpec
     origin: str
+    spikes: SpikeSpec = field(default_factory=SpikeSpec)
 
     @staticmethod
     def from_tables(tables: dict[str, Any], origin: str) -> SimRigFile:
@@ -188,10 +198,11 @@ class SimRigFile:
         try:
             stage = StageSpec(**check_table(tables.get("stage", {}), StageSpec, f"{origin} [stage]"))
             env = EnvironmentSpec(**check_table(tables.get("environment", {}), EnvironmentSpec, f"{origin} [environment]"))
+            spikes = SpikeSpec(**check_table(tables.get("spikes", {}), SpikeSpec, f"{origin} [spikes]"))
             Truth(**{"latitude_deg": rig.latitude_deg, "heading_of_zero_deg": 0.0, **truth})
         except ValueError as exc:
             raise ValueError(f"{origin}: {exc}") from None
-        return SimRigFile(rig, truth, stage, env, origin)
+        return SimRigFile(rig, truth, stage, env, origin, spikes)
 
     def config(self, sensor: GyroSpec, *, seed: int | None = None, latitude_deg: float | None = None,
                heading_of_zero_deg: float | None = None, default_heading_of_zero_deg: float = 0.0) -> SimRigConfig:
@@ -205,4 +216,4 @@ class SimRigFile:
             truth["heading_of_zero_deg"] = heading_of_zero_deg
         truth.setdefault("heading_of_zero_deg", default_heading_of_zero_deg)
         return SimRigConfig(sensor=sensor, truth=Truth(**truth), seed=self.rig.seed if seed is None else seed,
-                            stage=self.stage, environment=self.environment)
+                            stage=self.stage, environment=self.environment, spikes=self.spikes)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
+from gyrocompass.core.physics.disturbances import SpikeSpec, spike_mean_deg_s, spike_rate_deg_s
 from gyrocompass.core.physics.earth import check_latitude_deg, observable_rate_deg_s, observable_rate_rad_s
 from gyrocompass.core.physics.gyro_model import EnvironmentSpec
 
@@ -185,13 +186,25 @@ class _Move:
 class SimWorld:
     """Clock, truth, thermal environment and the stage's motion history."""
 
-    def __init__(self, truth: Truth, environment: EnvironmentSpec | None = None, clock: SimClock | None = None) -> None:
+    def __init__(self, truth: Truth, environment: EnvironmentSpec | None = None, clock: SimClock | None = None, *,
+                 spikes: SpikeSpec | None = None, seed: int = 0) -> None:
         self.truth = truth
         self.environment = environment or EnvironmentSpec()
         self.clock = clock or SimClock()
+        self.spikes = spikes or SpikeSpec()
+        self._seed = int(seed)
         self._moves: list[_Move] = []
         self._starts: list[float] = []  # the moves' start times, for the look-up
         self._rest_deg = 0.0  # actual angle before the first move
+
+    # --- disturbances
+    def spike_rate_deg_s(self, t_s: np.ndarray) -> np.ndarray | None:
+        """The rate spikes add at the times ``t_s`` (s, increasing), deg/s; None where none does."""
+        return spike_rate_deg_s(self.spikes, self._seed, t_s)
+
+    def spike_mean_deg_s(self, t0_s: float, t1_s: float) -> float:
+        """The rate spikes add on average over ``[t0_s, t1_s)``, deg/s."""
+        return spike_mean_deg_s(self.spikes, self._seed, t0_s, t1_s) if self.spikes.on else 0.0
 
     # --- motion
     def add_move(self, move: _Move) -> None:
