@@ -12,7 +12,7 @@ README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 SECTION = README.split("## JSON outputs", 1)[1].split("\n## ", 1)[0]
 UNITS = ("_deg", "_deg_s", "_s", "_h", "_hz", "_deg_h", "_deg_rth", "_deg_h_rth", "_deg_h2", "_c", "_sd",
          "_rth", "_ug", "_m_s", "_m_s2")
-NESTED = ("noise", "verdict", "outliers", "time", "allan", "tilt")
+NESTED = ("noise", "verdict", "outliers", "time", "allan", "tilt", "verify", "candidates")
 
 
 def _documented(command: str) -> set[str]:
@@ -26,6 +26,9 @@ def _keys(doc: dict) -> set[str]:
         out.add(k)
         if k in NESTED and isinstance(v, dict):
             out |= _keys(v)
+        if k in NESTED and isinstance(v, list):
+            for item in v:
+                out |= _keys(item) if isinstance(item, dict) else set()
     return out
 
 
@@ -53,6 +56,7 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
     (one,) = run(["allan", str(rec), "--latitude", "45", "--deviation", "oadev,mdev"])  # always a list
     _check(_keys(one), "allan", ("oadev", "mdev"))
     _check(_keys(run(["predict", "--latitude", "45", "--protocol", "earth-rate", "--duration", "2h"])), "predict")
+    _check(_keys(run(["plan", "--latitude", "45", "--target-two-sigma", "5", "--budget", "2h", "--verify", "4"])), "plan")
     seek = run(["run", "seek", "--rate", "20", "--duration", "30min", "--dwell", "2min", "--session", str(tmp_path / "s")])
     _check(_keys(seek), "run seek")
     _check(_keys(run(["replay", str(tmp_path / "s")])), "run seek")
@@ -71,7 +75,9 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
                 "pairs", "dwells", "estimator", "quadrant_ambiguous", "variance_factor", "relative_error", "warning",
                 "note", "sweep_prior", "ekf_mean_nis", "ekf_nis_bound", "allan", "noise", "verdict", "outliers", "time",
                 "oadev", "oadev_ci", "oadev_edf", "oadev_n", "mdev", "mdev_ci", "mdev_edf", "mdev_n",
-                "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells", "excluded_dwells"}
-    for command in ("allan", "predict", "run seek", "run earth-rate", "run sweep", "run characterize"):
+                "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells", "excluded_dwells",
+                "candidates", "verify", "runs", "limited_by", "dead_time_factor", "flicker_factor", "quadrant_factor",
+                "coverage_two_sigma"}
+    for command in ("allan", "predict", "plan", "run seek", "run earth-rate", "run sweep", "run characterize"):
         for k in _documented(command) - unitless:
             assert k.endswith(UNITS), (command, k)

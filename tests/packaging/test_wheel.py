@@ -112,6 +112,10 @@ def test_the_installed_wheel_runs_every_command(built, tmp_path):
     table = [line.split() for line in pred.stdout.splitlines() if line.split() and line.split()[0][0].isdigit()]
     assert table[-1][1] == "3.583", pred.stdout  # the 2-sigma at 8 h, the README's figure for the paper's setup
 
+    plan = gc("plan", "--latitude", "61.449", "--target-two-sigma", "10", "--budget", "3h", "--json")
+    assert plan.returncode == 0, plan.stderr
+    assert json.loads(plan.stdout)["white_limit_s"] == pytest.approx(3293, rel=0.01)  # 0.915 h
+
     rec = cwd / "rec.parquet"
     sim = gc("simulate", "--sensor", "adis16495", "--latitude", "45", "--duration", "10min", "--out", str(rec))
     assert sim.returncode == 0 and rec.exists(), sim.stderr

@@ -26,13 +26,14 @@ def cli(ctx: click.Context, quiet: bool) -> None:
 
 
 def _register() -> None:
-    from gyrocompass.cli import (allan_cmd, emulate_cmd, montecarlo_cmd, predict_cmd, rig_cmd, run_cmd, sim_cmd, stage_cmd,
-                                 view_cmd)
+    from gyrocompass.cli import (allan_cmd, emulate_cmd, montecarlo_cmd, plan_cmd, predict_cmd, rig_cmd, run_cmd, sim_cmd,
+                                 stage_cmd, view_cmd)
 
     cli.add_command(allan_cmd.allan)
     cli.add_command(sim_cmd.simulate)
     cli.add_command(sim_cmd.sensors)
     cli.add_command(predict_cmd.predict)
+    cli.add_command(plan_cmd.plan)
     cli.add_command(montecarlo_cmd.montecarlo)
     cli.add_command(stage_cmd.stage)
     cli.add_command(rig_cmd.rig)

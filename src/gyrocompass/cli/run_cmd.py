@@ -133,6 +133,8 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--time-scale", "time_scale", type=float, default=None,
               help="Simulation: run at most this many times faster than real time (1: real time; default: as fast "
                    "as it computes); the session is the same, only the wall time changes.")
+@click.option("--plan", "plan_path", default=None, type=click.Path(dir_okay=False),
+              help="Seek: the dwell, settle, duration and target of a plan file ('gyrocompass plan --out').")
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
 @click.option("--view", "with_view", is_flag=True,
@@ -141,8 +143,8 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
         turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
-        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, time_scale, session_dir, as_json, with_view,
-        view_port, view_host):
+        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, time_scale, plan_path, session_dir, as_json,
+        with_view, view_port, view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
                                           is_simulated_rig, sim_rig_config)
@@ -157,6 +159,20 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                         (prior_sd_deg, "--prior-sd"), (stage_position_sd_deg, "--stage-position-sd"),
                         (step_deg, "--step"), (span_deg, "--span")):
         check_finite_deg(value, flag)
+    if plan_path is not None:
+        from gyrocompass.cli.plan_cmd import read_plan
+
+        planned = read_plan(plan_path)
+        if planned["protocol"] != experiment:
+            raise InputError(f"--plan {plan_path} is a plan for {planned['protocol']}; this is {experiment}")
+        given = [flag for flag, v in (("--dwell", dwell), ("--settle", settle), ("--duration", duration),
+                                      ("--target-two-sigma", target_two_sigma_deg)) if v is not None]
+        if given:
+            raise InputError(f"{given[0]} and --plan both set it; give one")
+        dwell, settle, duration = (f"{planned[k]!r}s" for k in ("dwell_s", "settle_s", "duration_s"))
+        target_two_sigma_deg = float(planned["target_two_sigma_deg"])
+        if latitude_deg is None and isinstance(planned.get("latitude_deg"), (int, float)):
+            latitude_deg = float(planned["latitude_deg"])
     if time_scale is not None and not (math.isfinite(time_scale) and time_scale > 0):
         raise InputError(f"--time-scale {time_scale:g}: give a finite number > 0 (1: real time)")
     if true_heading_deg is not None and initial_offset_deg is not None:

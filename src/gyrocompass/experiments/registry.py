@@ -35,6 +35,12 @@ def experiment_class(name: str) -> type[Experiment[Any, Any]]:
         raise ValueError(f"experiment {name!r} is unknown; use {', '.join(EXPERIMENTS)}") from None
 
 
+def experiments_with_schedule(schedule: str) -> list[str]:
+    """The experiments whose prediction uses this schedule (:attr:`Experiment.prediction_schedule`),
+    by name: what a plan for that schedule can run."""
+    return [name for name, cls in EXPERIMENTS.items() if cls.prediction_schedule == schedule]
+
+
 def make_experiment(name: str, config_dict: dict[str, Any]) -> Experiment[Any, Any]:
     """The experiment of a session header (its name and its configuration's plain values)."""
     cls = experiment_class(name)

@@ -1,0 +1,198 @@
+"""``gyrocompass plan``: the seek schedule that reaches a target 2-sigma soonest for this gyro and
+this stage, what limits it, and (``--verify N``) what a Monte Carlo of it measures."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import click
+
+from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.core.errors import InputError
+
+#: The keys of a plan file's [plan] table, as ``run --plan`` reads them.
+PLAN_KEYS = ("protocol", "dwell_s", "settle_s", "duration_s", "target_two_sigma_deg", "expected_time_s", "sensor",
+             "latitude_deg")
+
+
+def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float | None):
+    """The stage's profile and ring-down: a simulated rig's [stage] (the built-in one by
+    default), with --slew-deg-s / --accel-deg-s2 over it; a hardware rig's file needs both."""
+    from gyrocompass.cli.configs import BUILTIN_RIG, read_rig_file
+    from gyrocompass.core.estimation.planning import StageMotion
+    from gyrocompass.devices.rig_kinds import rig_kind
+    from gyrocompass.devices.sim.sim_rig import SimRigFile
+    from gyrocompass.devices.sim.stage import StageSpec
+
+    stage = StageSpec()
+    if rig is not None and rig != BUILTIN_RIG:
+        kind, tables = read_rig_file(rig)
+        if rig_kind(kind).simulated:
+            try:
+                stage = SimRigFile.from_tables(tables, f"--rig {rig}").stage
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+        elif slew_deg_s is None or accel_deg_s2 is None:
+            raise InputError(f"--rig {rig} is real hardware, whose file does not say how fast the stage turns: give "
+                             "--slew-deg-s and --accel-deg-s2 (and --settle)")
+    try:
+        return StageMotion(stage.speed_deg_s if slew_deg_s is None else slew_deg_s,
+                           stage.accel_deg_s2 if accel_deg_s2 is None else accel_deg_s2,
+                           stage.settle_amplitude_deg, stage.settle_time_constant_s, stage.settle_frequency_hz)
+    except ValueError as exc:
+        raise InputError(f"--slew-deg-s/--accel-deg-s2: {exc}") from None
+
+
+def _hours(s: float | None) -> str:
+    return "not within the budget" if s is None else f"{s / 3600:.3g} h"
+
+
+def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed: int) -> dict[str, Any]:
+    """A Monte Carlo of the winner on the simulated lab: uniform starts, the planned dwell and
+    settle, for the planned time; the p95 of the error there against the target."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    import numpy as np
+
+    from gyrocompass.campaigns.runs import campaign, make_specs
+    from gyrocompass.devices.sim.sim_rig import SimRigConfig
+    from gyrocompass.devices.sim.world import Truth
+    from gyrocompass.experiments.seek import SeekConfig
+
+    duration = float(plan_doc["expected_time_s"])
+    cfg = SeekConfig(latitude_deg=latitude_deg, sensor=spec, dwell_s=plan_doc["dwell_s"], settle_s=plan_doc["settle_s"],
+                     duration_s=duration)
+    rig = SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0))
+    specs = make_specs(plan_doc["protocol"], cfg, rig, runs, root_seed=seed, initial_offset_deg=None)
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        results = campaign(specs, ex, chunk_size=max(1, min(50, runs // 8)))
+    err = np.array([r.finals["best"]["error_deg"] for r in results], dtype=float)
+    two = np.array([r.finals["best"]["heading_two_sigma_deg"] for r in results], dtype=float)
+    ends = np.array([r.finals["best"].get("elapsed_s", duration) for r in results], dtype=float)
+    return {"runs": runs, "duration_s": duration, "elapsed_median_s": float(np.median(ends)),
+            "final_abs_error_p95_deg": float(np.percentile(np.abs(err), 95)),
+            "final_two_sigma_median_deg": float(np.median(two)),
+            "coverage_two_sigma": float(np.mean(np.abs(err) <= two))}
+
+
+@click.command()
+@click.option("--sensor", default=None, help="Preset or sensor TOML file [default: scc1300-d02].")
+@click.option("--allan", "allan_json", default=None, type=click.Path(dir_okay=False),
+              help="JSON written by 'gyrocompass allan --json': plan for that gyro's measured noise.")
+@click.option("--latitude", "latitude_deg", type=float, required=True, help="Latitude, deg.")
+@click.option("--target-two-sigma", "target_two_sigma_deg", type=float, required=True,
+              help="The heading 2-sigma to reach, deg.")
+@click.option("--budget", default="8h", show_default=True, help="The longest run considered.")
+@click.option("--rig", default=None, help="The rig file whose stage turns the gyro (default: the simulated rig's).")
+@click.option("--slew-deg-s", "slew_deg_s", type=float, default=None, help="The stage's top speed, deg/s.")
+@click.option("--accel-deg-s2", "accel_deg_s2", type=float, default=None, help="The stage's acceleration, deg/s^2.")
+@click.option("--settle", default=None, help="Settling after a move (default: from the stage's ring-down).")
+@click.option("--top", type=click.IntRange(min=1), default=5, show_default=True, help="How many schedules to show.")
+@click.option("--verify", "verify_runs", type=click.IntRange(min=0, max=100_000), default=0,
+              help="Measure the winner with this many simulated runs (uniform random starts).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="--verify: campaign seed.")
+@click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False), help="Write the winner (TOML) for 'run --plan'.")
+@click.option("--json", "as_json", is_flag=True, help="Print the plan as one JSON object.")
+def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, slew_deg_s, accel_deg_s2, settle, top,
+         verify_runs, seed, out_path, as_json):
+    """The seek schedule that reaches the target 2-sigma soonest, with what limits it."""
+    from gyrocompass.core.estimation.noise_model import NoiseModel
+    from gyrocompass.core.estimation.planning import PLANNED_SCHEDULE, plan_seek
+    from gyrocompass.experiments.registry import experiments_with_schedule
+    from gyrocompass.io.allan_results import noise_model_from_allan_json
+    from gyrocompass.io.sensor_files import load_sensor
+
+    check_latitude(latitude_deg)
+    if not (math.isfinite(target_two_sigma_deg) and 0 < target_two_sigma_deg < 180):
+        raise InputError(f"--target-two-sigma {target_two_sigma_deg:g}: give a 2-sigma between 0 and 180 deg")
+    budget_s = parse_duration_s(budget, "--budget")
+    if budget_s > 100 * 3600:
+        raise InputError(f"--budget {budget}: a plan looks at most 100 h ahead")
+    settle_s = None if settle is None else parse_duration_s(settle, "--settle", allow_zero=True)
+    if out_path is not None and Path(out_path).suffix.lower() != ".toml":
+        raise InputError(f"--out {out_path}: a plan is written as TOML (.toml)")
+    stage = _stage_motion(rig, slew_deg_s, accel_deg_s2)
+    base = load_sensor(sensor or "scc1300-d02")
+    model = (noise_model_from_allan_json(allan_json, base, base_chosen=sensor is not None) if allan_json
+             else NoiseModel(base))
+    try:
+        result = plan_seek(model, stage, latitude_deg=latitude_deg, target_two_sigma_deg=target_two_sigma_deg,
+                           budget_s=budget_s, settle_s=settle_s, protocol=experiments_with_schedule(PLANNED_SCHEDULE)[0])
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    if not result.candidates:
+        raise InputError(f"--budget {budget}: no seek schedule fits (a reversal pair needs two dwells and their moves)")
+    best = result.candidates[0]
+    doc: dict[str, Any] = {"sensor": model.spec.name, **result.as_dict()}
+    doc["candidates"] = doc["candidates"][:top]
+    winner = {"protocol": best.protocol, "dwell_s": best.dwell_s, "settle_s": round(best.settle_s, 3),
+              "duration_s": result.budget_s, "target_two_sigma_deg": result.target_two_sigma_deg,
+              "expected_time_s": best.time_to_target_s, "sensor": model.spec.name, "latitude_deg": result.latitude_deg}
+    if verify_runs:
+        if best.time_to_target_s is None:
+            raise InputError("--verify: the best schedule does not reach the target within the budget; nothing to verify")
+        doc["verify"] = _verify(winner, model.spec, latitude_deg, verify_runs, seed)
+    if out_path is not None:
+        if best.time_to_target_s is None:
+            raise InputError(f"--out: the best schedule does not reach {target_two_sigma_deg:g} deg within the budget "
+                             f"({best.two_sigma_at_budget_deg:.3g} deg at its end); lengthen --budget")
+        lines = [f"# gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma {target_two_sigma_deg:g} deg",
+                 "# 'gyrocompass run seek --plan THIS' runs it", "[plan]"]
+        for key in PLAN_KEYS:
+            v = winner[key]
+            lines.append(f"{key} = {json.dumps(v)}")
+        Path(out_path).write_text("\n".join(lines) + "\n")
+    if as_json:
+        click.echo(json.dumps(doc))
+        return 0
+    click.echo(f"{model.spec.name} at {latitude_deg:g} deg: 2-sigma {target_two_sigma_deg:g} deg; white-noise limit "
+               f"(axis held at east the whole time) {_hours(result.white_limit_s)}")
+    click.echo(f"stage: 180-deg slew {stage.slew_s(180.0):.3g} s, settle {best.settle_s:.3g} s")
+    click.echo(f"{'dwell':>8} {'dead':>7} {'time to target':>15} {'2-sigma at budget':>18}  x dead  x flicker  x quadrant  "
+               "limited by")
+    for c in result.candidates[:top]:
+        f = lambda v: "  -" if not math.isfinite(v) else f"{v:4.2f}"  # noqa: E731
+        click.echo(f"{c.dwell_s:7.0f}s {c.dead_time_s:6.1f}s {_hours(c.time_to_target_s):>15} "
+                   f"{c.two_sigma_at_budget_deg:16.3g} deg  {f(c.dead_time_factor):>6}  {f(c.flicker_factor):>8}  "
+                   f"{f(c.quadrant_factor):>9}  {c.limited_by}")
+    click.echo("Cramer-Rao bounds of each schedule under the sensor's full noise model; the factors multiply the "
+               "white-noise limit")
+    if "verify" in doc:
+        v = doc["verify"]
+        click.echo(f"verified: {v['runs']} simulated runs for {_hours(v['duration_s'])}: p95 of the error "
+                   f"{v['final_abs_error_p95_deg']:.3g} deg, median 2-sigma {v['final_two_sigma_median_deg']:.3g} deg, "
+                   f"coverage {100 * v['coverage_two_sigma']:.1f} %")
+    if out_path is not None:
+        click.echo(f"plan written to {out_path}; run it with: gyrocompass run seek --plan {out_path} --session DIR")
+    return 0
+
+
+def read_plan(path: str) -> dict[str, Any]:
+    """A plan file's [plan] table, checked (InputError in one line)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--plan {path}: no such file")
+    try:
+        table = tomllib.loads(p.read_text(encoding="utf-8")).get("plan")
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"--plan {path}: not a TOML file ({str(exc).splitlines()[0]})") from None
+    if not isinstance(table, dict):
+        raise InputError(f"--plan {path}: no [plan] table (write one with gyrocompass plan --out)")
+    unknown = sorted(set(table) - set(PLAN_KEYS))
+    if unknown:
+        raise InputError(f"--plan {path}: unknown key {unknown[0]!r} in [plan]")
+    for key in ("dwell_s", "settle_s", "duration_s", "target_two_sigma_deg"):
+        v = table.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise InputError(f"--plan {path}: [plan] {key} = {v!r} must be a finite number >= 0")
+    from gyrocompass.core.estimation.planning import PLANNED_SCHEDULE
+    from gyrocompass.experiments.registry import experiments_with_schedule
+
+    if table.get("protocol") not in experiments_with_schedule(PLANNED_SCHEDULE):
+        raise InputError(f"--plan {path}: [plan] protocol = {table.get('protocol')!r}; a plan runs "
+                         f"{' or '.join(experiments_with_schedule(PLANNED_SCHEDULE))}")
+    return table

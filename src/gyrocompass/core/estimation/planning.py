@@ -1,0 +1,214 @@
+"""Planning a north finding for a given gyro and stage: the schedule that reaches a target 2-sigma
+in the least time, and what limits it.  Beyond the paper; the machinery of ``gyrocompass plan``.
+
+The limit of any one-axis method for a gyro of angle random walk ``N`` is the white-noise bound
+of a sensing axis held at east for the whole time ``T``: ``2-sigma = 2 N / (A sqrt(T))`` with
+``A = Omega_e cos(lat)``, so the target ``s`` takes ``T_white = (2 N / (A s))^2``.  A real
+schedule pays on top of it, and the plan says how much each part costs, as factors on the time:
+
+- **dead time**: the stage's slew (a trapezoidal profile of its speed and acceleration) plus the
+  settling after it, when nothing is measured: the schedule's time under white noise alone over
+  ``T_white``;
+- **flicker and random walk**: the full noise model over white noise alone, on the same schedule
+  (:func:`~.bounds.cramer_rao_sequence`, the Cramer-Rao bound of the dwell means);
+- **quadrant search**: the seek's first two pairs, a quarter turn apart (at 45 and 135 deg from
+  east, a typical start), before it holds the axis at east.
+
+The settling is taken from the stage's transient where it is known: its ring-down
+``amplitude exp(-t / tau) cos(2 pi f t)`` leaves a rate envelope ``2 pi f amplitude exp(-t/tau)``,
+and the dwell starts once that is below :data:`SETTLED_SHARE` of the observable Earth rate.
+
+Everything here is a bound for the schedule, not a promise of an estimator; ``plan --verify``
+measures the winner by Monte Carlo.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
+from gyrocompass.core.estimation import bounds
+from gyrocompass.core.estimation.noise_model import NoiseModel
+from gyrocompass.core.physics.earth import check_latitude_deg, horizontal_earth_rate_rad_s
+
+#: The settling ends when the ring-down's rate envelope is below this share of the Earth rate.
+SETTLED_SHARE = 0.01
+#: Dwells tried, s.
+DWELLS_S = (20.0, 30.0, 45.0, 60.0, 90.0, 120.0, 180.0, 240.0, 300.0, 450.0, 600.0, 900.0, 1200.0)
+#: The most dwells a candidate may hold (its bound needs their n x n covariance).
+MAX_DWELLS = 4000
+#: The schedule planned (:data:`~.prediction.SCHEDULES`): reversal pairs held at east.
+PLANNED_SCHEDULE = "two-position"
+
+
+@dataclass(frozen=True)
+class StageMotion:
+    """What a plan needs of the stage: its slew profile and its ring-down after a move."""
+
+    speed_deg_s: float
+    accel_deg_s2: float
+    settle_amplitude_deg: float = 0.0
+    settle_time_constant_s: float = 0.0
+    settle_frequency_hz: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("speed_deg_s", "accel_deg_s2"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} = {v!r} must be a finite number > 0")
+        for name in ("settle_amplitude_deg", "settle_time_constant_s", "settle_frequency_hz"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} = {v!r} must be a finite number >= 0")
+
+    def slew_s(self, turn_deg: float) -> float:
+        """A move of ``turn_deg`` at the profile's limits, s: accelerate, cruise, decelerate (or a
+        triangle when the turn is too short to reach the speed)."""
+        turn = abs(turn_deg)
+        v, a = self.speed_deg_s, self.accel_deg_s2
+        if turn >= v * v / a:
+            return turn / v + v / a
+        return 2.0 * math.sqrt(turn / a)
+
+    def settle_s(self, amplitude_rad_s: float) -> float:
+        """How long the ring-down takes to fall below :data:`SETTLED_SHARE` of the Earth rate
+        ``amplitude_rad_s`` (0 when the stage has none)."""
+        peak = 2.0 * math.pi * self.settle_frequency_hz * self.settle_amplitude_deg * RAD_PER_DEG
+        floor = SETTLED_SHARE * amplitude_rad_s
+        if peak <= floor or self.settle_time_constant_s <= 0:
+            return 0.0
+        return self.settle_time_constant_s * math.log(peak / floor)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One schedule tried: its parameters, its bound's time to the target and what limits it.
+
+    Times are s; ``time_to_target_s`` is None when the budget does not reach the target, and
+    ``two_sigma_at_budget_deg`` says where it ends.  The factors multiply ``white_limit_s``.
+    """
+
+    protocol: str
+    dwell_s: float
+    settle_s: float
+    dead_time_s: float
+    time_to_target_s: float | None
+    two_sigma_at_budget_deg: float
+    dead_time_factor: float
+    flicker_factor: float
+    quadrant_factor: float
+    limited_by: str
+
+    def as_dict(self) -> dict:
+        """Plain JSON values."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The candidates, best first, with the white-noise limit they are measured against."""
+
+    latitude_deg: float
+    target_two_sigma_deg: float
+    budget_s: float
+    white_limit_s: float
+    candidates: list[Candidate]
+
+    def as_dict(self) -> dict:
+        """Plain JSON values."""
+        return {"latitude_deg": self.latitude_deg, "target_two_sigma_deg": self.target_two_sigma_deg,
+                "budget_s": self.budget_s, "white_limit_s": self.white_limit_s,
+                "candidates": [c.as_dict() for c in self.candidates]}
+
+
+def white_limit_s(arw_rad_rts: float, amplitude_rad_s: float, target_two_sigma_rad: float) -> float:
+    """The white-noise limit: the time an axis held at east needs for the target, s."""
+    return (2.0 * arw_rad_rts / (amplitude_rad_s * target_two_sigma_rad)) ** 2
+
+
+def seek_schedule(dwell_s: float, dead_time_s: float, duration_s: float, *, quadrant_start: bool) -> bounds.Schedule:
+    """The seek's dwells: reversal pairs (omega+ then omega- half a turn on) with the axis at east
+    (stage angle 0 with the heading at 90 deg), after two pairs at 45 and 135 deg from east where
+    ``quadrant_start``; as many as fit, each dwell after a dead time."""
+    cycle = dwell_s + dead_time_s
+    n = int(duration_s // cycle)
+    n -= n % 2
+    starts = dead_time_s + cycle * np.arange(n)
+    angles = np.tile([0.0, math.pi], n // 2)
+    if quadrant_start and n >= 4:
+        angles[:4] = [-math.pi / 4, 3 * math.pi / 4, math.pi / 4, 5 * math.pi / 4]
+    return bounds.Schedule(starts, np.full(n, float(dwell_s)), angles)
+
+
+def _time_to(model: NoiseModel, schedule: bounds.Schedule, amplitude_rad_s: float, target_rad: float) -> tuple[float | None, float]:
+    """When the bound first reaches the target (the end of that pair), and its 2-sigma at the end, rad."""
+    if schedule.starts_s.size < 4:
+        return None, math.inf
+    crb = bounds.cramer_rao_sequence(model, schedule, psi0_rad=math.pi / 2, amplitude_rad_s=amplitude_rad_s)[1::2]
+    two_sigma = 2.0 * np.sqrt(crb)
+    ends = schedule.ends_s[1::2]
+    hit = np.flatnonzero(np.isfinite(two_sigma) & (two_sigma <= target_rad))
+    return (float(ends[hit[0]]) if hit.size else None), float(two_sigma[-1])
+
+
+def _white_only(model: NoiseModel) -> NoiseModel:
+    spec = model.spec.with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, gm_bias_sd_deg_s=0.0,
+                                   rate_ramp_deg_h2=0.0, temp_coeff_deg_s_per_c=0.0)
+    return NoiseModel(spec)
+
+
+def plan_seek(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
+              budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S, protocol: str = "seek") -> Plan:
+    """Every dwell of ``dwells_s`` for the seek (reversal pairs at east after a quarter-turn
+    start; ``protocol`` names the experiment that runs it, for the candidates), the settling from the stage's ring-down unless ``settle_s`` is given; the candidates
+    sorted by their time to the target (those that do not reach it last, by their final 2-sigma).
+
+    Raises
+    ------
+    ValueError
+        For a latitude at a pole, a target or budget that is not > 0, or a gyro without angle
+        random walk (no white-noise limit to plan against).
+    """
+    lat = check_latitude_deg(latitude_deg)
+    if not (math.isfinite(target_two_sigma_deg) and target_two_sigma_deg > 0):
+        raise ValueError(f"target_two_sigma_deg={target_two_sigma_deg!r} must be > 0")
+    if not (math.isfinite(budget_s) and budget_s > 0):
+        raise ValueError(f"budget_s={budget_s!r} must be > 0")
+    arw = model.spec.arw_deg_rts * RAD_PER_DEG
+    if not arw > 0:
+        raise ValueError(f"{model.spec.name}: no angle random walk in its noise model, so no white-noise limit to plan "
+                         "against; give the sensor's measured noise")
+    a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
+    target = target_two_sigma_deg * RAD_PER_DEG
+    t_white = white_limit_s(arw, a, target)
+    settle = stage.settle_s(a) if settle_s is None else float(settle_s)
+    dead = stage.slew_s(180.0) + settle
+    white = _white_only(model)
+    out = []
+    for dwell in dwells_s:
+        if budget_s / (dwell + dead) > MAX_DWELLS or budget_s < 4 * (dwell + dead):
+            continue
+        full_start = seek_schedule(dwell, dead, budget_s, quadrant_start=True)
+        t_full, end_2s = _time_to(model, full_start, a, target)
+        t_east, _ = _time_to(model, seek_schedule(dwell, dead, budget_s, quadrant_start=False), a, target)
+        t_white_sched, _ = _time_to(white, seek_schedule(dwell, dead, budget_s, quadrant_start=False), a, target)
+        # the factors where the budget reached the target; a schedule that does not reach it is
+        # limited by whatever its final bound says
+        dead_f = (t_white_sched / t_white) if t_white_sched else math.nan
+        flick_f = (t_east / t_white_sched) if (t_east and t_white_sched) else math.nan
+        quad_f = (t_full / t_east) if (t_full and t_east) else math.nan
+        parts = {"dead time": dead_f, "flicker and random walk": flick_f, "quadrant search": quad_f}
+        known = {k: v for k, v in parts.items() if math.isfinite(v)}
+        if not known:
+            limited = "the budget (the bound does not reach the target)"
+        elif math.prod(known.values()) < 1.15:
+            limited = "white noise"
+        else:
+            limited = max(known, key=lambda k: known[k])
+        out.append(Candidate(protocol, float(dwell), settle, dead, t_full, end_2s * DEG_PER_RAD, dead_f, flick_f, quad_f,
+                             limited))
+    out.sort(key=lambda c: (c.time_to_target_s is None, c.time_to_target_s or 0.0, c.two_sigma_at_budget_deg))
+    return Plan(lat, float(target_two_sigma_deg), float(budget_s), t_white, out)

@@ -1,0 +1,134 @@
+"""``gyrocompass plan``: its white-noise limit and dead time from first principles, a schedule a
+white-noise gyro on an ideal stage runs at that limit, the plan file ``run --plan`` runs, and
+bad input in one line."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gyrocompass.cli.main import main
+from gyrocompass.core.estimation.noise_model import NoiseModel
+from gyrocompass.core.estimation.planning import StageMotion, plan_seek
+from gyrocompass.io.sensor_files import load_sensor
+
+EARTH_RATE_DEG_H = 360.0 / 86164.0905 * 3600.0  # WGS84's sidereal day
+
+
+def _plan(capsys, *args):
+    assert main(["plan", *args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_the_white_noise_limit_is_the_axis_held_at_east(capsys):
+    doc = _plan(capsys, "--latitude", "61.449", "--target-two-sigma", "10", "--top", "3")
+    # 2-sigma = 2 N / (A sqrt(T)) with N = 0.6 deg/sqrt(h) (the paper's gyro) and A = Omega_e cos(lat)
+    a_deg_h = EARTH_RATE_DEG_H * math.cos(math.radians(61.449))
+    t_h = (2 * 0.6 / (a_deg_h * math.radians(10.0))) ** 2  # N / A in sqrt(h), the 2-sigma in rad
+    assert doc["white_limit_s"] / 3600 == pytest.approx(t_h, rel=1e-6)
+    assert doc["white_limit_s"] / 3600 == pytest.approx(0.915, abs=0.002)  # the issue's 0.92 h
+    best = doc["candidates"][0]
+    # a schedule is never faster than the limit, and the winner is the fastest shown
+    assert best["time_to_target_s"] >= doc["white_limit_s"]
+    assert all(best["time_to_target_s"] <= c["time_to_target_s"] for c in doc["candidates"])
+    assert len(doc["candidates"]) == 3
+
+
+def test_the_dead_time_is_the_stages_trapezoid_and_its_ring_down():
+    stage = StageMotion(speed_deg_s=20.0, accel_deg_s2=40.0, settle_amplitude_deg=0.01, settle_time_constant_s=0.2,
+                        settle_frequency_hz=5.0)
+    # the profile integrated in small steps: accelerate at a to v, cruise, brake in time to stop
+    dt, x, v, t = 1e-5, 0.0, 0.0, 0.0
+    while x < 180.0:
+        braking = v * v / (2 * 40.0) >= 180.0 - x
+        v = max(v - 40.0 * dt, 0.0) if braking else min(v + 40.0 * dt, 20.0)
+        x += v * dt
+        t += dt
+        if v == 0.0 and braking:
+            break
+    assert stage.slew_s(180.0) == pytest.approx(t, abs=2e-3)
+    # a short turn never reaches the speed: 2 sqrt(turn / a)
+    assert stage.slew_s(1.0) == pytest.approx(2 * math.sqrt(1.0 / 40.0))
+    # the ring-down 2 pi f amplitude exp(-t / tau) reaches 1 % of the Earth rate at 61.449 deg
+    a_rad_s = math.radians(EARTH_RATE_DEG_H / 3600.0) * math.cos(math.radians(61.449))
+    ring = 2 * math.pi * 5.0 * math.radians(0.01) * np.exp(-np.arange(0, 5, 1e-4) / 0.2)
+    first_below = np.arange(0, 5, 1e-4)[np.argmax(ring < 0.01 * a_rad_s)]
+    assert stage.settle_s(a_rad_s) == pytest.approx(first_below, abs=2e-4)
+
+
+def test_a_white_noise_gyro_on_an_ideal_stage_plans_at_the_limit():
+    spec = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, gm_bias_sd_deg_s=0.0,
+                                                    rate_ramp_deg_h2=0.0, temp_coeff_deg_s_per_c=0.0)
+    fast = StageMotion(speed_deg_s=1e3, accel_deg_s2=1e4)
+    plan = plan_seek(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=4 * 3600.0,
+                     settle_s=0.0)
+    best = plan.candidates[0]
+    assert best.flicker_factor == pytest.approx(1.0, abs=0.02)
+    assert best.dead_time_factor < 1.05  # 0.2 s of slew a dwell
+    # the quarter-turn start's two pairs away from east, and a pair's granularity, on top
+    assert plan.white_limit_s <= best.time_to_target_s <= 1.25 * plan.white_limit_s
+
+
+def test_a_flicker_gyro_is_said_to_be_limited_by_it(capsys):
+    doc = _plan(capsys, "--sensor", "adis16495", "--latitude", "45", "--target-two-sigma", "1")
+    assert doc["white_limit_s"] / 3600 == pytest.approx(0.94, abs=0.01)  # the issue's figure
+    best = doc["candidates"][0]
+    assert best["flicker_factor"] > 1.15 and best["dwell_s"] < 300  # shorter dwells than the paper's 5 min
+    assert best["limited_by"] in ("flicker and random walk", "dead time")
+
+
+def test_the_plan_file_runs_and_stops_at_its_target(tmp_path, capsys):
+    out = tmp_path / "plan.toml"
+    assert main(["plan", "--latitude", "61.449", "--target-two-sigma", "10", "--out", str(out)]) == 0
+    capsys.readouterr()
+    text = out.read_text()
+    assert "[plan]" in text and "dwell_s" in text
+    assert main(["run", "seek", "--plan", str(out), "--rate", "20", "--session", str(tmp_path / "s"), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    header = json.loads((tmp_path / "s" / "manifest.jsonl").read_text().splitlines()[0])
+    cfg = header["config"]
+    planned = {line.split(" = ")[0]: json.loads(line.split(" = ")[1]) for line in text.splitlines() if " = " in line}
+    assert cfg["dwell_s"] == planned["dwell_s"] and cfg["settle_s"] == planned["settle_s"]
+    # it stops once its 2-sigma is at the target, well inside the 8-h budget
+    assert result["heading_two_sigma_deg"] <= 10.0 and result["elapsed_s"] < 3 * 3600
+
+
+@pytest.mark.parametrize("args,match", [
+    (["--latitude", "61.449", "--target-two-sigma", "0"], "between 0 and 180"),
+    (["--latitude", "61.449", "--target-two-sigma", "nan"], "between 0 and 180"),
+    (["--latitude", "95", "--target-two-sigma", "1"], "latitude"),
+    (["--latitude", "45", "--target-two-sigma", "1", "--budget", "0s"], "must be > 0"),
+    (["--latitude", "45", "--target-two-sigma", "1", "--slew-deg-s", "-3"], "slew"),
+    (["--latitude", "45", "--target-two-sigma", "1", "--out", "p.json"], "TOML"),
+    (["--latitude", "45", "--target-two-sigma", "0.001", "--budget", "1h", "--out", "p.toml"], "lengthen --budget"),
+])
+def test_bad_plan_input_is_one_line(tmp_path, capsys, monkeypatch, args, match):
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", *args]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1, err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_hardware_rig_needs_its_stages_speed(tmp_path, capsys):
+    rig = tmp_path / "lab.toml"
+    rig.write_text('[rig]\nkind = "hardware"\nlatitude_deg = 61.449\n[stage]\ndriver = "vxm"\nport = "/dev/null"\n')
+    assert main(["plan", "--latitude", "61.449", "--target-two-sigma", "5", "--rig", str(rig)]) == 2
+    assert "--slew-deg-s" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra,match", [
+    (["--dwell", "1min"], "--dwell and --plan"),
+    ([], "no such file"),
+])
+def test_run_plan_refuses_what_contradicts_it(tmp_path, capsys, extra, match):
+    plan = tmp_path / "plan.toml" if extra else tmp_path / "missing.toml"
+    if extra:
+        plan.write_text('[plan]\nprotocol = "seek"\ndwell_s = 60.0\nsettle_s = 2.0\nduration_s = 3600.0\n'
+                        'target_two_sigma_deg = 5.0\n')
+    assert main(["run", "seek", "--plan", str(plan), *extra, "--session", str(tmp_path / "s")]) == 2
+    assert match in capsys.readouterr().err and not (tmp_path / "s").exists()
+    assert main(["run", "earth-rate", "--plan", str(plan), "--session", str(tmp_path / "s")]) == 2
