@@ -132,3 +132,22 @@ def test_run_plan_refuses_what_contradicts_it(tmp_path, capsys, extra, match):
     assert main(["run", "seek", "--plan", str(plan), *extra, "--session", str(tmp_path / "s")]) == 2
     assert match in capsys.readouterr().err and not (tmp_path / "s").exists()
     assert main(["run", "earth-rate", "--plan", str(plan), "--session", str(tmp_path / "s")]) == 2
+
+
+@pytest.mark.slow
+def test_montecarlo_measures_the_plan_at_its_planned_time(tmp_path, capsys):
+    out = tmp_path / "plan.toml"
+    assert main(["plan", "--latitude", "61.449", "--target-two-sigma", "10", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["--quiet", "montecarlo", "--runs", "300", "--plan", str(out), "--initial-offset", "random",
+                 "--out", str(tmp_path / "mc"), "--json"]) == 0
+    best = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["estimators"]["best"]
+    # the bound's time to 10 deg is where the default estimator gets to it (measured: 9.6 to 9.9 deg
+    # over 200 to 400 runs), and its 2-sigma is honest there: at least 276 of 300 runs inside
+    # (a 95.45 % interval fails that with probability 0.002)
+    assert best["final_abs_error_p95_deg"] <= 11.0
+    assert best["coverage_two_sigma"] * 300 >= 276
+    # contradicting flags are one line, nothing written
+    assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--dwell", "1min", "--out", str(tmp_path / "x")]) == 2
+    assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--protocol", "sweep", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()

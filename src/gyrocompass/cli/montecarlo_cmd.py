@@ -78,10 +78,12 @@ def _executor(workers: int | None, scheduler: str | None):
               help="'sim' or a simulated rig's file: its [truth] tilt, [stage] errors and [environment] for every run.")
 @click.option("--sensor", default=None, help="The simulated gyro: preset or sensor TOML file (default: the rig's, scc1300-d02).")
 @click.option("--filter-sensor", default=None, help="Tune the estimators with this sensor file instead (a mis-known gyro).")
-@click.option("--latitude", "latitude_deg", type=float, default=61.449, show_default=True, help="Latitude, deg.")
+@click.option("--latitude", "latitude_deg", type=float, default=None, help="Latitude, deg (default 61.449, or the plan's).")
 @click.option("--duration", default=None, help="Length of each run (default: seek 8h, earth-rate 16h).")
-@click.option("--dwell", default="5min", show_default=True, help="Dwell per position.")
-@click.option("--settle", default="10s", show_default=True, help="Discarded after every move.")
+@click.option("--dwell", default=None, help="Dwell per position (default 5min).")
+@click.option("--settle", default=None, help="Discarded after every move (default 10s).")
+@click.option("--plan", "plan_path", default=None, type=click.Path(dir_okay=False),
+              help="Measure a plan ('gyrocompass plan --out'): its dwell and settle, for its planned time to the target.")
 @click.option("--initial-offset", default=None,
               help="Seek: the stage zero's true offset from east, deg, or 'random' (uniform over 360 deg); default 90.")
 @click.option("--prior", type=click.Choice(["stated", "sweep"]), default=None, help="Seek: the prior (default stated).")
@@ -101,7 +103,8 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--view", "with_view", is_flag=True, help="Serve the live view of the campaign as its runs finish.")
 @click.option("--port", "view_port", type=int, default=8765, show_default=True, help="--view: TCP port (0: any free one).")
 @click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
-def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, initial_offset,
+def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, plan_path,
+               initial_offset,
                prior, target_two_sigma_deg, rate_hz, tilt_compensation, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json,
                with_view, view_port, view_host):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
@@ -121,6 +124,23 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
 
     if not with_view and (view_port != 8765 or view_host != "127.0.0.1"):
         raise InputError("--port and --host are the live view's: give --view too")
+    if plan_path is not None:
+        from gyrocompass.cli.plan_cmd import read_plan
+
+        planned = read_plan(plan_path)
+        if planned["protocol"] != protocol:
+            raise InputError(f"--plan {plan_path} is a plan for {planned['protocol']}; --protocol is {protocol}")
+        given = [flag for flag, v in (("--dwell", dwell), ("--settle", settle), ("--duration", duration)) if v is not None]
+        if given:
+            raise InputError(f"{given[0]} and --plan both set it; give one")
+        if not isinstance(planned.get("expected_time_s"), (int, float)):
+            raise InputError(f"--plan {plan_path}: no expected_time_s in [plan] (the plan did not reach its target)")
+        dwell, settle = f"{planned['dwell_s']!r}s", f"{planned['settle_s']!r}s"
+        duration = f"{math.ceil(planned['expected_time_s'])}s"
+        if latitude_deg is None and isinstance(planned.get("latitude_deg"), (int, float)):
+            latitude_deg = float(planned["latitude_deg"])
+    latitude_deg = 61.449 if latitude_deg is None else latitude_deg
+    dwell, settle = dwell or "5min", settle or "10s"
     if workers is not None and scheduler is not None:
         raise InputError("--workers and --scheduler both say where to run; give one")
     if scheduler is not None:
