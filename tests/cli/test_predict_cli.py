@@ -1,4 +1,5 @@
 import json
+import math
 
 import numpy as np
 import pytest
@@ -156,3 +157,21 @@ def test_a_noiseless_sensor_is_one_line_in_words(tmp_path, capsys):
     assert main(["predict", "--sensor", str(s), "--latitude", "45"]) == 2
     err = capsys.readouterr().err.strip()
     assert "a noiseless gyro has no error bound to predict" in err and len(err.splitlines()) == 1
+
+
+def test_the_seek_is_compared_with_its_own_schedules_bound_and_the_white_noise_limit(capsys):
+    assert main(["predict", "--latitude", "61.449", "--duration", "4h", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    t = np.array(doc["times_s"])
+    east = np.array(doc["cramer_rao_two_sigma_deg"])
+    start = np.array([np.inf if v is None else v for v in doc["quarter_turn_start_cramer_rao_two_sigma_deg"]])
+    white = np.array(doc["white_limit_two_sigma_deg"])
+    # the limit from first principles: 2 N / (Omega_e cos(lat) sqrt(t)), N = 0.6 deg/sqrt(h) (the
+    # paper's gyro), Omega_e from WGS84's sidereal day; the 2-sigma in rad, shown in deg
+    a_deg_h = 360.0 / 86164.0905 * 3600.0 * math.cos(math.radians(61.449))
+    # (WGS84 states 7.292115e-5 rad/s: the day gives it to 1e-7)
+    assert white == pytest.approx(np.degrees(2 * 0.6 / (a_deg_h * np.sqrt(t / 3600.0))), rel=1e-6)
+    # no schedule beats the limit; two pairs spent off east cost the start, and less as pairs add
+    assert np.all(white < east) and np.all(east <= start * (1 + 1e-9))
+    ratio = start / east
+    assert ratio[t > 3000][0] > 1.05 and ratio[-1] < 1.03 and np.all(np.diff(ratio[2:]) <= 1e-9)

@@ -181,3 +181,19 @@ def test_the_clock_mapping_keeps_the_devices_spacing_under_a_loaded_host():
     # and it still sits on the host's clock: a start that came late is worked off at the slew
     # (5 ms a second), to within the fastest delivery's delay
     assert abs(mapped[-1] - (1.0 + 19_999e-3)) < 0.01
+
+
+def test_a_read_hands_over_only_the_samples_stamped_up_to_now():
+    # a mapped device stamp may lie a few ms after the host's now while the mapper works off a
+    # late start (the slew keeps the spacing); such a sample waits for the next read, so that no
+    # read returns the future (the Gyro contract)
+    from gyrocompass.devices.hardware.acquisition import SampleBuffer
+
+    buf = SampleBuffer()
+    for t in (1.0, 2.0, 3.0):
+        buf.add_rate(t, 0.1, 0)
+        buf.add_temperature(t + 0.5, 25.0)
+    first = buf.take(2.2)
+    assert first.time_s.tolist() == [1.0, 2.0] and first.temp_time_s.tolist() == [1.5]
+    rest = buf.take()
+    assert rest.time_s.tolist() == [3.0] and rest.temp_time_s.tolist() == [2.5, 3.5]

@@ -65,13 +65,16 @@ def predict(sensor, allan_json, latitude_deg, protocol, dwell, dead_time, durati
     click.echo(f"{model.spec.name}: {protocol} at latitude {latitude_deg:g} deg, dwell {dwell_s:g} s, "
                f"dead time {dead_s:g} s, budget {duration_s / 3600:g} h")
     step = max(1, len(pred.times_s) // 12)
-    click.echo(f"{'time_h':>8} {'2-sigma deg':>12} {'CRB 2-sigma':>12} {'Allan form':>11}")
+    quarter, white = pred.quarter_turn_start_cramer_rao_two_sigma_deg, pred.white_limit_two_sigma_deg
+    click.echo(f"{'time_h':>8} {'2-sigma deg':>12} {'CRB 2-sigma':>12} {'Allan form':>11}"
+               + (f" {'CRB best start':>15}" if quarter else "") + (f" {'white limit':>12}" if white else ""))
     def cell(v: float, width: int) -> str:
         return f"{'-':>{width}}" if not (v < 180.0) else f"{v:{width}.3f}"  # 180 deg or more: no information
 
     for i in list(range(0, len(pred.times_s), step)) + ([len(pred.times_s) - 1] if (len(pred.times_s) - 1) % step else []):
         click.echo(f"{pred.times_s[i] / 3600:8.2f} {cell(pred.heading_two_sigma_deg[i], 12)} "
-                   f"{cell(pred.cramer_rao_two_sigma_deg[i], 12)} {cell(pred.allan_two_sigma_deg[i], 11)}")
+                   f"{cell(pred.cramer_rao_two_sigma_deg[i], 12)} {cell(pred.allan_two_sigma_deg[i], 11)}"
+                   + (f" {cell(quarter[i], 15)}" if quarter else "") + (f" {cell(white[i], 12)}" if white else ""))
     for target, t in pred.time_to_two_sigma_s.items():
         crb_t = pred.cramer_rao_time_to_two_sigma_s[target]
         fmt = lambda v: "not within the budget" if v is None else f"{v / 3600:.2f} h"  # noqa: E731

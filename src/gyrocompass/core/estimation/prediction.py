@@ -12,6 +12,11 @@ plus settling) and a time budget it gives, at the end of every cycle:
 - ``cramer_rao_two_sigma_deg``: the Cramer-Rao bound for the same schedule under the full noise
   model (:func:`~.bounds.cramer_rao_sequence`);
 - ``allan_two_sigma_deg``: the two-position Allan form ``sigma_A(T) / (A sqrt(2K))``;
+- for the two-position schedule, ``quarter_turn_start_cramer_rao_two_sigma_deg``: the bound of the
+  schedule ``best`` actually runs, its first two pairs at 45 and 135 deg from east (a typical
+  start: it cannot hold east before it knows where east is), then at east;
+- ``white_limit_two_sigma_deg``: the limit of any one-axis method, ``2 N / (A sqrt(t))``, the
+  sensing axis at east for the whole time ``t`` with no dead time (N the angle random walk);
 - the Riccati steady state (eq. 10), the times to reach 5, 2 and 1 deg, the optimal dwell, and
   for the four-position schedule the Earth-rate filter's 2-sigma (section 4.1).
 """
@@ -59,6 +64,8 @@ class Prediction:
     optimal_dwell_white_flicker_s: float
     steady_state_two_sigma_deg: float | None
     earth_rate_two_sigma_deg_s: list | None = None
+    white_limit_two_sigma_deg: list | None = None
+    quarter_turn_start_cramer_rao_two_sigma_deg: list | None = None
     sources: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
@@ -68,8 +75,12 @@ class Prediction:
         d = json_safe(self.__dict__)
         for key in ("heading_two_sigma_deg", "cramer_rao_two_sigma_deg", "allan_two_sigma_deg"):
             d[key] = [None if (v is None or v >= NO_INFORMATION_DEG) else v for v in d[key]]
-        if d["earth_rate_two_sigma_deg_s"] is None:
-            d.pop("earth_rate_two_sigma_deg_s")
+        for key in ("earth_rate_two_sigma_deg_s", "white_limit_two_sigma_deg", "quarter_turn_start_cramer_rao_two_sigma_deg"):
+            if d[key] is None:
+                d.pop(key)
+        if "quarter_turn_start_cramer_rao_two_sigma_deg" in d:
+            d["quarter_turn_start_cramer_rao_two_sigma_deg"] = [
+                None if (v is None or v >= NO_INFORMATION_DEG) else v for v in d["quarter_turn_start_cramer_rao_two_sigma_deg"]]
         return d
 
 
@@ -166,6 +177,20 @@ def predict_accuracy(
     times = ends[per_cycle - 1 :: per_cycle][:k]
     crb = bounds.cramer_rao_sequence(model, sched, psi0_rad=psi0, amplitude_rad_s=a)[per_cycle - 1 :: per_cycle][:k]
     sources["cramer_rao_two_sigma_deg"] = "Cramer-Rao bound for this schedule under the full noise model (bias as nuisance)"
+    quarter = None
+    if schedule == "two-position" and sched.angles_rad.size >= 4:
+        angles = sched.angles_rad.copy()
+        angles[:4] = [-math.pi / 4, 3 * math.pi / 4, math.pi / 4, 5 * math.pi / 4]  # 45 then 135 deg from east
+        q = bounds.cramer_rao_sequence(model, bounds.Schedule(sched.starts_s, sched.durations_s, angles), psi0_rad=psi0,
+                                       amplitude_rad_s=a)[per_cycle - 1 :: per_cycle][:k]
+        quarter = [float(v) for v in 2.0 * np.sqrt(q) * DEG_PER_RAD]
+        sources["quarter_turn_start_cramer_rao_two_sigma_deg"] = (
+            "Cramer-Rao bound of best's schedule: its first two pairs at 45 and 135 deg from east, then at east")
+    arw = model.spec.arw_deg_rts * RAD_PER_DEG
+    white = [float(2.0 * arw / (a * math.sqrt(t)) * DEG_PER_RAD) for t in times] if arw > 0 else None
+    if white is not None:
+        sources["white_limit_two_sigma_deg"] = ("2 N / (A sqrt(t)): the axis at east the whole time, no dead time "
+                                                "(the limit of any one-axis method)")
     # pairs complete at each time (a pair ends one dead time before its cycle does)
     pairs = np.maximum(1, np.floor((times + dead_time_s) / (2 * (dwell_s + dead_time_s)) + 1e-9).astype(int))
     allan = bounds.allan_two_position_sigma_rad(avar, a, pairs)
@@ -207,6 +232,8 @@ def predict_accuracy(
         optimal_dwell_white_flicker_s=opt_wf,
         steady_state_two_sigma_deg=steady,
         earth_rate_two_sigma_deg_s=earth,
+        white_limit_two_sigma_deg=white,
+        quarter_turn_start_cramer_rao_two_sigma_deg=quarter,
         sources=sources,
         notes=notes,
     )

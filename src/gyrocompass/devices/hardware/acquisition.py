@@ -18,6 +18,8 @@ preempted while holding the GIL, as a loaded machine does.
 
 from __future__ import annotations
 
+import bisect
+
 import math
 import os
 import sys
@@ -177,11 +179,14 @@ class SampleBuffer:
         """The sampling side broke: :meth:`feed_dwell` raises with this line (after handing over what came)."""
         self.error = message
 
-    def take(self) -> GyroBlock:
-        """Everything since the last call; DeviceError once the stream broke and nothing is left."""
+    def take(self, until_s: float = math.inf) -> GyroBlock:
+        """Everything since the last call stamped up to ``until_s`` (the rest is kept for the
+        next); DeviceError once the stream broke and nothing is left."""
         with self._lock:
-            t, r, f, tt, tc = self._t, self._r, self._f, self._tt, self._tc
-            self._t, self._r, self._f, self._tt, self._tc = [], [], [], [], []
+            n = bisect.bisect_right(self._t, until_s)
+            m = bisect.bisect_right(self._tt, until_s)
+            t, r, f, tt, tc = self._t[:n], self._r[:n], self._f[:n], self._tt[:m], self._tc[:m]
+            self._t, self._r, self._f, self._tt, self._tc = self._t[n:], self._r[n:], self._f[n:], self._tt[m:], self._tc[m:]
         if not t and not tt and self.error is not None:
             raise DeviceError(self.error)
         rate = np.asarray(r, dtype=float)
@@ -221,8 +226,12 @@ class ThreadedGyro:
         return self._rate_hz
 
     def read(self) -> GyroBlock:
-        """Everything acquired since the last call."""
-        return self.buffer.take()
+        """Everything acquired since the last call, up to the clock's now.  A device that stamps
+        its own samples has them mapped onto the host's clock with a slewed offset
+        (:class:`ClockMapper`), which keeps their spacing but can put the newest a few ms after
+        the host's now while it works off a late start; those wait for the next read."""
+        clock = getattr(self, "clock", None)
+        return self.buffer.take(math.inf if clock is None else clock.now_s())
 
     def add_accel(self, t_s: float, x_g: float, y_g: float, z_g: float) -> None:
         """Append one accelerometer reading (the acquisition side), under the hand-off's lock."""
