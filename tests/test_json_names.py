@@ -64,6 +64,8 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
                       "--session", str(tmp_path / "e")])), "run earth-rate")
     _check(_keys(run(["run", "sweep", "--rate", "20", "--dwell", "1min", "--settle", "5s", "--duration", "2h",
                       "--session", str(tmp_path / "w")])), "run sweep")
+    _check(_keys(run(["run", "indexing", "--rate", "20", "--duration", "40min", "--dwell", "2min",
+                      "--session", str(tmp_path / "i")])), "run indexing")
     _check(_keys(run(["run", "characterize", "--rate", "20", "--duration", "20min",
                       "--session", str(tmp_path / "c")])), "run characterize")
     # and every key with a unit has it at its end (the rest: counts, flags, names, ratios)
@@ -77,7 +79,8 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
                 "oadev", "oadev_ci", "oadev_edf", "oadev_n", "mdev", "mdev_ci", "mdev_edf", "mdev_n",
                 "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells", "excluded_dwells",
                 "candidates", "verify", "runs", "limited_by", "dead_time_factor", "flicker_factor", "quadrant_factor",
-                "coverage_two_sigma"}
-    for command in ("allan", "predict", "plan", "run seek", "run earth-rate", "run sweep", "run characterize"):
+                "coverage_two_sigma", "positions"}
+    for command in ("allan", "predict", "plan", "run seek", "run earth-rate", "run sweep", "run characterize",
+                    "run indexing"):
         for k in _documented(command) - unitless:
             assert k.endswith(UNITS), (command, k)

@@ -126,6 +126,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--step", "step_deg", type=float, default=None, help="Sweep: between positions, deg (default 10).")
 @click.option("--span", "span_deg", type=float, default=None,
               help="Sweep: from the first position to the last, deg (default 450, the paper's).")
+@click.option("--positions", type=int, default=None, help="Indexing: positions evenly round the circle, 4, 8 or 16 (default 4).")
 @click.option("--tilt-compensation/--no-tilt-compensation", default=None,
               help="Remove what the rotation axis' tilt adds to each dwell, from the accelerometer's means "
                    "(default on where the rig has an accelerometer).")
@@ -143,7 +144,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
         turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
-        target_two_sigma_deg, step_deg, span_deg, tilt_compensation, seed, time_scale, plan_path, session_dir, as_json,
+        target_two_sigma_deg, step_deg, span_deg, positions, tilt_compensation, seed, time_scale, plan_path, session_dir, as_json,
         with_view, view_port, view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
@@ -202,7 +203,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                               "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
                               "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg,
                               "turns": turns, "tilt_compensation": tilt_compensation, "step_deg": step_deg,
-                              "span_deg": span_deg}
+                              "span_deg": span_deg, "positions": positions}
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig_config.sensor.sample_rate_hz)

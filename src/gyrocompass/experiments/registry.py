@@ -12,10 +12,12 @@ from typing import Any
 from gyrocompass.experiments.base import Experiment
 from gyrocompass.experiments.characterize import Characterize
 from gyrocompass.experiments.earth_rate import EarthRate
+from gyrocompass.experiments.indexing import Indexing
 from gyrocompass.experiments.seek import Seek
 from gyrocompass.experiments.sweep import Sweep
 
-EXPERIMENTS: dict[str, type[Experiment[Any, Any]]] = {cls.name: cls for cls in (EarthRate, Sweep, Seek, Characterize)}
+EXPERIMENTS: dict[str, type[Experiment[Any, Any]]] = {cls.name: cls for cls in (EarthRate, Sweep, Seek, Characterize,
+                                                                                       Indexing)}
 
 
 def register_experiment(cls: type[Experiment[Any, Any]]) -> None:

@@ -1,0 +1,185 @@
+"""``indexing``: the heading from N stage positions spread evenly round the circle (beyond the paper).
+
+The stage visits the angles ``j 360 / N`` (``positions`` N = 4, 8 or 16) as reversal pairs,
+``theta_j`` then ``theta_j + 180 deg``, for ``j`` = 0 .. N/2 - 1, and starts over; every pair
+feeds ``best`` (generalised least squares over every dwell under the sensor's noise model, with
+outlier screening: :mod:`~gyrocompass.core.estimation.gls`).  Nothing steers: the schedule is the
+same whatever the estimate, so no early estimate can lead it astray, and the positions settle the
+quadrant by themselves from the second pair on.
+
+What it costs against the seek: the seek holds the axis near east, where ``d mu / d psi`` is
+largest, and indexing spends its time all round, where on average ``sin^2 = 1/2``: under white
+noise it needs about twice the seek's time to the same 2-sigma (a 2-sigma ``sqrt 2`` larger for
+the same time).  Where flicker or a wrong quadrant hurt the seek's steering more, or where
+turning to an estimated angle is not possible (a stage with detents), it is the method to use.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from gyrocompass.core.conventions import RAD_PER_DEG
+from gyrocompass.core.estimation.estimator_registry import make_estimator
+from gyrocompass.core.estimation.gls import OUTLIER_SIGMA
+from gyrocompass.core.estimation.heading import HeadingEstimator
+from gyrocompass.core.estimation.measurements import Dwell, difference_pair
+from gyrocompass.core.estimation.noise_model import paper_ekf_tuning
+from gyrocompass.devices.interfaces import Rig
+from gyrocompass.experiments.base import HEADING, ConfigError, Experiment, ExperimentConfig, RunState, StepOutput
+from gyrocompass.experiments.measuring import StepRecorder, measure_at
+
+#: The numbers of positions it takes.
+POSITIONS = (4, 8, 16)
+#: The estimator every pair feeds.
+ESTIMATOR = "best"
+
+
+@dataclass(frozen=True, kw_only=True)
+class IndexingConfig(ExperimentConfig):
+    """The indexing's configuration: the number of positions round the circle."""
+
+    min_dwells = 4
+    experiment = "indexing"
+    positions: int = 4
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if isinstance(self.positions, bool) or self.positions not in POSITIONS:
+            raise ConfigError("positions", self.positions, f"must be one of {', '.join(map(str, POSITIONS))}")
+
+
+@dataclass
+class IndexingState(RunState):
+    """The dwells so far: the pending first dwell of a pair, the pairs, the estimator."""
+
+    plus: Dwell | None = None
+    pairs: int = 0
+    estimator_state: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class IndexingResult:
+    """The heading of the stage zero with its 2-sigma, and what the fit left out."""
+
+    pairs: int
+    elapsed_s: float
+    positions: int
+    heading_deg: float | None = None
+    heading_two_sigma_deg: float | None = None
+    estimator: str = ESTIMATOR
+    excluded_dwells: int | None = None
+    quadrant_ambiguous: bool | None = None
+    note: str | None = None
+    protocol: str = "indexing"
+
+    def as_dict(self) -> dict[str, Any]:
+        """The result's JSON object (absent values left out)."""
+        return {k: v for k, v in self.__dict__.items() if v is not None}
+
+
+class Indexing(Experiment[IndexingConfig, IndexingState]):
+    """N positions evenly round the circle in reversal pairs (see the module notes)."""
+
+    name = "indexing"
+    config_type = IndexingConfig
+    default_duration_s = 8 * 3600.0
+    quantity = HEADING
+
+    def __init__(self, config: IndexingConfig) -> None:
+        super().__init__(config)
+        c = config
+        self.tuning = paper_ekf_tuning(c.noise_model, latitude_rad=c.latitude_deg * RAD_PER_DEG, dwell_s=c.dwell_s,
+                                       stage_position_sd_deg=c.stage_position_sd_deg)
+
+    def _estimator(self, state: IndexingState) -> HeadingEstimator:
+        est = make_estimator(ESTIMATOR, self.tuning, model=self.config.noise_model,
+                             stage_position_sd_deg=self.config.stage_position_sd_deg)
+        if state.estimator_state is None:
+            est.start(0.0, math.pi**2, 0.0)
+        else:
+            est.load_state_dict(state.estimator_state)
+        return est
+
+    def angle_deg(self, dwell_index: int) -> float:
+        """The stage angle of a dwell: pair ``k`` at ``theta_(k mod N/2)``, its second half 180 deg on."""
+        half = self.config.positions // 2
+        pair, second = divmod(dwell_index, 2)
+        return (pair % half) * 360.0 / self.config.positions + (180.0 if second else 0.0)
+
+    # ---------------------------------------------------------------- state
+    def initial_state(self, t0_s: float) -> IndexingState:
+        """Before the first dwell."""
+        return IndexingState(t0_s=t0_s, now_s=t0_s)
+
+    def state_to_dict(self, state: IndexingState) -> dict[str, Any]:
+        """Plain values."""
+        return {**state.run_dict(), "plus": None if state.plus is None else state.plus.as_dict(), "pairs": state.pairs,
+                "estimator_state": state.estimator_state}
+
+    def state_from_dict(self, d: dict[str, Any]) -> IndexingState:
+        """Read back, checked."""
+        st = IndexingState(**RunState.run_fields(d))
+        try:
+            st.plus = None if d["plus"] is None else Dwell.from_dict(d["plus"])
+            st.pairs = int(d["pairs"])
+            st.estimator_state = d["estimator_state"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"indexing: malformed state ({exc})") from None
+        if st.estimator_state is not None:
+            self._estimator(st)  # the estimator checks its own
+        return st
+
+    # ---------------------------------------------------------------- running
+    def step(self, rig: Rig, state: IndexingState) -> StepOutput:
+        """One dwell at the next position."""
+        role = "minus" if state.plus is not None else "plus"
+        angle = self.angle_deg(2 * state.pairs + (1 if role == "minus" else 0))
+        rec = StepRecorder(last_temperature_c=state.last_temperature_c)
+        d = measure_at(rig, rec, angle, dwell_s=self.config.dwell_s, settle_s=self.config.settle_s)
+        rec.dwells[-1]["role"] = role
+        estimate = self.feed_dwell(state, d, role)
+        state.last_temperature_c = rec.last_temperature_c
+        if role == "plus":  # the end condition is checked after whole pairs only
+            state.now_s = rig.clock.now_s()
+            state.step += 1
+        else:
+            self.tick(state, rig.clock.now_s())
+        return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)
+
+    def consume(self, state: IndexingState, dwell: Dwell, role: str) -> dict[str, Any] | None:
+        """The first dwell of a pair waits; the second completes it and updates the fit."""
+        if role == "plus":
+            state.plus = dwell
+            return None
+        if role != "minus" or state.plus is None:
+            raise ValueError(f"indexing: a {role!r} dwell cannot follow {'a plus' if state.plus else 'nothing'}")
+        est = self._estimator(state)
+        est.predict(math.pi)
+        est.update(difference_pair(state.plus, dwell))
+        state.plus, state.pairs = None, state.pairs + 1
+        state.estimator_state = est.state_dict()
+        report = est.estimate()
+        if report is None:
+            return None
+        return {"t_s": dwell.t_end_s - state.t0_s, "heading_deg": report.heading_deg,
+                "heading_sd_deg": report.two_sigma_deg / 2.0}
+
+    def result(self, state: IndexingState) -> IndexingResult:
+        """The heading after every pair."""
+        pairs, elapsed, positions = state.pairs, self.elapsed_s(state), self.config.positions
+        if state.estimator_state is None:
+            return IndexingResult(pairs, elapsed, positions, note="no reversal pair completed")
+        est = self._estimator(state)
+        report = est.estimate()
+        diag = est.diagnostics()
+        if report is None:
+            return IndexingResult(pairs, elapsed, positions,
+                                  note="no heading yet: the fit needs pairs at two positions a quarter turn apart")
+        left = diag.get("excluded_dwells")
+        note = (f"left out {left} dwell(s) whose mean stood more than {OUTLIER_SIGMA:g} sigma off the fit (a spike, "
+                "a knock)" if left else None)
+        return IndexingResult(pairs, elapsed, positions, heading_deg=report.heading_deg,
+                              heading_two_sigma_deg=report.two_sigma_deg, excluded_dwells=left,
+                              quadrant_ambiguous=diag.get("quadrant_ambiguous"), note=note)
