@@ -151,3 +151,30 @@ def test_montecarlo_measures_the_plan_at_its_planned_time(tmp_path, capsys):
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--dwell", "1min", "--out", str(tmp_path / "x")]) == 2
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--protocol", "sweep", "--out", str(tmp_path / "x")]) == 2
     assert not (tmp_path / "x").exists()
+
+
+def test_indexing_is_planned_beside_the_seek_at_twice_the_white_noise_time():
+    spec = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, gm_bias_sd_deg_s=0.0,
+                                                    rate_ramp_deg_h2=0.0, temp_coeff_deg_s_per_c=0.0)
+    fast = StageMotion(speed_deg_s=1e3, accel_deg_s2=1e4)
+    plan = plan_seek(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=6 * 3600.0,
+                     settle_s=0.0, protocols={"seek": "seek-pairs", "indexing": "spread-pairs"})
+    ix = [c for c in plan.candidates if c.protocol == "indexing"]
+    assert {c.positions for c in ix} == {4, 8}
+    # evenly spread positions average sin^2 to 1/2 whatever the heading: half the information of
+    # an axis at east, so twice the time (to a pair's granularity)
+    # (short dwells: long ones leave whole cycles, and so the heading, to the pair's granularity)
+    assert all(c.off_east_factor == pytest.approx(2.0, rel=0.04) for c in ix if c.dwell_s <= 120)
+    assert plan.candidates[0].protocol == "seek"
+
+
+def test_an_indexing_plan_runs_with_its_positions(tmp_path, capsys):
+    plan = tmp_path / "plan.toml"
+    plan.write_text('[plan]\nprotocol = "indexing"\npositions = 8\ndwell_s = 120.0\nsettle_s = 2.0\n'
+                    'duration_s = 7200.0\ntarget_two_sigma_deg = 0.5\nexpected_time_s = 1800.0\n')
+    assert main(["run", "indexing", "--plan", str(plan), "--rate", "20", "--session", str(tmp_path / "s"), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    header = json.loads((tmp_path / "s" / "manifest.jsonl").read_text().splitlines()[0])
+    assert result["positions"] == 8 and header["config"]["positions"] == 8 and header["config"]["dwell_s"] == 120.0
+    assert header["config"]["duration_s"] == 1800.0  # no early stop: it runs for the planned time
+    assert main(["run", "seek", "--plan", str(plan), "--session", str(tmp_path / "t")]) == 2

@@ -173,6 +173,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                               "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s,
                               "tilt_compensation": tilt_compensation}
     values.update(prior=prior, target_two_sigma_deg=target_two_sigma_deg)
+    if plan_path is not None and planned.get("positions") is not None:
+        values["positions"] = int(planned["positions"])
     if kind.scores_estimators:
         values["estimator"] = names[0]
     if kind.needs_known_heading:

@@ -15,8 +15,8 @@ from gyrocompass.cli.params import check_latitude, parse_duration_s
 from gyrocompass.core.errors import InputError
 
 #: The keys of a plan file's [plan] table, as ``run --plan`` reads them.
-PLAN_KEYS = ("protocol", "dwell_s", "settle_s", "duration_s", "target_two_sigma_deg", "expected_time_s", "sensor",
-             "latitude_deg")
+PLAN_KEYS = ("protocol", "positions", "dwell_s", "settle_s", "duration_s", "target_two_sigma_deg", "expected_time_s",
+             "sensor", "latitude_deg")
 
 
 def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float | None):
@@ -61,18 +61,21 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
     from gyrocompass.campaigns.runs import campaign, make_specs
     from gyrocompass.devices.sim.sim_rig import SimRigConfig
     from gyrocompass.devices.sim.world import Truth
-    from gyrocompass.experiments.seek import SeekConfig
+    from gyrocompass.experiments.registry import experiment_class
 
+    kind = experiment_class(plan_doc["protocol"])
     duration = float(plan_doc["expected_time_s"])
-    cfg = SeekConfig(latitude_deg=latitude_deg, sensor=spec, dwell_s=plan_doc["dwell_s"], settle_s=plan_doc["settle_s"],
-                     duration_s=duration)
+    extra = {} if plan_doc.get("positions") is None else {"positions": plan_doc["positions"]}
+    cfg = kind.config_type(latitude_deg=latitude_deg, sensor=spec, dwell_s=plan_doc["dwell_s"],
+                           settle_s=plan_doc["settle_s"], duration_s=duration, **extra)
     rig = SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0))
     specs = make_specs(plan_doc["protocol"], cfg, rig, runs, root_seed=seed, initial_offset_deg=None)
     with ProcessPoolExecutor(max_workers=2) as ex:
         results = campaign(specs, ex, chunk_size=max(1, min(50, runs // 8)))
-    err = np.array([r.finals["best"]["error_deg"] for r in results], dtype=float)
-    two = np.array([r.finals["best"]["heading_two_sigma_deg"] for r in results], dtype=float)
-    ends = np.array([r.finals["best"].get("elapsed_s", duration) for r in results], dtype=float)
+    key = "best" if kind.scores_estimators else plan_doc["protocol"]
+    err = np.array([r.finals[key]["error_deg"] for r in results], dtype=float)
+    two = np.array([r.finals[key]["heading_two_sigma_deg"] for r in results], dtype=float)
+    ends = np.array([r.finals[key].get("elapsed_s", duration) for r in results], dtype=float)
     return {"runs": runs, "duration_s": duration, "elapsed_median_s": float(np.median(ends)),
             "final_abs_error_p95_deg": float(np.percentile(np.abs(err), 95)),
             "final_two_sigma_median_deg": float(np.median(two)),
@@ -101,8 +104,8 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
          verify_runs, seed, out_path, as_json):
     """The seek schedule that reaches the target 2-sigma soonest, with what limits it."""
     from gyrocompass.core.estimation.noise_model import NoiseModel
-    from gyrocompass.core.estimation.planning import PLANNED_SCHEDULE, plan_seek
-    from gyrocompass.experiments.registry import experiments_with_schedule
+    from gyrocompass.core.estimation.planning import plan_seek
+    from gyrocompass.experiments.registry import planned_experiments
     from gyrocompass.io.allan_results import noise_model_from_allan_json
     from gyrocompass.io.sensor_files import load_sensor
 
@@ -121,7 +124,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
              else NoiseModel(base))
     try:
         result = plan_seek(model, stage, latitude_deg=latitude_deg, target_two_sigma_deg=target_two_sigma_deg,
-                           budget_s=budget_s, settle_s=settle_s, protocol=experiments_with_schedule(PLANNED_SCHEDULE)[0])
+                           budget_s=budget_s, settle_s=settle_s, protocols=planned_experiments())
     except ValueError as exc:
         raise InputError(str(exc)) from None
     if not result.candidates:
@@ -129,7 +132,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     best = result.candidates[0]
     doc: dict[str, Any] = {"sensor": model.spec.name, **result.as_dict()}
     doc["candidates"] = doc["candidates"][:top]
-    winner = {"protocol": best.protocol, "dwell_s": best.dwell_s, "settle_s": round(best.settle_s, 3),
+    winner = {"protocol": best.protocol, "positions": best.positions, "dwell_s": best.dwell_s, "settle_s": round(best.settle_s, 3),
               "duration_s": result.budget_s, "target_two_sigma_deg": result.target_two_sigma_deg,
               "expected_time_s": best.time_to_target_s, "sensor": model.spec.name, "latitude_deg": result.latitude_deg}
     if verify_runs:
@@ -143,8 +146,8 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
         lines = [f"# gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma {target_two_sigma_deg:g} deg",
                  "# 'gyrocompass run seek --plan THIS' runs it", "[plan]"]
         for key in PLAN_KEYS:
-            v = winner[key]
-            lines.append(f"{key} = {json.dumps(v)}")
+            if winner[key] is not None:
+                lines.append(f"{key} = {json.dumps(winner[key])}")
         Path(out_path).write_text("\n".join(lines) + "\n")
     if as_json:
         click.echo(json.dumps(doc))
@@ -152,13 +155,14 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     click.echo(f"{model.spec.name} at {latitude_deg:g} deg: 2-sigma {target_two_sigma_deg:g} deg; white-noise limit "
                f"(axis held at east the whole time) {_hours(result.white_limit_s)}")
     click.echo(f"stage: 180-deg slew {stage.slew_s(180.0):.3g} s, settle {best.settle_s:.3g} s")
-    click.echo(f"{'dwell':>8} {'dead':>7} {'time to target':>15} {'2-sigma at budget':>18}  x dead  x flicker  x quadrant  "
-               "limited by")
+    click.echo(f"{'protocol':>12} {'dwell':>7} {'dead':>7} {'time to target':>15} {'2-sigma at budget':>18}  x dead  "
+               "x flicker  x quadrant  x off east  limited by")
     for c in result.candidates[:top]:
         f = lambda v: "  -" if not math.isfinite(v) else f"{v:4.2f}"  # noqa: E731
-        click.echo(f"{c.dwell_s:7.0f}s {c.dead_time_s:6.1f}s {_hours(c.time_to_target_s):>15} "
+        name = c.protocol if c.positions is None else f"{c.protocol} {c.positions}"
+        click.echo(f"{name:>12} {c.dwell_s:6.0f}s {c.dead_time_s:6.1f}s {_hours(c.time_to_target_s):>15} "
                    f"{c.two_sigma_at_budget_deg:16.3g} deg  {f(c.dead_time_factor):>6}  {f(c.flicker_factor):>8}  "
-                   f"{f(c.quadrant_factor):>9}  {c.limited_by}")
+                   f"{f(c.quadrant_factor):>9}  {f(c.off_east_factor):>10}  {c.limited_by}")
     click.echo("Cramer-Rao bounds of each schedule under the sensor's full noise model; the factors multiply the "
                "white-noise limit")
     if "verify" in doc:
@@ -189,10 +193,9 @@ def read_plan(path: str) -> dict[str, Any]:
         v = table.get(key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise InputError(f"--plan {path}: [plan] {key} = {v!r} must be a finite number >= 0")
-    from gyrocompass.core.estimation.planning import PLANNED_SCHEDULE
-    from gyrocompass.experiments.registry import experiments_with_schedule
+    from gyrocompass.experiments.registry import planned_experiments
 
-    if table.get("protocol") not in experiments_with_schedule(PLANNED_SCHEDULE):
+    if table.get("protocol") not in planned_experiments():
         raise InputError(f"--plan {path}: [plan] protocol = {table.get('protocol')!r}; a plan runs "
-                         f"{' or '.join(experiments_with_schedule(PLANNED_SCHEDULE))}")
+                         f"{' or '.join(planned_experiments())}")
     return table

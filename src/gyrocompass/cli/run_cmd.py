@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from typing import Any
@@ -171,7 +172,14 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         if given:
             raise InputError(f"{given[0]} and --plan both set it; give one")
         dwell, settle, duration = (f"{planned[k]!r}s" for k in ("dwell_s", "settle_s", "duration_s"))
-        target_two_sigma_deg = float(planned["target_two_sigma_deg"])
+        if "target_two_sigma_deg" in {f.name for f in dataclasses.fields(experiment_class(experiment).config_type)}:
+            target_two_sigma_deg = float(planned["target_two_sigma_deg"])  # it stops there, within the budget
+        elif isinstance(planned.get("expected_time_s"), (int, float)):
+            duration = f"{math.ceil(planned['expected_time_s'])}s"  # no early stop: the planned time
+        if planned.get("positions") is not None:
+            if positions is not None:
+                raise InputError("--positions and --plan both set it; give one")
+            positions = int(planned["positions"])
         if latitude_deg is None and isinstance(planned.get("latitude_deg"), (int, float)):
             latitude_deg = float(planned["latitude_deg"])
     if time_scale is not None and not (math.isfinite(time_scale) and time_scale > 0):

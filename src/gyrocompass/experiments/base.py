@@ -394,6 +394,9 @@ class Experiment(ABC, Generic[C, S]):
     #: The schedule :func:`~gyrocompass.core.estimation.prediction.predict_accuracy` models for
     #: it (None: no prediction).
     prediction_schedule: ClassVar[str | None] = None
+    #: The schedule ``gyrocompass plan`` searches for it
+    #: (:data:`~gyrocompass.core.estimation.planning.PLAN_SCHEDULES`; None: not planned).
+    plan_schedule: ClassVar[str | None] = None
 
     def __init__(self, config: C) -> None:
         if not isinstance(config, self.config_type):

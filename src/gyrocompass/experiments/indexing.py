@@ -86,6 +86,7 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
     config_type = IndexingConfig
     default_duration_s = 8 * 3600.0
     quantity = HEADING
+    plan_schedule = "spread-pairs"
 
     def __init__(self, config: IndexingConfig) -> None:
         super().__init__(config)

@@ -37,10 +37,10 @@ def experiment_class(name: str) -> type[Experiment[Any, Any]]:
         raise ValueError(f"experiment {name!r} is unknown; use {', '.join(EXPERIMENTS)}") from None
 
 
-def experiments_with_schedule(schedule: str) -> list[str]:
-    """The experiments whose prediction uses this schedule (:attr:`Experiment.prediction_schedule`),
-    by name: what a plan for that schedule can run."""
-    return [name for name, cls in EXPERIMENTS.items() if cls.prediction_schedule == schedule]
+def planned_experiments() -> dict[str, str]:
+    """The experiments ``gyrocompass plan`` searches, by name, with their schedules
+    (:attr:`Experiment.plan_schedule`)."""
+    return {name: cls.plan_schedule for name, cls in EXPERIMENTS.items() if cls.plan_schedule is not None}
 
 
 def make_experiment(name: str, config_dict: dict[str, Any]) -> Experiment[Any, Any]:

@@ -150,6 +150,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
     truth_from_east = True
     scores_estimators = True
     prediction_schedule = "two-position"
+    plan_schedule = "seek-pairs"
 
     def __init__(self, config: SeekConfig, *, every_pair: Collection[str] | None = None) -> None:
         super().__init__(config)

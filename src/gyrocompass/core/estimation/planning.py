@@ -12,7 +12,9 @@ schedule pays on top of it, and the plan says how much each part costs, as facto
 - **flicker and random walk**: the full noise model over white noise alone, on the same schedule
   (:func:`~.bounds.cramer_rao_sequence`, the Cramer-Rao bound of the dwell means);
 - **quadrant search**: the seek's first two pairs, a quarter turn apart (at 45 and 135 deg from
-  east, a typical start), before it holds the axis at east.
+  east, a typical start), before it holds the axis at east;
+- **positions off east**: indexing (N positions evenly round the circle, nothing steering) spends
+  its time all round, where ``sin^2`` averages 1/2: about twice the time under white noise.
 
 The settling is taken from the stage's transient where it is known: its ring-down
 ``amplitude exp(-t / tau) cos(2 pi f t)`` leaves a rate envelope ``2 pi f amplitude exp(-t/tau)``,
@@ -40,8 +42,9 @@ SETTLED_SHARE = 0.01
 DWELLS_S = (20.0, 30.0, 45.0, 60.0, 90.0, 120.0, 180.0, 240.0, 300.0, 450.0, 600.0, 900.0, 1200.0)
 #: The most dwells a candidate may hold (its bound needs their n x n covariance).
 MAX_DWELLS = 4000
-#: The schedule planned (:data:`~.prediction.SCHEDULES`): reversal pairs held at east.
-PLANNED_SCHEDULE = "two-position"
+#: The schedules a plan searches: the seek's pairs held at east after a quarter-turn start, and
+#: indexing's evenly spread positions.
+PLAN_SCHEDULES = ("seek-pairs", "spread-pairs")
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,8 @@ class Candidate:
     flicker_factor: float
     quadrant_factor: float
     limited_by: str
+    positions: int | None = None
+    off_east_factor: float = 1.0
 
     def as_dict(self) -> dict:
         """Plain JSON values."""
@@ -143,11 +148,60 @@ def seek_schedule(dwell_s: float, dead_time_s: float, duration_s: float, *, quad
     return bounds.Schedule(starts, np.full(n, float(dwell_s)), angles)
 
 
-def _time_to(model: NoiseModel, schedule: bounds.Schedule, amplitude_rad_s: float, target_rad: float) -> tuple[float | None, float]:
+def indexing_schedule(dwell_s: float, dead_time_s: float, duration_s: float, positions: int) -> bounds.Schedule:
+    """Indexing's dwells: reversal pairs at ``j 360 / positions`` deg for ``j`` = 0 .. N/2 - 1 in
+    turn, each dwell after a dead time."""
+    cycle = dwell_s + dead_time_s
+    n = int(duration_s // cycle)
+    n -= n % 2
+    pair, second = np.divmod(np.arange(n), 2)
+    angles = (pair % (positions // 2)) * (2 * math.pi / positions) + math.pi * second
+    return bounds.Schedule(dead_time_s + cycle * np.arange(n), np.full(n, float(dwell_s)), angles)
+
+
+def _limited_by(parts: dict[str, float]) -> str:
+    known = {k: v for k, v in parts.items() if math.isfinite(v)}
+    if not known:
+        return "the budget (the bound does not reach the target)"
+    if math.prod(known.values()) < 1.15:
+        return "white noise"
+    return max(known, key=lambda k: known[k])
+
+
+def plan_indexing(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
+                  budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S, positions=(4, 8),
+                  protocol: str = "indexing") -> list[Candidate]:
+    """The indexing candidates (see :func:`plan_seek` for the arguments); whole cycles of evenly
+    spread positions see every heading alike, so the bound is taken at heading 0."""
+    lat = check_latitude_deg(latitude_deg)
+    a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
+    target = target_two_sigma_deg * RAD_PER_DEG
+    t_white = white_limit_s(model.spec.arw_deg_rts * RAD_PER_DEG, a, target)
+    settle = stage.settle_s(a) if settle_s is None else float(settle_s)
+    dead = stage.slew_s(180.0) + settle
+    white = _white_only(model)
+    out = []
+    for n_pos in positions:
+        for dwell in dwells_s:
+            if budget_s / (dwell + dead) > MAX_DWELLS or budget_s < n_pos * (dwell + dead):
+                continue
+            t_full, end_2s = _time_to(model, indexing_schedule(dwell, dead, budget_s, n_pos), a, target, psi0_rad=0.0)
+            t_w, _ = _time_to(white, indexing_schedule(dwell, dead, budget_s, n_pos), a, target, psi0_rad=0.0)
+            dead_f = (dwell + dead) / dwell
+            off_f = (t_w / (t_white * dead_f)) if t_w else math.nan
+            flick_f = (t_full / t_w) if (t_full and t_w) else math.nan
+            limited = _limited_by({"dead time": dead_f, "flicker and random walk": flick_f, "positions off east": off_f})
+            out.append(Candidate(protocol, float(dwell), settle, dead, t_full, end_2s * DEG_PER_RAD, dead_f, flick_f, 1.0,
+                                 limited, positions=n_pos, off_east_factor=off_f))
+    return out
+
+
+def _time_to(model: NoiseModel, schedule: bounds.Schedule, amplitude_rad_s: float, target_rad: float, *,
+             psi0_rad: float = math.pi / 2) -> tuple[float | None, float]:
     """When the bound first reaches the target (the end of that pair), and its 2-sigma at the end, rad."""
     if schedule.starts_s.size < 4:
         return None, math.inf
-    crb = bounds.cramer_rao_sequence(model, schedule, psi0_rad=math.pi / 2, amplitude_rad_s=amplitude_rad_s)[1::2]
+    crb = bounds.cramer_rao_sequence(model, schedule, psi0_rad=psi0_rad, amplitude_rad_s=amplitude_rad_s)[1::2]
     two_sigma = 2.0 * np.sqrt(crb)
     ends = schedule.ends_s[1::2]
     hit = np.flatnonzero(np.isfinite(two_sigma) & (two_sigma <= target_rad))
@@ -161,10 +215,12 @@ def _white_only(model: NoiseModel) -> NoiseModel:
 
 
 def plan_seek(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
-              budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S, protocol: str = "seek") -> Plan:
-    """Every dwell of ``dwells_s`` for the seek (reversal pairs at east after a quarter-turn
-    start; ``protocol`` names the experiment that runs it, for the candidates), the settling from the stage's ring-down unless ``settle_s`` is given; the candidates
-    sorted by their time to the target (those that do not reach it last, by their final 2-sigma).
+              budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S,
+              protocols: dict[str, str] | None = None) -> Plan:
+    """Every dwell of ``dwells_s`` for each schedule of ``protocols`` (the experiment's name to
+    its schedule of :data:`PLAN_SCHEDULES`; default the seek's alone, named ``seek``), the
+    settling from the stage's ring-down unless ``settle_s`` is given; the candidates sorted by
+    their time to the target (those that do not reach it last, by their final 2-sigma).
 
     Raises
     ------
@@ -186,9 +242,18 @@ def plan_seek(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, tar
     t_white = white_limit_s(arw, a, target)
     settle = stage.settle_s(a) if settle_s is None else float(settle_s)
     dead = stage.slew_s(180.0) + settle
+    protocols = {"seek": "seek-pairs"} if protocols is None else protocols
+    unknown = [v for v in protocols.values() if v not in PLAN_SCHEDULES]
+    if unknown:
+        raise ValueError(f"schedule {unknown[0]!r} is unknown; a plan searches {', '.join(PLAN_SCHEDULES)}")
     white = _white_only(model)
     out = []
-    for dwell in dwells_s:
+    for name, schedule in protocols.items():
+        if schedule == "spread-pairs":
+            out += plan_indexing(model, stage, latitude_deg=lat, target_two_sigma_deg=target_two_sigma_deg,
+                                 budget_s=budget_s, settle_s=settle, dwells_s=dwells_s, protocol=name)
+    seek_names = [name for name, schedule in protocols.items() if schedule == "seek-pairs"]
+    for dwell in dwells_s if seek_names else ():
         if budget_s / (dwell + dead) > MAX_DWELLS or budget_s < 4 * (dwell + dead):
             continue
         full_start = seek_schedule(dwell, dead, budget_s, quadrant_start=True)
@@ -200,15 +265,8 @@ def plan_seek(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, tar
         dead_f = (t_white_sched / t_white) if t_white_sched else math.nan
         flick_f = (t_east / t_white_sched) if (t_east and t_white_sched) else math.nan
         quad_f = (t_full / t_east) if (t_full and t_east) else math.nan
-        parts = {"dead time": dead_f, "flicker and random walk": flick_f, "quadrant search": quad_f}
-        known = {k: v for k, v in parts.items() if math.isfinite(v)}
-        if not known:
-            limited = "the budget (the bound does not reach the target)"
-        elif math.prod(known.values()) < 1.15:
-            limited = "white noise"
-        else:
-            limited = max(known, key=lambda k: known[k])
-        out.append(Candidate(protocol, float(dwell), settle, dead, t_full, end_2s * DEG_PER_RAD, dead_f, flick_f, quad_f,
-                             limited))
+        limited = _limited_by({"dead time": dead_f, "flicker and random walk": flick_f, "quadrant search": quad_f})
+        out.append(Candidate(seek_names[0], float(dwell), settle, dead, t_full, end_2s * DEG_PER_RAD, dead_f, flick_f,
+                             quad_f, limited))
     out.sort(key=lambda c: (c.time_to_target_s is None, c.time_to_target_s or 0.0, c.two_sigma_at_budget_deg))
     return Plan(lat, float(target_two_sigma_deg), float(budget_s), t_white, out)
