@@ -12,7 +12,7 @@ import pytest
 
 from gyrocompass.cli.main import main
 from gyrocompass.core.estimation.noise_model import NoiseModel
-from gyrocompass.core.estimation.planning import StageMotion, plan_seek
+from gyrocompass.core.estimation.planning import StageMotion, plan_schedules
 from gyrocompass.io.sensor_files import load_sensor
 
 EARTH_RATE_DEG_H = 360.0 / 86164.0905 * 3600.0  # WGS84's sidereal day
@@ -63,7 +63,7 @@ def test_a_white_noise_gyro_on_an_ideal_stage_plans_at_the_limit():
     spec = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, gm_bias_sd_deg_s=0.0,
                                                     rate_ramp_deg_h2=0.0, temp_coeff_deg_s_per_c=0.0)
     fast = StageMotion(speed_deg_s=1e3, accel_deg_s2=1e4)
-    plan = plan_seek(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=4 * 3600.0,
+    plan = plan_schedules(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=4 * 3600.0,
                      settle_s=0.0)
     best = plan.candidates[0]
     assert best.flicker_factor == pytest.approx(1.0, abs=0.02)
@@ -157,7 +157,7 @@ def test_indexing_is_planned_beside_the_seek_at_twice_the_white_noise_time():
     spec = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, gm_bias_sd_deg_s=0.0,
                                                     rate_ramp_deg_h2=0.0, temp_coeff_deg_s_per_c=0.0)
     fast = StageMotion(speed_deg_s=1e3, accel_deg_s2=1e4)
-    plan = plan_seek(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=6 * 3600.0,
+    plan = plan_schedules(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=6 * 3600.0,
                      settle_s=0.0, protocols={"seek": "seek-pairs", "indexing": "spread-pairs"})
     ix = [c for c in plan.candidates if c.protocol == "indexing"]
     assert {c.positions for c in ix} == {4, 8}

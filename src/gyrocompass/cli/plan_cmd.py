@@ -1,5 +1,6 @@
-"""``gyrocompass plan``: the seek schedule that reaches a target 2-sigma soonest for this gyro and
-this stage, what limits it, and (``--verify N``) what a Monte Carlo of it measures."""
+"""``gyrocompass plan``: the schedule (a seek's or indexing's) that reaches a target 2-sigma soonest
+for this gyro and this stage, what limits it, and (``--verify N``) what a Monte Carlo of it
+measures."""
 
 from __future__ import annotations
 
@@ -102,9 +103,9 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
 @click.option("--json", "as_json", is_flag=True, help="Print the plan as one JSON object.")
 def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, slew_deg_s, accel_deg_s2, settle, top,
          verify_runs, seed, out_path, as_json):
-    """The seek schedule that reaches the target 2-sigma soonest, with what limits it."""
+    """The schedule (seek or indexing) that reaches the target 2-sigma soonest, with what limits it."""
     from gyrocompass.core.estimation.noise_model import NoiseModel
-    from gyrocompass.core.estimation.planning import plan_seek
+    from gyrocompass.core.estimation.planning import plan_schedules
     from gyrocompass.experiments.registry import planned_experiments
     from gyrocompass.io.allan_results import noise_model_from_allan_json
     from gyrocompass.io.sensor_files import load_sensor
@@ -123,12 +124,12 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     model = (noise_model_from_allan_json(allan_json, base, base_chosen=sensor is not None) if allan_json
              else NoiseModel(base))
     try:
-        result = plan_seek(model, stage, latitude_deg=latitude_deg, target_two_sigma_deg=target_two_sigma_deg,
+        result = plan_schedules(model, stage, latitude_deg=latitude_deg, target_two_sigma_deg=target_two_sigma_deg,
                            budget_s=budget_s, settle_s=settle_s, protocols=planned_experiments())
     except ValueError as exc:
         raise InputError(str(exc)) from None
     if not result.candidates:
-        raise InputError(f"--budget {budget}: no seek schedule fits (a reversal pair needs two dwells and their moves)")
+        raise InputError(f"--budget {budget}: no schedule fits (a reversal pair needs two dwells and their moves)")
     best = result.candidates[0]
     doc: dict[str, Any] = {"sensor": model.spec.name, **result.as_dict()}
     doc["candidates"] = doc["candidates"][:top]
@@ -144,7 +145,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
             raise InputError(f"--out: the best schedule does not reach {target_two_sigma_deg:g} deg within the budget "
                              f"({best.two_sigma_at_budget_deg:.3g} deg at its end); lengthen --budget")
         lines = [f"# gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma {target_two_sigma_deg:g} deg",
-                 "# 'gyrocompass run seek --plan THIS' runs it", "[plan]"]
+                 f"# 'gyrocompass run {best.protocol} --plan THIS' runs it", "[plan]"]
         for key in PLAN_KEYS:
             if winner[key] is not None:
                 lines.append(f"{key} = {json.dumps(winner[key])}")
@@ -171,7 +172,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
                    f"{v['final_abs_error_p95_deg']:.3g} deg, median 2-sigma {v['final_two_sigma_median_deg']:.3g} deg, "
                    f"coverage {100 * v['coverage_two_sigma']:.1f} %")
     if out_path is not None:
-        click.echo(f"plan written to {out_path}; run it with: gyrocompass run seek --plan {out_path} --session DIR")
+        click.echo(f"plan written to {out_path}; run it with: gyrocompass run {best.protocol} --plan {out_path} --session DIR")
     return 0
 
 

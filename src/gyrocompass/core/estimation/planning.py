@@ -171,7 +171,7 @@ def _limited_by(parts: dict[str, float]) -> str:
 def plan_indexing(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
                   budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S, positions=(4, 8),
                   protocol: str = "indexing") -> list[Candidate]:
-    """The indexing candidates (see :func:`plan_seek` for the arguments); whole cycles of evenly
+    """The indexing candidates (see :func:`plan_schedules` for the arguments); whole cycles of evenly
     spread positions see every heading alike, so the bound is taken at heading 0."""
     lat = check_latitude_deg(latitude_deg)
     a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
@@ -214,9 +214,9 @@ def _white_only(model: NoiseModel) -> NoiseModel:
     return NoiseModel(spec)
 
 
-def plan_seek(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
-              budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S,
-              protocols: dict[str, str] | None = None) -> Plan:
+def plan_schedules(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
+                   budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S,
+                   protocols: dict[str, str] | None = None) -> Plan:
     """Every dwell of ``dwells_s`` for each schedule of ``protocols`` (the experiment's name to
     its schedule of :data:`PLAN_SCHEDULES`; default the seek's alone, named ``seek``), the
     settling from the stage's ring-down unless ``settle_s`` is given; the candidates sorted by
