@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
+from concurrent import futures
 from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -249,11 +250,10 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
     else:
         pending = {executor.submit(task, chunks[k]): k for k in todo}
         while pending:
-            done = [f for f in pending if f.done()]
-            if not done:
-                time.sleep(0.01)
-                continue
-            for f in done:
+            # woken by the first chunk to finish (a process pool's and Dask's executor both give
+            # concurrent futures), never polling; the timeout only lets a stop signal in
+            done, _ = futures.wait(list(pending), timeout=1.0, return_when=futures.FIRST_COMPLETED)
+            for f in sorted(done, key=lambda f: pending[f]):
                 k = pending.pop(f)
                 results[k] = f.result()
                 if on_chunk is not None:
