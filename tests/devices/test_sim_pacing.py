@@ -15,20 +15,23 @@ import pytest
 from gyrocompass.devices.sim.world import SimClock
 
 
-def test_a_paced_clock_waits_for_the_wall_clock_and_an_unpaced_one_does_not():
+def test_a_paced_clock_waits_for_the_wall_clock_and_an_unpaced_one_does_not(monkeypatch):
+    from gyrocompass.devices.sim import world
+
+    waits = []
+    real_sleep = world.time.sleep
+    monkeypatch.setattr(world.time, "sleep", lambda s: (waits.append(s), real_sleep(s)))
     free, paced = SimClock(), SimClock()
+    for _ in range(20):
+        free.sleep(0.1)
+    assert waits == []  # unpaced: the clock only moves
     paced.pace(20.0)  # 2 simulated seconds take at least 0.1 s
     t0 = time.monotonic()
     for _ in range(20):
         paced.sleep(0.1)
     waited_s = time.monotonic() - t0
-    t0 = time.monotonic()
-    for _ in range(20):
-        free.sleep(0.1)
-    free_s = time.monotonic() - t0
     assert paced.now_s() == free.now_s() == pytest.approx(2.0)
-    assert waited_s >= 0.1
-    assert free_s < waited_s / 5
+    assert waited_s >= 0.1 and waits
     # falling behind (a slow step) is not made up by waiting less than nothing, and it is not
     # carried as a debt either: the clock stays where the simulation put it
     paced.sleep(0.0)
