@@ -178,3 +178,12 @@ def test_an_indexing_plan_runs_with_its_positions(tmp_path, capsys):
     assert result["positions"] == 8 and header["config"]["positions"] == 8 and header["config"]["dwell_s"] == 120.0
     assert header["config"]["duration_s"] == 1800.0  # no early stop: it runs for the planned time
     assert main(["run", "seek", "--plan", str(plan), "--session", str(tmp_path / "t")]) == 2
+
+
+def test_a_target_out_of_reach_is_said_in_plain_json(capsys):
+    # near the pole the Earth rate all but vanishes: no schedule gets anywhere in 2 h, and the
+    # JSON says so with nulls (never NaN or Infinity, which are not JSON)
+    assert main(["plan", "--latitude", "89.99", "--target-two-sigma", "1", "--budget", "2h", "--json"]) == 0
+    text = capsys.readouterr().out
+    doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert all(c["time_to_target_s"] is None and c["two_sigma_at_budget_deg"] is None for c in doc["candidates"])

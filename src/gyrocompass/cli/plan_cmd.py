@@ -142,8 +142,10 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
         doc["verify"] = _verify(winner, model.spec, latitude_deg, verify_runs, seed)
     if out_path is not None:
         if best.time_to_target_s is None:
+            end = (f"{best.two_sigma_at_budget_deg:.3g} deg at its end" if best.two_sigma_at_budget_deg < 180.0
+                   else "no heading information at its end")
             raise InputError(f"--out: the best schedule does not reach {target_two_sigma_deg:g} deg within the budget "
-                             f"({best.two_sigma_at_budget_deg:.3g} deg at its end); lengthen --budget")
+                             f"({end}); lengthen --budget")
         lines = [f"# gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma {target_two_sigma_deg:g} deg",
                  f"# 'gyrocompass run {best.protocol} --plan THIS' runs it", "[plan]"]
         for key in PLAN_KEYS:
@@ -151,7 +153,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
                 lines.append(f"{key} = {json.dumps(winner[key])}")
         Path(out_path).write_text("\n".join(lines) + "\n")
     if as_json:
-        click.echo(json.dumps(doc))
+        click.echo(json.dumps(doc, allow_nan=False))
         return 0
     click.echo(f"{model.spec.name} at {latitude_deg:g} deg: 2-sigma {target_two_sigma_deg:g} deg; white-noise limit "
                f"(axis held at east the whole time) {_hours(result.white_limit_s)}")
@@ -161,8 +163,9 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     for c in result.candidates[:top]:
         f = lambda v: "  -" if not math.isfinite(v) else f"{v:4.2f}"  # noqa: E731
         name = c.protocol if c.positions is None else f"{c.protocol} {c.positions}"
+        end = f"{c.two_sigma_at_budget_deg:16.3g} deg" if c.two_sigma_at_budget_deg < 180.0 else f"{'-':>20}"
         click.echo(f"{name:>12} {c.dwell_s:6.0f}s {c.dead_time_s:6.1f}s {_hours(c.time_to_target_s):>15} "
-                   f"{c.two_sigma_at_budget_deg:16.3g} deg  {f(c.dead_time_factor):>6}  {f(c.flicker_factor):>8}  "
+                   f"{end}  {f(c.dead_time_factor):>6}  {f(c.flicker_factor):>8}  "
                    f"{f(c.quadrant_factor):>9}  {f(c.off_east_factor):>10}  {c.limited_by}")
     click.echo("Cramer-Rao bounds of each schedule under the sensor's full noise model; the factors multiply the "
                "white-noise limit")

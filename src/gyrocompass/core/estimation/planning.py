@@ -34,6 +34,7 @@ import numpy as np
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
 from gyrocompass.core.estimation import bounds
 from gyrocompass.core.estimation.noise_model import NoiseModel
+from gyrocompass.core.estimation.prediction import NO_INFORMATION_DEG
 from gyrocompass.core.physics.earth import check_latitude_deg, horizontal_earth_rate_rad_s
 
 #: The settling ends when the ring-down's rate envelope is below this share of the Earth rate.
@@ -108,8 +109,15 @@ class Candidate:
     off_east_factor: float = 1.0
 
     def as_dict(self) -> dict:
-        """Plain JSON values."""
-        return asdict(self)
+        """Plain JSON values (a 2-sigma of 180 deg or more, which says "anywhere on the circle", and
+        factors that are not known, as null)."""
+        d = asdict(self)
+        if not d["two_sigma_at_budget_deg"] < NO_INFORMATION_DEG:
+            d["two_sigma_at_budget_deg"] = None
+        for key in ("dead_time_factor", "flicker_factor", "quadrant_factor", "off_east_factor"):
+            if not math.isfinite(d[key]):
+                d[key] = None
+        return d
 
 
 @dataclass(frozen=True)
