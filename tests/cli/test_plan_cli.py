@@ -143,9 +143,10 @@ def test_montecarlo_measures_the_plan_at_its_planned_time(tmp_path, capsys):
                  "--out", str(tmp_path / "mc"), "--json"]) == 0
     best = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["estimators"]["best"]
     # the bound's time to 10 deg is where the default estimator gets to it (measured: 9.6 to 9.9 deg
-    # over 200 to 400 runs), and its 2-sigma is honest there: at least 276 of 300 runs inside
-    # (a 95.45 % interval fails that with probability 0.002)
-    assert best["final_abs_error_p95_deg"] <= 11.0
+    # over 200 to 400 runs; the p95 of 300 runs scatters by about 0.55 deg, so 11.5 deg is 3 of
+    # those above), and its 2-sigma is honest there: at least 276 of 300 runs inside (a 95.45 %
+    # interval fails that with probability 0.003)
+    assert best["final_abs_error_p95_deg"] <= 11.5
     assert best["coverage_two_sigma"] * 300 >= 276
     # contradicting flags are one line, nothing written
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--dwell", "1min", "--out", str(tmp_path / "x")]) == 2
