@@ -23,7 +23,7 @@ browser:
 
 # the whole suite, what CI runs, on both cores
 test: $(STAMP) browser
-	$(PY) -m pytest -q -n 3 --dist loadgroup
+	$(PY) -m pytest -q -n 4 --dist loadgroup
 
 # for iteration: everything but the tests marked slow (statistics over many seeds, kills, the wheel)
 test-fast: $(STAMP)
