@@ -37,7 +37,7 @@ def pytest_addoption(parser):
 
 #: Tests that wait on real time (emulated devices on ptys, a scheduler's timeout) and use little
 #: CPU: under `make test` they share one worker of their own (xdist group "realtime"), beside the
-#: two that the CPU-bound tests keep busy.
+#: others that the CPU-bound tests keep busy.
 REALTIME = ("tests/devices/test_emulated_rig.py::", "tests/cli/test_rig_check.py::test_emulated_lab",
             "tests/campaigns/test_montecarlo.py::test_an_unreachable_scheduler",
             "tests/devices/test_polled_rate.py::test_a_cpu_bound_main_thread",

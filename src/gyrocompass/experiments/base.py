@@ -35,6 +35,7 @@ from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.core.physics.tilt import TiltSums, heading_error_bound_deg, tilt_pickup_deg_s_per_g
 from gyrocompass.devices.interfaces import Rig
+from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 
 @dataclass(frozen=True)
@@ -464,6 +465,23 @@ class Experiment(ABC, Generic[C, S]):
     def elapsed_s(self, state: S) -> float:
         """Time since the start, s."""
         return state.now_s - state.t0_s
+
+    def measure_dwell(self, rig: Rig, state: S, angle_deg: float, dwell_s: float, role: str, *,
+                      ends_pair: bool = True) -> StepOutput:
+        """One step of a dwelling protocol: turn to ``angle_deg``, settle, dwell ``dwell_s``, feed
+        the dwell in its ``role`` (:meth:`feed_dwell`).  The time budget is checked only where
+        ``ends_pair``: a protocol of reversal pairs never stops half way through one."""
+        rec = StepRecorder(last_temperature_c=state.last_temperature_c)
+        d = measure_at(rig, rec, angle_deg, dwell_s=dwell_s, settle_s=self.config.settle_s)
+        rec.dwells[-1]["role"] = role
+        estimate = self.feed_dwell(state, d, role)
+        state.last_temperature_c = rec.last_temperature_c
+        if ends_pair:
+            self.tick(state, rig.clock.now_s())
+        else:
+            state.now_s = rig.clock.now_s()
+            state.step += 1
+        return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)
 
     def tick(self, state: S, now_s: float) -> None:
         """Count a step and end the experiment once the time budget is used."""

@@ -28,7 +28,6 @@ from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import paper_ekf_tuning
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.base import HEADING, ConfigError, Experiment, ExperimentConfig, RunState, StepOutput
-from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 #: The numbers of positions it takes.
 POSITIONS = (4, 8, 16)
@@ -137,17 +136,7 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
         """One dwell at the next position."""
         role = "minus" if state.plus is not None else "plus"
         angle = self.angle_deg(2 * state.pairs + (1 if role == "minus" else 0))
-        rec = StepRecorder(last_temperature_c=state.last_temperature_c)
-        d = measure_at(rig, rec, angle, dwell_s=self.config.dwell_s, settle_s=self.config.settle_s)
-        rec.dwells[-1]["role"] = role
-        estimate = self.feed_dwell(state, d, role)
-        state.last_temperature_c = rec.last_temperature_c
-        if role == "plus":  # the end condition is checked after whole pairs only
-            state.now_s = rig.clock.now_s()
-            state.step += 1
-        else:
-            self.tick(state, rig.clock.now_s())
-        return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)
+        return self.measure_dwell(rig, state, angle, self.config.dwell_s, role, ends_pair=role == "minus")
 
     def consume(self, state: IndexingState, dwell: Dwell, role: str) -> dict[str, Any] | None:
         """The first dwell of a pair waits; the second completes it and updates the fit."""

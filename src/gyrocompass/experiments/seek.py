@@ -32,7 +32,6 @@ from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, make_esti
 from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
                                           _finite)
-from gyrocompass.experiments.measuring import StepRecorder, measure_at
 from gyrocompass.experiments.sweep import PairSweep, sweep_positions
 
 #: The estimators every seek runs beside the chosen one, for its result and its checks.
@@ -299,17 +298,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
     def step(self, rig: Rig, state: SeekState) -> StepOutput:
         """One dwell: of the sweep prior, or omega+ at the planned east, or omega- 180 deg away."""
         angle, dwell_s, role = self._next(state)
-        rec = StepRecorder(last_temperature_c=state.last_temperature_c)
-        d = measure_at(rig, rec, angle, dwell_s=dwell_s, settle_s=self.config.settle_s)
-        rec.dwells[-1]["role"] = role
-        estimate = self.feed_dwell(state, d, role)
-        state.last_temperature_c = rec.last_temperature_c
-        if role == "plus":  # the end condition is checked after whole pairs only
-            state.now_s = rig.clock.now_s()
-            state.step += 1
-        else:
-            self.tick(state, rig.clock.now_s())
-        return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)
+        return self.measure_dwell(rig, state, angle, dwell_s, role, ends_pair=role != "plus")
 
     def consume(self, state: SeekState, dwell: Dwell, role: str) -> dict[str, Any] | None:
         """Take one dwell in its role; a completed pair updates every estimator."""
