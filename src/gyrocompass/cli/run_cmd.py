@@ -136,7 +136,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
               help="Simulation: run at most this many times faster than real time (1: real time; default: as fast "
                    "as it computes); the session is the same, only the wall time changes.")
 @click.option("--plan", "plan_path", default=None, type=click.Path(dir_okay=False),
-              help="Seek: the dwell, settle, duration and target of a plan file ('gyrocompass plan --out').")
+              help="Seek or indexing: the dwell, settle, positions, budget and target of a plan file ('gyrocompass plan --out').")
 @click.option("--session", "session_dir", required=True, type=click.Path(file_okay=False), help="Session directory (new).")
 @click.option("--json", "as_json", is_flag=True, help="Final line: one JSON object with the result.")
 @click.option("--view", "with_view", is_flag=True,
