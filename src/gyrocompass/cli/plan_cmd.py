@@ -74,12 +74,14 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
     with ProcessPoolExecutor(max_workers=2) as ex:
         results = campaign(specs, ex, chunk_size=max(1, min(50, runs // 8)))
     key = "best" if kind.scores_estimators else plan_doc["protocol"]
-    err = np.array([r.finals[key]["error_deg"] for r in results], dtype=float)
-    two = np.array([r.finals[key]["heading_two_sigma_deg"] for r in results], dtype=float)
+    # a run that gave no heading counts as 180 deg off, its 2-sigma as the whole circle
+    err = np.array([180.0 if r.finals[key].get("error_deg") is None else r.finals[key]["error_deg"] for r in results])
+    two = np.array([math.inf if r.finals[key].get("heading_two_sigma_deg") is None
+                    else r.finals[key]["heading_two_sigma_deg"] for r in results])
     ends = np.array([r.finals[key].get("elapsed_s", duration) for r in results], dtype=float)
     return {"runs": runs, "duration_s": duration, "elapsed_median_s": float(np.median(ends)),
             "final_abs_error_p95_deg": float(np.percentile(np.abs(err), 95)),
-            "final_two_sigma_median_deg": float(np.median(two)),
+            "final_two_sigma_median_deg": float(np.median(two)) if np.isfinite(np.median(two)) else None,
             "coverage_two_sigma": float(np.mean(np.abs(err) <= two))}
 
 
