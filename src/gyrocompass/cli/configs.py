@@ -170,3 +170,43 @@ def durations(dwell: str | None, settle: str | None, duration: str | None) -> tu
         out[key] = parse_duration_s(text, flag, allow_zero=zero)
         shown[key] = f"{out[key]:g} s" if key == "duration_s" else text
     return out, shown
+
+
+def plan_flags(path: str, experiment: str, given: dict[str, Any], *, at_planned_time: bool) -> dict[str, Any]:
+    """What a plan file (``gyrocompass plan --out``) sets for ``experiment``, as its command line
+    would: ``dwell``, ``settle`` and ``duration`` as duration strings, ``target_two_sigma_deg``,
+    ``positions`` and ``latitude_deg`` (None where the plan says nothing).
+
+    The duration is the plan's budget with its target, where the experiment stops at a target;
+    else, or ``at_planned_time`` (a campaign measuring the plan), the planned time to the target.
+
+    Raises
+    ------
+    InputError
+        For a plan of another experiment, a flag of ``given`` (flag: value) that the plan sets
+        too, or a plan that never reached its target where its time is needed.
+    """
+    from gyrocompass.experiments.registry import planned_experiments
+    from gyrocompass.io.plan_files import read_plan
+
+    planned = read_plan(path, planned_experiments())
+    if planned["protocol"] != experiment:
+        raise InputError(f"--plan {path} is a plan for {planned['protocol']}; this is {experiment}")
+    clash = [flag for flag, value in given.items() if value is not None]
+    if clash:
+        raise InputError(f"{clash[0]} and --plan both set it; give one")
+    latitude = planned.get("latitude_deg")
+    out: dict[str, Any] = {"dwell": f"{planned['dwell_s']!r}s", "settle": f"{planned['settle_s']!r}s",
+                           "positions": None if planned.get("positions") is None else int(planned["positions"]),
+                           "latitude_deg": float(latitude) if isinstance(latitude, (int, float)) else None,
+                           "target_two_sigma_deg": None}
+    stops = "target_two_sigma_deg" in {f.name for f in fields(experiment_class(experiment).config_type)}
+    if stops and not at_planned_time:
+        out["duration"] = f"{planned['duration_s']!r}s"
+        out["target_two_sigma_deg"] = float(planned["target_two_sigma_deg"])
+        return out
+    expected = planned.get("expected_time_s")
+    if isinstance(expected, bool) or not isinstance(expected, (int, float)) or not math.isfinite(expected):
+        raise InputError(f"--plan {path}: no expected_time_s in [plan] (the plan did not reach its target)")
+    out["duration"] = f"{math.ceil(expected)}s"
+    return out

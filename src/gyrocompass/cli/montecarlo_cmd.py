@@ -124,21 +124,14 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
 
     if not with_view and (view_port != 8765 or view_host != "127.0.0.1"):
         raise InputError("--port and --host are the live view's: give --view too")
+    planned: dict[str, Any] = {}
     if plan_path is not None:
-        from gyrocompass.cli.plan_cmd import read_plan
+        from gyrocompass.cli.configs import plan_flags
 
-        planned = read_plan(plan_path)
-        if planned["protocol"] != protocol:
-            raise InputError(f"--plan {plan_path} is a plan for {planned['protocol']}; --protocol is {protocol}")
-        given = [flag for flag, v in (("--dwell", dwell), ("--settle", settle), ("--duration", duration)) if v is not None]
-        if given:
-            raise InputError(f"{given[0]} and --plan both set it; give one")
-        if not isinstance(planned.get("expected_time_s"), (int, float)):
-            raise InputError(f"--plan {plan_path}: no expected_time_s in [plan] (the plan did not reach its target)")
-        dwell, settle = f"{planned['dwell_s']!r}s", f"{planned['settle_s']!r}s"
-        duration = f"{math.ceil(planned['expected_time_s'])}s"
-        if latitude_deg is None and isinstance(planned.get("latitude_deg"), (int, float)):
-            latitude_deg = float(planned["latitude_deg"])
+        planned = plan_flags(plan_path, protocol, {"--dwell": dwell, "--settle": settle, "--duration": duration},
+                             at_planned_time=True)
+        dwell, settle, duration = planned["dwell"], planned["settle"], planned["duration"]
+        latitude_deg = planned["latitude_deg"] if latitude_deg is None else latitude_deg
     latitude_deg = 61.449 if latitude_deg is None else latitude_deg
     dwell, settle = dwell or "5min", settle or "10s"
     if workers is not None and scheduler is not None:
@@ -173,8 +166,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                               "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s,
                               "tilt_compensation": tilt_compensation}
     values.update(prior=prior, target_two_sigma_deg=target_two_sigma_deg)
-    if plan_path is not None and planned.get("positions") is not None:
-        values["positions"] = int(planned["positions"])
+    if planned.get("positions") is not None:
+        values["positions"] = planned["positions"]
     if kind.scores_estimators:
         values["estimator"] = names[0]
     if kind.needs_known_heading:

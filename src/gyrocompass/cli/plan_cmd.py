@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -14,11 +13,6 @@ import click
 
 from gyrocompass.cli.params import check_latitude, parse_duration_s
 from gyrocompass.core.errors import InputError
-
-#: The keys of a plan file's [plan] table, as ``run --plan`` reads them.
-PLAN_KEYS = ("protocol", "positions", "dwell_s", "settle_s", "duration_s", "target_two_sigma_deg", "expected_time_s",
-             "sensor", "latitude_deg")
-
 
 def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float | None):
     """The stage's profile and ring-down: a simulated rig's [stage] (the built-in one by
@@ -53,13 +47,9 @@ def _hours(s: float | None) -> str:
 
 
 def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed: int) -> dict[str, Any]:
-    """A Monte Carlo of the winner on the simulated lab: uniform starts, the planned dwell and
-    settle, for the planned time; the p95 of the error there against the target."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    import numpy as np
-
-    from gyrocompass.campaigns.runs import campaign, make_specs
+    """A Monte Carlo of the winner on the simulated lab (uniform starts, the planned dwell and
+    settle, for the planned time): its summary's figures, as ``montecarlo`` gives them."""
+    from gyrocompass.campaigns.in_memory import measure
     from gyrocompass.devices.sim.sim_rig import SimRigConfig
     from gyrocompass.devices.sim.world import Truth
     from gyrocompass.experiments.registry import experiment_class
@@ -69,20 +59,12 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
     extra = {} if plan_doc.get("positions") is None else {"positions": plan_doc["positions"]}
     cfg = kind.config_type(latitude_deg=latitude_deg, sensor=spec, dwell_s=plan_doc["dwell_s"],
                            settle_s=plan_doc["settle_s"], duration_s=duration, **extra)
-    rig = SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0))
-    specs = make_specs(plan_doc["protocol"], cfg, rig, runs, root_seed=seed, initial_offset_deg=None)
-    with ProcessPoolExecutor(max_workers=2) as ex:
-        results = campaign(specs, ex, chunk_size=max(1, min(50, runs // 8)))
-    key = "best" if kind.scores_estimators else plan_doc["protocol"]
-    # a run that gave no heading counts as 180 deg off, its 2-sigma as the whole circle
-    err = np.array([180.0 if r.finals[key].get("error_deg") is None else r.finals[key]["error_deg"] for r in results])
-    two = np.array([math.inf if r.finals[key].get("heading_two_sigma_deg") is None
-                    else r.finals[key]["heading_two_sigma_deg"] for r in results])
-    ends = np.array([r.finals[key].get("elapsed_s", duration) for r in results], dtype=float)
-    return {"runs": runs, "duration_s": duration, "elapsed_median_s": float(np.median(ends)),
-            "final_abs_error_p95_deg": float(np.percentile(np.abs(err), 95)),
-            "final_two_sigma_median_deg": float(np.median(two)) if np.isfinite(np.median(two)) else None,
-            "coverage_two_sigma": float(np.mean(np.abs(err) <= two))}
+    summary = measure(plan_doc["protocol"], cfg, SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0)), runs,
+                      seed=seed)
+    entry = next(iter(summary["estimators"].values()))  # the reported estimator's (the only one scored)
+    return {"runs": runs, "duration_s": duration,
+            **{k: entry[k] for k in ("runs_with_estimate", "elapsed_median_s", "final_abs_error_p95_deg",
+                                     "final_two_sigma_median_deg", "coverage_two_sigma")}}
 
 
 @click.command()
@@ -127,7 +109,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
              else NoiseModel(base))
     try:
         result = plan_schedules(model, stage, latitude_deg=latitude_deg, target_two_sigma_deg=target_two_sigma_deg,
-                           budget_s=budget_s, settle_s=settle_s, protocols=planned_experiments())
+                                budget_s=budget_s, settle_s=settle_s, protocols=planned_experiments())
     except ValueError as exc:
         raise InputError(str(exc)) from None
     if not result.candidates:
@@ -135,7 +117,8 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     best = result.candidates[0]
     doc: dict[str, Any] = {"sensor": model.spec.name, **result.as_dict()}
     doc["candidates"] = doc["candidates"][:top]
-    winner = {"protocol": best.protocol, "positions": best.positions, "dwell_s": best.dwell_s, "settle_s": round(best.settle_s, 3),
+    winner = {"protocol": best.protocol, "positions": best.positions, "dwell_s": best.dwell_s,
+              "settle_s": round(best.settle_s, 3),
               "duration_s": result.budget_s, "target_two_sigma_deg": result.target_two_sigma_deg,
               "expected_time_s": best.time_to_target_s, "sensor": model.spec.name, "latitude_deg": result.latitude_deg}
     if verify_runs:
@@ -148,12 +131,11 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
                    else "no heading information at its end")
             raise InputError(f"--out: the best schedule does not reach {target_two_sigma_deg:g} deg within the budget "
                              f"({end}); lengthen --budget")
-        lines = [f"# gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma {target_two_sigma_deg:g} deg",
-                 f"# 'gyrocompass run {best.protocol} --plan THIS' runs it", "[plan]"]
-        for key in PLAN_KEYS:
-            if winner[key] is not None:
-                lines.append(f"{key} = {json.dumps(winner[key])}")
-        Path(out_path).write_text("\n".join(lines) + "\n")
+        from gyrocompass.io.plan_files import write_plan
+
+        write_plan(out_path, winner, [f"gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma "
+                                      f"{target_two_sigma_deg:g} deg",
+                                      f"'gyrocompass run {best.protocol} --plan THIS' runs it"])
     if as_json:
         click.echo(json.dumps(doc, allow_nan=False))
         return 0
@@ -179,29 +161,3 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     if out_path is not None:
         click.echo(f"plan written to {out_path}; run it with: gyrocompass run {best.protocol} --plan {out_path} --session DIR")
     return 0
-
-
-def read_plan(path: str) -> dict[str, Any]:
-    """A plan file's [plan] table, checked (InputError in one line)."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"--plan {path}: no such file")
-    try:
-        table = tomllib.loads(p.read_text(encoding="utf-8")).get("plan")
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"--plan {path}: not a TOML file ({str(exc).splitlines()[0]})") from None
-    if not isinstance(table, dict):
-        raise InputError(f"--plan {path}: no [plan] table (write one with gyrocompass plan --out)")
-    unknown = sorted(set(table) - set(PLAN_KEYS))
-    if unknown:
-        raise InputError(f"--plan {path}: unknown key {unknown[0]!r} in [plan]")
-    for key in ("dwell_s", "settle_s", "duration_s", "target_two_sigma_deg"):
-        v = table.get(key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise InputError(f"--plan {path}: [plan] {key} = {v!r} must be a finite number >= 0")
-    from gyrocompass.experiments.registry import planned_experiments
-
-    if table.get("protocol") not in planned_experiments():
-        raise InputError(f"--plan {path}: [plan] protocol = {table.get('protocol')!r}; a plan runs "
-                         f"{' or '.join(planned_experiments())}")
-    return table

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from typing import Any
@@ -149,7 +148,7 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         with_view, view_port, view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
     from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
-                                          is_simulated_rig, sim_rig_config)
+                                          is_simulated_rig, plan_flags, sim_rig_config)
     from gyrocompass.core.errors import InputError
     from gyrocompass.devices.rig_kinds import rig_true_heading_deg
     from gyrocompass.experiments.registry import experiment_class
@@ -162,26 +161,12 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                         (step_deg, "--step"), (span_deg, "--span")):
         check_finite_deg(value, flag)
     if plan_path is not None:
-        from gyrocompass.cli.plan_cmd import read_plan
-
-        planned = read_plan(plan_path)
-        if planned["protocol"] != experiment:
-            raise InputError(f"--plan {plan_path} is a plan for {planned['protocol']}; this is {experiment}")
-        given = [flag for flag, v in (("--dwell", dwell), ("--settle", settle), ("--duration", duration),
-                                      ("--target-two-sigma", target_two_sigma_deg)) if v is not None]
-        if given:
-            raise InputError(f"{given[0]} and --plan both set it; give one")
-        dwell, settle, duration = (f"{planned[k]!r}s" for k in ("dwell_s", "settle_s", "duration_s"))
-        if "target_two_sigma_deg" in {f.name for f in dataclasses.fields(experiment_class(experiment).config_type)}:
-            target_two_sigma_deg = float(planned["target_two_sigma_deg"])  # it stops there, within the budget
-        elif isinstance(planned.get("expected_time_s"), (int, float)):
-            duration = f"{math.ceil(planned['expected_time_s'])}s"  # no early stop: the planned time
-        if planned.get("positions") is not None:
-            if positions is not None:
-                raise InputError("--positions and --plan both set it; give one")
-            positions = int(planned["positions"])
-        if latitude_deg is None and isinstance(planned.get("latitude_deg"), (int, float)):
-            latitude_deg = float(planned["latitude_deg"])
+        planned = plan_flags(plan_path, experiment, {"--dwell": dwell, "--settle": settle, "--duration": duration,
+                                                     "--target-two-sigma": target_two_sigma_deg,
+                                                     "--positions": positions}, at_planned_time=False)
+        dwell, settle, duration = planned["dwell"], planned["settle"], planned["duration"]
+        target_two_sigma_deg, positions = planned["target_two_sigma_deg"], planned["positions"]
+        latitude_deg = planned["latitude_deg"] if latitude_deg is None else latitude_deg
     if time_scale is not None and not (math.isfinite(time_scale) and time_scale > 0):
         raise InputError(f"--time-scale {time_scale:g}: give a finite number > 0 (1: real time)")
     if true_heading_deg is not None and initial_offset_deg is not None:

@@ -24,7 +24,7 @@ from typing import Any
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, wrap_deg_180, wrap_deg_360
 from gyrocompass.core.estimation.batch import BatchGNEstimator
 from gyrocompass.core.estimation.consistency import nis_test
-from gyrocompass.core.estimation.gls import OUTLIER_SIGMA, QUADRANT_DELTA_CHI2
+from gyrocompass.core.estimation.gls import QUADRANT_DELTA_CHI2, left_out_note
 from gyrocompass.core.estimation.heading import HeadingReport, SeekTracker
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
@@ -411,9 +411,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         if "excluded_dwell_starts_s" in out:
             out["excluded_dwell_starts_s"] = left_out  # from the run's start
         if left_out:
-            at = ", ".join(f"{t / 3600.0:.2f}" for t in left_out[:6]) + (", ..." if len(left_out) > 6 else "")
-            out["note"] = (f"left out {len(left_out)} dwell(s) whose mean stood more than {OUTLIER_SIGMA:g} sigma off the "
-                           f"fit (a spike, a knock), starting {at} h into the run; the 2-sigma is that of the dwells kept")
+            out["note"] = left_out_note([t / 3600.0 for t in left_out])
         return out
 
     def status(self, state: SeekState) -> str:

@@ -159,6 +159,21 @@ def two_position_schedule(dwell_s: float, dead_time_s: float, duration_s: float)
     return Schedule(np.array(starts), np.full(2 * k, float(dwell_s)), np.array(angles))
 
 
+#: The first two pairs of ``best``'s quarter-turn start as the bounds model it: at 45 and then 135 deg
+#: from east (a typical start; it cannot hold east before it knows where east is), as stage angles
+#: of a schedule whose angle 0 puts the axis at east.
+QUARTER_TURN_START_RAD = (-math.pi / 4, 3 * math.pi / 4, math.pi / 4, 5 * math.pi / 4)
+
+
+def with_quarter_turn_start(schedule: Schedule) -> Schedule:
+    """The reversal-pair ``schedule`` (held at east) with ``best``'s quarter-turn start in place of
+    its first two pairs."""
+    angles = schedule.angles_rad.copy()
+    n = min(len(QUARTER_TURN_START_RAD), angles.size)
+    angles[:n] = QUARTER_TURN_START_RAD[:n]
+    return Schedule(schedule.starts_s, schedule.durations_s, angles)
+
+
 def four_position_schedule(dwell_s: float, dead_time_s: float, duration_s: float) -> Schedule:
     """N, E, S, W dwells, turning 90 deg clockwise each time (section 4.1)."""
     step = dwell_s + dead_time_s

@@ -64,6 +64,7 @@ from gyrocompass.core.estimation._gls_kernel import append_dwell
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate
 from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
+from gyrocompass.core.records.screening import MAD_TO_SD
 
 #: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor.  Campaigns
 #: with files 30 % off both ways (docs/north-finding.md) kept the coverage of the 2-sigma within
@@ -226,7 +227,7 @@ class GLSEstimator(HeadingEstimator):
             c, k = r2 / g22, 0.0
         W = self._W[:n]
         e = np.abs(W[:, 4] - W[:, 0] * b0 - W[:, 1] * b1 - W[:, 2] * c - W[:, 3] * k)
-        scale = max(1.482602218505602 * float(np.median(e)), 1.0)
+        scale = max(MAD_TO_SD * float(np.median(e)), 1.0)
         i = int(np.argmax(e))
         return i if e[i] > OUTLIER_SIGMA * scale else None
 
@@ -407,6 +408,16 @@ class BestEstimator(GLSEstimator):
 
     name = "best"
     screens_outliers = True
+
+
+def left_out_note(starts_h: list[float]) -> str | None:
+    """The result's line on the dwells :class:`BestEstimator` left out (their starts, h into the
+    run), or None when it left none."""
+    if not starts_h:
+        return None
+    at = ", ".join(f"{t:.2f}" for t in starts_h[:6]) + (", ..." if len(starts_h) > 6 else "")
+    return (f"left out {len(starts_h)} dwell(s) whose mean stood more than {OUTLIER_SIGMA:g} sigma off the fit (a "
+            f"spike, a knock), starting {at} h into the run; the 2-sigma is that of the dwells kept")
 
 
 def latitude_from_amplitude_deg(amplitude_rad_s: float, sd_rad_s: float) -> tuple[float, float]:

@@ -143,17 +143,12 @@ def white_limit_s(arw_rad_rts: float, amplitude_rad_s: float, target_two_sigma_r
 
 
 def seek_schedule(dwell_s: float, dead_time_s: float, duration_s: float, *, quadrant_start: bool) -> bounds.Schedule:
-    """The seek's dwells: reversal pairs (omega+ then omega- half a turn on) with the axis at east
-    (stage angle 0 with the heading at 90 deg), after two pairs at 45 and 135 deg from east where
-    ``quadrant_start``; as many as fit, each dwell after a dead time."""
-    cycle = dwell_s + dead_time_s
-    n = int(duration_s // cycle)
-    n -= n % 2
-    starts = dead_time_s + cycle * np.arange(n)
-    angles = np.tile([0.0, math.pi], n // 2)
-    if quadrant_start and n >= 4:
-        angles[:4] = [-math.pi / 4, 3 * math.pi / 4, math.pi / 4, 5 * math.pi / 4]
-    return bounds.Schedule(starts, np.full(n, float(dwell_s)), angles)
+    """The seek's dwells: reversal pairs with the axis at east (stage angle 0 with the heading at
+    90 deg), after ``best``'s quarter-turn start where ``quadrant_start``; as many as fit, each
+    dwell after a dead time (the move to it)."""
+    pairs = bounds.two_position_schedule(dwell_s, dead_time_s, duration_s)
+    moved = bounds.Schedule(pairs.starts_s + dead_time_s, pairs.durations_s, pairs.angles_rad)
+    return bounds.with_quarter_turn_start(moved) if quadrant_start else moved
 
 
 def indexing_schedule(dwell_s: float, dead_time_s: float, duration_s: float, positions: int) -> bounds.Schedule:
@@ -176,31 +171,64 @@ def _limited_by(parts: dict[str, float]) -> str:
     return max(known, key=lambda k: known[k])
 
 
-def plan_indexing(model: NoiseModel, stage: StageMotion, *, latitude_deg: float, target_two_sigma_deg: float,
-                  budget_s: float, settle_s: float | None = None, dwells_s=DWELLS_S, positions=(4, 8),
-                  protocol: str = "indexing") -> list[Candidate]:
-    """The indexing candidates (see :func:`plan_schedules` for the arguments); whole cycles of evenly
-    spread positions see every heading alike, so the bound is taken at heading 0."""
-    lat = check_latitude_deg(latitude_deg)
-    a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
-    target = target_two_sigma_deg * RAD_PER_DEG
-    t_white = white_limit_s(model.spec.arw_deg_rts * RAD_PER_DEG, a, target)
-    settle = stage.settle_s(a) if settle_s is None else float(settle_s)
-    dead = stage.slew_s(180.0) + settle
-    white = _white_only(model)
+@dataclass(frozen=True)
+class _Context:
+    """What every candidate of one plan shares."""
+
+    model: NoiseModel
+    white: NoiseModel  # the same gyro with white noise alone
+    amplitude_rad_s: float
+    target_rad: float
+    white_limit_s: float
+    settle_s: float
+    dead_time_s: float
+    budget_s: float
+
+    def fits(self, dwell_s: float, dwells: int) -> bool:
+        return (self.budget_s / (dwell_s + self.dead_time_s) <= MAX_DWELLS
+                and self.budget_s >= dwells * (dwell_s + self.dead_time_s))
+
+    def time_to(self, model: NoiseModel, schedule: bounds.Schedule, psi0_rad: float = math.pi / 2):
+        return _time_to(model, schedule, self.amplitude_rad_s, self.target_rad, psi0_rad=psi0_rad)
+
+
+def _indexing_candidates(ctx: _Context, protocol: str, dwells_s, positions=(4, 8)) -> list[Candidate]:
+    """Indexing's candidates; whole cycles of evenly spread positions see every heading alike, so
+    the bound is taken at heading 0."""
     out = []
     for n_pos in positions:
         for dwell in dwells_s:
-            if budget_s / (dwell + dead) > MAX_DWELLS or budget_s < n_pos * (dwell + dead):
+            if not ctx.fits(dwell, n_pos):
                 continue
-            t_full, end_2s = _time_to(model, indexing_schedule(dwell, dead, budget_s, n_pos), a, target, psi0_rad=0.0)
-            t_w, _ = _time_to(white, indexing_schedule(dwell, dead, budget_s, n_pos), a, target, psi0_rad=0.0)
-            dead_f = (dwell + dead) / dwell
-            off_f = (t_w / (t_white * dead_f)) if t_w else math.nan
+            sched = indexing_schedule(dwell, ctx.dead_time_s, ctx.budget_s, n_pos)
+            t_full, end_2s = ctx.time_to(ctx.model, sched, psi0_rad=0.0)
+            t_w, _ = ctx.time_to(ctx.white, sched, psi0_rad=0.0)
+            dead_f = (dwell + ctx.dead_time_s) / dwell
+            off_f = (t_w / (ctx.white_limit_s * dead_f)) if t_w else math.nan
             flick_f = (t_full / t_w) if (t_full and t_w) else math.nan
             limited = _limited_by({"dead time": dead_f, "flicker and random walk": flick_f, "positions off east": off_f})
-            out.append(Candidate(protocol, float(dwell), settle, dead, t_full, end_2s * DEG_PER_RAD, dead_f, flick_f, 1.0,
-                                 limited, positions=n_pos, off_east_factor=off_f))
+            out.append(Candidate(protocol, float(dwell), ctx.settle_s, ctx.dead_time_s, t_full, end_2s * DEG_PER_RAD,
+                                 dead_f, flick_f, 1.0, limited, positions=n_pos, off_east_factor=off_f))
+    return out
+
+
+def _seek_candidates(ctx: _Context, protocol: str, dwells_s) -> list[Candidate]:
+    """The seek's candidates; the factors where the budget reached the target (a schedule that
+    does not reach it is limited by whatever its final bound says)."""
+    out = []
+    for dwell in dwells_s:
+        if not ctx.fits(dwell, 4):
+            continue
+        east = seek_schedule(dwell, ctx.dead_time_s, ctx.budget_s, quadrant_start=False)
+        t_full, end_2s = ctx.time_to(ctx.model, bounds.with_quarter_turn_start(east))
+        t_east, _ = ctx.time_to(ctx.model, east)
+        t_white_sched, _ = ctx.time_to(ctx.white, east)
+        dead_f = (t_white_sched / ctx.white_limit_s) if t_white_sched else math.nan
+        flick_f = (t_east / t_white_sched) if (t_east and t_white_sched) else math.nan
+        quad_f = (t_full / t_east) if (t_full and t_east) else math.nan
+        limited = _limited_by({"dead time": dead_f, "flicker and random walk": flick_f, "quadrant search": quad_f})
+        out.append(Candidate(protocol, float(dwell), ctx.settle_s, ctx.dead_time_s, t_full, end_2s * DEG_PER_RAD,
+                             dead_f, flick_f, quad_f, limited))
     return out
 
 
@@ -247,34 +275,16 @@ def plan_schedules(model: NoiseModel, stage: StageMotion, *, latitude_deg: float
                          "against; give the sensor's measured noise")
     a = float(horizontal_earth_rate_rad_s(lat * RAD_PER_DEG))
     target = target_two_sigma_deg * RAD_PER_DEG
-    t_white = white_limit_s(arw, a, target)
-    settle = stage.settle_s(a) if settle_s is None else float(settle_s)
-    dead = stage.slew_s(180.0) + settle
     protocols = {"seek": "seek-pairs"} if protocols is None else protocols
     unknown = [v for v in protocols.values() if v not in PLAN_SCHEDULES]
     if unknown:
         raise ValueError(f"schedule {unknown[0]!r} is unknown; a plan searches {', '.join(PLAN_SCHEDULES)}")
-    white = _white_only(model)
-    out = []
+    settle = stage.settle_s(a) if settle_s is None else float(settle_s)
+    ctx = _Context(model, _white_only(model), a, target, white_limit_s(arw, a, target), settle,
+                   stage.slew_s(180.0) + settle, float(budget_s))
+    candidates = {"seek-pairs": _seek_candidates, "spread-pairs": _indexing_candidates}
+    out: list[Candidate] = []
     for name, schedule in protocols.items():
-        if schedule == "spread-pairs":
-            out += plan_indexing(model, stage, latitude_deg=lat, target_two_sigma_deg=target_two_sigma_deg,
-                                 budget_s=budget_s, settle_s=settle, dwells_s=dwells_s, protocol=name)
-    seek_names = [name for name, schedule in protocols.items() if schedule == "seek-pairs"]
-    for dwell in dwells_s if seek_names else ():
-        if budget_s / (dwell + dead) > MAX_DWELLS or budget_s < 4 * (dwell + dead):
-            continue
-        full_start = seek_schedule(dwell, dead, budget_s, quadrant_start=True)
-        t_full, end_2s = _time_to(model, full_start, a, target)
-        t_east, _ = _time_to(model, seek_schedule(dwell, dead, budget_s, quadrant_start=False), a, target)
-        t_white_sched, _ = _time_to(white, seek_schedule(dwell, dead, budget_s, quadrant_start=False), a, target)
-        # the factors where the budget reached the target; a schedule that does not reach it is
-        # limited by whatever its final bound says
-        dead_f = (t_white_sched / t_white) if t_white_sched else math.nan
-        flick_f = (t_east / t_white_sched) if (t_east and t_white_sched) else math.nan
-        quad_f = (t_full / t_east) if (t_full and t_east) else math.nan
-        limited = _limited_by({"dead time": dead_f, "flicker and random walk": flick_f, "quadrant search": quad_f})
-        out.append(Candidate(seek_names[0], float(dwell), settle, dead, t_full, end_2s * DEG_PER_RAD, dead_f, flick_f,
-                             quad_f, limited))
+        out += candidates[schedule](ctx, name, dwells_s)
     out.sort(key=lambda c: (c.time_to_target_s is None, c.time_to_target_s or 0.0, c.two_sigma_at_budget_deg))
-    return Plan(lat, float(target_two_sigma_deg), float(budget_s), t_white, out)
+    return Plan(lat, float(target_two_sigma_deg), float(budget_s), ctx.white_limit_s, out)

@@ -179,9 +179,7 @@ def predict_accuracy(
     sources["cramer_rao_two_sigma_deg"] = "Cramer-Rao bound for this schedule under the full noise model (bias as nuisance)"
     quarter = None
     if schedule == "two-position" and sched.angles_rad.size >= 4:
-        angles = sched.angles_rad.copy()
-        angles[:4] = [-math.pi / 4, 3 * math.pi / 4, math.pi / 4, 5 * math.pi / 4]  # 45 then 135 deg from east
-        q = bounds.cramer_rao_sequence(model, bounds.Schedule(sched.starts_s, sched.durations_s, angles), psi0_rad=psi0,
+        q = bounds.cramer_rao_sequence(model, bounds.with_quarter_turn_start(sched), psi0_rad=psi0,
                                        amplitude_rad_s=a)[per_cycle - 1 :: per_cycle][:k]
         quarter = [float(v) for v in 2.0 * np.sqrt(q) * DEG_PER_RAD]
         sources["quarter_turn_start_cramer_rao_two_sigma_deg"] = (

@@ -204,8 +204,12 @@ class ThreadedGyro:
 
     has_accelerometer = False
 
-    def _start_acquisition(self, rate_hz: float, range_deg_s: float | None, name: str) -> None:
+    def _start_acquisition(self, rate_hz: float, range_deg_s: float | None, name: str, *,
+                           stamps_mapped_by: HardwareClock | None = None) -> None:
+        """Start the thread; ``stamps_mapped_by`` is the host clock a device's own time stamps are
+        mapped onto (:class:`ClockMapper`), so that a read hands over none stamped after its now."""
         self._rate_hz = float(rate_hz)
+        self._mapped_clock = stamps_mapped_by
         self.buffer = SampleBuffer(range_deg_s)
         self.stats = AcquisitionStats(1.0 / rate_hz)
         self._accel: list[tuple[float, float, float, float]] = []
@@ -230,7 +234,7 @@ class ThreadedGyro:
         its own samples has them mapped onto the host's clock with a slewed offset
         (:class:`ClockMapper`), which keeps their spacing but can put the newest a few ms after
         the host's now while it works off a late start; those wait for the next read."""
-        clock = getattr(self, "clock", None)
+        clock = self._mapped_clock
         return self.buffer.take(math.inf if clock is None else clock.now_s())
 
     def add_accel(self, t_s: float, x_g: float, y_g: float, z_g: float) -> None:
