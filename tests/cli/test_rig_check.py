@@ -22,25 +22,29 @@ def _check_lab(rig, *extra):
 
 def _check(args, capsys):
     code = main(["rig", "check", *args, "--json"])
-    return code, json.loads(capsys.readouterr().out)
+    out = capsys.readouterr()
+    return code, json.loads(out.out), out.err
 
 
 def test_simulated_rig_tilt_is_found_and_called_out(tmp_path, capsys):
     rig = tmp_path / "tilted.toml"
     rig.write_text('[rig]\nkind = "sim"\n[truth]\nstage_tilt_deg = 0.3\nstage_tilt_azimuth_deg = 40\nheading_of_zero_deg = 10\n')
-    code, found = _check([str(rig)], capsys)
+    code, found, err = _check([str(rig)], capsys)
     lv = found["level"]
     # the axis leans toward heading 40, i.e. stage angle 30 from a zero pointing at 10
     assert lv["tilt_deg"] == pytest.approx(0.3, abs=3 * lv["tilt_sd_deg"] + 0.005)
     assert lv["toward_stage_deg"] == pytest.approx(30.0, abs=2.0)
-    assert code == 1 and any("level the stage" in p for p in found["problems"])
+    assert code == 2 and any("level the stage" in p for p in found["problems"])
+    # the failure is said like every other error: one line on stderr naming the problems
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gyrocompass: error: rig check found 1 problem(s): level:")
     assert found["stage_move"]["ok"] and found["gyro"]["samples"] == 5000
 
 
 def test_a_level_simulated_rig_passes(tmp_path, capsys):
     rig = tmp_path / "level.toml"
     rig.write_text('[rig]\nkind = "sim"\n[truth]\nstage_tilt_deg = 0.02\n')
-    code, found = _check([str(rig)], capsys)
+    code, found, err = _check([str(rig)], capsys)
     assert code == 0 and found["problems"] == [] and found["level"]["ok"]
 
 
@@ -55,7 +59,7 @@ def test_emulated_lab_through_the_real_drivers(tmp_path):
         assert found["gyro"]["noise_rms_deg_s"] == pytest.approx(0.03, rel=0.1)  # the lab's white noise
         lv = found["level"]
         assert lv["tilt_deg"] == pytest.approx(0.3, abs=0.02) and lv["toward_stage_deg"] == pytest.approx(273.0, abs=3.0)
-        assert r.returncode == 1
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and "rig check found" in r.stderr
         assert found["accel_axes"]["along_sensing_axis"] == "+x" and found["accel_axes"]["up"] == "+z"
         r, _ = _check_lab(rig)
         assert "accelerometer axes (rig file): part +x along the sensing axis, +y to its left, +z up" in r.stdout
@@ -63,7 +67,7 @@ def test_emulated_lab_through_the_real_drivers(tmp_path):
         # a controller that stops answering: the gyro is still checked, the problem named
         lab.vxm.fault = "silent"
         r, _ = _check_lab(rig)
-        assert r.returncode == 1 and "problem: stage: VXM on" in r.stdout and "no answer to V" in r.stdout
+        assert r.returncode == 2 and "problem: stage: VXM on" in r.stdout and "no answer to V" in r.stdout
         assert "samples at" in r.stdout
 
 
@@ -87,6 +91,6 @@ def test_a_part_mounted_turned_is_read_through_its_rig_files_mapping(tmp_path):
 
 
 def test_rig_check_sim_checks_the_default_simulated_rig(capsys):
-    code, found = _check(["sim", "--seconds", "1"], capsys)
+    code, found, err = _check(["sim", "--seconds", "1"], capsys)
     assert found["kind"] == "sim" and found["gyro"]["samples"] == 1000 and "level" in found
     assert found["accel_axes"]["source"] == "simulator"

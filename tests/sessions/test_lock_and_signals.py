@@ -188,3 +188,17 @@ def test_a_stop_signal_while_the_stage_homes_stops_it(tmp_path, monkeypatch):
         signal.signal(signal.SIGTERM, fallback)
     assert stops == ["stop"]
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())  # nothing begun, nothing written
+
+
+@pytest.mark.parametrize("content", [b'{"type": "header", "schema_ver', b"\x00\x01garbage"])
+def test_a_refused_resume_leaves_the_directory_as_it_found_it(tmp_path, capsys, content):
+    # a session whose header was never written whole (power lost in the first write), without
+    # the lock file a run leaves: resume refuses in one line and makes nothing there
+    d = tmp_path / "s"
+    d.mkdir()
+    (d / "manifest.jsonl").write_bytes(content)
+    before = sorted(p.name for p in d.iterdir())
+    assert main(["resume", str(d)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gyrocompass: error:")
+    assert sorted(p.name for p in d.iterdir()) == before

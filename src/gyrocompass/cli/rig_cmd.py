@@ -29,7 +29,8 @@ def rig() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the lines.")
 def check(rig_file, seconds, angles, latitude_deg, as_json):
     """Connect to each device, identify it, read the gyro, turn the stage +10 deg and back, and
-    measure the tilt of the rotation axis with the accelerometer; exit 1 if anything is wrong.
+    measure the tilt of the rotation axis with the accelerometer.  The report goes to stdout; if
+    anything is wrong, one line naming every problem goes to stderr and the exit code is 2.
 
     Works on a simulated rig file too (kind = "sim"), where the same checks run on the simulator.
     """
@@ -114,7 +115,12 @@ def check(rig_file, seconds, angles, latitude_deg, as_json):
         click.echo(json.dumps(found, default=str))
     else:
         _print(found, latitude)
-    return 1 if problems else 0
+    if not problems:
+        return 0
+    # the report above is the check's output; that it failed is said like every other error: one
+    # line on stderr and exit 2
+    click.echo(f"gyrocompass: error: rig check found {len(problems)} problem(s): {'; '.join(problems)}", err=True)
+    return 2
 
 
 def _print(found: dict, latitude: float) -> None:

@@ -330,7 +330,7 @@ def resume_session(directory: str | os.PathLike[str], *, set_aside: bool = False
         store.mark_lock_holder()
         store._open_for_append(store.scan_manifest())
     except BaseException:
-        store.release_lock()
+        store.release_lock(refused=True)
         raise
     writer = SessionWriter(store.dir, store)
     outcome = run_experiment(experiment, rig, [writer, *sinks], state=state, first_step=first, resume_notes=tuple(moved))

@@ -188,6 +188,8 @@ class SessionStore:
         self.checkpoints_dir = self.dir / CHECKPOINTS
         self._fd: int | None = None
         self._lock_fd: int | None = None
+        self._lock_made = False  # whether acquire_lock made the lock file
+        self._marked = False  # whether this process wrote itself into it (and so wrote, or will)
         self._session: str | None = None
         self._seq = 0
         self._prev: str | None = None
@@ -205,7 +207,12 @@ class SessionStore:
         path = self.dir / LOCK
         if path.is_symlink():
             raise SessionError(f"session {self.dir}: {LOCK} is a symbolic link; refusing to follow it")
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        try:  # made here (not left by a run), a refused command takes it away again
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+            self._lock_made = True
+        except FileExistsError:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+            self._lock_made = False
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -218,6 +225,7 @@ class SessionStore:
         """Write this process's id into the lock file, once the session was found usable (before,
         a refused command leaves the file as it was)."""
         if self._lock_fd is not None:
+            self._marked = True
             os.ftruncate(self._lock_fd, 0)
             os.pwrite(self._lock_fd, f"{os.getpid()}\n".encode(), 0)
 
@@ -237,9 +245,12 @@ class SessionStore:
         finally:
             os.close(fd)
 
-    def release_lock(self) -> None:
-        """Give the lock back (closing releases it)."""
+    def release_lock(self, *, refused: bool = False) -> None:
+        """Give the lock back (closing releases it).  A command ``refused`` before it wrote
+        anything removes the lock file it made itself, leaving the directory as it found it."""
         if self._lock_fd is not None:
+            if refused and self._lock_made and not self._marked:
+                (self.dir / LOCK).unlink(missing_ok=True)  # still held: nobody else can be using it
             os.close(self._lock_fd)
             self._lock_fd = None
 
