@@ -133,7 +133,7 @@ def test_one_pair_reports_no_heading_rather_than_borrow_one(tmp_path, capsys):
     # the EKF's figures stay in the record, under its own name
     assert "ekf_heading_deg" in doc
     # a second pair, a quarter turn on, gives a heading
-    assert main(["run", "seek", "--rate", "20", "--duration", "20min", "--true-heading", "137", "--seed", "1",
+    assert main(["run", "seek", "--rate", "20", "--duration", "25min", "--true-heading", "137", "--seed", "1",
                  "--session", str(tmp_path / "s2"), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert doc["pairs"] == 2 and doc["heading_two_sigma_deg"] > 0

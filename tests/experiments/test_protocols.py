@@ -194,8 +194,9 @@ def test_a_target_two_sigma_stops_only_on_an_honest_one(tmp_path, capsys, estima
     # while it still carries the bias of its start (it then missed the truth in 20 of 20 seeds)
     doc = _run(capsys, "seek", "--sensor", "adis16495", "--rate", "50", "--duration", "8h", "--seed", "0",
                "--target-two-sigma", "3", "--estimator", estimator, "--session", str(tmp_path / estimator))
-    stopped_early = doc["elapsed_s"] < 8 * 3600 - 1
-    assert doc["elapsed_s"] < 8 * 3600 + 700  # and never past the budget by more than a pair
+    # the budget ends a run within it, at most a pair (about 640 s here) before its end
+    stopped_early = doc["elapsed_s"] < 8 * 3600 - 700
+    assert doc["elapsed_s"] <= 8 * 3600
     if estimator == "batch-gn":
         assert stopped_early and doc["heading_two_sigma_deg"] <= 3.0
     assert not (stopped_early and "warning" in doc)
@@ -278,3 +279,13 @@ def test_a_settling_longer_than_the_dwell_is_warned_about(tmp_path, capsys):
     assert main(["run", "seek", "--rate", "20", "--duration", "30min", "--dwell", "1min", "--settle", "2min",
                  "--session", str(tmp_path / "t")]) == 0
     assert "the settling (120 s) is longer than the dwell (60 s)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("protocol,duration_s", [("seek", 3600.0), ("seek", 7200.0), ("indexing", 3600.0)])
+def test_a_duration_is_a_budget_the_run_ends_within(tmp_path, capsys, protocol, duration_s):
+    # a user who books the stage for an hour gets a run that ends within it, and no pair short of
+    # it: one more pair (as long as the pairs were on average) would not have fitted
+    doc = _run(capsys, protocol, "--rate", "10", "--duration", f"{duration_s:g}s", "--seed", "3",
+               "--session", str(tmp_path / "s"))
+    assert doc["elapsed_s"] <= duration_s
+    assert doc["elapsed_s"] + doc["elapsed_s"] / doc["pairs"] > duration_s

@@ -266,12 +266,14 @@ class RunState:
     flagged_samples: int = 0
     flagged_dwells: int = 0
     tilt: TiltSums = field(default_factory=TiltSums)
+    #: When the last whole pair (or dwell) of a dwelling protocol ended, s (None: none yet, the start)
+    pair_ended_s: float | None = None
 
     def run_dict(self) -> dict[str, Any]:
         """These fields as plain values."""
         return {"t0_s": self.t0_s, "now_s": self.now_s, "step": self.step, "done": self.done,
                 "last_temperature_c": self.last_temperature_c, "flagged_samples": self.flagged_samples,
-                "flagged_dwells": self.flagged_dwells, "tilt": self.tilt.to_list()}
+                "flagged_dwells": self.flagged_dwells, "tilt": self.tilt.to_list(), "pair_ended_s": self.pair_ended_s}
 
     @staticmethod
     def run_fields(d: dict[str, Any]) -> dict[str, Any]:
@@ -282,6 +284,8 @@ class RunState:
                    "flagged_dwells": d["flagged_dwells"]}
             # a state written before the accelerometer was recorded has no tilt sums
             out["tilt"] = TiltSums.from_list(d["tilt"]) if "tilt" in d else TiltSums()
+            ended = d.get("pair_ended_s")
+            out["pair_ended_s"] = None if ended is None else float(ended)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"malformed state ({exc})") from None
         for key in ("flagged_samples", "flagged_dwells"):
@@ -293,6 +297,9 @@ class RunState:
             raise ValueError(f"malformed state (step={out['step']!r})")
         if not isinstance(out["done"], bool):
             raise ValueError(f"malformed state (done={out['done']!r})")
+        ended = out["pair_ended_s"]
+        if ended is not None and not (math.isfinite(ended) and out["t0_s"] <= ended <= out["now_s"]):
+            raise ValueError(f"malformed state (pair_ended_s={ended})")
         return out
 
 
@@ -470,14 +477,21 @@ class Experiment(ABC, Generic[C, S]):
                       ends_pair: bool = True) -> StepOutput:
         """One step of a dwelling protocol: turn to ``angle_deg``, settle, dwell ``dwell_s``, feed
         the dwell in its ``role`` (:meth:`feed_dwell`).  The time budget is checked only where
-        ``ends_pair``: a protocol of reversal pairs never stops half way through one."""
+        ``ends_pair``: a protocol of reversal pairs never stops half way through one, and it never
+        starts one that would end past the budget (judged by the length of the pair just done), so
+        that a run ends within its ``duration_s`` (after one pair at least)."""
         rec = StepRecorder(last_temperature_c=state.last_temperature_c)
         d = measure_at(rig, rec, angle_deg, dwell_s=dwell_s, settle_s=self.config.settle_s)
         rec.dwells[-1]["role"] = role
         estimate = self.feed_dwell(state, d, role)
         state.last_temperature_c = rec.last_temperature_c
         if ends_pair:
-            self.tick(state, rig.clock.now_s())
+            now = rig.clock.now_s()
+            span = now - (state.t0_s if state.pair_ended_s is None else state.pair_ended_s)
+            state.pair_ended_s = now
+            self.tick(state, now)
+            if now - state.t0_s + span > self.config.duration_s + 1e-6:
+                state.done = True  # the next pair would not end within the budget
         else:
             state.now_s = rig.clock.now_s()
             state.step += 1
