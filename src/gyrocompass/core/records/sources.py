@@ -62,20 +62,38 @@ class SliceSource:
 class SegmentedSource:
     """A :class:`RateSource` over consecutive pieces (row groups, session segments).
 
-    ``sizes[i]`` samples are in piece ``i``, which ``load(i)`` returns as a float64 array; the
-    last piece loaded is kept, so sequential reads load each piece once.
+    ``sizes[i]`` samples are in piece ``i``, which ``load(i)`` returns as a float64 array.  The
+    pieces loaded last are kept (up to ``cache_bytes``, at least two): an analysis reads the record
+    with several readers at once (the Allan deviations' long terms read it at a few offsets beside
+    the main pass), and each reader's current piece must stay loaded, or every reader's turn
+    decodes its piece again.  Reads may come from two threads.
     """
 
-    def __init__(self, sizes, load) -> None:
+    def __init__(self, sizes, load, *, cache_bytes: int = 1 << 26) -> None:
+        import threading
+        from collections import OrderedDict
+
         self._starts = np.concatenate(([0], np.cumsum(np.asarray(sizes, dtype=np.int64)))).astype(np.int64)
         self._load = load
         self.n_samples = int(self._starts[-1])
-        self._cache: tuple[int, np.ndarray] | None = None
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._cache_bytes = int(cache_bytes)
+        self._lock = threading.Lock()
 
     def _piece(self, i: int) -> np.ndarray:
-        if self._cache is None or self._cache[0] != i:
-            self._cache = (i, self._load(i))
-        return self._cache[1]
+        with self._lock:
+            got = self._cache.get(i)
+            if got is not None:
+                self._cache.move_to_end(i)
+                return got
+        got = self._load(i)  # outside the lock: the other thread's reader decodes its own piece meanwhile
+        with self._lock:
+            self._cache[i] = got
+            self._cache.move_to_end(i)
+            held = sum(a.nbytes for a in self._cache.values())
+            while len(self._cache) > 2 and held > self._cache_bytes:
+                held -= self._cache.popitem(last=False)[1].nbytes
+            return got
 
     def read(self, start: int, stop: int) -> np.ndarray:
         """Samples ``start`` to ``stop``, gathered across segments."""
