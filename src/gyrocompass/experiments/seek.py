@@ -154,14 +154,23 @@ class Seek(Experiment[SeekConfig, SeekState]):
     def __init__(self, config: SeekConfig, *, every_pair: Collection[str] | None = None) -> None:
         super().__init__(config)
         c = config
-        # whose estimate each pair's record carries (None: every estimator's, as a session keeps
-        # them); a campaign names the ones it scores, the others answer only at the end
-        self.every_pair = None if every_pair is None else set(every_pair) | {c.estimator, "paper-ekf"}
         self.tuning: FilterTuning = paper_ekf_tuning(c.noise_model, latitude_rad=c.latitude_deg * RAD_PER_DEG,
                                                      dwell_s=c.dwell_s, stage_position_sd_deg=c.stage_position_sd_deg)
-        names = list(BASELINES) + ([c.estimator] if c.estimator not in BASELINES else [])
-        self.estimator_names = names
         self.steering = c.estimator if ESTIMATORS[c.estimator].steers else "paper-ekf"
+        if every_pair is None:
+            # a session's seek: every pair's record carries every estimator's estimate, and the
+            # result the baselines' figures and checks beside the chosen one
+            self.every_pair: set[str] | None = None
+            names = list(BASELINES) + ([c.estimator] if c.estimator not in BASELINES else [])
+        else:
+            # a campaign's: only what it scores, and what the reported result depends on: the
+            # steering estimator, and for the paper EKF the batch refit its checks compare with
+            scored = [c.estimator, *every_pair, self.steering]
+            if "paper-ekf" in scored:
+                scored.append("batch-gn")
+            names = list(dict.fromkeys(scored))
+            self.every_pair = set(names)
+        self.estimator_names = names
 
     # ---------------------------------------------------------------- what the layers above ask
     @classmethod
@@ -325,7 +334,8 @@ class Seek(Experiment[SeekConfig, SeekState]):
         state.plus, state.phase = None, "plus"
         self._aim_east(state, tracker)
         shown = self._reported(reports)
-        nis = tracker.estimators["paper-ekf"].nis()
+        ekf = tracker.estimators.get("paper-ekf")
+        nis = ekf.nis() if ekf is not None else []
         delta: dict[str, Any] = {
             "t_s": pair.t_s - state.t0_s, "stage_plus_deg": tracker.reference_deg,
             "delta_omega_deg_s": pair.delta_omega_rad_s * DEG_PER_RAD, "delta_temp_c": pair.delta_temp_c,
@@ -360,9 +370,10 @@ class Seek(Experiment[SeekConfig, SeekState]):
     def _summary(self, state: SeekState, tracker: SeekTracker) -> SeekResult:
         """The result of the pairs so far (see the module notes)."""
         reports = {n: e.estimate() for n, e in tracker.estimators.items()}
-        ekf = tracker.estimators["paper-ekf"]
+        ekf = tracker.estimators.get("paper-ekf")
         shown = self._reported(reports)
-        fields = seek_summary(shown, reports["paper-ekf"], reports["batch-gn"], ekf.nis(), ekf.nis_dof())
+        nis, dof = (ekf.nis(), ekf.nis_dof()) if ekf is not None else ([], 1)
+        fields = seek_summary(shown, reports.get("paper-ekf"), reports.get("batch-gn"), nis, dof)
         if shown is not None and shown[0] != "paper-ekf":
             fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning"), state.t0_s))
         elif shown is not None and state.sweep_fit is None:  # a sweep prior settled the quadrant itself
@@ -419,7 +430,8 @@ class Seek(Experiment[SeekConfig, SeekState]):
         if state.pairs == 0:
             return "resolving the quadrant" if state.phase == "sweep" else ""
         tracker = self._tracker(state)
-        shown = self._reported({n: tracker.estimators[n].estimate() for n in (self.config.estimator, "paper-ekf")})
+        shown = self._reported({n: tracker.estimators[n].estimate() for n in (self.config.estimator, "paper-ekf")
+                                if n in tracker.estimators})
         if shown is None:
             return ""
         h, sd = _deg(shown[1])
