@@ -1,6 +1,6 @@
 """A small campaign run and summarised in memory (no results directory): what ``plan --verify``
 measures its winner with.  The same runs (:func:`~.runs.make_specs`), the same chunks and the same
-summary (:func:`~.summary.summarize`) as ``gyrocompass montecarlo``."""
+summary (:class:`~.summary.CampaignSummary`, each chunk reduced where it ran) as ``gyrocompass montecarlo``."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 
-from gyrocompass.campaigns.results_dir import chunk_tables
+from gyrocompass.campaigns.results_dir import run_chunk_tables
 from gyrocompass.campaigns.runs import campaign, make_specs
-from gyrocompass.campaigns.summary import summarize
+from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.experiments.base import ExperimentConfig
 from gyrocompass.experiments.registry import experiment_class
@@ -24,10 +24,11 @@ def measure(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: 
     if kind.quantity is None:
         raise ValueError(f"{experiment} has no result to score")
     specs = make_specs(experiment, config, rig, runs, root_seed=seed, initial_offset_deg=initial_offset_deg)
+    acc = CampaignSummary(experiment, kind.quantity)
     with ProcessPoolExecutor(max_workers=workers) as ex:
-        results = campaign(specs, ex, chunk_size=max(1, min(50, runs // (4 * workers))))
-    steps, finals = chunk_tables(results)
-    return summarize(steps, finals, experiment, kind.quantity)
+        campaign(specs, ex, chunk_size=max(1, min(50, runs // (4 * workers))), task=run_chunk_tables,
+                 on_chunk=lambda k, chunk: acc.merge(chunk.summary))
+    return acc.result()
 
 
 

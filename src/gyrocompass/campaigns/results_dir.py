@@ -17,14 +17,18 @@ from __future__ import annotations
 import json
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.campaigns.runs import RunResult
+from gyrocompass.campaigns.summary import CampaignSummary, final_rows
 from gyrocompass.core.errors import InputError
+from gyrocompass.experiments.base import Quantity
 
 DEFINITION = "campaign.json"
 _CHUNK = re.compile(r"^chunk-([0-9]{6})\.parquet$")
@@ -116,6 +120,26 @@ class CampaignDir:
             pq.write_table(table, tmp, compression="zstd")
             os.replace(tmp, path)
 
+    def read_chunk(self, k: int) -> tuple[pa.Table, pa.Table]:
+        """One finished chunk's steps and finals.
+
+        Raises
+        ------
+        InputError
+            When it cannot be read (damaged after :meth:`check_chunks`).
+        """
+        try:
+            return (pq.read_table(self.dir / "steps" / f"chunk-{k:06d}.parquet"),
+                    pq.read_table(self.dir / "finals" / f"chunk-{k:06d}.parquet"))
+        except (pa.ArrowException, OSError) as exc:
+            raise InputError(f"--out {self.dir}: a results chunk cannot be read ({str(exc).splitlines()[0][:80]}); "
+                             "run the same command again to compute it anew") from None
+
+    def summarize_into(self, acc: CampaignSummary, chunks) -> None:
+        """Add these finished chunks to a summary, one chunk in memory at a time."""
+        for k in sorted(chunks):
+            acc.add_tables(*self.read_chunk(k))
+
     def read(self) -> tuple[pa.Table, pa.Table]:
         """Every finished chunk's steps and finals.
 
@@ -152,8 +176,35 @@ def chunk_tables(results: list[RunResult]) -> tuple[pa.Table, pa.Table]:
     return built[0], built[1]
 
 
-def run_chunk_tables(specs: list) -> tuple[pa.Table, pa.Table]:
-    """Run a chunk (:func:`~gyrocompass.campaigns.runs.run_chunk`) and return its tables."""
+@dataclass
+class ChunkResult:
+    """What a chunk sends back from where it ran: its two tables, to be written, and its summary,
+    reduced there (:class:`~.summary.CampaignSummary`), to be added up."""
+
+    steps: pa.Table
+    finals: pa.Table
+    summary: CampaignSummary
+    runs: int
+
+
+def chunk_summary(results: list[RunResult], experiment: str, quantity: Quantity) -> CampaignSummary:
+    """A chunk's results reduced to its summary (no JSON read back)."""
+    acc = CampaignSummary(experiment, quantity)
+    names = list(dict.fromkeys(n for r in results for n in [*r.finals, *r.series]))
+    for name in names:
+        acc.add_finals(name, final_rows(quantity, [(r.index, r.finals[name]) for r in results if name in r.finals]))
+        rows = [(i, row[0], row[4], row[2]) for r in results for i, row in enumerate(r.series.get(name, []))]
+        if rows:
+            k, t, err, sd = (np.array(c) for c in zip(*rows))
+            acc.add_steps(name, k, t, err, sd)
+    return acc
+
+
+def run_chunk_tables(specs: list) -> ChunkResult:
+    """Run a chunk (:func:`~gyrocompass.campaigns.runs.run_chunk`): its tables and its summary."""
     from gyrocompass.campaigns.runs import run_chunk
 
-    return chunk_tables(run_chunk(specs))
+    results = run_chunk(specs)
+    kind = specs[0].experiment
+    steps, finals = chunk_tables(results)
+    return ChunkResult(steps, finals, chunk_summary(results, kind.name, kind.quantity), len(results))

@@ -216,7 +216,7 @@ def chunked(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
 def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chunk_size: int = 25,
              on_chunk: Callable[[int, Any], None] | None = None,
              skip: Callable[[int], bool] | None = None, task: Callable[[list[RunSpec]], Any] = run_chunk) -> list[Any]:
-    """Every spec's result, in the specs' order.
+    """Every spec's result, in the specs' order; or, with ``on_chunk``, nothing kept.
 
     Parameters
     ----------
@@ -228,7 +228,8 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
     chunk_size : int
         Runs per task.
     on_chunk : callable, optional
-        Called with a chunk's number and its results as each chunk finishes (to store them).
+        Called with a chunk's number and its results as each chunk finishes (to store and reduce
+        them); the results are then not kept, so the caller's memory does not grow with the runs.
     skip : callable, optional
         Chunk numbers to leave out (already finished in an earlier, interrupted campaign).
     task : callable
@@ -237,27 +238,33 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
     Returns
     -------
     list
-        ``task``'s results of the chunks run, in chunk order (flattened for :func:`run_chunk`).
+        Without ``on_chunk``: ``task``'s results of the chunks run, in chunk order (flattened for
+        :func:`run_chunk`); with it, an empty list.
     """
     chunks = chunked(list(specs), max(1, int(chunk_size)))
     todo = [k for k in range(len(chunks)) if skip is None or not skip(k)]
     results: dict[int, Any] = {}
+
+    def finished(k: int, result: Any) -> None:
+        if on_chunk is not None:
+            on_chunk(k, result)
+        else:
+            results[k] = result
+
     if executor is None:
         for k in todo:
-            results[k] = task(chunks[k])
-            if on_chunk is not None:
-                on_chunk(k, results[k])
+            finished(k, task(chunks[k]))
     else:
         pending = {executor.submit(task, chunks[k]): k for k in todo}
-        while pending:
-            # woken by the first chunk to finish (a process pool's and Dask's executor both give
-            # concurrent futures), never polling; the timeout only lets a stop signal in
-            done, _ = futures.wait(list(pending), timeout=1.0, return_when=futures.FIRST_COMPLETED)
-            for f in sorted(done, key=lambda f: pending[f]):
-                k = pending.pop(f)
-                results[k] = f.result()
-                if on_chunk is not None:
-                    on_chunk(k, results[k])
+        try:
+            # each future as it finishes (a process pool's and Dask's executor both give
+            # concurrent futures): woken by the worker, never polling
+            for f in futures.as_completed(list(pending)):
+                finished(pending.pop(f), f.result())  # and let go of it: a done future keeps its result
+        except BaseException:
+            for f in pending:  # a failed chunk or a stop signal: nothing more is started
+                f.cancel()
+            raise
     if task is run_chunk:
         return [r for k in sorted(results) for r in results[k]]
     return [results[k] for k in sorted(results)]

@@ -57,7 +57,12 @@ def _executor(workers: int | None, scheduler: str | None):
                              f"({reason[:120]})") from None
         from gyrocompass.campaigns.runs import warm_worker
 
-        client.run(warm_worker)  # the compiled kernels loaded once on every worker there is
+        # the compiled kernels loaded once on every worker there is, as a task of each (client.run
+        # would load them on the worker's event loop, which then stops answering for seconds)
+        warm = [client.submit(warm_worker, workers=[w], allow_other_workers=False, pure=False)
+                for w in client.scheduler_info().get("workers", {})]
+        if warm:
+            client.gather(warm)
         return client.get_executor(), client.close
     from concurrent.futures import ProcessPoolExecutor
 
@@ -111,7 +116,7 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     from gyrocompass import __version__
     from gyrocompass.campaigns.runs import campaign, make_specs
     from gyrocompass.campaigns.results_dir import CampaignDir, run_chunk_tables
-    from gyrocompass.campaigns.summary import summarize
+    from gyrocompass.campaigns.summary import CampaignSummary
     from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
@@ -203,13 +208,18 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             close()
             raise
     completed = False
+    acc = CampaignSummary(protocol, quantity, names)
+    summed: set[int] = set()
     try:
         with progress_bar(runs, "montecarlo", unit="run", enabled=True) as tick:
             tick(sum(min(chunk_size, runs - k * chunk_size) for k in finished if k < total))
 
-            def stored(k: int, tables) -> None:
-                store.write_chunk(k, tables)
-                tick(len(set(tables[1]["run"].to_pylist())))
+            def stored(k: int, chunk) -> None:
+                # written, its summary added, and let go: the driver holds no run's rows
+                store.write_chunk(k, (chunk.steps, chunk.finals))
+                acc.merge(chunk.summary)
+                summed.add(k)
+                tick(chunk.runs)
 
             for attempt in range(3):  # a worker that dies loses only its unfinished chunk: run the rest again
                 try:
@@ -230,8 +240,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             from gyrocompass.cli.view_cmd import stop_view
 
             stop_view(viewer, graceful=completed)
-    steps, finals = store.read()
-    summary = summarize(steps, finals, protocol, quantity)
+    store.summarize_into(acc, store.finished_chunks() - summed)  # those of an earlier, interrupted campaign
+    summary = acc.result()
     if plot_path:
         from gyrocompass.core.estimation.noise_model import NoiseModel
         from gyrocompass.core.estimation.prediction import predict_accuracy

@@ -1,11 +1,11 @@
 """Following a Monte Carlo campaign's results directory as its chunks come in: the snapshot of
 ``montecarlo --view`` (and of ``gyrocompass view`` on a results directory).
 
-Every refresh that finds a new finished chunk reads the finished chunks and summarises them
-(:func:`~gyrocompass.campaigns.summary.summarize`): per estimator, the median and the 95th
+Every refresh that finds new finished chunks reads those and adds them to the summary
+(:class:`~gyrocompass.campaigns.summary.CampaignSummary`): per estimator, the median and the 95th
 percentile of ``|error|`` and the median reported 2-sigma over time, filling in as runs finish,
-and the coverage and consistency so far.  What the summary holds is bounded by the runs' steps,
-not their number.
+and the coverage and consistency so far.  What the summary holds is a few numbers a run and a
+fixed amount a step.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gyrocompass.campaigns.results_dir import DEFINITION, CampaignDir
-from gyrocompass.campaigns.summary import summarize
+from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.core.errors import GyrocompassError
 from gyrocompass.core.support.jsonable import json_safe
 from gyrocompass.experiments.registry import experiment_class
@@ -37,6 +37,8 @@ class CampaignFollower:
         self.finished = False
         self.snapshot: dict[str, Any] = {"version": 0, "state": "waiting", "session": str(self.dir)}
         self._done: int | None = None
+        self._acc: CampaignSummary | None = None
+        self._summed: set[int] = set()
 
     def refresh(self) -> bool:
         """Read the chunks finished since the last call; True when the snapshot changed."""
@@ -55,11 +57,15 @@ class CampaignFollower:
         assert q is not None  # a campaign's protocol estimates a quantity
         summary: dict[str, Any] = {"runs": 0, "estimators": {}}
         if chunks:
+            if self._acc is None:
+                self._acc = CampaignSummary(kind.name, q, list(definition.get("estimators") or []))
             try:
-                steps, finals = store.read()
+                # only the chunks finished since the last look are read: the summary adds up
+                store.summarize_into(self._acc, chunks - self._summed)
             except GyrocompassError as exc:
                 return self._set(len(chunks), {"state": "damaged", "damage": str(exc)})
-            summary = summarize(steps, finals, kind.name, q)
+            self._summed |= chunks
+            summary = self._acc.result()
         self.finished = len(chunks) >= total_chunks
         names = list(summary["estimators"])
         first = summary["estimators"][names[0]] if names else {}
