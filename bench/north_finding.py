@@ -27,7 +27,7 @@ RIG = """# the simulated lab of the north-finding campaigns: every error term on
 kind = "sim"
 [truth]
 stage_tilt_deg = 0.05          # the stage axis 0.05 deg off vertical (a careful levelling)
-stage_tilt_azimuth_deg = 30.0
+stage_tilt_azimuth_deg = 30.0  # the heading its top leans toward
 [stage]
 backlash_deg = 0.02            # besides the 0.005 deg random positioning error per move
 """
@@ -199,7 +199,7 @@ PAGE_TAIL = """
   prior.  From a prior in the wrong quadrant (most random starts) its covariance collapses before
   the heading has moved, and it never recovers in 8 h: it is confidently wrong in a large share of
   runs (its innovation test flags many, not all).  Even from the paper's start (90 deg off east) it
-  keeps a bias from its first pairs far from east (README: +0.9 deg, 92.6 % coverage).
+  keeps a bias from its first pairs far from east (README: +0.92 deg, 92.2 % coverage).
 - `batch-gn` (eqs. 11-12: all pairs fitted at once, temperature-compensated, the global
   least-squares minimum) needs no start and reaches the Cramer-Rao bound for a white-noise
   dominated gyro; but it cannot steer (the seek then steers by the EKF, from its prior), it takes

@@ -161,7 +161,7 @@ def test_indexing_is_planned_beside_the_seek_at_twice_the_white_noise_time():
     plan = plan_schedules(NoiseModel(spec), fast, latitude_deg=45.0, target_two_sigma_deg=5.0, budget_s=6 * 3600.0,
                      settle_s=0.0, protocols={"seek": "seek-pairs", "indexing": "spread-pairs"})
     ix = [c for c in plan.candidates if c.protocol == "indexing"]
-    assert {c.positions for c in ix} == {4, 8}
+    assert {c.positions for c in ix} == {4, 8, 16}
     # evenly spread positions average sin^2 to 1/2 whatever the heading: half the information of
     # an axis at east, so twice the time (to a pair's granularity)
     # (short dwells: long ones leave whole cycles, and so the heading, to the pair's granularity)

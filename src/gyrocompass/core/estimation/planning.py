@@ -192,7 +192,7 @@ class _Context:
         return _time_to(model, schedule, self.amplitude_rad_s, self.target_rad, psi0_rad=psi0_rad)
 
 
-def _indexing_candidates(ctx: _Context, protocol: str, dwells_s, positions=(4, 8)) -> list[Candidate]:
+def _indexing_candidates(ctx: _Context, protocol: str, dwells_s, positions=(4, 8, 16)) -> list[Candidate]:
     """Indexing's candidates; whole cycles of evenly spread positions see every heading alike, so
     the bound is taken at heading 0."""
     out = []
