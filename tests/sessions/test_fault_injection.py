@@ -24,7 +24,7 @@ import pytest
 import gyrocompass.sessions.store as store_module
 from gyrocompass.cli.main import main
 
-RUN = ["run", "seek", "--rate", "20", "--duration", "12min", "--dwell", "2min", "--settle", "5s", "--seed", "4"]
+RUN = ["run", "seek", "--rate", "20", "--duration", "14min", "--dwell", "2min", "--settle", "5s", "--seed", "4"]
 COUNTED = ("write", "fsync", "replace", "ftruncate")
 
 
