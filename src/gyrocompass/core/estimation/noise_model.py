@@ -85,23 +85,20 @@ class NoiseModel:
         if spec.gm_bias_sd_deg_s > 0:
             taus = np.append(taus, spec.gm_bias_tau_s)
             sds = np.append(sds, spec.gm_bias_sd_deg_s)
-        first_is_a = sa <= sb
-        lo_start = np.where(first_is_a, sa, sb)
-        lo_len = np.where(first_is_a, Ta, Tb)
-        hi_start = np.where(first_is_a, sb, sa)
-        hi_len = np.where(first_is_a, Tb, Ta)
-        gap = np.maximum(hi_start - (lo_start + lo_len), 0.0)
+        # the gap between two non-overlapping intervals, whichever comes first
+        gap = np.maximum(np.maximum(sb - (sa + Ta), sa - (sb + Tb)), 0.0)
         for tau, sd in zip(taus, sds):
             var = sd * sd
-            off = (
-                var * tau * tau / (lo_len * hi_len)
-                * (1.0 - np.exp(-lo_len / tau)) * (1.0 - np.exp(-hi_len / tau)) * np.exp(-gap / tau)
-            )
-            diag = var * (2.0 * tau / Ta) * (1.0 - (tau / Ta) * (1.0 - np.exp(-Ta / tau)))
+            # the exponential kernel averaged over both intervals factorises: each interval's own
+            # shape tau (1 - e^{-T/tau}) / T (computed per interval), times the decay over the gap
+            decay_a, decay_b = np.exp(-Ta / tau), np.exp(-Tb / tau)
+            off = var * (tau * (1.0 - decay_a) / Ta) * (tau * (1.0 - decay_b) / Tb) * np.exp(-gap / tau)
+            diag = var * (2.0 * tau / Ta) * (1.0 - (tau / Ta) * (1.0 - decay_a))
             cov = cov + np.where(same, diag, off)
         k2 = spec.rrw_deg_s_rts**2
         if k2 > 0:
-            off = k2 * (lo_start - t0 + lo_len / 2.0)
+            first_is_a = sa <= sb
+            off = k2 * (np.where(first_is_a, sa, sb) - t0 + np.where(first_is_a, Ta, Tb) / 2.0)
             diag = k2 * (sa - t0 + Ta / 3.0)
             cov = cov + np.where(same, diag, off)
         return cov * RAD_PER_DEG**2
