@@ -107,7 +107,7 @@ def test_resume_rehomes_and_returns_the_stage(lab, tmp_path, capsys):
 
     rig, session = str(tmp_path / "lab.toml"), str(tmp_path / "s")
     proc = subprocess.Popen([sys.executable, "-m", "gyrocompass", "run", "seek", "--rig", rig, "--dwell", "1s",
-                             "--settle", "0.2s", "--duration", "25s", "--session", session],
+                             "--settle", "0.2s", "--duration", "35s", "--session", session],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # signalled once its run has steps in the session (a fixed sleep under load could land while
     # the process was still importing, before any handler stood: exit -15, not 143)
