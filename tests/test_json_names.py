@@ -69,7 +69,7 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
     _check(_keys(run(["run", "characterize", "--rate", "20", "--duration", "20min",
                       "--session", str(tmp_path / "c")])), "run characterize")
     # and every key with a unit has it at its end (the rest: counts, flags, names, ratios)
-    unitless = {"input", "column", "units", "angle_units", "n_samples", "mean_rate", "confidence", "m", "noise_type_alpha",
+    unitless = {"reaches_target", "input", "column", "units", "angle_units", "n_samples", "mean_rate", "confidence", "m", "noise_type_alpha",
                 "readoff", "fit", "model", "can_gyrocompass", "status", "floor_fraction", "floor_reached", "reason",
                 "reversal_pairs", "flagged", "count", "fraction", "first_indices", "stuck_samples", "stuck_fraction",
                 "longest_identical_run", "longest_identical_run_start", "source", "uniform", "n_gaps",

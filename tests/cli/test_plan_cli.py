@@ -181,10 +181,19 @@ def test_an_indexing_plan_runs_with_its_positions(tmp_path, capsys):
     assert main(["run", "seek", "--plan", str(plan), "--session", str(tmp_path / "t")]) == 2
 
 
-def test_a_target_out_of_reach_is_said_in_plain_json(capsys):
+def test_a_target_out_of_reach_is_said_in_plain_json_and_one_line(capsys):
     # near the pole the Earth rate all but vanishes: no schedule gets anywhere in 2 h, and the
     # JSON says so with nulls (never NaN or Infinity, which are not JSON)
-    assert main(["plan", "--latitude", "89.99", "--target-two-sigma", "1", "--budget", "2h", "--json"]) == 0
-    text = capsys.readouterr().out
-    doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert main(["plan", "--latitude", "89.99", "--target-two-sigma", "1", "--budget", "2h", "--json"]) == 2
+    out = capsys.readouterr()
+    doc = json.loads(out.out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
     assert all(c["time_to_target_s"] is None and c["two_sigma_at_budget_deg"] is None for c in doc["candidates"])
+    assert doc["reaches_target"] is False
+    errors = [line for line in out.err.splitlines() if "error" in line]
+    assert len(errors) == 1 and "no schedule reaches a 2-sigma of 1 deg within the 2 h budget" in errors[0]
+    # a target too fine for the budget: the table shows how far each schedule gets, then one line
+    assert main(["plan", "--latitude", "61.449", "--target-two-sigma", "0.01", "--budget", "2h"]) == 2
+    out = capsys.readouterr()
+    assert "not within the budget" in out.out
+    assert out.err.strip().startswith("gyrocompass: error: no schedule reaches") and out.err.count("\n") == 1
+    assert "the best reaches" in out.err

@@ -136,9 +136,11 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
         write_plan(out_path, winner, [f"gyrocompass plan: {model.spec.name} at {latitude_deg:g} deg, 2-sigma "
                                       f"{target_two_sigma_deg:g} deg",
                                       f"'gyrocompass run {best.protocol} --plan THIS' runs it"])
+    reached = best.time_to_target_s is not None
+    doc["reaches_target"] = reached
     if as_json:
         click.echo(json.dumps(doc, allow_nan=False))
-        return 0
+        return 0 if reached else _unreached(best, target_two_sigma_deg, budget_s, result.white_limit_s)
     click.echo(f"{model.spec.name} at {latitude_deg:g} deg: 2-sigma {target_two_sigma_deg:g} deg; white-noise limit "
                f"(axis held at east the whole time) {_hours(result.white_limit_s)}")
     click.echo(f"stage: 180-deg slew {stage.slew_s(180.0):.3g} s, settle {best.settle_s:.3g} s")
@@ -160,4 +162,15 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
                    f"coverage {100 * v['coverage_two_sigma']:.1f} %")
     if out_path is not None:
         click.echo(f"plan written to {out_path}; run it with: gyrocompass run {best.protocol} --plan {out_path} --session DIR")
-    return 0
+    return 0 if reached else _unreached(best, target_two_sigma_deg, budget_s, result.white_limit_s)
+
+
+def _unreached(best, target_deg: float, budget_s: float, white_limit_s: float) -> int:
+    """No schedule reaches the target within the budget: said in one line (after the table, which
+    shows how far each gets), exit 2."""
+    end = (f"the best reaches {best.two_sigma_at_budget_deg:.3g} deg" if best.two_sigma_at_budget_deg < 180.0
+           else "none has a heading at its end")
+    click.echo(f"gyrocompass: error: no schedule reaches a 2-sigma of {target_deg:g} deg within the {_hours(budget_s)} "
+               f"budget ({end}; the white-noise limit alone needs {_hours(white_limit_s)}): lengthen --budget, "
+               "relax --target-two-sigma or choose a better gyro", err=True)
+    return 2
