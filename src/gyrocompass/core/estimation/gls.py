@@ -227,8 +227,10 @@ class GLSEstimator(HeadingEstimator):
             c, k = r2 / g22, 0.0
         W = self._W[:n]
         e = np.abs(W[:, 4] - W[:, 0] * b0 - W[:, 1] * b1 - W[:, 2] * c - W[:, 3] * k)
-        scale = max(MAD_TO_SD * float(np.median(e)), 1.0)
         i = int(np.argmax(e))
+        if e[i] <= OUTLIER_SIGMA:  # the scale is never below 1: nothing stands out (the usual case)
+            return None
+        scale = max(MAD_TO_SD * float(np.median(e)), 1.0)
         return i if e[i] > OUTLIER_SIGMA * scale else None
 
     def _leave_out(self, i: int) -> None:
