@@ -138,3 +138,33 @@ def test_one_pair_reports_no_heading_rather_than_borrow_one(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert doc["pairs"] == 2 and doc["heading_two_sigma_deg"] > 0
     assert abs(doc["error_deg"]) <= doc["heading_two_sigma_deg"] or doc["quadrant_ambiguous"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hours", [1.0, 2.0])
+def test_short_start_dwells_keep_the_two_sigma_honest(hours):
+    # the quarter-turn start on 40-s dwells, then 120-s dwells at east (--start-dwell): the
+    # quadrant is settled from less data, and a wrong call must show in the coverage
+    cfg = SeekConfig(latitude_deg=LAT, sensor=SPEC, duration_s=hours * SECONDS_PER_HOUR, dwell_s=120.0, settle_s=2.0,
+                     start_dwell_s=40.0)
+    specs = make_specs("seek", cfg, RIG, RUNS, root_seed=21, initial_offset_deg=None)
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        _check([r.finals["best"] for r in campaign(specs, ex, chunk_size=25)], f"start dwell 40 s, {hours} h")
+
+
+def test_the_start_pairs_take_the_start_dwell_and_a_checkpoint_keeps_that_it_is_starting(tmp_path, capsys):
+    args = ["run", "seek", "--rate", "10", "--dwell", "2min", "--start-dwell", "40s", "--settle", "2s",
+            "--duration", "30min", "--seed", "3", "--json"]
+    assert main(args + ["--session", str(tmp_path / "s")]) == 0
+    capsys.readouterr()
+    recs = [json.loads(line) for line in (tmp_path / "s" / "manifest.jsonl").read_text().splitlines()]
+    lengths = [round(d["t_end_s"] - d["t_start_s"]) for r in recs if r["type"] == "step" for d in r["dwells"]]
+    # two pairs a quarter turn apart on the start dwell (the quadrant settled), then the dwell
+    assert lengths[:4] == [40] * 4 and set(lengths[4:]) == {120}, lengths
+    # a resumed seek picks the dwell its state says: still starting, or not
+    from gyrocompass.experiments.seek import Seek
+
+    seek = Seek(SeekConfig(latitude_deg=LAT, sensor=SPEC, dwell_s=120.0, start_dwell_s=40.0))
+    state = seek.initial_state(0.0)
+    back = seek.state_from_dict(json.loads(json.dumps(seek.state_to_dict(state))))
+    assert state.starting and back.starting and seek._next(back)[1] == 40.0

@@ -28,6 +28,7 @@ FLAGS = {
     "prior_sd_deg": "--prior-sd", "estimator": "--estimator", "target_two_sigma_deg": "--target-two-sigma",
     "known_heading_deg": "--known-heading", "sensor": "--filter-sensor", "seed": "--seed", "turns": "--turns",
     "step_deg": "--step", "span_deg": "--span", "tilt_compensation": "--tilt-compensation", "positions": "--positions",
+    "start_dwell_s": "--start-dwell",
 }
 def read_rig_file(path: str, *, label: str = "--rig") -> tuple[str, dict[str, Any]]:
     """The rig kind and the tables of a rig file, its kind one the rig registry has a driver for

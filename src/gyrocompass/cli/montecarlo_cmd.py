@@ -87,6 +87,7 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--duration", default=None, help="Length of each run (default: seek 8h, earth-rate 16h).")
 @click.option("--dwell", default=None, help="Dwell per position (default 5min).")
 @click.option("--settle", default=None, help="Discarded after every move (default 10s).")
+@click.option("--start-dwell", "start_dwell", default=None, help="Seek: the dwell of the pairs the estimator places itself to settle the quadrant (best's quarter-turn start), e.g. 40s (default: --dwell).")
 @click.option("--plan", "plan_path", default=None, type=click.Path(dir_okay=False),
               help="Measure a plan ('gyrocompass plan --out'): its dwell and settle, for its planned time to the target.")
 @click.option("--initial-offset", default=None,
@@ -108,7 +109,8 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--view", "with_view", is_flag=True, help="Serve the live view of the campaign as its runs finish.")
 @click.option("--port", "view_port", type=int, default=8765, show_default=True, help="--view: TCP port (0: any free one).")
 @click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
-def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, plan_path,
+def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, start_dwell,
+               plan_path,
                initial_offset,
                prior, target_two_sigma_deg, rate_hz, tilt_compensation, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json,
                with_view, view_port, view_host):
@@ -170,7 +172,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     values: dict[str, Any] = {"dwell_s": parse_duration_s(dwell, "--dwell"),
                               "settle_s": parse_duration_s(settle, "--settle", allow_zero=True), "duration_s": duration_s,
                               "tilt_compensation": tilt_compensation}
-    values.update(prior=prior, target_two_sigma_deg=target_two_sigma_deg)
+    values.update(prior=prior, target_two_sigma_deg=target_two_sigma_deg,
+                  start_dwell_s=None if start_dwell is None else parse_duration_s(start_dwell, "--start-dwell"))
     if planned.get("positions") is not None:
         values["positions"] = planned["positions"]
     if kind.scores_estimators:

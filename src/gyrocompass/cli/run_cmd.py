@@ -110,6 +110,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
               help="Earth-rate: N, E, S, W then back (default: no cable winds up) or clockwise for ever (the paper's).")
 @click.option("--dwell", default=None, help="Dwell per position (default 5min).")
 @click.option("--settle", default=None, help="Discarded after every move (default 10s).")
+@click.option("--start-dwell", "start_dwell", default=None, help="Seek: the dwell of the pairs the estimator places itself to settle the quadrant (best's quarter-turn start), e.g. 40s (default: --dwell).")
 @click.option("--duration", default=None, help="Length (default: seek 8h, earth-rate 16h, sweep 8h, characterize 2h).")
 @click.option("--rate", "rate_hz", type=float, default=None, help="Gyro sample rate, Hz (default: the sensor's); below twice the sensor's bandwidth the bandwidth is lowered to the new Nyquist frequency, with a warning.")
 @click.option("--estimator", type=EstimatorName(), default=None,
@@ -143,7 +144,7 @@ def _emit(outcome: Any, as_json: bool) -> None:
 @click.option("--port", "view_port", type=int, default=8765, show_default=True, help="--view: TCP port (0: any free one).")
 @click.option("--host", "view_host", default="127.0.0.1", show_default=True, help="--view: address to listen on.")
 def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, initial_offset_deg, known_heading_deg,
-        turns, dwell, settle, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
+        turns, dwell, settle, start_dwell, duration, rate_hz, estimator, prior, prior_heading_deg, prior_sd_deg, stage_position_sd_deg,
         target_two_sigma_deg, step_deg, span_deg, positions, tilt_compensation, seed, time_scale, plan_path, session_dir, as_json,
         with_view, view_port, view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
@@ -196,7 +197,8 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
                               "prior_sd_deg": prior_sd_deg, "estimator": estimator, "target_two_sigma_deg": target_two_sigma_deg,
                               "stage_position_sd_deg": stage_position_sd_deg, "known_heading_deg": known_heading_deg,
                               "turns": turns, "tilt_compensation": tilt_compensation, "step_deg": step_deg,
-                              "span_deg": span_deg, "positions": positions}
+                              "span_deg": span_deg, "positions": positions,
+                              "start_dwell_s": None if start_dwell is None else parse_duration_s(start_dwell, "--start-dwell")}
     if filter_sensor is not None:
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig_config.sensor.sample_rate_hz)

@@ -57,6 +57,10 @@ class SeekConfig(ExperimentConfig):
         End once the reported 2-sigma is down to this and no check doubts it, deg.
     sweep_dwell_s, sweep_step_deg : float
         The sweep prior's dwell (s) and step (deg).
+    start_dwell_s : float or None
+        The dwell of the pairs the steering estimator places itself before it turns the axis to
+        its east (``best``'s quarter-turn start, while the quadrant is open), s; None: ``dwell_s``.
+        Shorter ones settle the quadrant sooner and spend less time off east.
     """
 
     min_dwells = 2  # one reversal pair
@@ -69,6 +73,7 @@ class SeekConfig(ExperimentConfig):
     target_two_sigma_deg: float | None = None
     sweep_dwell_s: float = 60.0
     sweep_step_deg: float = 30.0
+    start_dwell_s: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -84,6 +89,8 @@ class SeekConfig(ExperimentConfig):
             _finite("target_two_sigma_deg", self.target_two_sigma_deg, low=0.0, low_open=True, unit="deg")
         _finite("sweep_dwell_s", self.sweep_dwell_s, low=0.0, low_open=True, unit="s")
         _finite("sweep_step_deg", self.sweep_step_deg, low=0.0, low_open=True, unit="deg")
+        if self.start_dwell_s is not None:
+            _finite("start_dwell_s", self.start_dwell_s, low=0.0, low_open=True, unit="s")
 
 
 @dataclass
@@ -94,6 +101,7 @@ class SeekState(RunState):
     phase: str = "plus"
     plus: Dwell | None = None
     stage_plus_deg: float = 0.0
+    starting: bool = False  # the next pair is one the steering estimator placed itself (its start)
     tracker: SeekTracker | None = None
     sweep: PairSweep | None = None
     sweep_fit: dict[str, float] | None = None
@@ -241,6 +249,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         estimator asks for it, else at its estimated east."""
         steer = tracker.estimators[self.steering]
         asked = steer.next_stage_angle_deg(tracker.reference_deg)
+        state.starting = asked is not None
         if asked is not None:
             state.stage_plus_deg = float(wrap_deg_360(asked))
             return
@@ -269,7 +278,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
                 "stage_plus_deg": state.stage_plus_deg,
                 "tracker": None if state.tracker is None else state.tracker.state_dict(),
                 "sweep": None if state.sweep is None else state.sweep.to_dict(), "sweep_fit": state.sweep_fit,
-                "pairs": state.pairs, "target_held": state.target_held}
+                "pairs": state.pairs, "target_held": state.target_held, "starting": state.starting}
 
     def state_from_dict(self, d: dict[str, Any]) -> SeekState:
         """Read back, checked (the estimators load their own states)."""
@@ -283,6 +292,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
                 st.tracker.load_state_dict(d["tracker"])
             st.sweep_fit = d["sweep_fit"]
             st.pairs, st.target_held = d["pairs"], d["target_held"]
+            st.starting = bool(d.get("starting", False))
             if d["sweep"] is not None:
                 st.sweep = self._sweep_plan()
                 st.sweep.load(d["sweep"])
@@ -300,9 +310,10 @@ class Seek(Experiment[SeekConfig, SeekState]):
         if state.phase == "sweep":
             assert state.sweep is not None
             return state.sweep.next_angle_deg(), c.sweep_dwell_s, "sweep-" + state.sweep.next_role()
+        dwell_s = c.start_dwell_s if (state.starting and c.start_dwell_s is not None) else c.dwell_s
         if state.phase == "plus":
-            return state.stage_plus_deg, c.dwell_s, "plus"
-        return float(wrap_deg_360(state.stage_plus_deg + 180.0)), c.dwell_s, "minus"
+            return state.stage_plus_deg, dwell_s, "plus"
+        return float(wrap_deg_360(state.stage_plus_deg + 180.0)), dwell_s, "minus"
 
     def step(self, rig: Rig, state: SeekState) -> StepOutput:
         """One dwell: of the sweep prior, or omega+ at the planned east, or omega- 180 deg away."""
