@@ -15,9 +15,11 @@ Per estimator, over the runs:
 It is computed as the chunks come (:class:`CampaignSummary`): each chunk is reduced where it ran
 to a few numbers per run for the end figures and, per step, to sums and histograms, which add
 up; the driver never holds the runs' rows.  The quantiles over time come from histograms of
-``|error|`` and of the sd on a log scale (:data:`BINS_PER_DECADE` bins a decade, interpolated
-within the bin: about 0.1 % of the value); the end figures are exact.
+``|error|`` and of the sd on a log scale (:data:`BINS_PER_DECADE` bins a decade, each order
+statistic placed within its bin by its rank: within half a percent of the exact quantile); the
+end figures are exact (five numbers a run and estimator: 40 MB for a million runs).
 """
+
 from __future__ import annotations
 
 import json
