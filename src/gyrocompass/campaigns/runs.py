@@ -11,14 +11,15 @@ estimate after every pair (or dwell) is kept with the truth.
 pool, or a ``dask.distributed`` client's executor) and hands each finished chunk to a callback as
 it arrives; results do not depend on the number of workers or the order in which chunks finish,
 because every run's seed comes from ``numpy.random.SeedSequence(root).spawn`` by its index
-(:func:`make_specs`).
+(:func:`iter_specs`), and it hands the executor a bounded number of chunks at a time, making
+the specs as they go out, so that the driver holds neither all specs nor all results.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent import futures
 from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
@@ -182,8 +183,18 @@ def run_chunk(specs: Sequence[RunSpec]) -> list[RunResult]:
 def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: int, *, root_seed: int = 0,
                estimators: Sequence[str] = (), initial_offset_deg: float | None = 90.0,
                full_rate: bool = False) -> list[RunSpec]:
-    """The specs of a campaign: run ``i`` gets its rig seed (and, with ``initial_offset_deg``
-    None, a uniform true heading) from child ``i`` of ``SeedSequence(root_seed)``.
+    """The specs of a campaign (:func:`iter_specs`), as a list."""
+    return list(iter_specs(experiment, config, rig, runs, root_seed=root_seed, estimators=estimators,
+                           initial_offset_deg=initial_offset_deg, full_rate=full_rate))
+
+
+def iter_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: int, *, root_seed: int = 0,
+               estimators: Sequence[str] = (), initial_offset_deg: float | None = 90.0,
+               full_rate: bool = False) -> Iterator[RunSpec]:
+    """The specs of a campaign, one at a time (a million of them are never all held): run ``i``
+    gets its rig seed (and, with ``initial_offset_deg`` None, a uniform true heading) from child
+    ``i`` of ``SeedSequence(root_seed)`` (made on its own as ``SeedSequence(root_seed,
+    spawn_key=(i,))``, the very child ``spawn`` gives).
 
     Where the experiment's truth is given from east (the seek), the truth is set from the
     offset: the stage zero lies ``initial_offset_deg`` from east (the paper: 90); other
@@ -192,9 +203,8 @@ def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
     if runs < 1:
         raise ValueError(f"runs={runs} must be >= 1")
     cls = experiment_class(experiment)
-    children = np.random.SeedSequence(root_seed).spawn(runs)
-    specs = []
-    for i, child in enumerate(children):
+    for i in range(runs):
+        child = np.random.SeedSequence(root_seed, spawn_key=(i,))
         seed_child, heading_child = child.spawn(2)
         seed = int(seed_child.generate_state(1, dtype=np.uint64)[0])
         truth = rig.truth
@@ -204,24 +214,36 @@ def make_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
             else:
                 heading = float(wrap_deg_180(90.0 - initial_offset_deg))
             truth = replace(truth, heading_of_zero_deg=heading)
-        specs.append(RunSpec(cls, config, replace(rig, seed=seed, truth=truth), tuple(estimators), i, full_rate))
-    return specs
+        yield RunSpec(cls, config, replace(rig, seed=seed, truth=truth), tuple(estimators), i, full_rate)
 
 
-def chunked(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
-    """The specs in chunks of ``size`` (the last may be shorter)."""
-    return [list(specs[i : i + size]) for i in range(0, len(specs), size)]
+def chunked(specs: Iterable[RunSpec], size: int) -> Iterator[list[RunSpec]]:
+    """The specs in chunks of ``size`` (the last may be shorter), as they come."""
+    chunk: list[RunSpec] = []
+    for spec in specs:
+        chunk.append(spec)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
+#: Chunks sent to the executor ahead of those finished: enough to keep every worker of a large
+#: cluster busy, few enough that the driver never holds a campaign's specs.
+IN_FLIGHT = 256
 
 
 def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chunk_size: int = 25,
              on_chunk: Callable[[int, Any], None] | None = None,
-             skip: Callable[[int], bool] | None = None, task: Callable[[list[RunSpec]], Any] = run_chunk) -> list[Any]:
+             skip: Callable[[int], bool] | None = None, task: Callable[[list[RunSpec]], Any] = run_chunk,
+             in_flight: int = IN_FLIGHT) -> list[Any]:
     """Every spec's result, in the specs' order; or, with ``on_chunk``, nothing kept.
 
     Parameters
     ----------
     specs : iterable of RunSpec
-        The runs.
+        The runs (taken as they are needed: :func:`iter_specs`).
     executor : concurrent.futures.Executor, optional
         Where the chunks run (``submit`` returning futures with ``result()``); in this process
         without one.
@@ -234,6 +256,8 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
         Chunk numbers to leave out (already finished in an earlier, interrupted campaign).
     task : callable
         What runs a chunk (:func:`run_chunk`, or a function that also tabulates its results).
+    in_flight : int
+        Chunks submitted ahead; the next is submitted as one finishes.
 
     Returns
     -------
@@ -241,8 +265,8 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
         Without ``on_chunk``: ``task``'s results of the chunks run, in chunk order (flattened for
         :func:`run_chunk`); with it, an empty list.
     """
-    chunks = chunked(list(specs), max(1, int(chunk_size)))
-    todo = [k for k in range(len(chunks)) if skip is None or not skip(k)]
+    todo = ((k, chunk) for k, chunk in enumerate(chunked(specs, max(1, int(chunk_size))))
+            if skip is None or not skip(k))
     results: dict[int, Any] = {}
 
     def finished(k: int, result: Any) -> None:
@@ -252,15 +276,26 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
             results[k] = result
 
     if executor is None:
-        for k in todo:
-            finished(k, task(chunks[k]))
+        for k, chunk in todo:
+            finished(k, task(chunk))
     else:
-        pending = {executor.submit(task, chunks[k]): k for k in todo}
+        pending: dict[futures.Future[Any], int] = {}
+
+        def submit_more() -> None:
+            for k, chunk in todo:
+                pending[executor.submit(task, chunk)] = k
+                if len(pending) >= max(1, in_flight):
+                    return
+
         try:
-            # each future as it finishes (a process pool's and Dask's executor both give
-            # concurrent futures): woken by the worker, never polling
-            for f in futures.as_completed(list(pending)):
-                finished(pending.pop(f), f.result())  # and let go of it: a done future keeps its result
+            submit_more()
+            while pending:
+                # woken by the first chunk to finish (a process pool's and Dask's executor both give
+                # concurrent futures), never polling
+                done, _ = futures.wait(list(pending), return_when=futures.FIRST_COMPLETED)
+                for f in sorted(done, key=lambda f: pending[f]):
+                    finished(pending.pop(f), f.result())  # and let go of it: a done future keeps its result
+                submit_more()
         except BaseException:
             for f in pending:  # a failed chunk or a stop signal: nothing more is started
                 f.cancel()

@@ -116,7 +116,7 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                with_view, view_port, view_host):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
-    from gyrocompass.campaigns.runs import campaign, make_specs
+    from gyrocompass.campaigns.runs import campaign, iter_specs
     from gyrocompass.campaigns.results_dir import CampaignDir, run_chunk_tables
     from gyrocompass.campaigns.summary import CampaignSummary
     from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
@@ -192,8 +192,11 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     try:
         store = CampaignDir(out_dir)
         store.open(definition)
-        specs = make_specs(protocol, config, rig, runs, root_seed=seed, estimators=names[1:], initial_offset_deg=offset,
-                           full_rate=full_rate)
+
+        def specs():  # made as the chunks go out: a million runs' specs are never all held
+            return iter_specs(protocol, config, rig, runs, root_seed=seed, estimators=names[1:],
+                              initial_offset_deg=offset, full_rate=full_rate)
+
         for note in store.check_chunks():
             click.echo(f"gyrocompass: warning: --out {out_dir}: {note}", err=True)
         finished = store.finished_chunks()
@@ -225,9 +228,10 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
                 tick(chunk.runs)
 
             for attempt in range(3):  # a worker that dies loses only its unfinished chunk: run the rest again
+                done_before = store.finished_chunks()
                 try:
-                    campaign(specs, executor, chunk_size=chunk_size, on_chunk=stored, task=run_chunk_tables,
-                             skip=lambda k: k in store.finished_chunks())
+                    campaign(specs(), executor, chunk_size=chunk_size, on_chunk=stored, task=run_chunk_tables,
+                             skip=done_before.__contains__)
                     break
                 except Exception as exc:
                     from concurrent.futures.process import BrokenProcessPool
