@@ -161,6 +161,12 @@ def test_the_start_pairs_take_the_start_dwell_and_a_checkpoint_keeps_that_it_is_
     lengths = [round(d["t_end_s"] - d["t_start_s"]) for r in recs if r["type"] == "step" for d in r["dwells"]]
     # two pairs a quarter turn apart on the start dwell (the quadrant settled), then the dwell
     assert lengths[:4] == [40] * 4 and set(lengths[4:]) == {120}, lengths
+    # the budget knows the next pair is longer than the start pairs: a 10-min run of 5-min dwells
+    # after two 40-s start pairs stops there, within its budget, and does not start a 10-min pair
+    assert main(["run", "seek", "--rate", "10", "--dwell", "5min", "--start-dwell", "40s", "--duration", "10min",
+                 "--session", str(tmp_path / "b"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert doc["pairs"] == 2 and doc["elapsed_s"] <= 600.0
     # a resumed seek picks the dwell its state says: still starting, or not
     from gyrocompass.experiments.seek import Seek
 

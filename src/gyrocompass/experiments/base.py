@@ -490,12 +490,20 @@ class Experiment(ABC, Generic[C, S]):
             span = now - (state.t0_s if state.pair_ended_s is None else state.pair_ended_s)
             state.pair_ended_s = now
             self.tick(state, now)
+            upcoming = self.upcoming_dwell_s(state)
+            if upcoming is not None:  # the next pair's dwells differ from these (a seek's start)
+                span += 2.0 * (upcoming - dwell_s)
             if now - state.t0_s + span > self.config.duration_s + 1e-6:
                 state.done = True  # the next pair would not end within the budget
         else:
             state.now_s = rig.clock.now_s()
             state.step += 1
         return StepOutput(rec.columns(), rec.moves, rec.dwells, estimate)
+
+    def upcoming_dwell_s(self, state: S) -> float | None:
+        """The dwell of the next step, where a protocol changes it as it goes (None: the same as
+        the last), for the time budget of :meth:`measure_dwell`."""
+        return None
 
     def tick(self, state: S, now_s: float) -> None:
         """Count a step and end the experiment once the time budget is used."""

@@ -315,6 +315,10 @@ class Seek(Experiment[SeekConfig, SeekState]):
             return state.stage_plus_deg, dwell_s, "plus"
         return float(wrap_deg_360(state.stage_plus_deg + 180.0)), dwell_s, "minus"
 
+    def upcoming_dwell_s(self, state: SeekState) -> float | None:
+        """The next pair's dwell: the start dwell while the steering estimator places the pairs."""
+        return None if state.phase == "sweep" or state.done else self._next(state)[1]
+
     def step(self, rig: Rig, state: SeekState) -> StepOutput:
         """One dwell: of the sweep prior, or omega+ at the planned east, or omega- 180 deg away."""
         angle, dwell_s, role = self._next(state)
