@@ -5,6 +5,7 @@ bad input in one line."""
 from __future__ import annotations
 
 import json
+import tomllib
 import math
 
 import numpy as np
@@ -148,6 +149,9 @@ def test_montecarlo_measures_the_plan_at_its_planned_time(tmp_path, capsys):
     # interval fails that with probability 0.003)
     assert best["final_abs_error_p95_deg"] <= 11.5
     assert best["coverage_two_sigma"] * 300 >= 276
+    # measured at the planned time: the runs reach it, and end within half a pair after it
+    planned = tomllib.loads(out.read_text())["plan"]
+    assert planned["expected_time_s"] <= best["elapsed_median_s"] <= planned["expected_time_s"] + planned["dwell_s"] + 20
     # contradicting flags are one line, nothing written
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--dwell", "1min", "--out", str(tmp_path / "x")]) == 2
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--protocol", "sweep", "--out", str(tmp_path / "x")]) == 2
@@ -177,7 +181,10 @@ def test_an_indexing_plan_runs_with_its_positions(tmp_path, capsys):
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     header = json.loads((tmp_path / "s" / "manifest.jsonl").read_text().splitlines()[0])
     assert result["positions"] == 8 and header["config"]["positions"] == 8 and header["config"]["dwell_s"] == 120.0
-    assert header["config"]["duration_s"] == 1800.0  # no early stop: it runs for the planned time
+    # no early stop: it runs for the planned time, with half a pair's slack (dwell and settle) so
+    # that the pair ending at the planned time fits its budget, and ends by then
+    assert header["config"]["duration_s"] == 1800.0 + 120.0 + 2.0
+    assert 1800.0 - 2 * 140.0 <= result["elapsed_s"] <= 1922.0
     assert main(["run", "seek", "--plan", str(plan), "--session", str(tmp_path / "t")]) == 2
 
 

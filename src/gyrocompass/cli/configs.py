@@ -188,7 +188,7 @@ def plan_flags(path: str, experiment: str, given: dict[str, Any], *, at_planned_
         too, or a plan that never reached its target where its time is needed.
     """
     from gyrocompass.experiments.registry import planned_experiments
-    from gyrocompass.io.plan_files import read_plan
+    from gyrocompass.io.plan_files import measuring_duration_s, read_plan
 
     planned = read_plan(path, planned_experiments())
     if planned["protocol"] != experiment:
@@ -209,5 +209,5 @@ def plan_flags(path: str, experiment: str, given: dict[str, Any], *, at_planned_
     expected = planned.get("expected_time_s")
     if isinstance(expected, bool) or not isinstance(expected, (int, float)) or not math.isfinite(expected):
         raise InputError(f"--plan {path}: no expected_time_s in [plan] (the plan did not reach its target)")
-    out["duration"] = f"{math.ceil(expected)}s"
+    out["duration"] = f"{math.ceil(measuring_duration_s(planned))}s"
     return out

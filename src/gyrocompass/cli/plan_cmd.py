@@ -54,8 +54,10 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
     from gyrocompass.devices.sim.world import Truth
     from gyrocompass.experiments.registry import experiment_class
 
+    from gyrocompass.io.plan_files import measuring_duration_s
+
     kind = experiment_class(plan_doc["protocol"])
-    duration = float(plan_doc["expected_time_s"])
+    duration = measuring_duration_s(plan_doc)
     extra = {} if plan_doc.get("positions") is None else {"positions": plan_doc["positions"]}
     cfg = kind.config_type(latitude_deg=latitude_deg, sensor=spec, dwell_s=plan_doc["dwell_s"],
                            settle_s=plan_doc["settle_s"], duration_s=duration, **extra)

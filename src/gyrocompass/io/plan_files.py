@@ -52,3 +52,12 @@ def read_plan(path: str, protocols: Collection[str]) -> dict[str, Any]:
     if table.get("protocol") not in protocols:
         raise InputError(f"--plan {path}: [plan] protocol = {table.get('protocol')!r}; a plan runs {' or '.join(protocols)}")
     return table
+
+
+def measuring_duration_s(plan: dict[str, Any]) -> float:
+    """The budget that measures a plan at its planned time (``expected_time_s``): that time and
+    half a pair's slack (its dwell and settle).  A run's budget is one it ends within, judged by
+    the pair just done, so a budget of the planned time alone would leave out the pair ending at
+    it whenever a real pair is a little longer than the planner's."""
+    return float(plan["expected_time_s"]) + float(plan["dwell_s"]) + float(plan["settle_s"])
+
