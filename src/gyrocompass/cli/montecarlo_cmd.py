@@ -216,8 +216,12 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     completed = False
     acc = CampaignSummary(protocol, quantity, names)
     summed: set[int] = set()
+    from gyrocompass.sessions.signals import stop_signals_as_interrupts
+
     try:
-        with progress_bar(runs, "montecarlo", unit="run", enabled=True) as tick:
+        # SIGTERM, SIGHUP and SIGQUIT stop it as Ctrl-C does: the finished chunks are kept, one
+        # line says so, exit 128 + the signal (a rerun of the same command resumes)
+        with stop_signals_as_interrupts(), progress_bar(runs, "montecarlo", unit="run", enabled=True) as tick:
             tick(sum(min(chunk_size, runs - k * chunk_size) for k in finished if k < total))
 
             def stored(k: int, chunk) -> None:
