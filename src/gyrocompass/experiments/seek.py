@@ -177,7 +177,9 @@ class Seek(Experiment[SeekConfig, SeekState]):
             if "paper-ekf" in scored:
                 scored.append("batch-gn")
             names = list(dict.fromkeys(scored))
-            self.every_pair = set(names)
+            # whose estimate each pair's record carries: the scored ones and the reported one (a
+            # batch refit run for the checks answers at the end only: its search is its cost)
+            self.every_pair = set(every_pair) | {c.estimator}
         self.estimator_names = names
 
     # ---------------------------------------------------------------- what the layers above ask
