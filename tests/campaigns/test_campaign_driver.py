@@ -23,8 +23,9 @@ def test_specs_are_drawn_as_the_chunks_go_out_and_the_order_holds():
     seen = []
 
     def on_chunk(k, result):
-        # never more than the chunks in flight ahead of the one that finished
-        assert len(drawn) <= (k + 1 + 4) * 10, (k, len(drawn))
+        # never more specs drawn than the chunks handed on so far and the four in flight hold
+        # (chunks may finish out of order: counted by how many were handed on, not by number)
+        assert len(drawn) <= (len(seen) + 4) * 10, (k, len(seen), len(drawn))
         seen.append((k, result))
 
     with ThreadPoolExecutor(max_workers=2) as ex:
