@@ -14,6 +14,7 @@ import click
 from gyrocompass.cli.params import check_latitude, parse_duration_s
 from gyrocompass.core.errors import InputError
 
+
 def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float | None):
     """The stage's profile and ring-down: a simulated rig's [stage] (the built-in one by
     default), with --slew-deg-s / --accel-deg-s2 over it; a hardware rig's file needs both."""

@@ -38,6 +38,15 @@ from gyrocompass.devices.interfaces import Rig
 from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 
+class SparseResult:
+    """A protocol's typed result (a dataclass) whose JSON leaves its absent values out: seek,
+    sweep and indexing report what they have found and nothing for what they have not."""
+
+    def as_dict(self) -> dict[str, Any]:
+        """The result's JSON object (absent values left out)."""
+        return {k: v for k, v in self.__dict__.items() if v is not None}
+
+
 @dataclass(frozen=True)
 class Quantity:
     """What an experiment's result estimates, as its JSON, its records and its figures name it.

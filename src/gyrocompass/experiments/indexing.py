@@ -27,7 +27,8 @@ from gyrocompass.core.estimation.heading import HeadingEstimator
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import paper_ekf_tuning
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import HEADING, ConfigError, Experiment, ExperimentConfig, RunState, StepOutput
+from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, RunState, SparseResult,
+                                          StepOutput)
 
 #: The numbers of positions it takes.
 POSITIONS = (4, 8, 16)
@@ -51,15 +52,16 @@ class IndexingConfig(ExperimentConfig):
 
 @dataclass
 class IndexingState(RunState):
-    """The dwells so far: the pending first dwell of a pair, the pairs, the estimator."""
+    """The dwells so far: the pending first dwell of a pair, the pairs, the estimator (None before
+    the first pair)."""
 
     plus: Dwell | None = None
     pairs: int = 0
-    estimator_state: dict[str, Any] | None = None
+    estimator: HeadingEstimator | None = None
 
 
 @dataclass(frozen=True)
-class IndexingResult:
+class IndexingResult(SparseResult):
     """The heading of the stage zero with its 2-sigma, and what the fit left out."""
 
     pairs: int
@@ -72,10 +74,6 @@ class IndexingResult:
     quadrant_ambiguous: bool | None = None
     note: str | None = None
     protocol: str = "indexing"
-
-    def as_dict(self) -> dict[str, Any]:
-        """The result's JSON object (absent values left out)."""
-        return {k: v for k, v in self.__dict__.items() if v is not None}
 
 
 class Indexing(Experiment[IndexingConfig, IndexingState]):
@@ -93,14 +91,9 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
         self.tuning = paper_ekf_tuning(c.noise_model, latitude_rad=c.latitude_deg * RAD_PER_DEG, dwell_s=c.dwell_s,
                                        stage_position_sd_deg=c.stage_position_sd_deg)
 
-    def _estimator(self, state: IndexingState) -> HeadingEstimator:
-        est = make_estimator(ESTIMATOR, self.tuning, model=self.config.noise_model,
-                             stage_position_sd_deg=self.config.stage_position_sd_deg)
-        if state.estimator_state is None:
-            est.start(0.0, math.pi**2, 0.0)
-        else:
-            est.load_state_dict(state.estimator_state)
-        return est
+    def _new_estimator(self) -> HeadingEstimator:
+        return make_estimator(ESTIMATOR, self.tuning, model=self.config.noise_model,
+                              stage_position_sd_deg=self.config.stage_position_sd_deg)
 
     def angle_deg(self, dwell_index: int) -> float:
         """The stage angle of a dwell: pair ``k`` at ``theta_(k mod N/2)``, its second half 180 deg on."""
@@ -116,7 +109,7 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
     def state_to_dict(self, state: IndexingState) -> dict[str, Any]:
         """Plain values."""
         return {**state.run_dict(), "plus": None if state.plus is None else state.plus.as_dict(), "pairs": state.pairs,
-                "estimator_state": state.estimator_state}
+                "estimator_state": None if state.estimator is None else state.estimator.state_dict()}
 
     def state_from_dict(self, d: dict[str, Any]) -> IndexingState:
         """Read back, checked."""
@@ -124,11 +117,12 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
         try:
             st.plus = None if d["plus"] is None else Dwell.from_dict(d["plus"])
             st.pairs = int(d["pairs"])
-            st.estimator_state = d["estimator_state"]
+            saved = d["estimator_state"]
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"indexing: malformed state ({exc})") from None
-        if st.estimator_state is not None:
-            self._estimator(st)  # the estimator checks its own
+        if saved is not None:
+            st.estimator = self._new_estimator()
+            st.estimator.load_state_dict(saved)  # it checks its own
         return st
 
     # ---------------------------------------------------------------- running
@@ -145,11 +139,13 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
             return None
         if role != "minus" or state.plus is None:
             raise ValueError(f"indexing: a {role!r} dwell cannot follow {'a plus' if state.plus else 'nothing'}")
-        est = self._estimator(state)
+        if state.estimator is None:
+            state.estimator = self._new_estimator()
+            state.estimator.start(0.0, math.pi**2, 0.0)
+        est = state.estimator
         est.predict(math.pi)
         est.update(difference_pair(state.plus, dwell))
         state.plus, state.pairs = None, state.pairs + 1
-        state.estimator_state = est.state_dict()
         report = est.estimate()
         if report is None:
             return None
@@ -159,9 +155,9 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
     def result(self, state: IndexingState) -> IndexingResult:
         """The heading after every pair."""
         pairs, elapsed, positions = state.pairs, self.elapsed_s(state), self.config.positions
-        if state.estimator_state is None:
+        est = state.estimator
+        if est is None:
             return IndexingResult(pairs, elapsed, positions, note="no reversal pair completed")
-        est = self._estimator(state)
         report = est.estimate()
         diag = est.diagnostics()
         if report is None:

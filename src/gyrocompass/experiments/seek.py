@@ -30,8 +30,8 @@ from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning
 from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, make_estimator
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
-                                          _finite)
+from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, SparseResult,
+                                          StepOutput, _finite)
 from gyrocompass.experiments.sweep import PairSweep, sweep_positions
 
 #: The estimators every seek runs beside the chosen one, for its result and its checks.
@@ -110,7 +110,7 @@ class SeekState(RunState):
 
 
 @dataclass(frozen=True)
-class SeekResult:
+class SeekResult(SparseResult):
     """The seek's result: the reported estimator's heading of the stage zero with its 2-sigma,
     beside the paper EKF's and the batch refit's, and the checks' warning (one line) if any."""
 
@@ -138,10 +138,6 @@ class SeekResult:
     note: str | None = None
     sweep_prior: dict[str, float] | None = None
     protocol: str = "seek"
-
-    def as_dict(self) -> dict[str, Any]:
-        """The result's JSON object (absent values left out)."""
-        return {k: v for k, v in self.__dict__.items() if v is not None}
 
 
 def _deg(report: HeadingReport) -> tuple[float, float]:

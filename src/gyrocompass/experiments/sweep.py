@@ -22,8 +22,8 @@ from gyrocompass.core.estimation.noise_model import paper_ekf_tuning
 from gyrocompass.core.estimation.quadrant import SineFit, fit_sine
 from gyrocompass.core.estimation.estimator_registry import make_estimator
 from gyrocompass.devices.interfaces import Rig
-from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, StepOutput,
-                                          _finite)
+from gyrocompass.experiments.base import (HEADING, ConfigError, Experiment, ExperimentConfig, Figure, RunState, SparseResult,
+                                          StepOutput, _finite)
 from gyrocompass.experiments.measuring import StepRecorder, measure_at
 
 
@@ -139,7 +139,7 @@ class SweepState(RunState):
 
 
 @dataclass(frozen=True)
-class SweepResult:
+class SweepResult(SparseResult):
     """Heading of the stage zero and observable Earth rate from the sine fit of fig. 6."""
 
     pairs: int
@@ -153,10 +153,6 @@ class SweepResult:
     estimator: str | None = None
     note: str | None = None
     protocol: str = "sweep"
-
-    def as_dict(self) -> dict[str, Any]:
-        """The result's JSON object (absent values left out)."""
-        return {k: v for k, v in self.__dict__.items() if v is not None}
 
 
 def sweep_estimate(fit: SineFit, latitude_deg: float) -> dict[str, Any]:

@@ -36,6 +36,7 @@ from gyrocompass.core.estimation import bounds
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.estimation.prediction import NO_INFORMATION_DEG
 from gyrocompass.core.physics.earth import check_latitude_deg, horizontal_earth_rate_rad_s
+from gyrocompass.core.physics.motion import trapezoid
 
 #: The settling ends when the ring-down's rate envelope is below this share of the Earth rate.
 SETTLED_SHARE = 0.01
@@ -69,13 +70,10 @@ class StageMotion:
                 raise ValueError(f"{name} = {v!r} must be a finite number >= 0")
 
     def slew_s(self, turn_deg: float) -> float:
-        """A move of ``turn_deg`` at the profile's limits, s: accelerate, cruise, decelerate (or a
-        triangle when the turn is too short to reach the speed)."""
-        turn = abs(turn_deg)
-        v, a = self.speed_deg_s, self.accel_deg_s2
-        if turn >= v * v / a:
-            return turn / v + v / a
-        return 2.0 * math.sqrt(turn / a)
+        """A move of ``turn_deg`` at the profile's limits, s (:func:`~gyrocompass.core.physics.motion.trapezoid`,
+        as the simulated stage moves)."""
+        t_acc, t_cruise, _ = trapezoid(turn_deg, self.speed_deg_s, self.accel_deg_s2)
+        return 2.0 * t_acc + t_cruise
 
     def settle_s(self, amplitude_rad_s: float) -> float:
         """How long the ring-down takes to fall below :data:`SETTLED_SHARE` of the Earth rate

@@ -20,6 +20,7 @@ from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
 from gyrocompass.core.physics.disturbances import SpikeSpec, spike_mean_deg_s, spike_rate_deg_s
 from gyrocompass.core.physics.earth import check_latitude_deg, observable_rate_deg_s, observable_rate_rad_s
 from gyrocompass.core.physics.gyro_model import EnvironmentSpec
+from gyrocompass.core.physics.motion import trapezoid
 
 
 class SimClock:
@@ -101,18 +102,8 @@ class _Move:
     settle_hz: float
 
     def __post_init__(self) -> None:
-        d = abs(self.end_deg - self.start_deg)
-        a, v = self.accel_deg_s2, self.speed_deg_s
-        if d == 0:
-            self.t_acc, self.t_flat, self.peak = 0.0, 0.0, 0.0
-        elif d < v * v / a:  # triangular profile
-            self.t_acc = math.sqrt(d / a)
-            self.t_flat = 0.0
-            self.peak = a * self.t_acc
-        else:
-            self.t_acc = v / a
-            self.t_flat = (d - v * v / a) / v
-            self.peak = v
+        self.t_acc, self.t_flat, self.peak = trapezoid(self.end_deg - self.start_deg, self.speed_deg_s,
+                                                       self.accel_deg_s2)
         self.sign = 1.0 if self.end_deg >= self.start_deg else -1.0
         self.t_motion = 2 * self.t_acc + self.t_flat
         self.t_end = self.t0 + self.t_motion + (5.0 * self.settle_tau_s if self.settle_amp_deg else 0.0)
