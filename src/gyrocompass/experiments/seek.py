@@ -24,7 +24,8 @@ from typing import Any
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG, wrap_deg_180, wrap_deg_360
 from gyrocompass.core.estimation.batch import BatchGNEstimator
 from gyrocompass.core.estimation.consistency import nis_test
-from gyrocompass.core.estimation.gls import QUADRANT_DELTA_CHI2, left_out_note
+from gyrocompass.core.estimation.gls import left_out_note
+from gyrocompass.core.estimation.gls_fit import QUADRANT_DELTA_CHI2
 from gyrocompass.core.estimation.heading import HeadingReport, SeekTracker
 from gyrocompass.core.estimation.measurements import Dwell, difference_pair
 from gyrocompass.core.estimation.noise_model import FilterTuning, paper_ekf_tuning

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -46,3 +47,135 @@ def append_dwell(L, W, G, n, cross, var, v):  # pragma: no cover - compiled
         for b in range(m):
             G[a, b] += W[n, a] * W[n, b]
     return diag
+
+
+@njit(cache=True, nogil=True)
+def append_dwells(L, W, G, n, cross, var, v):  # pragma: no cover - compiled
+    """:func:`append_dwell` for every run of a batch: ``L`` runs x N x N, ``W`` runs x N x m,
+    ``G`` runs x m x m, ``cross`` runs x n, ``var`` runs, ``v`` runs x m; every run has ``n``
+    dwells before this one."""
+    for r in range(L.shape[0]):
+        append_dwell(L[r], W[r], G[r], n, cross[r], var[r], v[r])
+
+
+@njit(cache=True, nogil=True)
+def _sweep(G, j):  # pragma: no cover - compiled
+    """Column ``j`` swept out of the small symmetric ``G`` in place (a Schur complement)."""
+    m = G.shape[0]
+    d = G[j, j]
+    row = G[j].copy()
+    for i in range(m):
+        r = G[i, j]
+        for k in range(m):
+            G[i, k] = G[i, k] - r * row[k] / d
+
+
+@njit(cache=True, nogil=True)
+def fit_runs(G, n_dwells, a, grid, enough, nu0, delta_chi2, out, nu):  # pragma: no cover - compiled
+    """The fit of every run from its Gram matrix (:func:`~.gls_fit.fit_grams`, whose notes say
+    what each step is).  ``out`` (runs x 12) receives per run: valid, heading, variance with the
+    temperature coefficient unknown and known, variance factor, dof, ambiguous, the rival
+    minimum (nan without one), amplitude, its sd (nan without them), and two spare columns;
+    ``nu`` (runs x m) the nuisance columns fitted."""
+    runs, m = G.shape[0], G.shape[1]
+    mu = m - 1
+    ng = grid.size
+    for r in range(runs):
+        for c in range(12):
+            out[r, c] = math.nan
+        out[r, 0] = 0.0
+        for c in range(m):
+            nu[r, c] = False
+        n = n_dwells[r]
+        if n < 4 or not enough[r]:
+            continue
+        g = G[r]
+        # the nuisances, swept out one at a time: the bias; the turn's own bias and each step
+        # where its column differs from those before; the temperature coefficient likewise
+        nu[r, 2] = True
+        partial = g.copy()
+        _sweep(partial, 2)
+        for j in range(4, mu):
+            if g[j, j] > 0.0 and partial[j, j] > 1e-9 * g[j, j]:
+                nu[r, j] = True
+                _sweep(partial, j)
+        full = partial.copy()
+        if partial[3, 3] > 1e-9 * max(g[3, 3], 1e-300):
+            nu[r, 3] = True
+            _sweep(full, 3)
+        cc, cs, cm = full[0, 0], full[0, 1], full[0, mu]
+        ss, sm, mm = full[1, 1], full[1, mu], full[mu, mu]
+        # the cost on the grid, its minima, Newton steps from each
+        costs = np.empty(ng)
+        for k in range(ng):
+            c, s = math.cos(grid[k]), math.sin(grid[k])
+            costs[k] = mm - 2 * a * (c * cm - s * sm) + a * a * (c * c * cc - 2 * c * s * cs + s * s * ss)
+        found_cost = np.empty(ng)
+        found_psi = np.empty(ng)
+        nf = 0
+        for k in range(ng):
+            if costs[k] <= costs[(k - 1) % ng] and costs[k] <= costs[(k + 1) % ng]:
+                psi = grid[k]
+                for _ in range(40):
+                    c, s = math.cos(psi), math.sin(psi)
+                    d1 = 2 * a * (s * cm + c * sm) + a * a * (-2 * c * s * cc - 2 * (c * c - s * s) * cs + 2 * s * c * ss)
+                    d2 = 2 * a * (c * cm - s * sm) + a * a * (-2 * (c * c - s * s) * cc + 8 * c * s * cs
+                                                             + 2 * (c * c - s * s) * ss)
+                    step = -d1 / d2 if d2 > 0 else -0.05 * (1.0 if d1 >= 0 else -1.0)
+                    psi += max(-0.3, min(0.3, step))
+                    if abs(step) < 1e-13:
+                        break
+                c, s = math.cos(psi), math.sin(psi)
+                found_cost[nf] = mm - 2 * a * (c * cm - s * sm) + a * a * (c * c * cc - 2 * c * s * cs + s * s * ss)
+                found_psi[nf] = (psi + math.pi) % (2.0 * math.pi) - math.pi
+                nf += 1
+        if nf == 0:
+            continue
+        # by cost, then angle
+        order = np.argsort(found_cost[:nf], kind="mergesort")
+        best = order[0]
+        for k in range(1, nf):  # equal costs: the smaller angle first, as sorting the pairs would
+            o = order[k]
+            if found_cost[o] == found_cost[best] and found_psi[o] < found_psi[best]:
+                best = o
+        best_cost, psi = found_cost[best], found_psi[best]
+        extra = -1  # the turn's own bias and the steps, where fitted
+        for j in range(m):
+            if nu[r, j] and j != 3:
+                extra += 1
+        dof_res = max(n - 3 - extra, 0)
+        factor = (nu0 + best_cost) / (nu0 + dof_res)
+        other = math.nan
+        ambiguous = False
+        for k in range(nf):
+            o = order[k]
+            if o == best:
+                continue
+            d = (found_psi[o] - psi + math.pi) % (2.0 * math.pi) - math.pi
+            if abs(d) > 0.1:
+                other = found_psi[o]
+                ambiguous = (found_cost[o] - best_cost) / factor < delta_chi2
+                break
+        c, s = math.cos(psi), math.sin(psi)
+        g0, g1 = -a * s, -a * c
+        info_all = g0 * g0 * full[0, 0] + 2 * g0 * g1 * full[0, 1] + g1 * g1 * full[1, 1]
+        info_known = g0 * g0 * partial[0, 0] + 2 * g0 * g1 * partial[0, 1] + g1 * g1 * partial[1, 1]
+        if not (info_all > 0 and info_known > 0 and math.isfinite(info_all) and math.isfinite(info_known)):
+            continue
+        var_all, var_known = 1.0 / info_all, 1.0 / info_known
+        out[r, 0] = 1.0
+        out[r, 1] = psi
+        out[r, 2] = var_all
+        out[r, 3] = var_known
+        out[r, 4] = factor
+        out[r, 5] = nu0 + dof_res
+        out[r, 6] = 1.0 if ambiguous else 0.0
+        out[r, 7] = other
+        det_a = cc * ss - cs * cs
+        if det_a > 0 and math.isfinite(det_a):
+            coef0, coef1 = (ss * cm - cs * sm) / det_a, (cc * sm - cs * cm) / det_a
+            amp = math.hypot(coef0, coef1)
+            free = (nu0 + max(mm - (cm * coef0 + sm * coef1), 0.0)) / (nu0 + max(n - 4 - extra, 0))
+            u0, u1 = (coef0 / amp, coef1 / amp) if amp > 0 else (0.0, 0.0)
+            out[r, 8] = amp
+            out[r, 9] = math.sqrt(max(free * (u0 * u0 * ss - 2 * u0 * u1 * cs + u1 * u1 * cc) / det_a, 0.0))

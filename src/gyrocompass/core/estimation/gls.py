@@ -68,18 +68,12 @@ from scipy import special
 from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import append_dwell
+from gyrocompass.core.estimation.gls_fit import BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP, fit_grams
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
 from gyrocompass.core.records.screening import MAD_TO_SD
 
-#: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor.  Campaigns
-#: with files 30 % off both ways (docs/north-finding.md) kept the coverage of the 2-sigma within
-#: 93-97 % at every hour only with the file worth about one dwell: the residuals decide, and the
-#: Student quantile pays for their few degrees of freedom early on.
-NU0 = 1.0
-#: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
-QUADRANT_DELTA_CHI2 = 16.0
 #: A dwell whose whitened residual stands beyond this many robust sigmas is left out (``best``).
 OUTLIER_SIGMA = 5.0
 #: Screening starts at this many dwells (the residuals' robust scale needs them).
@@ -99,14 +93,9 @@ STEP_WINDOW = 48
 #: several dwells, and a run whose variance factor stays high (a sensor file too quiet) does not
 #: pay for a search at every fit.
 STEP_EVERY = 4
-#: The whitened columns: g cos theta, g sin theta, the bias, the temperature, the turn's
-#: direction, one column per bias step found (``best``), the mean (last).
+#: The whitened columns (:mod:`.gls_fit`): g cos theta, g sin theta, the bias, the temperature, the
+#: turn's direction, one column per bias step found (``best``), the mean (last).
 _COLUMNS = 6
-_BIAS, _TEMP, _DIR, _STEPS = 2, 3, 4, 5
-_GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
-_GRID_COS, _GRID_SIN = np.cos(_GRID), np.sin(_GRID)
-_BEFORE = np.roll(np.arange(_GRID.size), 1)
-_AFTER = np.roll(np.arange(_GRID.size), -1)
 
 
 @dataclass(frozen=True)
@@ -143,16 +132,6 @@ class GLSFit:
     other_heading_rad: float | None
     amplitude_rad_s: float
     amplitude_sd_rad_s: float
-
-
-def _swept(G: list[list[float]], columns: list[int]) -> list[list[float]]:
-    """``G`` with ``columns`` swept out one after the other: the Gram matrix of the other columns
-    once those are profiled out (each sweep a Schur complement)."""
-    for j in columns:
-        d = G[j][j]
-        row = G[j]
-        G = [[g - r * x / d for g, x in zip(Gr, row)] for Gr, r in ((Gr, Gr[j]) for Gr in G)]
-    return G
 
 
 def _solve_small(A: list[list[float]], b: list[float]) -> list[float]:
@@ -421,103 +400,21 @@ class GLSEstimator(HeadingEstimator):
         return out
 
     # ---------------------------------------------------------------- the fit
-    def _nuisances(self, G: list[list[float]]) -> tuple[list[int], list[list[float]], list[list[float]]]:
-        """The nuisance columns the dwells can tell apart, and ``G`` with them swept out, without
-        and with the temperature coefficient: the bias always; the turn's own bias where its
-        column differs from the bias' (both directions turned); each bias step found; the
-        temperature coefficient where it differs from them."""
-        nu = [_BIAS]
-        partial = _swept(G, [_BIAS])
-        for j in (_DIR, *range(_STEPS, _STEPS + len(self.steps))):
-            if G[j][j] > 0.0 and partial[j][j] > 1e-9 * G[j][j]:
-                nu.append(j)
-                partial = _swept(partial, [j])
-        full = partial
-        if partial[_TEMP][_TEMP] > 1e-9 * max(G[_TEMP][_TEMP], 1e-300):
-            nu.append(_TEMP)
-            full = _swept(partial, [_TEMP])
-        return nu, partial, full
-
     def _compute(self) -> GLSFit | None:
+        """The fit of the dwells so far: :func:`~.gls_fit.fit_grams` on a batch of one."""
         n = len(self.dwells)
-        if n < 4:
+        if n < 4 or len(self._angles) < 3:
             return None
-        if len(self._angles) < 3:
+        f = fit_grams(self._G[None], np.array([n]), self.tuning.amplitude_rad_s,
+                      np.array([self.stage_var_per_move_rad2 * self.moves / 3.0]), np.array([True]))
+        self._nu = [j for j in (_BIAS, _DIR, *range(_STEPS, self._mu), _TEMP) if f.nuisances[0, j]]
+        if not f.valid[0]:
             return None
-        # the Gram matrix of the whitened columns as plain floats: every step below is a sweep of
-        # a 6 x 6 matrix, and written out it costs a fraction of NumPy's small-array calls
-        G = self._G.tolist()
-        # the nuisances, swept out (profiled) one at a time: the bias; the turn's own bias where
-        # both directions were turned; the temperature coefficient where the temperature varied
-        # enough beside them to be told from them
-        nu, partial, full = self._nuisances(G)  # partial: the temperature coefficient taken as known
-        self._nu = nu
-        mu = self._mu
-        cc, cs, cm = full[0][0], full[0][1], full[0][mu]
-        ss, sm, mm = full[1][1], full[1][mu], full[mu][mu]
-        a = self.tuning.amplitude_rad_s
-
-        def cost(c, s):
-            return mm - 2 * a * (c * cm - s * sm) + a * a * (c * c * cc - 2 * c * s * cs + s * s * ss)
-
-        def d1(psi: float) -> float:
-            c, s = math.cos(psi), math.sin(psi)
-            return 2 * a * (s * cm + c * sm) + a * a * (-2 * c * s * cc - 2 * (c * c - s * s) * cs + 2 * s * c * ss)
-
-        def d2(psi: float) -> float:
-            c, s = math.cos(psi), math.sin(psi)
-            return 2 * a * (c * cm - s * sm) + a * a * (-2 * (c * c - s * s) * cc + 8 * c * s * cs
-                                                       + 2 * (c * c - s * s) * ss)
-
-        grid = cost(_GRID_COS, _GRID_SIN)
-        minima = []
-        for start in _GRID[(grid <= grid[_BEFORE]) & (grid <= grid[_AFTER])].tolist():
-            psi = start
-            for _ in range(40):
-                h = d2(psi)
-                step = -d1(psi) / h if h > 0 else -0.05 * math.copysign(1.0, d1(psi))
-                psi += max(-0.3, min(0.3, step))
-                if abs(step) < 1e-13:
-                    break
-            minima.append((cost(math.cos(psi), math.sin(psi)), float(wrap_rad_pi(psi))))
-        minima.sort()
-        best_cost, psi = minima[0]
-        # the variance factor: the residuals' own, pooled with the noise model's word
-        extra = len(nu) - (2 if _TEMP in nu else 1)  # the turn's own bias and the steps, where fitted
-        dof_res = max(n - 3 - extra, 0)
-        factor = (NU0 + best_cost) / (NU0 + dof_res)
-        other, ambiguous = None, False
-        for c2, p2 in minima[1:]:
-            if abs(float(wrap_rad_pi(p2 - psi))) > 0.1:
-                other = p2
-                ambiguous = (c2 - best_cost) / factor < QUADRANT_DELTA_CHI2
-                break
-        # the information on psi, with c and the temperature coefficient as nuisances (and known):
-        # the [psi, psi] element of the inverse of [[gg, gn], [gn, Gnn]] is 1 / (gg - gn Gnn^-1 gn)
-        c, s = math.cos(psi), math.sin(psi)
-        g0, g1 = -a * s, -a * c  # d mean / d psi along the cos and sin columns
-        info_all = g0 * g0 * full[0][0] + 2 * g0 * g1 * full[0][1] + g1 * g1 * full[1][1]
-        info_t_known = g0 * g0 * partial[0][0] + 2 * g0 * g1 * partial[0][1] + g1 * g1 * partial[1][1]
-        if not (info_all > 0 and info_t_known > 0 and math.isfinite(info_all) and math.isfinite(info_t_known)):
-            return None
-        var_all, var_t_known = 1.0 / info_all, 1.0 / info_t_known
-        var_noise = min(var_t_known, var_all)
-        var_temp = max(var_all - var_noise, 0.0)
-        # the stage: the shaft's true angle walks by sd per move; the fit through all dwells
-        # carries about the mean of that walk, of a third of its last variance
-        var_stage = self.stage_var_per_move_rad2 * self.moves / 3.0
-        amp, amp_sd = math.nan, math.nan
-        det_a = cc * ss - cs * cs
-        if det_a > 0 and math.isfinite(det_a):
-            # the amplitude free: its own residuals scale its uncertainty (with the latitude wrong,
-            # the fit above misfits and its factor says so; this one does not)
-            coef0, coef1 = (ss * cm - cs * sm) / det_a, (cc * sm - cs * cm) / det_a
-            amp = math.hypot(coef0, coef1)
-            free_factor = (NU0 + max(mm - (cm * coef0 + sm * coef1), 0.0)) / (NU0 + max(n - 4 - extra, 0))
-            u0, u1 = (coef0 / amp, coef1 / amp) if amp > 0 else (0.0, 0.0)
-            amp_sd = math.sqrt(max(free_factor * (u0 * u0 * ss - 2 * u0 * u1 * cs + u1 * u1 * cc) / det_a, 0.0))
-        return GLSFit(psi, factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp,
-                      var_stage, factor, NU0 + dof_res, ambiguous, other, amp, amp_sd)
+        other = float(f.other_heading_rad[0])
+        return GLSFit(float(f.heading_rad[0]), float(f.heading_var_rad2[0]), float(f.noise_var_rad2[0]),
+                      float(f.temperature_var_rad2[0]), float(f.stage_var_rad2[0]), float(f.variance_factor[0]),
+                      float(f.dof[0]), bool(f.ambiguous[0]), None if math.isnan(other) else other,
+                      float(f.amplitude_rad_s[0]), float(f.amplitude_sd_rad_s[0]))
 
     # ---------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:

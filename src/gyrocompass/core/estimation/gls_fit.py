@@ -1,0 +1,114 @@
+"""The heading from the whitened Gram matrices of many runs at once: the fit of :mod:`.gls`.
+
+:class:`~.gls.GLSEstimator` keeps, per run, the Gram matrix ``G`` of its whitened columns
+(``g cos theta``, ``g sin theta``, the bias, the temperature, the turn's direction, a column per
+bias step found, the mean last).  Everything the fit reports follows from ``G`` alone, and this
+module computes it for a leading axis of runs: a live experiment is a batch of one
+(:meth:`~.gls.GLSEstimator.fit`), a campaign's batched engine
+(:mod:`gyrocompass.campaigns.batched`) passes every run of a chunk at once.  There is no other
+copy of these steps.
+
+The steps (see :mod:`.gls` for the model): the nuisances are swept out of ``G`` one at a time,
+each a Schur complement (the bias always; the turn's own bias and each step where its column
+differs from those before it; the temperature coefficient where it differs from them), which
+leaves the cost as a trigonometric polynomial of degree 2 in ``psi``; its minima are found on a
+72-point grid and polished by Newton steps; the best is the heading, the next one at least 0.1 rad
+away the rival quadrant, ambiguous while it lies less than
+:data:`~.gls.QUADRANT_DELTA_CHI2` worse (scaled by the variance factor); the heading's variance is
+the inverse of its information with the nuisances profiled out, without and with the temperature
+coefficient known; the amplitude fitted freely gives the latitude.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gyrocompass.core.estimation._gls_kernel import fit_runs
+
+#: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor (see
+#: :mod:`.gls`).
+NU0 = 1.0
+#: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
+QUADRANT_DELTA_CHI2 = 16.0
+#: The whitened columns' places: g cos theta, g sin theta, the bias, the temperature, the turn's
+#: direction, the bias steps from here, the mean last.
+BIAS, TEMP, DIR, STEPS = 2, 3, 4, 5
+_GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+
+
+@dataclass(frozen=True)
+class GramFits:
+    """The fits of a batch of runs (radians, rad/s), one element per run; see
+    :class:`~.gls.GLSFit` for the meaning of each.  ``valid`` is False where a run has no fit
+    (its other fields are then meaningless), ``nuisances`` marks the columns fitted as
+    nuisances (for the residuals of the screening), ``other_heading_rad`` is nan without a rival
+    minimum."""
+
+    valid: np.ndarray
+    heading_rad: np.ndarray
+    heading_var_rad2: np.ndarray
+    noise_var_rad2: np.ndarray
+    temperature_var_rad2: np.ndarray
+    stage_var_rad2: np.ndarray
+    variance_factor: np.ndarray
+    dof: np.ndarray
+    ambiguous: np.ndarray
+    other_heading_rad: np.ndarray
+    amplitude_rad_s: np.ndarray
+    amplitude_sd_rad_s: np.ndarray
+    nuisances: np.ndarray
+
+
+def fit_grams(G: np.ndarray, n_dwells: np.ndarray, amplitude_rad_s: float, stage_var_rad2: np.ndarray,
+              enough: np.ndarray) -> GramFits:
+    """The fit of every run from its Gram matrix (see the module notes), in one compiled loop
+    over the runs (:func:`~._gls_kernel.fit_runs`).
+
+    Parameters
+    ----------
+    G : ndarray, runs x m x m
+        The Gram matrices of the whitened columns (the mean last).
+    n_dwells : ndarray of int
+        Each run's dwells in ``G``.
+    amplitude_rad_s : float
+        The observable Earth rate the heading is fitted with, ``Omega_e cos(lat)``.
+    stage_var_rad2 : ndarray
+        The stage's share of each run's heading variance.
+    enough : ndarray of bool
+        Whether a run's dwells stand at three distinct angles at least (without, no fit).
+    """
+    G = np.ascontiguousarray(G, dtype=float)
+    runs, m = G.shape[0], G.shape[1]
+    out = np.empty((runs, 12))
+    nu = np.empty((runs, m), dtype=np.bool_)
+    fit_runs(G, np.ascontiguousarray(n_dwells, dtype=np.int64), float(amplitude_rad_s), _GRID,
+             np.ascontiguousarray(enough, dtype=np.bool_), NU0, QUADRANT_DELTA_CHI2, out, nu)
+    valid = out[:, 0] == 1.0
+    var_all, var_known, factor = out[:, 2], out[:, 3], out[:, 4]
+    var_noise = np.minimum(var_known, var_all)
+    var_temp = np.maximum(var_all - var_noise, 0.0)
+    var_stage = np.asarray(stage_var_rad2, dtype=float) * np.ones(runs)
+    return GramFits(valid, out[:, 1], factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp,
+                    var_stage, factor, out[:, 5], out[:, 6] == 1.0, out[:, 7], out[:, 8], out[:, 9], nu)
+
+
+def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: float) -> np.ndarray:
+    """Each dwell's whitened residual (runs x n) against its run's fit: the whitened mean less the
+    Earth rate at the fitted heading and the nuisances fitted at that heading (``W`` runs x n x m,
+    ``G`` its Gram matrices)."""
+    m = G.shape[1]
+    mu = m - 1
+    a = float(amplitude_rad_s)
+    b0, b1 = a * np.cos(fits.heading_rad), -a * np.sin(fits.heading_rad)
+    nu = fits.nuisances
+    # the nuisances' normal equations at this heading; a column not fitted gets an identity row
+    eye = np.eye(m)[None]
+    both = nu[:, :, None] & nu[:, None, :]
+    A = np.where(both, G, eye)
+    rhs = np.where(nu, G[:, :, mu] - G[:, :, 0] * b0[:, None] - G[:, :, 1] * b1[:, None], 0.0)
+    coef = np.linalg.solve(A, rhs[:, :, None])[:, :, 0]
+    coef = np.where(nu, coef, 0.0)
+    return W[:, :, mu] - W[:, :, 0] * b0[:, None] - W[:, :, 1] * b1[:, None] - np.einsum("rnj,rj->rn", W, coef)
