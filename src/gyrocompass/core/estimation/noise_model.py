@@ -113,9 +113,12 @@ class DwellCovarianceRows:
     e^{-(sb - ea)/tau} / (Ta Tb)``: each earlier dwell keeps one number per term, decayed as time
     goes on; the random walk's part is ``K^2 (sa - s0 + Ta/2)``.  Dwells come in time order and
     never overlap.  Values in (rad/s)^2; a row equals the matrix's (tested).
+
+    It keeps ``runs`` runs at once (a campaign's batch, :mod:`gyrocompass.campaigns.batched`):
+    :meth:`add_batch` takes every run's next dwell; :meth:`add` is the one run of a batch of one.
     """
 
-    def __init__(self, model: NoiseModel) -> None:
+    def __init__(self, model: NoiseModel, runs: int = 1) -> None:
         spec = model.spec
         taus, sds = flicker_components(spec)
         if spec.gm_bias_sd_deg_s > 0:
@@ -124,21 +127,18 @@ class DwellCovarianceRows:
         self.tau = np.asarray(taus, dtype=float)
         self.var = np.asarray(sds, dtype=float) ** 2
         self.k2 = spec.rrw_deg_s_rts**2
-        self._V = np.zeros((16, self.tau.size))  # per earlier dwell and term, decayed to _t_ref
-        self._walk = np.zeros(16)
+        self._V = np.zeros((runs, 16, self.tau.size))  # per run, earlier dwell and term, decayed to _t_ref
+        self._walk = np.zeros((runs, 16))
         self._n = 0
-        self._t_ref = 0.0
-        self._s0 = 0.0
+        self._t_ref = np.zeros(runs)
+        self._s0 = np.zeros(runs)
         self._per_length: dict[float, tuple] = {}
         self._per_gap: dict[float, np.ndarray] = {}
 
-    def add(self, start_s: float, duration_s: float) -> tuple[np.ndarray, float]:
-        """The new dwell's covariances with the earlier ones, and its variance, (rad/s)^2."""
-        n, T = self._n, float(duration_s)
-        if n == 0:
-            self._s0 = float(start_s)
-        # what depends on the dwell's length alone (a run's dwells mostly share one): the terms'
-        # averaging shape, their summed variance of one mean, their decay over the dwell
+    def _shape(self, T: float) -> tuple:
+        """What depends on a dwell's length alone (a run's dwells mostly share one): the terms'
+        averaging shape, their decay over the dwell, the variance of one mean, the new dwell's
+        own numbers."""
         per_T = self._per_length.get(T)
         if per_T is None:
             r = self.tau / T
@@ -147,28 +147,56 @@ class DwellCovarianceRows:
             gm = float(np.sum(self.var * 2.0 * r * (1.0 - r * (1.0 - decay))))
             per_T = self._per_length[T] = (shape, decay, float(self.model.white_mean_var_deg2_s2(T)) + gm,
                                            self.var * self.tau * self.tau * shape)
-        shape, decay, own, fresh = per_T
+        return per_T
+
+    def add(self, start_s: float, duration_s: float) -> tuple[np.ndarray, float]:
+        """The new dwell's covariances with the earlier ones, and its variance, (rad/s)^2 (one run)."""
+        row, variance = self.add_batch(np.array([float(start_s)]), np.array([float(duration_s)]))
+        return row[0], float(variance[0])
+
+    def add_batch(self, start_s: np.ndarray, duration_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every run's next dwell: its covariances with the run's earlier ones (runs x n) and its
+        variance (runs), (rad/s)^2."""
+        n = self._n
+        start = np.asarray(start_s, dtype=float)
+        T = np.asarray(duration_s, dtype=float)
+        if n == 0:
+            self._s0 = start.copy()
+        one = T.size == 1
+        if one or np.all(T == T[0]):
+            shape, decay, own, fresh = self._shape(float(T[0]))
+        else:  # dwells of different lengths in one batch: each run's own numbers
+            parts = [self._shape(float(t)) for t in T]
+            shape, decay = np.array([p[0] for p in parts]), np.array([p[1] for p in parts])
+            own, fresh = np.array([p[2] for p in parts]), np.array([p[3] for p in parts])
         if n:
-            gap = float(start_s) - self._t_ref
-            to_start = self._per_gap.get(gap)
-            if to_start is None:
-                to_start = self._per_gap[gap] = np.exp(-gap / self.tau)
-            V = self._V[:n]
+            gap = start - self._t_ref
+            if one or np.all(gap == gap[0]):
+                g = float(gap[0])
+                to_start = self._per_gap.get(g)
+                if to_start is None:
+                    to_start = self._per_gap[g] = np.exp(-g / self.tau)
+                    if len(self._per_gap) > 256:
+                        self._per_gap.clear()
+            else:
+                to_start = np.exp(-gap[:, None] / self.tau)[:, None, :]
+            V = self._V[:, :n]
             V *= to_start
-            row = V @ shape
+            # shape and decay: one row for every run, or a row per run
+            row = V @ shape if shape.ndim == 1 else (V @ shape[:, :, None])[:, :, 0]
             if self.k2:
-                row += self.k2 * self._walk[:n]
+                row += self.k2 * self._walk[:, :n]
             row *= RAD_PER_DEG**2
-            V *= decay  # to the new dwell's end
+            V *= decay if decay.ndim == 1 else decay[:, None, :]  # to the new dwell's end
         else:
-            row = np.zeros(0)
-        variance = (own + self.k2 * (start_s - self._s0 + T / 3.0)) * RAD_PER_DEG**2
-        if n == self._V.shape[0]:
-            self._V = np.vstack([self._V, np.zeros_like(self._V)])
-            self._walk = np.concatenate([self._walk, np.zeros_like(self._walk)])
-        self._V[n] = fresh
-        self._walk[n] = start_s - self._s0 + T / 2.0
-        self._t_ref = float(start_s) + T
+            row = np.zeros((start.size, 0))
+        variance = (own + self.k2 * (start - self._s0 + T / 3.0)) * RAD_PER_DEG**2
+        if n == self._V.shape[1]:
+            self._V = np.concatenate([self._V, np.zeros_like(self._V)], axis=1)
+            self._walk = np.concatenate([self._walk, np.zeros_like(self._walk)], axis=1)
+        self._V[:, n] = fresh
+        self._walk[:, n] = start - self._s0 + T / 2.0
+        self._t_ref = start + T
         self._n = n + 1
         return row, variance
 
