@@ -15,22 +15,27 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, nogil=True)
+#: Reassociation lets the compiler vectorise the dot products (the sums' order, not their terms,
+#: changes: the figures move in the last bits only); no assumption about NaN or infinity.
+_FAST = {"reassoc", "contract"}
+
+
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def append_dwell(L, W, G, n, cross, var, v):  # pragma: no cover - compiled
     """Add dwell ``n`` to the factor ``L`` (lower triangular), the whitened rows ``W`` and their
-    Gram matrix ``G`` (5 x 5), in place.
+    Gram matrix ``G`` (m x m), in place.
 
     ``cross`` holds the new dwell's covariances with dwells ``0 .. n-1``, ``var`` its variance and
-    ``v`` its five columns (cos, sin, 1, T - T_ref, mean).  Row ``n`` of ``L`` solves
+    ``v`` its m columns (cos, sin, 1, T - T_ref, ..., mean).  Row ``n`` of ``L`` solves
     ``L[:n, :n] row = cross``; its diagonal is ``sqrt(var - row . row)`` (kept positive); the
     whitened row is ``(v - row W[:n]) / diag``.  Returns the diagonal.
     """
     ss = 0.0
     for i in range(n):
-        acc = cross[i]
+        acc = 0.0
         for j in range(i):
-            acc -= L[i, j] * L[n, j]
-        r = acc / L[i, i]
+            acc += L[i, j] * L[n, j]
+        r = (cross[i] - acc) / L[i, i]
         L[n, i] = r
         ss += r * r
     rest = var - ss
@@ -38,11 +43,13 @@ def append_dwell(L, W, G, n, cross, var, v):  # pragma: no cover - compiled
     diag = math.sqrt(rest if rest > floor else floor)
     L[n, n] = diag
     m = W.shape[1]
+    acc_row = np.zeros(m)
+    for i in range(n):
+        li = L[n, i]
+        for c in range(m):
+            acc_row[c] += li * W[i, c]
     for c in range(m):
-        acc = v[c]
-        for i in range(n):
-            acc -= L[n, i] * W[i, c]
-        W[n, c] = acc / diag
+        W[n, c] = (v[c] - acc_row[c]) / diag
     for a in range(m):
         for b in range(m):
             G[a, b] += W[n, a] * W[n, b]
@@ -179,3 +186,71 @@ def fit_runs(G, n_dwells, a, grid, enough, nu0, delta_chi2, out, nu):  # pragma:
             u0, u1 = (coef0 / amp, coef1 / amp) if amp > 0 else (0.0, 0.0)
             out[r, 8] = amp
             out[r, 9] = math.sqrt(max(free * (u0 * u0 * ss - 2 * u0 * u1 * cs + u1 * u1 * cc) / det_a, 0.0))
+
+
+@njit(cache=True, nogil=True, fastmath=_FAST)
+def whiten_dwells(M, Z, G, start, T, t_ref, s0, n, tau, k2, which, p_tab, e_tab, q_tab, own_tab, v, W,
+                  h_gap, h_e, h_p, h_H, h_d):  # pragma: no cover - compiled
+    """Dwell ``n`` of every run through the recursive whitening of
+    :class:`~.whitening.DwellWhitening` (whose notes give the recursion), in place.
+
+    Per run ``r``: ``M[r]`` (P x P) and ``Z[r]`` (P x m) are the sums ``sum H_i H_i'`` and
+    ``sum H_i w_i'`` over the earlier dwells, at the end of the last one (``t_ref[r]``);
+    ``start[r]`` and ``T[r]`` the dwell's start and length, ``s0[r]`` the run's first start;
+    ``tau`` the K Gauss-Markov time constants, ``k2`` the random walk's intensity; row
+    ``which[r]`` of the tables holds what depends on the dwell's length (its shapes and ``k2``,
+    its decays and 1, its own numbers, its variance without the walk); ``v[r]`` (m) its columns.
+    Writes the whitened row ``W[r]``, adds ``w w'`` to ``G[r]``, and keeps the dwell's decays,
+    generators and diagonal at index ``n`` of the ``h_*`` arrays.
+    """
+    P = M.shape[1]
+    K = P - 1
+    m = Z.shape[2]
+    Mp = np.empty(P)
+    g = np.empty(P)
+    q = np.empty(P)
+    for r in range(M.shape[0]):
+        u = which[r]
+        p = p_tab[u]
+        e = e_tab[u]
+        for a in range(K):
+            g[a] = math.exp(-(start[r] - t_ref[r]) / tau[a]) if n > 0 else 1.0
+            q[a] = q_tab[u, a]
+        g[K] = 1.0
+        q[K] = start[r] - s0[r] + T[r] / 2.0
+        var = own_tab[u] + k2 * (start[r] - s0[r] + T[r] / 3.0)
+        for a in range(P):
+            for b in range(P):
+                M[r, a, b] *= g[a] * g[b]
+            for c in range(m):
+                Z[r, a, c] *= g[a]
+        ss = 0.0
+        for a in range(P):
+            acc = 0.0
+            for b in range(P):
+                acc += M[r, a, b] * p[b]
+            Mp[a] = acc
+            ss += p[a] * acc
+        rest = var - ss
+        floor = var * 1e-12
+        dd = math.sqrt(rest if rest > floor else floor)
+        for c in range(m):
+            acc = 0.0
+            for a in range(P):
+                acc += p[a] * Z[r, a, c]
+            W[r, c] = (v[r, c] - acc) / dd
+        for a in range(P):
+            h = (q[a] - e[a] * Mp[a]) / dd
+            h_H[r, n, a] = h
+            h_gap[r, n, a] = g[a]
+            h_e[r, n, a] = e[a]
+            h_p[r, n, a] = p[a]
+        h_d[r, n] = dd
+        for a in range(P):
+            for b in range(P):
+                M[r, a, b] = e[a] * M[r, a, b] * e[b] + h_H[r, n, a] * h_H[r, n, b]
+            for c in range(m):
+                Z[r, a, c] = e[a] * Z[r, a, c] + h_H[r, n, a] * W[r, c]
+        for a in range(m):
+            for b in range(m):
+                G[r, a, b] += W[r, a] * W[r, b]

@@ -20,10 +20,13 @@ Cramer-Rao bound of :func:`~.bounds.cramer_rao_sequence`, and its generalised le
 estimator that reaches it.
 
 How it is computed, a dwell at a time: the Cholesky factor ``L`` of ``Sigma`` grows by one row
-per dwell, which whitens the new dwell's regressors (``cos theta``, ``sin theta``, 1, ``T``) and its
-mean in ``O(n)``; only their 5 x 5 Gram matrix is kept.  The cost, with ``c`` and ``k``
+per dwell, which whitens the new dwell's regressors (``cos theta``, ``sin theta``, 1, ``T``, ...)
+and its mean; every correlated noise term being Markov, that row follows from a few numbers per
+noise term, in a cost that does not grow with the run (:class:`~.whitening.DwellWhitening`), and
+only the columns' small Gram matrix is kept.  The cost, with ``c`` and ``k``
 (and ``d``) profiled out, is a trigonometric polynomial of degree 2 in ``psi`` (as in
-:class:`~.batch.HeadingSums`), so the fit over the whole circle is a grid and a few Newton steps.
+:class:`~.batch.HeadingSums`), so the fit over the whole circle is a grid and a few Newton steps
+(:func:`~.gls_fit.fit_grams`, over a batch of runs: a live run is a batch of one).
 
 What it reports, honestly:
 
@@ -67,11 +70,11 @@ from scipy import special
 
 from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
-from gyrocompass.core.estimation._gls_kernel import append_dwell
 from gyrocompass.core.estimation.gls_fit import BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP, fit_grams
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
-from gyrocompass.core.estimation.noise_model import DwellCovarianceRows, FilterTuning, NoiseModel
+from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
+from gyrocompass.core.estimation.whitening import DwellWhitening
 from gyrocompass.core.records.screening import MAD_TO_SD
 
 #: A dwell whose whitened residual stands beyond this many robust sigmas is left out (``best``).
@@ -183,12 +186,11 @@ class GLSEstimator(HeadingEstimator):
 
     def _clear_dwells(self) -> None:
         self.dwells: list[list[float]] = []  # start, duration, stage angle, temperature, mean (rad/s)
-        self._rows = DwellCovarianceRows(self.noise)
-        self._L = np.zeros((16, 16))  # the Cholesky factor of the dwells' covariance (grown by doubling)
         m = _COLUMNS + len(self.steps)
         self._mu = m - 1  # the mean's column
-        self._W = np.zeros((16, m))  # whitened columns: g cos, g sin, 1, T, s, steps, mu
-        self._G = np.zeros((m, m))  # their Gram matrix, a dwell's outer product at a time
+        self._white = DwellWhitening(self.noise, m)  # the factor of the dwells' covariance, recursively
+        self._W = np.zeros((16, m))  # whitened columns: g cos, g sin, 1, T, s, steps, mu (grown by doubling)
+        self._G = self._white.G[0]  # their Gram matrix, a dwell's outer product at a time
         self._angles: set[float] = set()
         self._fit: GLSFit | None = None
         self._fit_n = -1
@@ -233,16 +235,27 @@ class GLSEstimator(HeadingEstimator):
         after = [min(max((start + duration - t) / duration, 0.0), 1.0) for t in self.steps]  # each step's share
         v = np.array([gain * math.cos(angle), gain * math.sin(angle), 1.0, temp - self.noise.spec.temp_ref_c,
                       direction, *after, mean])
-        cross, var = self._rows.add(start, duration)
-        if n == self._L.shape[0]:
-            L = np.zeros((2 * n, 2 * n))
-            L[:n, :n] = self._L
+        if n == self._W.shape[0]:
             W = np.zeros((2 * n, self._W.shape[1]))
             W[:n] = self._W
-            self._L, self._W = L, W
-        append_dwell(self._L, self._W, self._G, n, cross, var, v)
+            self._W = W
+        self._W[n] = self._white.add(np.array([start]), np.array([duration]), v[None])[0]
         self.dwells.append(list(dwell))
         self._angles.add(round(angle % (2 * math.pi), 6))
+
+    def adopt(self, dwells: list[list[float]], whitened: np.ndarray, whitening: DwellWhitening, moves: int) -> None:
+        """Take over a run whose dwells (as :meth:`state_dict` has them, with gain and direction)
+        were whitened elsewhere: their whitened rows and the whitening's state (a batch of one,
+        :meth:`~.whitening.DwellWhitening.take`), as :meth:`_add` would have left them; nothing
+        left out, no step found (a campaign's batched engine hands such a run over when its fit
+        needs the screening)."""
+        self._reset(self.prior_rad, self.prior_var_rad2)
+        self.moves = int(moves)
+        self.dwells = [list(d) for d in dwells]
+        self._white = whitening
+        self._W = np.array(whitened, dtype=float)
+        self._G = whitening.G[0]
+        self._angles = {round(d[2] % (2 * math.pi), 6) for d in dwells}
 
     def fit(self) -> GLSFit | None:
         """The fit of the dwells so far (less those left out), or None before three distinct
@@ -324,8 +337,6 @@ class GLSEstimator(HeadingEstimator):
         dof = max(f.dof - NU0, 1.0)
         if f.variance_factor <= 1.0 + STEP_TRIGGER_SE * math.sqrt(2.0 / dof) or n < SCREEN_FROM_DWELLS:
             return None
-        from scipy.linalg import solve_triangular
-
         W = self._W[:n]
         cols = [0, 1, *self._nu]
         M = W[:, cols]
@@ -335,7 +346,7 @@ class GLSEstimator(HeadingEstimator):
         lo = max(n - STEP_WINDOW, 0)
         w = n - lo
         Z = np.zeros((n, w))  # column j: a step at dwell lo + j, whitened (zero above it)
-        Z[lo:] = solve_triangular(self._L[lo:n, lo:n], np.tril(np.ones((w, w))), lower=True)
+        Z[lo:] = self._white.whiten_from(0, lo, np.tril(np.ones((w, w))))
         Z -= q @ (q.T @ Z)
         num = (Z.T @ e) ** 2
         den = np.einsum("ij,ij->j", Z, Z)
@@ -499,4 +510,7 @@ def latitude_from_amplitude_deg(amplitude_rad_s: float, sd_rad_s: float) -> tupl
 def warm_kernels() -> None:
     """Load the compiled kernel this estimator calls (from numba's cache where it is there), so
     that a worker's first run does not pay for it."""
-    append_dwell(np.zeros((1, 1)), np.zeros((1, 5)), np.zeros((5, 5)), 0, np.zeros(0), 1.0, np.zeros(5))
+    from gyrocompass.core.physics.gyro_model import GyroSpec
+
+    DwellWhitening(NoiseModel(GyroSpec("warm-up", 0.1, 1.0)), 2).add(np.zeros(1), np.ones(1), np.ones((1, 2)))
+    fit_grams(np.eye(6)[None], np.array([0]), 1.0, np.zeros(1), np.array([False]))

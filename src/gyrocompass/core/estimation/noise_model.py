@@ -165,10 +165,11 @@ class DwellCovarianceRows:
         one = T.size == 1
         if one or np.all(T == T[0]):
             shape, decay, own, fresh = self._shape(float(T[0]))
-        else:  # dwells of different lengths in one batch: each run's own numbers
-            parts = [self._shape(float(t)) for t in T]
-            shape, decay = np.array([p[0] for p in parts]), np.array([p[1] for p in parts])
-            own, fresh = np.array([p[2] for p in parts]), np.array([p[3] for p in parts])
+        else:  # dwells of different lengths in one batch (by a sample): each length's numbers
+            lengths, which = np.unique(T, return_inverse=True)
+            parts = [self._shape(float(t)) for t in lengths]
+            shape, decay = np.array([p[0] for p in parts])[which], np.array([p[1] for p in parts])[which]
+            own, fresh = np.array([p[2] for p in parts])[which], np.array([p[3] for p in parts])[which]
         if n:
             gap = start - self._t_ref
             if one or np.all(gap == gap[0]):
@@ -179,15 +180,19 @@ class DwellCovarianceRows:
                     if len(self._per_gap) > 256:
                         self._per_gap.clear()
             else:
-                to_start = np.exp(-gap[:, None] / self.tau)[:, None, :]
+                to_start = np.exp(-gap[:, None] / self.tau)
             V = self._V[:, :n]
-            V *= to_start
-            # shape and decay: one row for every run, or a row per run
-            row = V @ shape if shape.ndim == 1 else (V @ shape[:, :, None])[:, :, 0]
+            # decayed to the new dwell's start, averaged over it; then decayed to its end
+            if shape.ndim == 1 and to_start.ndim == 1:
+                row = V @ (to_start * shape)
+                V *= to_start * decay
+            else:
+                to_start = to_start.reshape(-1, self.tau.size)
+                row = (V @ (to_start * shape)[:, :, None])[:, :, 0]
+                V *= (to_start * decay)[:, None, :]
             if self.k2:
                 row += self.k2 * self._walk[:, :n]
             row *= RAD_PER_DEG**2
-            V *= decay if decay.ndim == 1 else decay[:, None, :]  # to the new dwell's end
         else:
             row = np.zeros((start.size, 0))
         variance = (own + self.k2 * (start - self._s0 + T / 3.0)) * RAD_PER_DEG**2

@@ -35,7 +35,7 @@ def ou_gap(tau_s: np.ndarray, var: np.ndarray, gap_s: float) -> tuple[np.ndarray
     return a, np.sqrt(var * (1.0 - a * a))
 
 
-def ou_dwell(tau_s: np.ndarray, var: np.ndarray, dwell_s: float):
+def ou_dwell(tau_s: np.ndarray, var: np.ndarray, dwell_s):
     """Moments of (mean over a dwell, state at its end) given the state at its start.
 
     Returns
@@ -48,7 +48,7 @@ def ou_dwell(tau_s: np.ndarray, var: np.ndarray, dwell_s: float):
         The Cholesky factor of the conditional covariance of ``(m, x_T)``:
         ``m = c x0 + l11 z1``, ``x_T = a x0 + l21 z1 + l22 z2`` for independent standard normals.
     """
-    T = float(dwell_s)
+    T = dwell_s if isinstance(dwell_s, np.ndarray) else float(dwell_s)  # an array: a batch of runs' dwells
     r = tau_s / T
     a = np.exp(-T / tau_s)
     c = r * (1.0 - a)
@@ -62,8 +62,14 @@ def ou_dwell(tau_s: np.ndarray, var: np.ndarray, dwell_s: float):
     return a, c, l11, l21, l22
 
 
-def walk_dwell(k2: float, dwell_s: float) -> tuple[float, float, float]:
+def walk_dwell(k2: float, dwell_s):
     """Cholesky factor ``(l11, l21, l22)`` of (mean - b0, b_T - b0) for a random walk of intensity ``k2``."""
+    if isinstance(dwell_s, np.ndarray):  # a batch of runs' dwells
+        T = dwell_s
+        v_u, v_w, c = k2 * T / 3.0, k2 * T, k2 * T / 2.0
+        l11 = np.sqrt(v_u)
+        l21 = np.where(l11 > 0, c / np.where(l11 > 0, l11, 1.0), 0.0)
+        return l11, l21, np.sqrt(np.maximum(v_w - l21 * l21, 0.0))
     T = float(dwell_s)
     v_u, v_w, c = k2 * T / 3.0, k2 * T, k2 * T / 2.0
     l11 = float(np.sqrt(v_u))

@@ -34,6 +34,8 @@ import functools
 import math
 from dataclasses import asdict, dataclass, field
 
+from typing import Any
+
 import numpy as np
 
 from gyrocompass.core.allan.noise_terms import FLICKER_FLOOR_FACTOR
@@ -229,13 +231,15 @@ class EnvironmentSpec:
         return asdict(self)
 
     def mean_temperature_c(self, t1_s: float, t2_s: float) -> float:
-        """The mean of :meth:`temperature_c` over ``[t1_s, t2_s]`` (s, ``t2 > t1``), in closed form, degC."""
+        """The mean of :meth:`temperature_c` over ``[t1_s, t2_s]`` (s, ``t2 > t1``), in closed form, degC
+        (floats for floats, arrays for arrays: the runs of a batch)."""
+        xp: Any = math if isinstance(t1_s, float) and isinstance(t2_s, float) else np
         T = t2_s - t1_s
         tau = self.warmup_tau_s
         day = 86400.0
-        warm = self.warmup_rise_c * (1.0 - (tau / T) * (math.exp(-t1_s / tau) - math.exp(-t2_s / tau)))
+        warm = self.warmup_rise_c * (1.0 - (tau / T) * (xp.exp(-t1_s / tau) - xp.exp(-t2_s / tau)))
         daily = self.daily_amplitude_c * (day / (2.0 * math.pi * T)) * (
-            math.cos(2.0 * math.pi * t1_s / day) - math.cos(2.0 * math.pi * t2_s / day))
+            xp.cos(2.0 * math.pi * t1_s / day) - xp.cos(2.0 * math.pi * t2_s / day))
         return self.ambient_c + warm + self.drift_c_per_h * 0.5 * (t1_s + t2_s) / SECONDS_PER_HOUR + daily
 
     def temperature_c(self, t_s):

@@ -10,10 +10,21 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 
-def trapezoid(turn_deg: float, speed_deg_s: float, accel_deg_s2: float) -> tuple[float, float, float]:
+
+def trapezoid(turn_deg, speed_deg_s: float, accel_deg_s2: float):
     """The profile of a turn: ``(accelerating s, cruising s, peak rate deg/s)``; the move takes
-    twice the first and the second."""
+    twice the first and the second (floats for a float, arrays for an array)."""
+    if isinstance(turn_deg, np.ndarray):  # a batch of runs: the same profile, element by element
+        d = np.abs(turn_deg)
+        tri = d < speed_deg_s * speed_deg_s / accel_deg_s2
+        t_tri = np.sqrt(d / accel_deg_s2)
+        t_acc = np.where(tri, t_tri, speed_deg_s / accel_deg_s2)
+        t_flat = np.where(tri, 0.0, (d - speed_deg_s * speed_deg_s / accel_deg_s2) / speed_deg_s)
+        peak = np.where(tri, accel_deg_s2 * t_tri, speed_deg_s)
+        zero = d == 0
+        return np.where(zero, 0.0, t_acc), np.where(zero, 0.0, t_flat), np.where(zero, 0.0, peak)
     d, v, a = abs(turn_deg), speed_deg_s, accel_deg_s2
     if d == 0:
         return 0.0, 0.0, 0.0

@@ -286,7 +286,7 @@ class SimWorld:
               - math.sin(t) * math.cos(m) * xp.cos((heading - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG))
         return DEG_PER_RAD * xp.arcsin(up) if xp is np else DEG_PER_RAD * math.asin(up)
 
-    def specific_force_g(self, stage_angle_deg: float) -> tuple[float, float, float]:
+    def specific_force_g(self, stage_angle_deg):
         """The specific force on the sensor at a stage angle along the rig's axes (x along the
         sensing axis, y to its left, z up: :mod:`gyrocompass.core.conventions`), g.
 
@@ -297,12 +297,15 @@ class SimWorld:
         ``cos m cos t + sin m sin t cos(h - A)``.
         """
         tr = self.truth
-        h = (tr.heading_of_zero_deg + float(stage_angle_deg) - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG
+        scalar = not isinstance(stage_angle_deg, np.ndarray)  # arrays: the runs of a batch
+        xp: Any = math if scalar else np
+        h = (tr.heading_of_zero_deg + (float(stage_angle_deg) if scalar else stage_angle_deg)
+             - tr.stage_tilt_azimuth_deg) * RAD_PER_DEG
         m, t = tr.mount_elevation_deg * RAD_PER_DEG, tr.stage_tilt_deg * RAD_PER_DEG
         g = self.environment.gravity_g
-        x = math.sin(m) * math.cos(t) - math.sin(t) * math.cos(m) * math.cos(h)
-        y = -math.sin(t) * math.sin(h)
-        z = math.cos(m) * math.cos(t) + math.sin(m) * math.sin(t) * math.cos(h)
+        x = math.sin(m) * math.cos(t) - math.sin(t) * math.cos(m) * xp.cos(h)
+        y = -math.sin(t) * xp.sin(h)
+        z = math.cos(m) * math.cos(t) + math.sin(m) * math.sin(t) * xp.cos(h)
         return g * x, g * y, g * z
 
     def _axis_north_up(self, stage_angle_deg, xp):

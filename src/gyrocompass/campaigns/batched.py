@@ -1,0 +1,499 @@
+"""Many seeks at once: a campaign's runs stepped through each dwell together, as arrays.
+
+:func:`~.runs.run_one` runs a seek through the objects a live experiment uses, one run at a time:
+about 14 ms of Python a run.  Here a chunk's runs advance together, every run's state an element
+of an array with a leading run axis, so a dwell of a thousand runs costs about what a dwell of
+one did.  What it runs is the paper's closed loop (:class:`~gyrocompass.experiments.seek.Seek`)
+with the default estimator ``best`` on the dwell-mean simulator
+(:class:`~gyrocompass.devices.sim.dwell_means.FastSimRig`), the same run for the same seed:
+
+- **the rig**: every run's random streams are its own, drawn from the same seeds in the same
+  order as the per-run simulator's (the gyro's, the stage's and the accelerometer's generators
+  of ``SeedSequence(seed).spawn(3)``), and each dwell's mean follows the same steps: the stage's
+  move (quantised, its positioning error, the backlash, the trapezoid and its settling), the
+  Gauss-Markov and random-walk states over the gap and the dwell
+  (:mod:`gyrocompass.core.physics.dwell_noise`), the white noise, the Earth rate through the
+  stage's tilt and the mount (:meth:`~gyrocompass.devices.sim.world.SimWorld.input_rate_deg_s`
+  on every run's truth at once), scale factor, g-sensitivity, ramp, turn-on bias, the
+  temperature, its readings and the accelerometer's mean;
+- **the estimator**: the GLS of :mod:`gyrocompass.core.estimation.gls`, through the very code a
+  live run uses: the recursive whitening of :class:`~gyrocompass.core.estimation.whitening.DwellWhitening`
+  (the factor of the noise covariance) and the fit of :func:`~gyrocompass.core.estimation.gls_fit.fit_grams`,
+  all over the run axis.  Where a run's fit needs ``best``'s screening (a dwell's whitened
+  residual beyond :data:`~gyrocompass.core.estimation.gls.OUTLIER_SIGMA`, or the variance
+  factor high enough for the bias-step search), that run is handed to a
+  :class:`~gyrocompass.core.estimation.gls.BestEstimator` rebuilt from its dwells, which carries it
+  from there on: the screening has one implementation;
+- **the protocol**: the quarter-turn start while the quadrant is open, then the axis turned to the
+  estimated east, and the time budget of :meth:`~gyrocompass.experiments.base.Experiment.measure_dwell`
+  (no pair started that would end past it).
+
+Tested against :func:`~.runs.run_one` on the same seeds (``tests/campaigns/test_batched.py``):
+the same pairs, the same headings and 2-sigmas to 1e-6 deg.  What it does not do, and the
+per-run path does (:func:`unsupported` says which applies, and ``montecarlo`` then runs the
+runs one at a time): a sweep prior, a 2-sigma target, another estimator than ``best`` or further
+ones scored, the full-rate simulator, spikes and bias steps, a protocol other than the seek.
+Its results leave out what the summary does not read: the tilt's summary (the compensation
+itself is done).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import replace
+from types import SimpleNamespace
+from typing import Any, cast
+
+import numpy as np
+import pyarrow as pa
+from scipy import special
+
+from gyrocompass.analysis.scoring import score
+from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
+from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
+from gyrocompass.core.estimation.gls import (MAX_STEPS, OUTLIER_SIGMA, SCREEN_FROM_DWELLS, STEP_EVERY, STEP_TRIGGER_SE,
+                                             BestEstimator, latitude_from_amplitude_deg)
+from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, residuals
+from gyrocompass.core.estimation.heading import HeadingReport
+from gyrocompass.core.estimation.measurements import Dwell
+from gyrocompass.core.estimation.whitening import DwellWhitening
+from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
+from gyrocompass.core.physics.gyro_model import flicker_components
+from gyrocompass.core.physics.motion import trapezoid
+from gyrocompass.core.physics.tilt import tilt_pickup_deg_s_per_g
+from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ
+from gyrocompass.devices.sim.world import SimWorld, Truth
+from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, seek_summary
+
+from gyrocompass.campaigns.results_dir import ChunkResult
+from gyrocompass.campaigns.runs import RunResult, RunSpec
+from gyrocompass.campaigns.summary import CampaignSummary, final_rows
+from gyrocompass.experiments.base import HEADING
+
+#: A chunk's runs stepped together at most.
+BATCH = 1000
+_COLUMNS = 6  # g cos, g sin, bias, temperature, direction, mean (no bias step: a run that finds one is handed over)
+
+
+def unsupported(specs: list[RunSpec]) -> str | None:
+    """Why these runs cannot be stepped together (see the module notes), or None when they can."""
+    if not specs:
+        return "no runs"
+    first = specs[0]
+    cfg = first.config
+    if not issubclass(first.experiment, Seek) or not isinstance(cfg, SeekConfig):
+        return "only the seek is batched"
+    if ESTIMATORS.get(cfg.estimator) is not BestEstimator or first.estimators:
+        return "only the default estimator (best), scored alone, is batched"
+    if cfg.prior != "stated" or cfg.target_two_sigma_deg is not None:
+        return "a sweep prior or a 2-sigma target is run one run at a time"
+    rig = first.rig
+    if rig.spikes.on:
+        return "spikes and bias steps are simulated one run at a time"
+    spec = rig.sensor
+    shortest = min(cfg.dwell_s, cfg.start_dwell_s or cfg.dwell_s)
+    if shortest * spec.temperature_rate_hz < 2.0 or shortest * spec.sample_rate_hz < 2.0:
+        return "dwells shorter than two temperature readings are run one run at a time"
+    if rig.stage.settle_amplitude_deg == 0.0 and cfg.settle_s == 0.0:
+        return "a stage without settling and no settle time is run one run at a time"
+    for s in specs:
+        if (s.full_rate or s.experiment is not first.experiment or s.config != cfg or s.estimators != first.estimators
+                or replace(s.rig, seed=0, truth=replace(s.rig.truth, heading_of_zero_deg=0.0))
+                != replace(rig, seed=0, truth=replace(rig.truth, heading_of_zero_deg=0.0))):
+            return "the runs differ in more than their seed and true heading, or ask for the full-rate simulator"
+    return None
+
+
+class _Batch:
+    """The state of a batch of seeks (see the module notes): every attribute an array over runs."""
+
+    def __init__(self, specs: list[RunSpec]) -> None:
+        self.specs = specs
+        cfg = cast(SeekConfig, specs[0].config)
+        rig = specs[0].rig
+        self.cfg, self.rig = cfg, rig
+        self.spec = spec = rig.sensor
+        R = self.R = len(specs)
+        self.seek = Seek.scoring(cfg, [cfg.estimator])
+        self.tuning = self.seek.tuning
+        # how many dwells a run can hold: the budget over the shortest pair (no move, no settling
+        # beyond the settle time), and a pair more
+        shortest = min(cfg.dwell_s, cfg.start_dwell_s or cfg.dwell_s)
+        self.D = D = 2 * (int(cfg.duration_s // (2.0 * (shortest + cfg.settle_s))) + 2)
+        tau, sd = flicker_components(spec)
+        if spec.gm_bias_sd_deg_s > 0:
+            tau, sd = np.append(tau, spec.gm_bias_tau_s), np.append(sd, spec.gm_bias_sd_deg_s)
+        self.tau, self.var = tau, sd * sd
+        k = self.k = tau.size
+        # every run's random streams, in the order the per-run simulator draws them
+        per_dwell = 3 * k + 5  # the noise states, the walk, the white noise, then the temperature reading
+        gyro = np.empty((R, 1 + k + D * per_dwell))
+        stage = np.empty((R, D + 2))
+        accel = np.empty((R, D, 3))
+        for i, s in enumerate(specs):
+            g_seed, s_seed, a_seed = np.random.SeedSequence(s.rig.seed).spawn(3)
+            gyro[i] = np.random.default_rng(g_seed).standard_normal(gyro.shape[1])
+            stage[i] = np.random.default_rng(s_seed).standard_normal(stage.shape[1])
+            accel[i] = np.random.default_rng(a_seed).standard_normal((D, 3))
+        self.turn_on = spec.bias_deg_s + spec.turn_on_bias_sd_deg_s * gyro[:, 0]
+        self.x = gyro[:, 1 : 1 + k] * sd
+        self.z = gyro[:, 1 + k :].reshape(R, D, per_dwell)
+        self.stage_z, self.accel_z = stage, accel
+        self.b = np.zeros(R)
+        self.t_state = np.zeros(R)
+        # the world: every run's truth at once (only its heading differs)
+        tr = rig.truth
+        truth = SimpleNamespace(latitude_deg=tr.latitude_deg, stage_tilt_deg=tr.stage_tilt_deg,
+                                stage_tilt_azimuth_deg=tr.stage_tilt_azimuth_deg,
+                                mount_elevation_deg=tr.mount_elevation_deg,
+                                heading_of_zero_deg=np.array([s.rig.truth.heading_of_zero_deg for s in specs]))
+        self.world = SimWorld(cast(Truth, truth), rig.environment)
+        # the stage: commanded and actual angles, the last move
+        self.motor = np.zeros(R)
+        self.actual = np.zeros(R)
+        self.last_dir = np.zeros(R)
+        self.n_moves = np.zeros(R, dtype=np.int64)
+        self.mv_t0 = np.full(R, -math.inf)  # the last move's start (none yet: at rest at 0)
+        self.mv_start = np.zeros(R)
+        self.mv_end = np.zeros(R)
+        self.mv_motion = np.zeros(R)
+        self.now = np.zeros(R)
+        # the estimator
+        self.white = DwellWhitening(cfg.noise_model, _COLUMNS, R, capacity=D)
+        self.W = np.zeros((R, D, _COLUMNS))
+        self.G = self.white.G
+        self.dwells = np.zeros((R, D, 7))  # as the per-run estimator stores them
+        self.n = 0
+        self.gls_moves = np.zeros(R, dtype=np.int64)
+        self.distinct = np.zeros(R, dtype=np.int64)
+        self.handed: dict[int, BestEstimator] = {}
+        # the protocol
+        self.reference = np.zeros(R)
+        self.plus_deg = np.zeros(R)
+        self.starting = np.ones(R, dtype=bool)  # the first pair is the steering estimator's own
+        self.pair_ended = np.zeros(R)
+        self.done = np.zeros(R, dtype=bool)
+        self.pairs = np.zeros(R, dtype=np.int64)
+        self.steps: list[tuple[np.ndarray, ...]] = []  # per pair: who has a heading, t, heading, sd (deg)
+        self.finals: list[dict[str, Any] | None] = [None] * R
+        self.fits: Any = None
+        self.rep_rad = np.zeros(R)  # the reported heading (rad) and its variance after the last pair
+        self.rep_var = np.zeros(R)
+        self.rep_ok = np.zeros(R, dtype=bool)
+
+    # ------------------------------------------------------------------ the rig
+    def _angle_at(self, t: np.ndarray) -> np.ndarray:
+        """The shaft's true angle at ``t``, every move settled by then (:class:`~gyrocompass.devices.sim.world._Move`'s
+        last phase: the move's distance from its start, and the decaying settling oscillation)."""
+        st = self.rig.stage
+        moved = np.isfinite(self.mv_t0)
+        sign = np.where(self.mv_end >= self.mv_start, 1.0, -1.0)
+        ang = self.mv_start + sign * np.abs(self.mv_end - self.mv_start)
+        if st.settle_amplitude_deg:
+            s = np.where(moved, (t - self.mv_t0) - self.mv_motion, 0.0)
+            env = st.settle_amplitude_deg * np.exp(-s / st.settle_time_constant_s)
+            ang = ang + env * np.sin(2 * math.pi * st.settle_frequency_hz * s)
+        return np.where(moved, ang, 0.0)
+
+    def _move_to(self, target_deg: np.ndarray) -> None:
+        """:meth:`~gyrocompass.devices.sim.stage.SimStage.move_to` and the wait for its end, every run."""
+        st = self.rig.stage
+        target = np.round(target_deg / st.step_deg) * st.step_deg
+        delta = target - self.motor
+        moving = delta != 0
+        if not moving.any():
+            return
+        direction = np.copysign(1.0, delta)
+        start = self._angle_at(self.now)
+        error = st.stage_position_sd_deg * self.stage_z[np.arange(self.R), self.n_moves]
+        backlash = np.where((self.last_dir != 0.0) & (direction != self.last_dir), -direction * st.backlash_deg, 0.0)
+        actual = self.actual + delta + error + backlash
+        t_acc, t_flat, _ = trapezoid(actual - start, st.speed_deg_s, st.accel_deg_s2)
+        t_motion = 2 * t_acc + t_flat
+        t_end = self.now + t_motion + (5.0 * st.settle_time_constant_s if st.settle_amplitude_deg else 0.0)
+        self.mv_t0 = np.where(moving, self.now, self.mv_t0)
+        self.mv_start = np.where(moving, start, self.mv_start)
+        self.mv_end = np.where(moving, actual, self.mv_end)
+        self.mv_motion = np.where(moving, t_motion, self.mv_motion)
+        self.actual = np.where(moving, actual, self.actual)
+        self.motor = np.where(moving, target, self.motor)
+        self.last_dir = np.where(moving, direction, self.last_dir)
+        self.n_moves += moving
+        remaining = t_end - self.now
+        self.now = np.where(moving & (remaining > 0), self.now + remaining, self.now)
+
+    def _dwell(self, j: int, dwell_s: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`~gyrocompass.devices.sim.dwell_means.FastSimRig.dwell_summary`: dwell ``j`` of
+        every run, ``dwell_s`` long."""
+        spec, k = self.spec, self.k
+        t_start = self.now
+        self.now = self.now + dwell_s
+        t_end = t_start + dwell_s
+        true_angle = self._angle_at(t_start)
+        fs = spec.sample_rate_hz
+        first = np.floor(t_start * fs + 1e-9) + 1
+        last = np.floor(t_end * fs + 1e-9)
+        n = last - first + 1
+        t1, t2 = first / fs, last / fs
+        T = np.maximum(t2 - t1, 1.0 / fs)
+        z = self.z[:, j]
+        # the Gauss-Markov states over the gap since the last dwell, then over this one
+        gap = np.maximum(t1 - self.t_state, 0.0)
+        a_gap, innov_gap = ou_gap(self.tau, self.var, np.round(gap, 9)[:, None])  # the per-run cache's key
+        a, c, l11, l21, l22 = ou_dwell(self.tau, self.var, T[:, None])
+        xi = a_gap * self.x + innov_gap * z[:, :k]
+        z1, z2 = z[:, k : 2 * k], z[:, 2 * k : 3 * k]
+        terms = c * xi + l11 * z1
+        noise = np.zeros(self.R)
+        for i in range(k):  # summed in the compiled loop's order
+            noise = noise + terms[:, i]
+        self.x = a * xi + l21 * z1 + l22 * z2
+        w11, w21, w22 = walk_dwell(spec.rrw_deg_s_rts**2, T)
+        self.b = self.b + np.sqrt(spec.rrw_deg_s_rts**2 * gap) * z[:, 3 * k]
+        noise = noise + (self.b + w11 * z[:, 3 * k + 1])
+        self.b = self.b + (w21 * z[:, 3 * k + 1] + w22 * z[:, 3 * k + 2])
+        self.t_state = t2
+        white_var = spec.arw_deg_rts**2 / T + spec.quantization_deg_s**2 / (12.0 * n)
+        noise = noise + np.sqrt(white_var) * z[:, 3 * k + 3]
+        env = self.world.environment
+        x = self.world.input_rate_deg_s(true_angle, np.zeros(self.R), spec.cross_axis_sensitivity,
+                                        spec.g_sensitivity_deg_s_per_g)
+        sf_pos = spec.scale_factor_error_ppm * 1e-6
+        sf_neg = (spec.scale_factor_error_ppm + spec.scale_factor_asymmetry_ppm) * 1e-6
+        nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
+        pos = x >= 0
+        xs = x * (1.0 + np.where(pos, sf_pos, sf_neg)) + np.where(pos, nl, -nl) * x * x
+        bias = (self.turn_on + spec.rate_ramp_deg_s2 * (0.5 * (t1 + t2) - 0.0)
+                + spec.temp_coeff_deg_s_per_c * (env.mean_temperature_c(t1, t2) - spec.temp_ref_c))
+        ft = spec.temperature_rate_hz
+        j1 = np.floor(t1 * ft - 1e-9) + 1
+        j2 = np.floor(t2 * ft + 1e-9)
+        m = j2 - j1 + 1
+        r1, r2 = j1 / ft, j2 / ft
+        level = np.where(m > 1, env.mean_temperature_c(r1, np.where(m > 1, r2, r1 + 1.0)), env.temperature_c(r1))
+        sig2 = spec.temperature_noise_c**2 + spec.temperature_resolution_c**2 / 12.0
+        temp = level + np.sqrt(sig2 / m) * z[:, 3 * k + 4]
+        mean = xs + bias + noise
+        # the accelerometer's mean over the dwell: the specific force along the axis, its noise
+        n_acc = max(1, int(float(dwell_s[0]) * ACCEL_RATE_HZ)) if np.all(dwell_s == dwell_s[0]) else None
+        scale = (ACCEL_NOISE_G / math.sqrt(n_acc) if n_acc is not None else
+                 ACCEL_NOISE_G / np.sqrt(np.maximum(1, (dwell_s * ACCEL_RATE_HZ).astype(np.int64))))
+        accel_x = self.world.specific_force_g(true_angle)[0] + scale * self.accel_z[:, j, 0]
+        return {"t1": t1, "t2": t2, "angle": self.motor.copy(), "mean": mean, "temp": temp, "n": n, "m": m,
+                "accel_x": accel_x}
+
+    # ------------------------------------------------------------------ the estimator
+    def _add_dwell(self, d: dict[str, np.ndarray], angle_rad: np.ndarray) -> None:
+        """:meth:`~gyrocompass.core.estimation.gls.GLSEstimator.add_dwell`, every run."""
+        n = self.n
+        duration = np.maximum(d["t2"] - d["t1"], 1e-6)
+        mean = d["rate"] * math.pi / 180.0
+        v = np.stack([np.cos(angle_rad), np.sin(angle_rad), np.ones(self.R),
+                      d["temp"] - self.cfg.noise_model.spec.temp_ref_c, np.zeros(self.R), mean], axis=1)
+        self.W[:, n] = self.white.add(d["t1"], duration, v)
+        self.dwells[:, n] = np.stack([d["t1"], duration, angle_rad, d["temp"], mean, np.ones(self.R),
+                                      np.zeros(self.R)], axis=1)
+        self.n = n + 1
+
+    def _distinct_angles(self) -> np.ndarray:
+        """How many distinct stage angles each run's dwells stand at (the fit needs three)."""
+        a = np.sort(np.round(self.dwells[:, : self.n, 2] % (2 * math.pi), 6), axis=1)
+        return 1 + np.sum(np.diff(a, axis=1) != 0, axis=1)
+
+    def _fit(self) -> None:
+        """Every run's fit after the pair; runs whose fit needs the screening handed over."""
+        n = self.n
+        if np.any(self.distinct < 3):
+            self.distinct = self._distinct_angles()
+        stage_var = math.radians(self.cfg.stage_position_sd_deg) ** 2 * self.gls_moves / 3.0
+        f = fit_grams(self.G, np.full(self.R, n), self.tuning.amplitude_rad_s, stage_var, self.distinct >= 3)
+        self.fits = f
+        if n >= SCREEN_FROM_DWELLS:
+            live = f.valid & ~self.done
+            flag = np.zeros(self.R, dtype=bool)
+            if n % STEP_EVERY == 0 and MAX_STEPS > 0:
+                dof = np.maximum(f.dof - NU0, 1.0)
+                flag |= f.variance_factor > 1.0 + STEP_TRIGGER_SE * np.sqrt(2.0 / dof)
+            e = residuals(self.W[:, :n], self.G, f, self.tuning.amplitude_rad_s)
+            flag |= np.max(np.abs(e), axis=1) > OUTLIER_SIGMA
+            for r in np.flatnonzero(live & flag):
+                if int(r) not in self.handed:
+                    self._hand_over(int(r))
+                    est = self.handed[int(r)]
+                    est.fit()  # the screening: nothing left out and no step found leaves the batch's fit
+                    if not (est.excluded or est.steps):
+                        del self.handed[int(r)]
+        q = special.stdtrit(np.where(f.valid, f.dof, 1.0), 0.5 + 0.9545 / 2.0)
+        var = f.heading_var_rad2 * (q / 2.0) ** 2
+        with np.errstate(invalid="ignore"):
+            half = np.abs((f.other_heading_rad - f.heading_rad + math.pi) % (2 * math.pi) - math.pi) + 2.0 * np.sqrt(var)
+        var = np.where(f.ambiguous & np.isfinite(f.other_heading_rad), np.maximum(var, (half / 2.0) ** 2), var)
+        self.rep_rad, self.rep_var, self.rep_ok = f.heading_rad.copy(), var, f.valid.copy()
+        for r, est in self.handed.items():
+            got = est.estimate()
+            self.rep_ok[r] = got is not None
+            if got is not None:
+                self.rep_rad[r], self.rep_var[r] = got.heading_rad, got.var_rad2
+
+    def _hand_over(self, r: int) -> None:
+        """Run ``r`` goes on with ``best`` itself, from where the batch has it (it screens the
+        dwells; where it leaves none out and finds no step, the run goes back to the batch)."""
+        c = self.cfg
+        est = BestEstimator(self.tuning, model=c.noise_model, stage_position_sd_deg=c.stage_position_sd_deg)
+        est.start(c.prior_heading_deg * RAD_PER_DEG, (c.prior_sd_deg * RAD_PER_DEG) ** 2, 0.0)
+        est.adopt(self.dwells[r, : self.n].tolist(), self.W[r, : self.n], self.white.take(r), int(self.gls_moves[r]))
+        self.handed[r] = est
+
+    # ------------------------------------------------------------------ the protocol
+    def run(self) -> None:
+        """Every run's pairs until its budget (see the module notes)."""
+        c = self.cfg
+        k_tilt = tilt_pickup_deg_s_per_g(c.latitude_deg, c.sensor.g_sensitivity_deg_s_per_g)
+        j = 0
+        while not self.done.all():
+            if j + 2 > self.D:
+                raise RuntimeError("batched seek: a run outgrew its dwells (a bug)")
+            dwell_s = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
+            pair = []
+            for target in (self.plus_deg, (self.plus_deg + 180.0) % 360.0):
+                self._move_to(target)
+                if c.settle_s > 0:
+                    self.now = self.now + c.settle_s
+                d = self._dwell(j, dwell_s)
+                j += 1
+                d["rate"] = d["mean"] - k_tilt * d["accel_x"] if c.tilt_compensation else d["mean"]
+                pair.append(d)
+            plus, minus = pair
+            # the tracker: the rotation to this pair, then the estimator takes both dwells
+            rotation = (plus["angle"] - self.reference + 180.0) % 360.0 - 180.0
+            self.reference = plus["angle"]
+            active = ~self.done
+            self.gls_moves += np.where(rotation != 0.0, 2, 0)
+            angle_rad = plus["angle"] * RAD_PER_DEG
+            self._add_dwell(plus, angle_rad)
+            self._add_dwell(minus, angle_rad + math.pi)
+            for r, est in self.handed.items():
+                if active[r]:
+                    est.predict(float(rotation[r]) * RAD_PER_DEG)
+                    for d, ang in ((plus, angle_rad[r]), (minus, angle_rad[r] + math.pi)):
+                        est.add_dwell(Dwell(float(d["t1"][r]), float(d["t2"][r]), float(d["angle"][r]),
+                                            float(d["rate"][r]), float(d["temp"][r]), int(d["n"][r]), int(d["m"][r])),
+                                      float(ang))
+            self._fit()
+            self.pairs += active
+            # the steering: a quarter turn on while the quadrant is open, else the estimated east
+            f = self.fits
+            open_ = ~f.valid | f.ambiguous
+            for r, est in self.handed.items():
+                fit = est.fit()
+                open_[r] = fit is None or fit.ambiguous
+            axis_deg = (self.rep_rad + self.reference * RAD_PER_DEG) * DEG_PER_RAD
+            gamma = (90.0 - axis_deg + 180.0) % 360.0 - 180.0
+            east = (self.reference + gamma) % 360.0
+            self.plus_deg = np.where(open_, (self.reference + 90.0) % 360.0, east)
+            self.starting = open_
+            # the record of the pair and the budget
+            # as HeadingReport.heading_deg and .sd_deg
+            self.steps.append((active & self.rep_ok, minus["t2"], (self.rep_rad * DEG_PER_RAD + 180.0) % 360.0 - 180.0,
+                               np.sqrt(self.rep_var) * DEG_PER_RAD))
+            span = self.now - self.pair_ended
+            self.pair_ended = self.now.copy()
+            upcoming = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
+            span = span + 2.0 * (upcoming - dwell_s)
+            ending = active & (self.now + span > c.duration_s + 1e-6)
+            for r in np.flatnonzero(ending):
+                self.finals[r] = self._result(int(r))
+            self.done |= ending
+
+    def step_rows(self) -> tuple[np.ndarray, ...]:
+        """Every pair's estimate of every run (pairs x runs): whether there is one, the time
+        (s), heading, sd, the run's true heading, the error (deg)."""
+        ok, t, v, sd = (np.stack(c) for c in zip(*self.steps))
+        ref = np.array([f.get("true_heading_deg", math.nan) if f else math.nan for f in self.finals])
+        return ok, t, v, sd, ref, (v - ref + 180.0) % 360.0 - 180.0
+
+    def _result(self, r: int) -> dict[str, Any]:
+        """Run ``r``'s result as :meth:`~gyrocompass.experiments.seek.Seek.result` gives it."""
+        rep = HeadingReport(float(self.rep_rad[r]), float(self.rep_var[r])) if self.rep_ok[r] else None
+        name = self.cfg.estimator
+        fields = seek_summary(None if rep is None else (name, rep), None, None, [], 1)
+        if rep is None:
+            fields.update(estimator=name, quadrant_ambiguous=True,
+                          warning=f"no heading yet: {name} needs pairs at two stage angles a quarter turn apart before "
+                                  "it can tell the quadrant; run at least 2 pairs")
+        else:
+            fields.update(self.seek._diagnosed(self._diagnostics(r), fields.get("warning"), 0.0))
+        result = SeekResult(pairs=int(self.pairs[r]), elapsed_s=float(self.now[r]), **fields).as_dict()
+        return score(result, self.specs[r].rig.truth.heading_of_zero_deg)
+
+    def _diagnostics(self, r: int) -> dict[str, Any]:
+        """:meth:`~gyrocompass.core.estimation.gls.GLSEstimator.diagnostics` of run ``r``."""
+        if r in self.handed:
+            return self.handed[r].diagnostics()
+        f = self.fits
+        out: dict[str, Any] = {
+            "quadrant_ambiguous": bool(f.ambiguous[r]),
+            "noise_two_sigma_deg": 2 * math.degrees(math.sqrt(f.noise_var_rad2[r])),
+            "temperature_two_sigma_deg": 2 * math.degrees(math.sqrt(f.temperature_var_rad2[r])),
+            "stage_two_sigma_deg": 2 * math.degrees(math.sqrt(f.stage_var_rad2[r])),
+            "variance_factor": float(f.variance_factor[r]),
+        }
+        if math.isfinite(f.amplitude_rad_s[r]):
+            lat, sd = latitude_from_amplitude_deg(float(f.amplitude_rad_s[r]), float(f.amplitude_sd_rad_s[r]))
+            out.update(fitted_latitude_deg=lat, fitted_latitude_two_sigma_deg=2 * sd)
+        out.update(excluded_dwells=0, excluded_dwell_starts_s=[], bias_step_starts_s=[])
+        return out
+
+
+def run_batch(specs: list[RunSpec]) -> list[RunResult]:
+    """Run these specs together (:func:`unsupported` must be None for them), in batches of
+    :data:`BATCH`; each run's result as :func:`~.runs.run_one` gives it."""
+    out: list[RunResult] = []
+    for part, batch, each in _batches(specs):
+        name = part[0].config.estimator  # type: ignore[attr-defined]
+        ok, t, v, sd, ref, err = batch.step_rows()
+        for r, s in enumerate(part):
+            final = batch.finals[r]
+            assert final is not None
+            k = ok[:, r]
+            rows = np.stack([t[k, r], v[k, r], sd[k, r], np.full(int(k.sum()), ref[r]), err[k, r]], axis=1)
+            out.append(RunResult(s.index, s.rig.seed, {name: final}, {name: rows.tolist()}, each))
+    return out
+
+
+def _batches(specs: list[RunSpec]):
+    """Each batch of :data:`BATCH` specs run: the specs, the batch, the seconds a run took."""
+    for lo in range(0, len(specs), BATCH):
+        part = specs[lo : lo + BATCH]
+        start = time.perf_counter()
+        batch = _Batch(part)
+        batch.run()
+        yield part, batch, (time.perf_counter() - start) / len(part)
+
+
+def run_chunk_batched(specs: list[RunSpec]) -> ChunkResult:
+    """:func:`~.results_dir.run_chunk_tables` of the batched engine: a chunk's two tables and
+    its summary, built from the batch's arrays."""
+    steps, finals = [], []
+    acc = CampaignSummary(specs[0].experiment.name, HEADING)
+    for part, batch, _ in _batches(specs):
+        name = part[0].config.estimator  # type: ignore[attr-defined]
+        ok, t, v, sd, ref, err = batch.step_rows()
+        pair, run = np.nonzero(ok)  # pair by pair, then run by run: the per-run tables' order
+        order = np.lexsort((pair, run))
+        pair, run = pair[order], run[order]
+        index = np.array([s.index for s in part], dtype=np.int64)
+        seeds = np.array([s.rig.seed for s in part], dtype=np.uint64)
+        step = np.concatenate([np.arange(int(n)) for n in ok.sum(axis=0)]) if ok.any() else np.zeros(0, np.int64)
+        steps.append(pa.table({"run": index[run], "seed": pa.array(seeds[run], type=pa.uint64()),
+                               "estimator": [name] * run.size, "step": step, "t_s": t[pair, run],
+                               "estimate": v[pair, run], "sd": sd[pair, run], "truth": ref[run],
+                               "error": err[pair, run]}))
+        docs = [json.dumps(f, allow_nan=True) for f in batch.finals]
+        finals.append(pa.table({"run": index, "seed": pa.array(seeds, type=pa.uint64()),
+                                "estimator": [name] * len(part), "json": docs}))
+        acc.add_finals(name, final_rows(HEADING, [(int(i), f) for i, f in zip(index, batch.finals)]))
+        acc.add_steps(name, step, t[pair, run], err[pair, run], sd[pair, run])
+    return ChunkResult(pa.concat_tables(steps), pa.concat_tables(finals), acc, len(specs))
