@@ -42,6 +42,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from types import SimpleNamespace
 from typing import Any, cast
@@ -68,7 +69,7 @@ from gyrocompass.devices.sim.world import SimWorld, Truth
 from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, seek_summary
 
 from gyrocompass.campaigns.results_dir import ChunkResult
-from gyrocompass.campaigns.runs import RunResult, RunSpec
+from gyrocompass.campaigns.runs import RunResult, RunSpec, SpecRange
 from gyrocompass.campaigns.summary import CampaignSummary, final_rows
 from gyrocompass.experiments.base import HEADING
 
@@ -77,7 +78,7 @@ BATCH = 1000
 _COLUMNS = 6  # g cos, g sin, bias, temperature, direction, mean (no bias step: a run that finds one is handed over)
 
 
-def unsupported(specs: list[RunSpec]) -> str | None:
+def unsupported(specs: Sequence[RunSpec]) -> str | None:
     """Why these runs cannot be stepped together (see the module notes), or None when they can."""
     if not specs:
         return "no runs"
@@ -98,24 +99,29 @@ def unsupported(specs: list[RunSpec]) -> str | None:
         return "dwells shorter than two temperature readings are run one run at a time"
     if rig.stage.settle_amplitude_deg == 0.0 and cfg.settle_s == 0.0:
         return "a stage without settling and no settle time is run one run at a time"
+    truth = replace(rig.truth, heading_of_zero_deg=0.0)
     for s in specs:
-        if (s.full_rate or s.experiment is not first.experiment or s.config != cfg or s.estimators != first.estimators
-                or replace(s.rig, seed=0, truth=replace(s.rig.truth, heading_of_zero_deg=0.0))
-                != replace(rig, seed=0, truth=replace(rig.truth, heading_of_zero_deg=0.0))):
-            return "the runs differ in more than their seed and true heading, or ask for the full-rate simulator"
+        r = s.rig
+        if s.full_rate:
+            return "the full-rate simulator runs one run at a time"
+        if (s.experiment is not first.experiment or not (s.config is cfg or s.config == cfg)
+                or s.estimators != first.estimators or r.sensor != rig.sensor or r.stage != rig.stage
+                or r.environment != rig.environment or r.spikes != rig.spikes
+                or replace(r.truth, heading_of_zero_deg=0.0) != truth):
+            return "the runs differ in more than their seed and true heading"
     return None
 
 
 class _Batch:
     """The state of a batch of seeks (see the module notes): every attribute an array over runs."""
 
-    def __init__(self, specs: list[RunSpec]) -> None:
-        self.specs = specs
-        cfg = cast(SeekConfig, specs[0].config)
-        rig = specs[0].rig
+    def __init__(self, first: RunSpec, seeds: list[int], headings_deg: list[float]) -> None:
+        cfg = cast(SeekConfig, first.config)
+        rig = first.rig
         self.cfg, self.rig = cfg, rig
         self.spec = spec = rig.sensor
-        R = self.R = len(specs)
+        R = self.R = len(seeds)
+        self.headings_deg = headings_deg
         self.seek = Seek.scoring(cfg, [cfg.estimator])
         self.tuning = self.seek.tuning
         # how many dwells a run can hold: the budget over the shortest pair (no move, no settling
@@ -132,8 +138,8 @@ class _Batch:
         gyro = np.empty((R, 1 + k + D * per_dwell))
         stage = np.empty((R, D + 2))
         accel = np.empty((R, D, 3))
-        for i, s in enumerate(specs):
-            g_seed, s_seed, a_seed = np.random.SeedSequence(s.rig.seed).spawn(3)
+        for i, seed in enumerate(seeds):
+            g_seed, s_seed, a_seed = np.random.SeedSequence(seed).spawn(3)
             gyro[i] = np.random.default_rng(g_seed).standard_normal(gyro.shape[1])
             stage[i] = np.random.default_rng(s_seed).standard_normal(stage.shape[1])
             accel[i] = np.random.default_rng(a_seed).standard_normal((D, 3))
@@ -148,7 +154,7 @@ class _Batch:
         truth = SimpleNamespace(latitude_deg=tr.latitude_deg, stage_tilt_deg=tr.stage_tilt_deg,
                                 stage_tilt_azimuth_deg=tr.stage_tilt_azimuth_deg,
                                 mount_elevation_deg=tr.mount_elevation_deg,
-                                heading_of_zero_deg=np.array([s.rig.truth.heading_of_zero_deg for s in specs]))
+                                heading_of_zero_deg=np.array(headings_deg, dtype=float))
         self.world = SimWorld(cast(Truth, truth), rig.environment)
         # the stage: commanded and actual angles, the last move
         self.motor = np.zeros(R)
@@ -426,7 +432,7 @@ class _Batch:
         else:
             fields.update(self.seek._diagnosed(self._diagnostics(r), fields.get("warning"), 0.0))
         result = SeekResult(pairs=int(self.pairs[r]), elapsed_s=float(self.now[r]), **fields).as_dict()
-        return score(result, self.specs[r].rig.truth.heading_of_zero_deg)
+        return score(result, self.headings_deg[r])
 
     def _diagnostics(self, r: int) -> dict[str, Any]:
         """:meth:`~gyrocompass.core.estimation.gls.GLSEstimator.diagnostics` of run ``r``."""
@@ -447,45 +453,62 @@ class _Batch:
         return out
 
 
-def run_batch(specs: list[RunSpec]) -> list[RunResult]:
+def run_batch(specs: Sequence[RunSpec]) -> list[RunResult]:
     """Run these specs together (:func:`unsupported` must be None for them), in batches of
     :data:`BATCH`; each run's result as :func:`~.runs.run_one` gives it."""
     out: list[RunResult] = []
-    for part, batch, each in _batches(specs):
-        name = part[0].config.estimator  # type: ignore[attr-defined]
+    for index, seeds, batch, each in _batches(specs):
+        name = batch.cfg.estimator
         ok, t, v, sd, ref, err = batch.step_rows()
-        for r, s in enumerate(part):
+        for r, (i, seed) in enumerate(zip(index, seeds)):
             final = batch.finals[r]
             assert final is not None
             k = ok[:, r]
             rows = np.stack([t[k, r], v[k, r], sd[k, r], np.full(int(k.sum()), ref[r]), err[k, r]], axis=1)
-            out.append(RunResult(s.index, s.rig.seed, {name: final}, {name: rows.tolist()}, each))
+            out.append(RunResult(i, seed, {name: final}, {name: rows.tolist()}, each))
     return out
 
 
-def _batches(specs: list[RunSpec]):
-    """Each batch of :data:`BATCH` specs run: the specs, the batch, the seconds a run took."""
-    for lo in range(0, len(specs), BATCH):
-        part = specs[lo : lo + BATCH]
+def _batches(specs: Sequence[RunSpec]):
+    """Each batch of :data:`BATCH` runs run: their indices and seeds, the batch, the seconds a run
+    took.  A :class:`~.runs.SpecRange` gives its runs' seeds and headings without making their specs."""
+    if not len(specs):
+        return
+    first = specs[0]
+    why = unsupported([first])
+    if why is not None:
+        raise ValueError(f"the batched engine cannot run these: {why}")
+    if isinstance(specs, SpecRange):
+        drawn = [specs.seed_and_heading(i) for i in range(specs.start, specs.stop)]
+        index = list(range(specs.start, specs.stop))
+        seeds = [s for s, _ in drawn]
+        headings = [first.rig.truth.heading_of_zero_deg if h is None else h for _, h in drawn]
+    else:
+        if unsupported(list(specs)) is not None:
+            raise ValueError(f"the batched engine cannot run these: {unsupported(list(specs))}")
+        index = [s.index for s in specs]
+        seeds = [s.rig.seed for s in specs]
+        headings = [s.rig.truth.heading_of_zero_deg for s in specs]
+    for lo in range(0, len(seeds), BATCH):
         start = time.perf_counter()
-        batch = _Batch(part)
+        batch = _Batch(first, seeds[lo : lo + BATCH], headings[lo : lo + BATCH])
         batch.run()
-        yield part, batch, (time.perf_counter() - start) / len(part)
+        yield index[lo : lo + BATCH], seeds[lo : lo + BATCH], batch, (time.perf_counter() - start) / batch.R
 
 
-def run_chunk_batched(specs: list[RunSpec]) -> ChunkResult:
+def run_chunk_batched(specs: Sequence[RunSpec]) -> ChunkResult:
     """:func:`~.results_dir.run_chunk_tables` of the batched engine: a chunk's two tables and
     its summary, built from the batch's arrays."""
     steps, finals = [], []
     acc = CampaignSummary(specs[0].experiment.name, HEADING)
-    for part, batch, _ in _batches(specs):
-        name = part[0].config.estimator  # type: ignore[attr-defined]
+    for index_list, seed_list, batch, _ in _batches(specs):
+        name = batch.cfg.estimator
         ok, t, v, sd, ref, err = batch.step_rows()
         pair, run = np.nonzero(ok)  # pair by pair, then run by run: the per-run tables' order
         order = np.lexsort((pair, run))
         pair, run = pair[order], run[order]
-        index = np.array([s.index for s in part], dtype=np.int64)
-        seeds = np.array([s.rig.seed for s in part], dtype=np.uint64)
+        index = np.array(index_list, dtype=np.int64)
+        seeds = np.array(seed_list, dtype=np.uint64)
         step = np.concatenate([np.arange(int(n)) for n in ok.sum(axis=0)]) if ok.any() else np.zeros(0, np.int64)
         steps.append(pa.table({"run": index[run], "seed": pa.array(seeds[run], type=pa.uint64()),
                                "estimator": [name] * run.size, "step": step, "t_s": t[pair, run],
@@ -493,7 +516,7 @@ def run_chunk_batched(specs: list[RunSpec]) -> ChunkResult:
                                "error": err[pair, run]}))
         docs = [json.dumps(f, allow_nan=True) for f in batch.finals]
         finals.append(pa.table({"run": index, "seed": pa.array(seeds, type=pa.uint64()),
-                                "estimator": [name] * len(part), "json": docs}))
+                                "estimator": [name] * batch.R, "json": docs}))
         acc.add_finals(name, final_rows(HEADING, [(int(i), f) for i, f in zip(index, batch.finals)]))
         acc.add_steps(name, step, t[pair, run], err[pair, run], sd[pair, run])
     return ChunkResult(pa.concat_tables(steps), pa.concat_tables(finals), acc, len(specs))

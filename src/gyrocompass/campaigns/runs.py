@@ -208,19 +208,68 @@ def iter_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
     """
     if runs < 1:
         raise ValueError(f"runs={runs} must be >= 1")
-    cls = experiment_class(experiment)
-    for i in range(runs):
-        child = np.random.SeedSequence(root_seed, spawn_key=(i,))
+    yield from SpecRange(experiment, config, rig, 0, runs, root_seed, tuple(estimators), initial_offset_deg, full_rate)
+
+
+@dataclass(frozen=True)
+class SpecRange(Sequence[RunSpec]):
+    """Runs ``start .. stop - 1`` of a campaign (:func:`iter_specs`), a spec made only when it is
+    asked for: a chunk sent to a worker as a few numbers, its specs made there."""
+
+    experiment: str
+    config: ExperimentConfig
+    rig: SimRigConfig
+    start: int
+    stop: int
+    root_seed: int = 0
+    estimators: tuple[str, ...] = ()
+    initial_offset_deg: float | None = 90.0
+    full_rate: bool = False
+
+    def __len__(self) -> int:
+        return self.stop - self.start
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        if not -len(self) <= i < len(self):
+            raise IndexError(i)
+        return self.spec(self.start + (i % len(self)))
+
+    def __iter__(self) -> Iterator[RunSpec]:
+        return (self.spec(i) for i in range(self.start, self.stop))
+
+    def seed_and_heading(self, i: int) -> tuple[int, float | None]:
+        """Run ``i``'s rig seed and, with a uniform start, its true heading (deg), else None."""
+        child = np.random.SeedSequence(self.root_seed, spawn_key=(i,))
         seed_child, heading_child = child.spawn(2)
         seed = int(seed_child.generate_state(1, dtype=np.uint64)[0])
-        truth = rig.truth
-        random_heading = initial_offset_deg is None and cls.quantity is not None and cls.quantity.is_angle
-        if random_heading:
-            heading = float(np.random.default_rng(heading_child).uniform(-180.0, 180.0))
+        cls = experiment_class(self.experiment)
+        if self.initial_offset_deg is None and cls.quantity is not None and cls.quantity.is_angle:
+            return seed, float(np.random.default_rng(heading_child).uniform(-180.0, 180.0))
+        return seed, None
+
+    def spec(self, i: int) -> RunSpec:
+        """Run ``i`` of the campaign."""
+        cls = experiment_class(self.experiment)
+        seed, heading = self.seed_and_heading(i)
+        truth = self.rig.truth
+        if heading is not None:
             truth = replace(truth, heading_of_zero_deg=heading)
-        elif cls.truth_from_east and initial_offset_deg is not None:
-            truth = replace(truth, heading_of_zero_deg=float(wrap_deg_180(90.0 - initial_offset_deg)))
-        yield RunSpec(cls, config, replace(rig, seed=seed, truth=truth), tuple(estimators), i, full_rate)
+        elif cls.truth_from_east and self.initial_offset_deg is not None:
+            truth = replace(truth, heading_of_zero_deg=float(wrap_deg_180(90.0 - self.initial_offset_deg)))
+        return RunSpec(cls, self.config, replace(self.rig, seed=seed, truth=truth), self.estimators, i, self.full_rate)
+
+
+def spec_chunks(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: int, chunk_size: int, *,
+                root_seed: int = 0, estimators: Sequence[str] = (), initial_offset_deg: float | None = 90.0,
+                full_rate: bool = False) -> Iterator[SpecRange]:
+    """A campaign's runs (:func:`iter_specs`) in chunks of ``chunk_size``, each a :class:`SpecRange`."""
+    if runs < 1:
+        raise ValueError(f"runs={runs} must be >= 1")
+    for lo in range(0, runs, max(1, int(chunk_size))):
+        yield SpecRange(experiment, config, rig, lo, min(lo + chunk_size, runs), root_seed, tuple(estimators),
+                        initial_offset_deg, full_rate)
 
 
 def chunked(specs: Iterable[RunSpec], size: int) -> Iterator[list[RunSpec]]:
@@ -240,16 +289,16 @@ def chunked(specs: Iterable[RunSpec], size: int) -> Iterator[list[RunSpec]]:
 IN_FLIGHT = 256
 
 
-def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chunk_size: int = 25,
+def campaign(specs: Iterable[RunSpec] | None, executor: Executor | None = None, *, chunk_size: int = 25,
              on_chunk: Callable[[int, Any], None] | None = None,
-             skip: Callable[[int], bool] | None = None, task: Callable[[list[RunSpec]], Any] = run_chunk,
-             in_flight: int = IN_FLIGHT) -> list[Any]:
+             skip: Callable[[int], bool] | None = None, task: Callable[[Any], Any] = run_chunk,
+             in_flight: int = IN_FLIGHT, chunks: Iterable[Sequence[RunSpec]] | None = None) -> list[Any]:
     """Every spec's result, in the specs' order; or, with ``on_chunk``, nothing kept.
 
     Parameters
     ----------
     specs : iterable of RunSpec
-        The runs (taken as they are needed: :func:`iter_specs`).
+        The runs (taken as they are needed: :func:`iter_specs`), in chunks of ``chunk_size``.
     executor : concurrent.futures.Executor, optional
         Where the chunks run (``submit`` returning futures with ``result()``); in this process
         without one.
@@ -264,6 +313,8 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
         What runs a chunk (:func:`run_chunk`, or a function that also tabulates its results).
     in_flight : int
         Chunks submitted ahead; the next is submitted as one finishes.
+    chunks : iterable of sequences of RunSpec, optional
+        The chunks themselves instead of ``specs`` (:func:`spec_chunks`: made where they run).
 
     Returns
     -------
@@ -271,8 +322,11 @@ def campaign(specs: Iterable[RunSpec], executor: Executor | None = None, *, chun
         Without ``on_chunk``: ``task``'s results of the chunks run, in chunk order (flattened for
         :func:`run_chunk`); with it, an empty list.
     """
-    todo = ((k, chunk) for k, chunk in enumerate(chunked(specs, max(1, int(chunk_size))))
-            if skip is None or not skip(k))
+    if chunks is None:
+        if specs is None:
+            raise ValueError("campaign: give specs or chunks")
+        chunks = chunked(specs, max(1, int(chunk_size)))
+    todo = ((k, chunk) for k, chunk in enumerate(chunks) if skip is None or not skip(k))
     results: dict[int, Any] = {}
 
     def finished(k: int, result: Any) -> None:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from scipy import stats
+from scipy import special
 
 from gyrocompass.experiments.base import Quantity
 
@@ -40,15 +40,15 @@ CONFIDENCE = 0.95
 def coverage_interval(inside: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
     """Clopper-Pearson interval of a binomial proportion ``inside / n``."""
     a = 1.0 - confidence
-    lo = 0.0 if inside == 0 else float(stats.beta.ppf(a / 2, inside, n - inside + 1))
-    hi = 1.0 if inside == n else float(stats.beta.ppf(1 - a / 2, inside + 1, n - inside))
+    lo = 0.0 if inside == 0 else float(special.betaincinv(inside, n - inside + 1, a / 2))
+    hi = 1.0 if inside == n else float(special.betaincinv(inside + 1, n - inside, 1 - a / 2))
     return lo, hi
 
 
 def nees_band(n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
     """Where the mean NEES of ``n`` independent 1-dof errors of a consistent estimator lies."""
     a = 1.0 - confidence
-    return float(stats.chi2.ppf(a / 2, n) / n), float(stats.chi2.ppf(1 - a / 2, n) / n)
+    return float(2.0 * special.gammaincinv(n / 2.0, a / 2) / n), float(2.0 * special.gammaincinv(n / 2.0, 1 - a / 2) / n)
 
 
 #: Resolution of the histograms behind the quantiles over time.

@@ -103,7 +103,11 @@ def _executor(workers: int | None, scheduler: str | None):
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes (default: one per core).")
 @click.option("--scheduler", default=None, help="Address of a running dask.distributed scheduler (tcp://HOST:PORT).")
 @click.option("--full-rate", is_flag=True, help="Simulate every sample instead of the dwell means (slower, same statistics).")
-@click.option("--chunk", "chunk_size", type=click.IntRange(min=1), default=50, show_default=True, help="Runs per task.")
+@click.option("--exact", is_flag=True,
+              help="Run every run through the live experiment's own objects, one at a time, instead of the batched "
+                   "engine (the seek with best: the same runs for the same seeds, many times faster).")
+@click.option("--chunk", "chunk_size", type=click.IntRange(min=1), default=None,
+              help="Runs per task (default: a quarter of the runs, 50 to 1000, on the batched engine; 50 one run at a time).")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Results directory (resumable).")
 @click.option("--plot", "plot_path", default=None, type=click.Path(dir_okay=False), help="Write the figure (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
@@ -113,11 +117,11 @@ def _executor(workers: int | None, scheduler: str | None):
 def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, latitude_deg, duration, dwell, settle, start_dwell,
                plan_path,
                initial_offset,
-               prior, target_two_sigma_deg, rate_hz, turn_rate_deg_s, segment_deg, travel_deg, tilt_compensation, seed, workers, scheduler, full_rate, chunk_size, out_dir, plot_path, as_json,
+               prior, target_two_sigma_deg, rate_hz, turn_rate_deg_s, segment_deg, travel_deg, tilt_compensation, seed, workers, scheduler, full_rate, exact, chunk_size, out_dir, plot_path, as_json,
                with_view, view_port, view_host):
     """Simulate many runs and say how accurate, how honest and how fast each estimator is."""
     from gyrocompass import __version__
-    from gyrocompass.campaigns.runs import campaign, iter_specs
+    from gyrocompass.campaigns.runs import campaign, iter_specs, spec_chunks
     from gyrocompass.campaigns.results_dir import CampaignDir, run_chunk_tables
     from gyrocompass.campaigns.summary import CampaignSummary
     from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
@@ -193,18 +197,26 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig.sensor.sample_rate_hz)
     config = experiment_config(protocol, rig, values, {"duration_s": f"{duration_s:g} s"})
+    from gyrocompass.campaigns.batched import run_chunk_batched, unsupported
+
+    first = next(iter_specs(protocol, config, rig, 1, root_seed=seed, estimators=names[1:], initial_offset_deg=offset,
+                            full_rate=full_rate))
+    why_not = "--exact" if exact else unsupported([first])
+    batched = why_not is None
+    # the batched engine: chunks of a quarter of the runs (every worker busy), 50 to 1000 runs each
+    chunk_size = chunk_size or (min(1000, max(50, math.ceil(runs / 4))) if batched else 50)
     definition = {"gyrocompass": __version__, "runs": runs, "protocol": protocol, "estimators": names,
                   "config": config.as_dict(), "rig": rig.as_dict(), "initial_offset_deg": offset, "seed": seed,
-                  "full_rate": bool(full_rate), "chunk": chunk_size}
+                  "full_rate": bool(full_rate), "chunk": chunk_size, "engine": "batched" if batched else "per-run"}
     # where to run first: a scheduler that does not answer leaves no results directory behind
     executor, close = _executor(workers, scheduler)
     try:
         store = CampaignDir(out_dir)
         store.open(definition)
 
-        def specs():  # made as the chunks go out: a million runs' specs are never all held
-            return iter_specs(protocol, config, rig, runs, root_seed=seed, estimators=names[1:],
-                              initial_offset_deg=offset, full_rate=full_rate)
+        def chunks():  # each a range of runs, its specs made where it runs: a million runs' are never all held
+            return spec_chunks(protocol, config, rig, runs, chunk_size, root_seed=seed, estimators=names[1:],
+                               initial_offset_deg=offset, full_rate=full_rate)
 
         for note in store.check_chunks():
             click.echo(f"gyrocompass: warning: --out {out_dir}: {note}", err=True)
@@ -243,7 +255,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             for attempt in range(3):  # a worker that dies loses only its unfinished chunk: run the rest again
                 done_before = store.finished_chunks()
                 try:
-                    campaign(specs(), executor, chunk_size=chunk_size, on_chunk=stored, task=run_chunk_tables,
+                    campaign(None, executor, chunks=chunks(), on_chunk=stored,
+                             task=run_chunk_batched if batched else run_chunk_tables,
                              skip=done_before.__contains__)
                     break
                 except Exception as exc:
@@ -274,13 +287,14 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             crb = (pred.times_s, pred.cramer_rao_two_sigma_deg)
         plot_campaign(summary, plot_path, crb=crb, title=f"{rig.sensor.name}, {protocol}, {runs} runs, {latitude_deg:g} deg")
     if as_json:
-        brief = {"runs": summary["runs"], "estimators": {n: {k: v for k, v in e.items() if k != "over_time"}
+        brief = {"runs": summary["runs"], "engine": "batched" if batched else "per-run", "estimators": {n: {k: v for k, v in e.items() if k != "over_time"}
                                                          for n, e in summary["estimators"].items()}}
         click.echo(json.dumps(brief, allow_nan=False))
         return 0
     unit = quantity.key_unit
-    click.echo(f"{summary['runs']} runs of {protocol} ({rig.sensor.name}, {latitude_deg:g} deg, {duration_s / 3600:g} h); "
-               f"results in {out_dir}")
+    engine = "on the batched engine" if batched else f"one run at a time ({why_not})"
+    click.echo(f"{summary['runs']} runs of {protocol} ({rig.sensor.name}, {latitude_deg:g} deg, {duration_s / 3600:g} h), "
+               f"{engine}; results in {out_dir}")
     for name, e in summary["estimators"].items():
         lo, hi = e["coverage_two_sigma_interval_95"]
         click.echo(f"{name}: |error| p95 {e[f'final_abs_error_p95_{unit}']:.4g}, median 2-sigma "

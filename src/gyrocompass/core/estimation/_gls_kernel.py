@@ -254,3 +254,42 @@ def whiten_dwells(M, Z, G, start, T, t_ref, s0, n, tau, k2, which, p_tab, e_tab,
         for a in range(m):
             for b in range(m):
                 G[r, a, b] += W[r, a] * W[r, b]
+
+
+@njit(cache=True, nogil=True)
+def residual_runs(W, G, nu, heading, a, n, E):  # pragma: no cover - compiled
+    """Each dwell's whitened residual against its run's fit (:func:`~.gls_fit.residuals`):
+    ``E[r, i]`` for the first ``n`` rows of ``W[r]`` (runs x N x m), with the nuisance columns
+    ``nu[r]`` fitted at the heading ``heading[r]`` by their normal equations from ``G[r]``."""
+    m = G.shape[1]
+    mu = m - 1
+    for r in range(G.shape[0]):
+        b0, b1 = a * math.cos(heading[r]), -a * math.sin(heading[r])
+        cols = np.empty(m, dtype=np.int64)
+        k = 0
+        for j in range(m):
+            if nu[r, j]:
+                cols[k] = j
+                k += 1
+        A = np.empty((k, k + 1))
+        for x in range(k):
+            i = cols[x]
+            for y in range(k):
+                A[x, y] = G[r, i, cols[y]]
+            A[x, k] = G[r, i, mu] - G[r, i, 0] * b0 - G[r, i, 1] * b1
+        for p in range(k):  # elimination (symmetric positive definite: no pivoting)
+            for x in range(p + 1, k):
+                f = A[x, p] / A[p, p]
+                for y in range(p, k + 1):
+                    A[x, y] -= f * A[p, y]
+        coef = np.zeros(k)
+        for x in range(k - 1, -1, -1):
+            acc = A[x, k]
+            for y in range(x + 1, k):
+                acc -= A[x, y] * coef[y]
+            coef[x] = acc / A[x, x]
+        for i in range(n):
+            e = W[r, i, mu] - W[r, i, 0] * b0 - W[r, i, 1] * b1
+            for x in range(k):
+                e -= W[r, i, cols[x]] * coef[x]
+            E[r, i] = e

@@ -70,6 +70,7 @@ from scipy import special
 
 from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
+from gyrocompass.core.estimation._gls_kernel import residual_runs
 from gyrocompass.core.estimation.gls_fit import BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP, fit_grams
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
@@ -135,20 +136,6 @@ class GLSFit:
     other_heading_rad: float | None
     amplitude_rad_s: float
     amplitude_sd_rad_s: float
-
-
-def _solve_small(A: list[list[float]], b: list[float]) -> list[float]:
-    """``A x = b`` for a small symmetric positive definite ``A`` (at most 3 x 3), by elimination."""
-    n = len(b)
-    A = [row[:] + [b[i]] for i, row in enumerate(A)]
-    for k in range(n):
-        for i in range(k + 1, n):
-            f = A[i][k] / A[k][k]
-            A[i] = [x - f * y for x, y in zip(A[i], A[k])]
-    x = [0.0] * n
-    for i in range(n - 1, -1, -1):
-        x[i] = (A[i][n] - sum(A[i][j] * x[j] for j in range(i + 1, n))) / A[i][i]
-    return x
 
 
 def _full(d: list[float]) -> list[float]:
@@ -286,19 +273,12 @@ class GLSEstimator(HeadingEstimator):
         """The dwell whose whitened residual is largest, if it stands beyond :data:`OUTLIER_SIGMA`
         robust sigmas; else None."""
         n = len(self.dwells)
-        G = self._G
-        a = self.tuning.amplitude_rad_s
-        b0, b1 = a * math.cos(f.heading_rad), -a * math.sin(f.heading_rad)
-        # the nuisances the fit has, at this heading
-        g = G.tolist()
-        nu = self._nu  # those of the fit just computed
-        mu = self._mu
-        coef = _solve_small([[g[i][j] for j in nu] for i in nu], [g[i][mu] - g[i][0] * b0 - g[i][1] * b1 for i in nu])
-        W = self._W[:n]
-        e = W[:, mu] - W[:, 0] * b0 - W[:, 1] * b1
-        for j, x in zip(nu, coef):
-            e = e - W[:, j] * x
-        e = np.abs(e)
+        nu = np.zeros((1, self._G.shape[0]), dtype=bool)
+        nu[0, self._nu] = True  # those of the fit just computed
+        e = np.empty((1, n))
+        residual_runs(self._W[None, :n], self._G[None], nu, np.array([f.heading_rad]), self.tuning.amplitude_rad_s,
+                      n, e)
+        e = np.abs(e[0])
         i = int(np.argmax(e))
         if e[i] <= OUTLIER_SIGMA:  # the scale is never below 1: nothing stands out (the usual case)
             return None

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gyrocompass.core.estimation._gls_kernel import fit_runs
+from gyrocompass.core.estimation._gls_kernel import fit_runs, residual_runs
 
 #: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor (see
 #: :mod:`.gls`).
@@ -98,17 +98,9 @@ def fit_grams(G: np.ndarray, n_dwells: np.ndarray, amplitude_rad_s: float, stage
 def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: float) -> np.ndarray:
     """Each dwell's whitened residual (runs x n) against its run's fit: the whitened mean less the
     Earth rate at the fitted heading and the nuisances fitted at that heading (``W`` runs x n x m,
-    ``G`` its Gram matrices)."""
-    m = G.shape[1]
-    mu = m - 1
-    a = float(amplitude_rad_s)
-    b0, b1 = a * np.cos(fits.heading_rad), -a * np.sin(fits.heading_rad)
-    nu = fits.nuisances
-    # the nuisances' normal equations at this heading; a column not fitted gets an identity row
-    eye = np.eye(m)[None]
-    both = nu[:, :, None] & nu[:, None, :]
-    A = np.where(both, G, eye)
-    rhs = np.where(nu, G[:, :, mu] - G[:, :, 0] * b0[:, None] - G[:, :, 1] * b1[:, None], 0.0)
-    coef = np.linalg.solve(A, rhs[:, :, None])[:, :, 0]
-    coef = np.where(nu, coef, 0.0)
-    return W[:, :, mu] - W[:, :, 0] * b0[:, None] - W[:, :, 1] * b1[:, None] - np.einsum("rnj,rj->rn", W, coef)
+    ``G`` its Gram matrices), in one compiled loop (:func:`~._gls_kernel.residual_runs`)."""
+    W = np.ascontiguousarray(W, dtype=float)
+    E = np.empty(W.shape[:2])
+    residual_runs(W, np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(fits.nuisances),
+                  np.ascontiguousarray(fits.heading_rad, dtype=float), float(amplitude_rad_s), W.shape[1], E)
+    return E
