@@ -15,7 +15,8 @@ with the default estimator ``best`` on the dwell-mean simulator
   (:mod:`gyrocompass.core.physics.dwell_noise`), the white noise, the Earth rate through the
   stage's tilt and the mount (:meth:`~gyrocompass.devices.sim.world.SimWorld.input_rate_deg_s`
   on every run's truth at once), scale factor, g-sensitivity, ramp, turn-on bias, the
-  temperature, its readings and the accelerometer's mean;
+  temperature, its readings and the accelerometer's mean, the lab's spikes and bias steps where
+  it has them (:mod:`gyrocompass.core.physics.disturbances`, drawn from each run's seed);
 - **the estimator**: the GLS of :mod:`gyrocompass.core.estimation.gls`, through the very code a
   live run uses: the recursive whitening of :class:`~gyrocompass.core.estimation.whitening.DwellWhitening`
   (the factor of the noise covariance) and the fit of :func:`~gyrocompass.core.estimation.gls_fit.fit_grams`,
@@ -32,7 +33,7 @@ Tested against :func:`~.runs.run_one` on the same seeds (``tests/campaigns/test_
 the same pairs, the same headings and 2-sigmas to 1e-6 deg.  What it does not do, and the
 per-run path does (:func:`unsupported` says which applies, and ``montecarlo`` then runs the
 runs one at a time): a sweep prior, a 2-sigma target, another estimator than ``best`` or further
-ones scored, the full-rate simulator, spikes and bias steps, a protocol other than the seek.
+ones scored, the full-rate simulator, a protocol other than the seek.
 Its results leave out what the summary does not read: the tilt's summary (the compensation
 itself is done).
 """
@@ -60,6 +61,7 @@ from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, residuals
 from gyrocompass.core.estimation.heading import HeadingReport
 from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.estimation.whitening import DwellWhitening
+from gyrocompass.core.physics.disturbances import spike_mean_deg_s
 from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
 from gyrocompass.core.physics.gyro_model import flicker_components
 from gyrocompass.core.physics.motion import trapezoid
@@ -91,8 +93,6 @@ def unsupported(specs: Sequence[RunSpec]) -> str | None:
     if cfg.prior != "stated" or cfg.target_two_sigma_deg is not None:
         return "a sweep prior or a 2-sigma target is run one run at a time"
     rig = first.rig
-    if rig.spikes.on:
-        return "spikes and bias steps are simulated one run at a time"
     spec = rig.sensor
     shortest = min(cfg.dwell_s, cfg.start_dwell_s or cfg.dwell_s)
     if shortest * spec.temperature_rate_hz < 2.0 or shortest * spec.sample_rate_hz < 2.0:
@@ -122,6 +122,7 @@ class _Batch:
         self.spec = spec = rig.sensor
         R = self.R = len(seeds)
         self.headings_deg = headings_deg
+        self.seeds = [int(x) for x in seeds]
         self.seek = Seek.scoring(cfg, [cfg.estimator])
         self.tuning = self.seek.tuning
         # how many dwells a run can hold: the budget over the shortest pair (no move, no settling
@@ -266,6 +267,10 @@ class _Batch:
         env = self.world.environment
         x = self.world.input_rate_deg_s(true_angle, np.zeros(self.R), spec.cross_axis_sensitivity,
                                         spec.g_sensitivity_deg_s_per_g)
+        spikes = self.rig.spikes
+        if spikes.on:  # each run's own spikes and steps (their times drawn from its seed), as the samples hold them
+            x = x + np.array([spike_mean_deg_s(spikes, seed, a, b + 1.0 / fs)
+                              for seed, a, b in zip(self.seeds, t1.tolist(), t2.tolist())])
         sf_pos = spec.scale_factor_error_ppm * 1e-6
         sf_neg = (spec.scale_factor_error_ppm + spec.scale_factor_asymmetry_ppm) * 1e-6
         nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
