@@ -79,7 +79,7 @@ def test_every_commands_keys_are_documented_and_follow_the_rule(tmp_path, capsys
                 "oadev", "oadev_ci", "oadev_edf", "oadev_n", "mdev", "mdev_ci", "mdev_edf", "mdev_n",
                 "time_to_two_sigma_s", "cramer_rao_time_to_two_sigma_s", "tilt", "compensated", "n_dwells", "excluded_dwells",
                 "candidates", "verify", "runs", "limited_by", "dead_time_factor", "flicker_factor", "quadrant_factor",
-                "coverage_two_sigma", "positions", "off_east_factor", "runs_with_estimate"}
+                "coverage_two_sigma", "positions", "off_east_factor", "runs_with_estimate", "engine"}
     for command in ("allan", "predict", "plan", "run seek", "run earth-rate", "run sweep", "run characterize",
                     "run indexing"):
         for k in _documented(command) - unitless:

@@ -1,15 +1,18 @@
 """A small campaign run and summarised in memory (no results directory): what ``plan --verify``
-measures its winner with.  The same runs (:func:`~.runs.make_specs`), the same chunks and the same
-summary (:class:`~.summary.CampaignSummary`, each chunk reduced where it ran) as ``gyrocompass montecarlo``."""
+measures its winner with.  The same runs (:func:`~.runs.iter_specs`), the same engine (the batched one
+of :mod:`~.batched` for the seek with ``best``), the same chunks and the same summary
+(:class:`~.summary.CampaignSummary`, each chunk reduced where it ran) as ``gyrocompass montecarlo``."""
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 
 from gyrocompass.campaigns.results_dir import run_chunk_tables
-from gyrocompass.campaigns.runs import campaign, make_specs
+from gyrocompass.campaigns.batched import run_chunk_batched, unsupported
+from gyrocompass.campaigns.runs import campaign, iter_specs, spec_chunks, warm_worker
 from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.devices.sim.sim_rig import SimRigConfig
 from gyrocompass.experiments.base import ExperimentConfig
@@ -23,12 +26,17 @@ def measure(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: 
     kind = experiment_class(experiment)
     if kind.quantity is None:
         raise ValueError(f"{experiment} has no result to score")
-    specs = make_specs(experiment, config, rig, runs, root_seed=seed, initial_offset_deg=initial_offset_deg)
+    first = next(iter_specs(experiment, config, rig, 1, root_seed=seed, initial_offset_deg=initial_offset_deg))
+    batched = unsupported([first]) is None  # the seek with best: the batched engine, the same runs
+    size = min(1000, max(50, math.ceil(runs / 4))) if batched else max(1, min(50, runs // (4 * workers)))
+    chunks = spec_chunks(experiment, config, rig, runs, size, root_seed=seed, initial_offset_deg=initial_offset_deg)
     acc = CampaignSummary(experiment, kind.quantity)
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        campaign(specs, ex, chunk_size=max(1, min(50, runs // (4 * workers))), task=run_chunk_tables,
+    with ProcessPoolExecutor(max_workers=workers, initializer=warm_worker) as ex:
+        campaign(None, ex, chunks=chunks, task=run_chunk_batched if batched else run_chunk_tables,
                  on_chunk=lambda k, chunk: acc.merge(chunk.summary))
-    return acc.result()
+    out = acc.result()
+    out["engine"] = "batched" if batched else "per-run"
+    return out
 
 
 

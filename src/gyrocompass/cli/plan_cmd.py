@@ -75,7 +75,7 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
     summary = measure(plan_doc["protocol"], cfg, SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0)), runs,
                       seed=seed)
     entry = next(iter(summary["estimators"].values()))  # the reported estimator's (the only one scored)
-    return {"runs": runs, "duration_s": duration,
+    return {"runs": runs, "duration_s": duration, "engine": summary["engine"],
             **{k: entry[k] for k in ("runs_with_estimate", "elapsed_median_s", "final_abs_error_p95_deg",
                                      "final_two_sigma_median_deg", "coverage_two_sigma")}}
 
@@ -188,7 +188,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
                "white-noise limit")
     if "verify" in doc:
         v = doc["verify"]
-        click.echo(f"verified: {v['runs']} simulated runs for {_hours(v['duration_s'])}: p95 of the error "
+        click.echo(f"verified: {v['runs']} simulated runs for {_hours(v['duration_s'])} ({v['engine']} engine): p95 of the error "
                    f"{v['final_abs_error_p95_deg']:.3g} deg, median 2-sigma {v['final_two_sigma_median_deg']:.3g} deg, "
                    f"coverage {100 * v['coverage_two_sigma']:.1f} %")
     if out_path is not None:
