@@ -72,7 +72,7 @@ from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, seek_summ
 
 from gyrocompass.campaigns.results_dir import ChunkResult
 from gyrocompass.campaigns.runs import RunResult, RunSpec, SpecRange
-from gyrocompass.campaigns.summary import CampaignSummary, final_rows
+from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.experiments.base import HEADING
 
 #: A chunk's runs stepped together at most.
@@ -504,6 +504,7 @@ def _batches(specs: Sequence[RunSpec]):
 def run_chunk_batched(specs: Sequence[RunSpec]) -> ChunkResult:
     """:func:`~.results_dir.run_chunk_tables` of the batched engine: a chunk's two tables and
     its summary, built from the batch's arrays."""
+    start = time.perf_counter()
     steps, finals = [], []
     acc = CampaignSummary(specs[0].experiment.name, HEADING)
     for index_list, seed_list, batch, _ in _batches(specs):
@@ -522,6 +523,6 @@ def run_chunk_batched(specs: Sequence[RunSpec]) -> ChunkResult:
         docs = [json.dumps(f, allow_nan=True) for f in batch.finals]
         finals.append(pa.table({"run": index, "seed": pa.array(seeds, type=pa.uint64()),
                                 "estimator": [name] * batch.R, "json": docs}))
-        acc.add_finals(name, final_rows(HEADING, [(int(i), f) for i, f in zip(index, batch.finals)]))
-        acc.add_steps(name, step, t[pair, run], err[pair, run], sd[pair, run])
-    return ChunkResult(pa.concat_tables(steps), pa.concat_tables(finals), acc, len(specs))
+    steps_table, finals_table = pa.concat_tables(steps), pa.concat_tables(finals)
+    acc.add_tables(steps_table, finals_table)  # as a resumed campaign reads the chunk back: the same sums
+    return ChunkResult(steps_table, finals_table, acc, len(specs), time.perf_counter() - start)

@@ -16,19 +16,19 @@ from __future__ import annotations
 
 import json
 import os
+import time
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.campaigns.runs import RunResult
-from gyrocompass.campaigns.summary import CampaignSummary, final_rows
+from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.core.errors import InputError
-from gyrocompass.experiments.base import Quantity
 
 DEFINITION = "campaign.json"
 _CHUNK = re.compile(r"^chunk-([0-9]{6})\.parquet$")
@@ -135,6 +135,31 @@ class CampaignDir:
             raise InputError(f"--out {self.dir}: a results chunk cannot be read ({str(exc).splitlines()[0][:80]}); "
                              "run the same command again to compute it anew") from None
 
+    def merge_in_order(self, acc: CampaignSummary, total: int) -> Callable[[int, CampaignSummary | None], None]:
+        """A function taking each chunk's summary as it finishes (in any order) that adds them to
+        ``acc`` in chunk order, reading the chunks finished before (an interrupted campaign's)
+        from here as their turn comes; call it with ``(-1, None)`` at the end.  Float sums then
+        add up in one order whatever the executor (a process pool, Dask) and after a resume: the
+        summary is the same to the bit."""
+        pending: dict[int, CampaignSummary] = {}
+        before = self.finished_chunks()
+        nxt = [0]
+
+        def add(k: int, summary: CampaignSummary | None) -> None:
+            if summary is not None:
+                pending[k] = summary
+            while nxt[0] < total:
+                k = nxt[0]
+                if k in pending:
+                    acc.merge(pending.pop(k))
+                elif k in before:
+                    acc.add_tables(*self.read_chunk(k))
+                else:
+                    break
+                nxt[0] += 1
+
+        return add
+
     def summarize_into(self, acc: CampaignSummary, chunks) -> None:
         """Add these finished chunks to a summary, one chunk in memory at a time."""
         for k in sorted(chunks):
@@ -185,26 +210,17 @@ class ChunkResult:
     finals: pa.Table
     summary: CampaignSummary
     runs: int
-
-
-def chunk_summary(results: list[RunResult], experiment: str, quantity: Quantity) -> CampaignSummary:
-    """A chunk's results reduced to its summary (no JSON read back)."""
-    acc = CampaignSummary(experiment, quantity)
-    names = list(dict.fromkeys(n for r in results for n in [*r.finals, *r.series]))
-    for name in names:
-        acc.add_finals(name, final_rows(quantity, [(r.index, r.finals[name]) for r in results if name in r.finals]))
-        rows = [(i, row[0], row[4], row[2]) for r in results for i, row in enumerate(r.series.get(name, []))]
-        if rows:
-            k, t, err, sd = (np.array(c) for c in zip(*rows))
-            acc.add_steps(name, k, t, err, sd)
-    return acc
+    seconds: float = 0.0  # the chunk's own time where it ran
 
 
 def run_chunk_tables(specs: list) -> ChunkResult:
     """Run a chunk (:func:`~gyrocompass.campaigns.runs.run_chunk`): its tables and its summary."""
     from gyrocompass.campaigns.runs import run_chunk
 
+    start = time.perf_counter()
     results = run_chunk(specs)
     kind = specs[0].experiment
     steps, finals = chunk_tables(results)
-    return ChunkResult(steps, finals, chunk_summary(results, kind.name, kind.quantity), len(results))
+    acc = CampaignSummary(kind.name, kind.quantity)
+    acc.add_tables(steps, finals)  # as a resumed campaign reads the chunk back: the same sums
+    return ChunkResult(steps, finals, acc, len(results), time.perf_counter() - start)

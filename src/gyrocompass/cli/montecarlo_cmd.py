@@ -236,7 +236,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             raise
     completed = False
     acc = CampaignSummary(protocol, quantity, names)
-    summed: set[int] = set()
+    merge = store.merge_in_order(acc, total)  # in chunk order, whatever the order they finish in
+    compute_s = [0.0]  # the chunks' own seconds where they ran (this command's chunks)
     from gyrocompass.sessions.signals import stop_signals_as_interrupts
 
     try:
@@ -248,8 +249,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             def stored(k: int, chunk) -> None:
                 # written, its summary added, and let go: the driver holds no run's rows
                 store.write_chunk(k, (chunk.steps, chunk.finals))
-                acc.merge(chunk.summary)
-                summed.add(k)
+                merge(k, chunk.summary)
+                compute_s[0] += chunk.seconds
                 tick(chunk.runs)
 
             for attempt in range(3):  # a worker that dies loses only its unfinished chunk: run the rest again
@@ -273,7 +274,7 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             from gyrocompass.cli.view_cmd import stop_view
 
             stop_view(viewer, graceful=completed)
-    store.summarize_into(acc, store.finished_chunks() - summed)  # those of an earlier, interrupted campaign
+    merge(-1, None)  # the rest, in order
     summary = acc.result()
     if plot_path:
         from gyrocompass.core.estimation.noise_model import NoiseModel
@@ -287,7 +288,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
             crb = (pred.times_s, pred.cramer_rao_two_sigma_deg)
         plot_campaign(summary, plot_path, crb=crb, title=f"{rig.sensor.name}, {protocol}, {runs} runs, {latitude_deg:g} deg")
     if as_json:
-        brief = {"runs": summary["runs"], "engine": "batched" if batched else "per-run", "estimators": {n: {k: v for k, v in e.items() if k != "over_time"}
+        brief = {"runs": summary["runs"], "engine": "batched" if batched else "per-run", "compute_s": compute_s[0],
+                 "estimators": {n: {k: v for k, v in e.items() if k != "over_time"}
                                                          for n, e in summary["estimators"].items()}}
         click.echo(json.dumps(brief, allow_nan=False))
         return 0
