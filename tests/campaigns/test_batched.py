@@ -131,3 +131,25 @@ def test_montecarlo_says_which_engine_and_exact_gives_the_same_summary(tmp_path,
     assert main(["montecarlo", "--runs", "2", "--protocol", "indexing", "--duration", "1h",
                  "--out", str(tmp_path / "e")]) == 0
     assert "one run at a time (only the seek is batched)" in capsys.readouterr().out
+
+
+def test_a_resumed_campaign_gives_the_same_summary_to_the_bit(tmp_path, capsys):
+    """Chunks lost with a killed driver are computed again, and the summary adds every chunk in
+    chunk order (those finished before read back in their turn): the same figures to the bit."""
+    base = ["montecarlo", "--runs", "40", "--duration", "2h", "--chunk", "10", "--initial-offset", "random",
+            "--seed", "8", "--workers", "2", "--json"]
+
+    def figures(out: str) -> dict:
+        doc = json.loads(out)
+        doc.pop("compute_s")
+        return doc
+
+    assert main(base + ["--out", str(tmp_path / "a")]) == 0
+    whole = figures(capsys.readouterr().out)
+    assert main(base + ["--out", str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    for k in (0, 2):  # as a driver killed before these were written leaves the directory
+        for sub in ("steps", "finals"):
+            (tmp_path / "b" / sub / f"chunk-{k:06d}.parquet").unlink()
+    assert main(base + ["--out", str(tmp_path / "b")]) == 0
+    assert figures(capsys.readouterr().out) == whole

@@ -329,13 +329,13 @@ class _Batch:
                 flag |= f.variance_factor > 1.0 + STEP_TRIGGER_SE * np.sqrt(2.0 / dof)
             e = residuals(self.W[:, :n], self.G, f, self.tuning.amplitude_rad_s)
             flag |= np.max(np.abs(e), axis=1) > OUTLIER_SIGMA
-            for r in np.flatnonzero(live & flag):
-                if int(r) not in self.handed:
-                    self._hand_over(int(r))
-                    est = self.handed[int(r)]
+            for r_f in np.flatnonzero(live & flag).tolist():
+                if r_f not in self.handed:
+                    self._hand_over(r_f)
+                    est = self.handed[r_f]
                     est.fit()  # the screening: nothing left out and no step found leaves the batch's fit
                     if not (est.excluded or est.steps):
-                        del self.handed[int(r)]
+                        del self.handed[r_f]
         q = special.stdtrit(np.where(f.valid, f.dof, 1.0), 0.5 + 0.9545 / 2.0)
         var = f.heading_var_rad2 * (q / 2.0) ** 2
         with np.errstate(invalid="ignore"):
@@ -414,8 +414,8 @@ class _Batch:
             upcoming = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
             span = span + 2.0 * (upcoming - dwell_s)
             ending = active & (self.now + span > c.duration_s + 1e-6)
-            for r in np.flatnonzero(ending):
-                self.finals[r] = self._result(int(r))
+            for r_end in np.flatnonzero(ending).tolist():
+                self.finals[r_end] = self._result(r_end)
             self.done |= ending
 
     def step_rows(self) -> tuple[np.ndarray, ...]:

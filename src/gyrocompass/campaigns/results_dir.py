@@ -152,8 +152,10 @@ class CampaignDir:
                 k = nxt[0]
                 if k in pending:
                     acc.merge(pending.pop(k))
-                elif k in before:
-                    acc.add_tables(*self.read_chunk(k))
+                elif k in before:  # summarised on its own, as where it ran, then added: the same sums
+                    one = CampaignSummary(acc.experiment, acc.quantity)
+                    one.add_tables(*self.read_chunk(k))
+                    acc.merge(one)
                 else:
                     break
                 nxt[0] += 1

@@ -229,7 +229,7 @@ class SpecRange(Sequence[RunSpec]):
     def __len__(self) -> int:
         return self.stop - self.start
 
-    def __getitem__(self, i):  # type: ignore[override]
+    def __getitem__(self, i):
         if isinstance(i, slice):
             return [self[j] for j in range(*i.indices(len(self)))]
         if not -len(self) <= i < len(self):

@@ -78,7 +78,7 @@ def _sweep(G, j):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def fit_runs(G, n_dwells, a, grid, enough, nu0, delta_chi2, out, nu):  # pragma: no cover - compiled
+def fit_runs(G, n_dwells, a, grid, grid_cos, grid_sin, enough, nu0, delta_chi2, out, nu):  # pragma: no cover - compiled
     """The fit of every run from its Gram matrix (:func:`~.gls_fit.fit_grams`, whose notes say
     what each step is).  ``out`` (runs x 12) receives per run: valid, heading, variance with the
     temperature coefficient unknown and known, variance factor, dof, ambiguous, the rival
@@ -115,7 +115,7 @@ def fit_runs(G, n_dwells, a, grid, enough, nu0, delta_chi2, out, nu):  # pragma:
         # the cost on the grid, its minima, Newton steps from each
         costs = np.empty(ng)
         for k in range(ng):
-            c, s = math.cos(grid[k]), math.sin(grid[k])
+            c, s = grid_cos[k], grid_sin[k]
             costs[k] = mm - 2 * a * (c * cm - s * sm) + a * a * (c * c * cc - 2 * c * s * cs + s * s * ss)
         found_cost = np.empty(ng)
         found_psi = np.empty(ng)

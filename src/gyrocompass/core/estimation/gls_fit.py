@@ -37,6 +37,7 @@ QUADRANT_DELTA_CHI2 = 16.0
 #: direction, the bias steps from here, the mean last.
 BIAS, TEMP, DIR, STEPS = 2, 3, 4, 5
 _GRID = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+_GRID_COS, _GRID_SIN = np.cos(_GRID), np.sin(_GRID)
 
 
 @dataclass(frozen=True)
@@ -84,7 +85,7 @@ def fit_grams(G: np.ndarray, n_dwells: np.ndarray, amplitude_rad_s: float, stage
     runs, m = G.shape[0], G.shape[1]
     out = np.empty((runs, 12))
     nu = np.empty((runs, m), dtype=np.bool_)
-    fit_runs(G, np.ascontiguousarray(n_dwells, dtype=np.int64), float(amplitude_rad_s), _GRID,
+    fit_runs(G, np.ascontiguousarray(n_dwells, dtype=np.int64), float(amplitude_rad_s), _GRID, _GRID_COS, _GRID_SIN,
              np.ascontiguousarray(enough, dtype=np.bool_), NU0, QUADRANT_DELTA_CHI2, out, nu)
     valid = out[:, 0] == 1.0
     var_all, var_known, factor = out[:, 2], out[:, 3], out[:, 4]

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def ou_gap(tau_s: np.ndarray, var: np.ndarray, gap_s: float) -> tuple[np.ndarray, np.ndarray]:
+def ou_gap(tau_s: np.ndarray, var: np.ndarray, gap_s) -> tuple[np.ndarray, np.ndarray]:
     """Transition of OU states over a gap without averaging: ``(a, innovation sd)``."""
     a = np.exp(-gap_s / tau_s)
     return a, np.sqrt(var * (1.0 - a * a))
@@ -65,11 +65,11 @@ def ou_dwell(tau_s: np.ndarray, var: np.ndarray, dwell_s):
 def walk_dwell(k2: float, dwell_s):
     """Cholesky factor ``(l11, l21, l22)`` of (mean - b0, b_T - b0) for a random walk of intensity ``k2``."""
     if isinstance(dwell_s, np.ndarray):  # a batch of runs' dwells
-        T = dwell_s
-        v_u, v_w, c = k2 * T / 3.0, k2 * T, k2 * T / 2.0
-        l11 = np.sqrt(v_u)
-        l21 = np.where(l11 > 0, c / np.where(l11 > 0, l11, 1.0), 0.0)
-        return l11, l21, np.sqrt(np.maximum(v_w - l21 * l21, 0.0))
+        Ts = dwell_s
+        u_var, w_var, cov = k2 * Ts / 3.0, k2 * Ts, k2 * Ts / 2.0
+        m11 = np.sqrt(u_var)
+        m21 = np.where(m11 > 0, cov / np.where(m11 > 0, m11, 1.0), 0.0)
+        return m11, m21, np.sqrt(np.maximum(w_var - m21 * m21, 0.0))
     T = float(dwell_s)
     v_u, v_w, c = k2 * T / 3.0, k2 * T, k2 * T / 2.0
     l11 = float(np.sqrt(v_u))

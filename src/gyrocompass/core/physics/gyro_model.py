@@ -230,7 +230,7 @@ class EnvironmentSpec:
         """The fields as a plain dict."""
         return asdict(self)
 
-    def mean_temperature_c(self, t1_s: float, t2_s: float) -> float:
+    def mean_temperature_c(self, t1_s, t2_s):
         """The mean of :meth:`temperature_c` over ``[t1_s, t2_s]`` (s, ``t2 > t1``), in closed form, degC
         (floats for floats, arrays for arrays: the runs of a batch)."""
         xp: Any = math if isinstance(t1_s, float) and isinstance(t2_s, float) else np

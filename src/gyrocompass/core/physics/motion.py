@@ -17,14 +17,14 @@ def trapezoid(turn_deg, speed_deg_s: float, accel_deg_s2: float):
     """The profile of a turn: ``(accelerating s, cruising s, peak rate deg/s)``; the move takes
     twice the first and the second (floats for a float, arrays for an array)."""
     if isinstance(turn_deg, np.ndarray):  # a batch of runs: the same profile, element by element
-        d = np.abs(turn_deg)
-        tri = d < speed_deg_s * speed_deg_s / accel_deg_s2
-        t_tri = np.sqrt(d / accel_deg_s2)
-        t_acc = np.where(tri, t_tri, speed_deg_s / accel_deg_s2)
-        t_flat = np.where(tri, 0.0, (d - speed_deg_s * speed_deg_s / accel_deg_s2) / speed_deg_s)
+        dist = np.abs(turn_deg)
+        tri = dist < speed_deg_s * speed_deg_s / accel_deg_s2
+        t_tri = np.sqrt(dist / accel_deg_s2)
+        acc_s = np.where(tri, t_tri, speed_deg_s / accel_deg_s2)
+        flat_s = np.where(tri, 0.0, (dist - speed_deg_s * speed_deg_s / accel_deg_s2) / speed_deg_s)
         peak = np.where(tri, accel_deg_s2 * t_tri, speed_deg_s)
-        zero = d == 0
-        return np.where(zero, 0.0, t_acc), np.where(zero, 0.0, t_flat), np.where(zero, 0.0, peak)
+        zero = dist == 0
+        return np.where(zero, 0.0, acc_s), np.where(zero, 0.0, flat_s), np.where(zero, 0.0, peak)
     d, v, a = abs(turn_deg), speed_deg_s, accel_deg_s2
     if d == 0:
         return 0.0, 0.0, 0.0
