@@ -5,7 +5,8 @@ uniform random starts, from process start, on this 2-core machine.
 
 Prints, side by side in one run:
 
-- ``gyrocompass montecarlo`` for each of ``--runs`` on the batched engine (the default) and, for
+- (after a small campaign of each engine that fills numba's cache of compiled kernels, once per
+  machine) ``gyrocompass montecarlo`` for each of ``--runs`` on the batched engine (the default) and, for
   the smallest, with ``--exact`` (every run through the live experiment's objects, one at a time):
   wall seconds from process start, the ratio, and whether the two summaries agree (the same runs:
   every figure to 1e-9);
@@ -108,6 +109,9 @@ def main() -> int:
     figures: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
+        # once per machine the compiled kernels are built and cached (numba); not part of a run
+        run_json(BASE + ["--runs", "4", "--duration", "1h", "--workers", "2", "--out", str(t / "warm")])
+        run_json(BASE + ["--runs", "4", "--duration", "1h", "--workers", "2", "--exact", "--out", str(t / "warm-x")])
         sizes = [int(x) for x in a.runs.split(",") if x]
         for n in sizes:
             wall, got = run_json(BASE + ["--runs", str(n), "--workers", "2", "--out", str(t / f"b{n}")])

@@ -1,7 +1,7 @@
 """The default north finder (``best``: ``gls`` with outlier screening) from any start: never confidently wrong, its
 2-sigma honest at 1, 2 and 8 h, with the sensor file right and 30 % off, and what it reports.
 
-Each claim is checked over 200 runs (dwell-mean simulator, a tilted stage with backlash, the true
+Each claim is checked over 200 runs (dwell-mean simulator, on the batched engine, a tilted stage with backlash, the true
 heading uniform over 360 deg, the stated prior at its default and so wrong for most runs).  The
 coverage test passes when at least 178 of 200 runs lie inside their reported 2-sigma: an interval
 that covers 95.45 % passes with probability 0.99998, one that covers 85 % with probability 0.068
@@ -17,7 +17,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gyrocompass.campaigns.runs import campaign, make_specs
+from gyrocompass.campaigns.batched import run_batch
+from gyrocompass.campaigns.runs import campaign, spec_chunks
 from gyrocompass.cli.main import main
 from gyrocompass.core.conventions import SECONDS_PER_HOUR
 from gyrocompass.devices.sim.sim_rig import SimRigConfig
@@ -33,12 +34,18 @@ RIG = SimRigConfig(sensor=SPEC, truth=Truth(LAT, 0.0, stage_tilt_deg=0.05, stage
 RUNS, NEED = 200, 178
 
 
+def _campaign(cfg, seed):
+    """The runs' results on the batched engine, the same runs as one at a time
+    (tests/campaigns/test_batched.py)."""
+    chunks = spec_chunks("seek", cfg, RIG, RUNS, RUNS // 2, root_seed=seed, initial_offset_deg=None)
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        return [r.finals["best"] for part in campaign(None, ex, chunks=chunks, task=run_batch) for r in part]
+
+
 def _finals(hours: float, sensor=SPEC, seed: int = 15):
     cfg = SeekConfig(latitude_deg=LAT, sensor=sensor, duration_s=hours * SECONDS_PER_HOUR)
     assert cfg.estimator == "best"  # the default
-    specs = make_specs("seek", cfg, RIG, RUNS, root_seed=seed, initial_offset_deg=None)
-    with ProcessPoolExecutor(max_workers=2) as ex:
-        return [r.finals["best"] for r in campaign(specs, ex, chunk_size=25)]
+    return _campaign(cfg, seed)
 
 
 def _check(finals, what):
@@ -147,9 +154,7 @@ def test_short_start_dwells_keep_the_two_sigma_honest(hours):
     # quadrant is settled from less data, and a wrong call must show in the coverage
     cfg = SeekConfig(latitude_deg=LAT, sensor=SPEC, duration_s=hours * SECONDS_PER_HOUR, dwell_s=120.0, settle_s=2.0,
                      start_dwell_s=40.0)
-    specs = make_specs("seek", cfg, RIG, RUNS, root_seed=21, initial_offset_deg=None)
-    with ProcessPoolExecutor(max_workers=2) as ex:
-        _check([r.finals["best"] for r in campaign(specs, ex, chunk_size=25)], f"start dwell 40 s, {hours} h")
+    _check(_campaign(cfg, 21), f"start dwell 40 s, {hours} h")
 
 
 def test_the_start_pairs_take_the_start_dwell_and_a_checkpoint_keeps_that_it_is_starting(tmp_path, capsys):

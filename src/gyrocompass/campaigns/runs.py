@@ -12,7 +12,10 @@ pool, or a ``dask.distributed`` client's executor) and hands each finished chunk
 it arrives; results do not depend on the number of workers or the order in which chunks finish,
 because every run's seed comes from ``numpy.random.SeedSequence(root).spawn`` by its index
 (:func:`iter_specs`), and it hands the executor a bounded number of chunks at a time, making
-the specs as they go out, so that the driver holds neither all specs nor all results.
+the specs as they go out, so that the driver holds neither all specs nor all results.  A chunk
+can be a :class:`SpecRange` (:func:`spec_chunks`): a range of run indices whose specs are made
+where the chunk runs, so the driver makes none.  The seek with ``best`` runs on the batched engine
+of :mod:`~.batched`, the same runs a chunk at a time.
 """
 
 from __future__ import annotations
