@@ -14,7 +14,13 @@ $(STAMP): requirements.lock requirements-dev.lock requirements-firmware.lock pyp
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	touch $(STAMP)
 
+# the checkout's modules as bytecode: an editable install compiles none, and where
+# PYTHONDONTWRITEBYTECODE is set no import writes them, so every command would compile the package
+# again at its start (0.3 s of a 1.5-s campaign); stale ones are recompiled in memory as usual
+PYC = $(PY) -m compileall -q src/gyrocompass > /dev/null
+
 demo: $(STAMP)
+	$(PYC)
 	$(PY) -m gyrocompass.demo
 
 # the live view's browser tests need a Chromium: Debian's, installed where it is missing and can be
@@ -23,13 +29,17 @@ browser:
 
 # the whole suite, what CI runs, on both cores
 test: $(STAMP) browser
+	$(PYC)
 	$(PY) -m pytest -q -n 4 --dist loadgroup
 
 # for iteration: everything but the tests marked slow (statistics over many seeds, kills, the wheel)
 test-fast: $(STAMP)
+	$(PYC)
 	$(PY) -m pytest -q -n 2 -m "not slow"
 
 bench: $(STAMP) browser
+	$(PYC)
+	$(PY) bench/bench_batched.py
 	$(PY) bench/bench_sim.py
 	$(PY) bench/bench_simulate.py
 	$(PY) bench/bench_allan.py --samples 1e8

@@ -327,7 +327,7 @@ class _Batch:
             if n % STEP_EVERY == 0 and MAX_STEPS > 0:
                 dof = np.maximum(f.dof - NU0, 1.0)
                 flag |= f.variance_factor > 1.0 + STEP_TRIGGER_SE * np.sqrt(2.0 / dof)
-            e = residuals(self.W[:, :n], self.G, f, self.tuning.amplitude_rad_s)
+            e = residuals(self.W, self.G, f, self.tuning.amplitude_rad_s, n)
             flag |= np.max(np.abs(e), axis=1) > OUTLIER_SIGMA
             for r_f in np.flatnonzero(live & flag).tolist():
                 if r_f not in self.handed:

@@ -201,7 +201,7 @@ def whiten_dwells(M, Z, G, start, T, t_ref, s0, n, tau, k2, which, p_tab, e_tab,
     ``which[r]`` of the tables holds what depends on the dwell's length (its shapes and ``k2``,
     its decays and 1, its own numbers, its variance without the walk); ``v[r]`` (m) its columns.
     Writes the whitened row ``W[r]``, adds ``w w'`` to ``G[r]``, and keeps the dwell's decays,
-    generators and diagonal at index ``n`` of the ``h_*`` arrays.
+    generators and diagonal at index ``n`` of the ``h_*`` arrays (dwell first, then run).
     """
     P = M.shape[1]
     K = P - 1
@@ -241,16 +241,16 @@ def whiten_dwells(M, Z, G, start, T, t_ref, s0, n, tau, k2, which, p_tab, e_tab,
             W[r, c] = (v[r, c] - acc) / dd
         for a in range(P):
             h = (q[a] - e[a] * Mp[a]) / dd
-            h_H[r, n, a] = h
-            h_gap[r, n, a] = g[a]
-            h_e[r, n, a] = e[a]
-            h_p[r, n, a] = p[a]
-        h_d[r, n] = dd
+            h_H[n, r, a] = h
+            h_gap[n, r, a] = g[a]
+            h_e[n, r, a] = e[a]
+            h_p[n, r, a] = p[a]
+        h_d[n, r] = dd
         for a in range(P):
             for b in range(P):
-                M[r, a, b] = e[a] * M[r, a, b] * e[b] + h_H[r, n, a] * h_H[r, n, b]
+                M[r, a, b] = e[a] * M[r, a, b] * e[b] + h_H[n, r, a] * h_H[n, r, b]
             for c in range(m):
-                Z[r, a, c] = e[a] * Z[r, a, c] + h_H[r, n, a] * W[r, c]
+                Z[r, a, c] = e[a] * Z[r, a, c] + h_H[n, r, a] * W[r, c]
         for a in range(m):
             for b in range(m):
                 G[r, a, b] += W[r, a] * W[r, b]

@@ -96,12 +96,13 @@ def fit_grams(G: np.ndarray, n_dwells: np.ndarray, amplitude_rad_s: float, stage
                     var_stage, factor, out[:, 5], out[:, 6] == 1.0, out[:, 7], out[:, 8], out[:, 9], nu)
 
 
-def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: float) -> np.ndarray:
+def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: float, n: int | None = None) -> np.ndarray:
     """Each dwell's whitened residual (runs x n) against its run's fit: the whitened mean less the
-    Earth rate at the fitted heading and the nuisances fitted at that heading (``W`` runs x n x m,
-    ``G`` its Gram matrices), in one compiled loop (:func:`~._gls_kernel.residual_runs`)."""
-    W = np.ascontiguousarray(W, dtype=float)
-    E = np.empty(W.shape[:2])
+    Earth rate at the fitted heading and the nuisances fitted at that heading (``W`` runs x N x m,
+    of which the first ``n`` rows, all without it; ``G`` its Gram matrices), in one compiled loop
+    (:func:`~._gls_kernel.residual_runs`)."""
+    n = W.shape[1] if n is None else int(n)
+    E = np.empty((W.shape[0], n))
     residual_runs(W, np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(fits.nuisances),
-                  np.ascontiguousarray(fits.heading_rad, dtype=float), float(amplitude_rad_s), W.shape[1], E)
+                  np.ascontiguousarray(fits.heading_rad, dtype=float), float(amplitude_rad_s), n, E)
     return E

@@ -68,11 +68,11 @@ class DwellWhitening:
         self._own_tab = np.zeros(64)
         cap = max(int(capacity), 1)
         # what the bias-step search needs of each dwell: its decays, generators and diagonal
-        self._gap = np.zeros((runs, cap, P))
-        self._dwell = np.zeros((runs, cap, P))
-        self._p = np.zeros((runs, cap, P))
-        self._H = np.zeros((runs, cap, P))
-        self._d = np.zeros((runs, cap))
+        self._gap = np.zeros((cap, runs, P))  # dwell first: a dwell's numbers of every run lie together
+        self._dwell = np.zeros((cap, runs, P))
+        self._p = np.zeros((cap, runs, P))
+        self._H = np.zeros((cap, runs, P))
+        self._d = np.zeros((cap, runs))
 
     def _table(self, T: float) -> int:
         """The row of the per-length tables for a dwell of ``T`` s (a run's dwells mostly share
@@ -109,10 +109,10 @@ class DwellWhitening:
         else:  # dwells of different lengths in one batch (by a sample): each length's row
             lengths, inverse = np.unique(T, return_inverse=True)
             which = np.array([self._table(float(t)) for t in lengths], dtype=np.int64)[inverse]
-        if n == self._d.shape[1]:
+        if n == self._d.shape[0]:
             for name in ("_gap", "_dwell", "_p", "_H", "_d"):
                 a = getattr(self, name)
-                setattr(self, name, np.concatenate([a, np.zeros_like(a)], axis=1))
+                setattr(self, name, np.concatenate([a, np.zeros_like(a)], axis=0))
         W = np.empty((self.runs, self.columns))
         whiten_dwells(self.M, self.Z, self.G, start, T, self._t_ref, self._s0, n, self.tau, self.k2, which,
                       self._p_tab, self._e_tab, self._q_tab, self._own_tab, np.ascontiguousarray(v, dtype=float), W,
@@ -129,8 +129,10 @@ class DwellWhitening:
         one._rows = dict(self._rows)
         for name in ("_p_tab", "_e_tab", "_q_tab", "_own_tab"):
             setattr(one, name, getattr(self, name).copy())
-        for name in ("M", "Z", "G", "_t_ref", "_s0", "_gap", "_dwell", "_p", "_H", "_d"):
+        for name in ("M", "Z", "G", "_t_ref", "_s0"):
             setattr(one, name, getattr(self, name)[run : run + 1].copy())
+        for name in ("_gap", "_dwell", "_p", "_H", "_d"):
+            setattr(one, name, np.ascontiguousarray(getattr(self, name)[:, run : run + 1]))
         return one
 
     def whiten_from(self, run: int, lo: int, U: np.ndarray) -> np.ndarray:
@@ -140,8 +142,8 @@ class DwellWhitening:
         out = np.empty_like(U)
         Zu = np.zeros((self.tau.size + 1, U.shape[1]))
         for i in range(lo, self.n):
-            Zu *= self._gap[run, i][:, None]
-            w = (U[i - lo] - self._p[run, i] @ Zu) / self._d[run, i]
+            Zu *= self._gap[i, run][:, None]
+            w = (U[i - lo] - self._p[i, run] @ Zu) / self._d[i, run]
             out[i - lo] = w
-            Zu = self._dwell[run, i][:, None] * Zu + np.outer(self._H[run, i], w)
+            Zu = self._dwell[i, run][:, None] * Zu + np.outer(self._H[i, run], w)
         return out
