@@ -358,20 +358,32 @@ def test_the_one_kalman_update_matches_the_textbook_form():
             assert up.nis == pytest.approx(float((z - h) @ np.linalg.solve(S, z - h)), rel=1e-9)
 
 
-@pytest.mark.parametrize("sensor", ["scc1300-d02", "adis16495", "stim300"])
-def test_covariance_rows_a_dwell_at_a_time_equal_the_matrix(sensor):
-    from gyrocompass.core.estimation.noise_model import DwellCovarianceRows
+@pytest.mark.parametrize("sensor", ["scc1300-d02", "adis16495", "stim300", "bmi160"])
+def test_the_recursive_whitening_is_the_dense_cholesky_factor(sensor):
+    """DwellWhitening's rows (a few numbers per noise term and dwell) against the inverse of the
+    dense Cholesky factor of the noise model's covariance of the same dwells (numpy), on uneven
+    dwells and gaps; and its whitening of columns zero before a dwell (the bias-step search's)."""
+    from gyrocompass.core.estimation.whitening import DwellWhitening
 
     model = NoiseModel(load_sensor(sensor))
     rng = np.random.default_rng(1)
-    T = rng.uniform(40, 320, 50)
-    s = np.cumsum(np.r_[0, (T + rng.uniform(5, 30, 50))[:-1]])
+    n = 90
+    T = rng.uniform(40, 320, n)
+    s = np.cumsum(np.r_[0, (T + rng.uniform(5, 30, n))[:-1]])
     C = model.dwell_mean_covariance_rad2_s2(s, T)
-    rows = DwellCovarianceRows(model)
-    for i in range(50):
-        row, var = rows.add(s[i], T[i])
-        np.testing.assert_allclose(row, C[i, :i], rtol=1e-12, atol=1e-14 * C[i, i])
-        assert var == pytest.approx(C[i, i], rel=1e-12)
+    L = np.linalg.cholesky(C)
+    V = rng.standard_normal((n, 4))
+    want = np.linalg.solve(L, V)
+    white = DwellWhitening(model, 4)
+    got = np.array([white.add(np.array([s[i]]), np.array([T[i]]), V[i][None])[0] for i in range(n)])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+    np.testing.assert_allclose(white.G[0], want.T @ want, rtol=1e-9)
+    lo = 60
+    U = np.tril(np.ones((n - lo, n - lo)))
+    dense = np.zeros((n, n - lo))
+    dense[lo:] = U
+    np.testing.assert_allclose(white.whiten_from(0, lo, U), np.linalg.solve(L, dense)[lo:], rtol=0,
+                               atol=1e-9 * np.abs(want).max())
 
 
 def _run_told(seed, *, r_scale=1.0, kt_scale=1.0, dT_mean=0.0, steps=40, prior_sd_deg=5.0):

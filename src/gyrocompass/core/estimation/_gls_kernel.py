@@ -1,10 +1,9 @@
-"""The compiled inner step of :class:`~gyrocompass.core.estimation.gls.GLSEstimator` (numba).
-
-Growing the Cholesky factor by one dwell is a forward substitution over every earlier dwell and
-the whitening of the new dwell's regressors against all earlier whitened rows: a few thousand
-operations for a run's ninety dwells, which as small NumPy and SciPy calls cost more in call
-overhead than in arithmetic.  Here it
-is one compiled loop (``cache=True``: compiled once per machine, then loaded).
+"""The compiled loops of :class:`~gyrocompass.core.estimation.gls.GLSEstimator` (numba), each over a
+leading axis of runs (a live run is a batch of one, a campaign's batched engine passes thousands):
+the recursive whitening of a dwell (:class:`~.whitening.DwellWhitening`), the fit from the Gram
+matrices (:func:`~.gls_fit.fit_grams`) and the whitened residuals of the screening.  As small NumPy
+calls these cost more in call overhead than in arithmetic; here each is one compiled loop
+(``cache=True``: compiled once per machine, then loaded).
 """
 
 from __future__ import annotations
@@ -18,51 +17,6 @@ from numba import njit
 #: Reassociation lets the compiler vectorise the dot products (the sums' order, not their terms,
 #: changes: the figures move in the last bits only); no assumption about NaN or infinity.
 _FAST = {"reassoc", "contract"}
-
-
-@njit(cache=True, nogil=True, fastmath=_FAST)
-def append_dwell(L, W, G, n, cross, var, v):  # pragma: no cover - compiled
-    """Add dwell ``n`` to the factor ``L`` (lower triangular), the whitened rows ``W`` and their
-    Gram matrix ``G`` (m x m), in place.
-
-    ``cross`` holds the new dwell's covariances with dwells ``0 .. n-1``, ``var`` its variance and
-    ``v`` its m columns (cos, sin, 1, T - T_ref, ..., mean).  Row ``n`` of ``L`` solves
-    ``L[:n, :n] row = cross``; its diagonal is ``sqrt(var - row . row)`` (kept positive); the
-    whitened row is ``(v - row W[:n]) / diag``.  Returns the diagonal.
-    """
-    ss = 0.0
-    for i in range(n):
-        acc = 0.0
-        for j in range(i):
-            acc += L[i, j] * L[n, j]
-        r = (cross[i] - acc) / L[i, i]
-        L[n, i] = r
-        ss += r * r
-    rest = var - ss
-    floor = var * 1e-12
-    diag = math.sqrt(rest if rest > floor else floor)
-    L[n, n] = diag
-    m = W.shape[1]
-    acc_row = np.zeros(m)
-    for i in range(n):
-        li = L[n, i]
-        for c in range(m):
-            acc_row[c] += li * W[i, c]
-    for c in range(m):
-        W[n, c] = (v[c] - acc_row[c]) / diag
-    for a in range(m):
-        for b in range(m):
-            G[a, b] += W[n, a] * W[n, b]
-    return diag
-
-
-@njit(cache=True, nogil=True)
-def append_dwells(L, W, G, n, cross, var, v):  # pragma: no cover - compiled
-    """:func:`append_dwell` for every run of a batch: ``L`` runs x N x N, ``W`` runs x N x m,
-    ``G`` runs x m x m, ``cross`` runs x n, ``var`` runs, ``v`` runs x m; every run has ``n``
-    dwells before this one."""
-    for r in range(L.shape[0]):
-        append_dwell(L[r], W[r], G[r], n, cross[r], var[r], v[r])
 
 
 @njit(cache=True, nogil=True)
