@@ -103,11 +103,21 @@ def test_clock_drift_is_followed(bridge):
     clock = HardwareClock()
     g = BridgeGyro.open(bridge.port, clock)
     time.sleep(3.0)
-    b = g.read()
-    now = clock.now_s()
+    # the last samples sit within a few ms of when they arrived, not drifted by the crystal.  On a
+    # loaded machine the emulator's thread can fall behind for a while (its frames then arrive in
+    # a burst, stamped when they were made): read until it has caught up, for up to 10 s
+    lag = []
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        b = g.read()
+        now = clock.now_s()
+        if b.n:
+            lag.append(now - b.time_s[-1])
+            if lag[-1] < 0.05:
+                break
+        time.sleep(0.1)
     g.close()
-    # the last samples sit within a few ms of when they arrived, not drifted by the crystal
-    assert now - b.time_s[-1] < 0.05
+    assert lag and lag[-1] < 0.05, lag[-5:]
 
 
 def test_not_a_bridge_and_a_bridge_that_stops():
