@@ -31,20 +31,26 @@ def _config(rig, **values):
     return experiment_config("seek", rig, {**base, **values}, {})
 
 
-def _same_runs(specs):
+GLS_KEYS = ("variance_factor", "fitted_latitude_deg", "noise_two_sigma_deg", "temperature_two_sigma_deg",
+            "stage_two_sigma_deg")
+EKF_KEYS = ("ekf_heading_deg", "ekf_heading_two_sigma_deg", "batch_gn_heading_deg", "batch_gn_heading_two_sigma_deg",
+            "ekf_mean_nis", "ekf_nis_bound")
+
+
+def _same_runs(specs, name="best", keys=GLS_KEYS):
     """Every run of the batched engine is the per-run path's, pair by pair."""
     assert unsupported(specs) is None
     batched = run_batch(specs)
     for spec, got in zip(specs, batched):
         want = run_one(spec)
-        a, b = want.finals["best"], got.finals["best"]
+        a, b = want.finals[name], got.finals[name]
+        assert set(a) - {"tilt"} == set(b), spec.index  # the tilt's summary is left out (the module notes)
         assert (a["pairs"], a.get("quadrant_ambiguous"), a.get("warning")) == (b["pairs"], b.get("quadrant_ambiguous"),
                                                                                b.get("warning")), spec.index
         assert b["elapsed_s"] == pytest.approx(a["elapsed_s"], abs=1e-6)
-        for key in ("heading_deg", "heading_two_sigma_deg", "error_deg", "variance_factor", "fitted_latitude_deg",
-                    "noise_two_sigma_deg", "temperature_two_sigma_deg", "stage_two_sigma_deg"):
+        for key in ("heading_deg", "heading_two_sigma_deg", "error_deg", *keys):
             assert b[key] == pytest.approx(a[key], abs=1e-6), (spec.index, key)
-        rows_a, rows_b = want.series["best"], got.series["best"]
+        rows_a, rows_b = want.series[name], got.series[name]
         assert len(rows_a) == len(rows_b)
         for ra, rb in zip(rows_a, rows_b):
             assert rb == pytest.approx(ra, abs=1e-6)
@@ -53,6 +59,16 @@ def _same_runs(specs):
 def test_the_batched_seek_is_the_per_run_seek_on_the_same_seeds():
     """The paper's 8-h seek, uniform random starts, every lab error of the default rig on."""
     _same_runs(make_specs("seek", _config(RIG), RIG, 24, root_seed=41, initial_offset_deg=None))
+
+
+def test_the_papers_ekf_is_the_per_run_seek_on_the_same_seeds():
+    """The paper's loop (fig. 7): the EKF steers from the stated prior; its checks (the
+    innovations, the batch refit of the same pairs, the mirror) in the result.  From 90 deg off
+    east, and from uniform starts (where the stated prior is wrong and the checks warn)."""
+    cfg = _config(RIG, estimator="paper-ekf")
+    _same_runs(make_specs("seek", cfg, RIG, 16, root_seed=5, initial_offset_deg=90.0), "paper-ekf", EKF_KEYS)
+    short = _config(RIG, estimator="paper-ekf", duration_s=2 * 3600.0)
+    _same_runs(make_specs("seek", short, RIG, 16, root_seed=6, initial_offset_deg=None), "paper-ekf", EKF_KEYS)
 
 
 def test_the_same_with_a_mis_known_gyro_a_start_dwell_and_a_stage_with_backlash():
@@ -102,12 +118,14 @@ def test_a_chunk_of_runs_gives_the_tables_and_summary_of_the_per_run_chunk():
 
 def test_what_it_does_not_do_is_named():
     specs = make_specs("seek", _config(RIG), RIG, 2)
-    assert unsupported(make_specs("seek", _config(RIG, estimator="paper-ekf"), RIG, 1)) is not None
+    assert unsupported(make_specs("seek", _config(RIG, estimator="gls"), RIG, 1)) is not None
+    assert unsupported(make_specs("seek", _config(RIG, estimator="paper-ekf"), RIG, 1, estimators=("batch-gn",))) \
+        is not None
     assert unsupported(make_specs("seek", _config(RIG, prior="sweep"), RIG, 1)) is not None
     assert unsupported([replace(specs[0], full_rate=True)]) is not None
     assert unsupported(make_specs("earth-rate", experiment_config("earth-rate", RIG, {"dwell_s": 300.0, "known_heading_deg": 0.0}, {}), RIG, 1))
     with pytest.raises(ValueError, match="batched engine cannot"):
-        run_batch(make_specs("seek", _config(RIG, estimator="paper-ekf"), RIG, 1))
+        run_batch(make_specs("seek", _config(RIG, estimator="gls"), RIG, 1))
 
 
 def test_montecarlo_says_which_engine_and_exact_gives_the_same_summary(tmp_path, capsys):

@@ -54,12 +54,15 @@ from scipy import special
 
 from gyrocompass.analysis.scoring import score
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
-from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
+from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, make_estimator
 from gyrocompass.core.estimation.gls import (MAX_STEPS, OUTLIER_SIGMA, SCREEN_FROM_DWELLS, STEP_EVERY, STEP_TRIGGER_SE,
                                              BestEstimator, latitude_from_amplitude_deg)
 from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, residuals
 from gyrocompass.core.estimation.heading import HeadingReport
-from gyrocompass.core.estimation.measurements import Dwell
+from gyrocompass.core.estimation.kalman import kalman_update_runs
+from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
+from gyrocompass.core.estimation.paper_ekf import PaperEKFEstimator
+from gyrocompass.core.physics.earth import differenced_rate_rad_s
 from gyrocompass.core.estimation.whitening import DwellWhitening
 from gyrocompass.core.physics.disturbances import spike_mean_deg_s
 from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
@@ -88,8 +91,8 @@ def unsupported(specs: Sequence[RunSpec]) -> str | None:
     cfg = first.config
     if not issubclass(first.experiment, Seek) or not isinstance(cfg, SeekConfig):
         return "only the seek is batched"
-    if ESTIMATORS.get(cfg.estimator) is not BestEstimator or first.estimators:
-        return "only the default estimator (best), scored alone, is batched"
+    if ESTIMATORS.get(cfg.estimator) not in (BestEstimator, PaperEKFEstimator) or first.estimators:
+        return "only best and the paper's EKF, each scored alone, are batched"
     if cfg.prior != "stated" or cfg.target_two_sigma_deg is not None:
         return "a sweep prior or a 2-sigma target is run one run at a time"
     rig = first.rig
@@ -186,6 +189,23 @@ class _Batch:
         self.steps: list[tuple[np.ndarray, ...]] = []  # per pair: who has a heading, t, heading, sd (deg)
         self.finals: list[dict[str, Any] | None] = [None] * R
         self.fits: Any = None
+        # the paper's EKF (eqs. 4-6) where it reports and steers, from the stated prior; its
+        # pairs kept for the batch refit of the checks (batch-gn, at the end)
+        self.ekf = ESTIMATORS[cfg.estimator] is PaperEKFEstimator
+        if self.ekf:
+            tun = self.tuning
+            prior = cfg.prior_heading_deg * RAD_PER_DEG
+            self.ekf_x = np.zeros((R, 2))
+            self.ekf_x[:, 0] = prior
+            self.ekf_P = np.zeros((R, 2, 2))
+            self.ekf_P[:, 0, 0] = (cfg.prior_sd_deg * RAD_PER_DEG) ** 2
+            self.ekf_P[:, 1, 1] = tun.delta_b_prior_var_rad2_s2
+            self.ekf_stage = np.zeros(R)  # the filter's own stage angle: the rotations summed, rad
+            self.nis: list[np.ndarray] = []
+            self.pair_log: list[tuple[np.ndarray, ...]] = []  # rotation, stage angle, delta omega, delta T, t
+            axis_deg = self.ekf_x[:, 0] * DEG_PER_RAD
+            self.plus_deg = (0.0 + ((90.0 - axis_deg + 180.0) % 360.0 - 180.0)) % 360.0
+            self.starting = np.zeros(R, dtype=bool)
         self.rep_rad = np.zeros(R)  # the reported heading (rad) and its variance after the last pair
         self.rep_var = np.zeros(R)
         self.rep_ok = np.zeros(R, dtype=bool)
@@ -381,6 +401,10 @@ class _Batch:
             rotation = (plus["angle"] - self.reference + 180.0) % 360.0 - 180.0
             self.reference = plus["angle"]
             active = ~self.done
+            if self.ekf:
+                self._ekf_pair(rotation, plus, minus, active)
+                self._pair_done(plus, minus, dwell_s, active)
+                continue
             self.gls_moves += np.where(rotation != 0.0, 2, 0)
             angle_rad = plus["angle"] * RAD_PER_DEG
             self._add_dwell(plus, angle_rad)
@@ -405,18 +429,81 @@ class _Batch:
             east = (self.reference + gamma) % 360.0
             self.plus_deg = np.where(open_, (self.reference + 90.0) % 360.0, east)
             self.starting = open_
-            # the record of the pair and the budget
-            # as HeadingReport.heading_deg and .sd_deg
-            self.steps.append((active & self.rep_ok, minus["t2"], (self.rep_rad * DEG_PER_RAD + 180.0) % 360.0 - 180.0,
-                               np.sqrt(self.rep_var) * DEG_PER_RAD))
-            span = self.now - self.pair_ended
-            self.pair_ended = self.now.copy()
-            upcoming = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
-            span = span + 2.0 * (upcoming - dwell_s)
-            ending = active & (self.now + span > c.duration_s + 1e-6)
-            for r_end in np.flatnonzero(ending).tolist():
-                self.finals[r_end] = self._result(r_end)
-            self.done |= ending
+            self._pair_done(plus, minus, dwell_s, active)
+
+    def _pair_done(self, plus: dict[str, np.ndarray], minus: dict[str, np.ndarray], dwell_s: np.ndarray,
+                   active: np.ndarray) -> None:
+        """The record of the pair (as HeadingReport.heading_deg and .sd_deg) and the budget of
+        :meth:`~gyrocompass.experiments.base.Experiment.measure_dwell`."""
+        c = self.cfg
+        self.steps.append((active & self.rep_ok, minus["t2"], (self.rep_rad * DEG_PER_RAD + 180.0) % 360.0 - 180.0,
+                           np.sqrt(self.rep_var) * DEG_PER_RAD))
+        span = self.now - self.pair_ended
+        self.pair_ended = self.now.copy()
+        upcoming = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
+        span = span + 2.0 * (upcoming - dwell_s)
+        ending = active & (self.now + span > c.duration_s + 1e-6)
+        for r_end in np.flatnonzero(ending).tolist():
+            self.finals[r_end] = self._result(r_end)
+        self.done |= ending
+
+    def _ekf_pair(self, rotation_deg: np.ndarray, plus: dict[str, np.ndarray], minus: dict[str, np.ndarray],
+                  active: np.ndarray) -> None:
+        """:class:`~gyrocompass.core.estimation.paper_ekf.PaperEKFEstimator` over the pair, every
+        run: eq. (5) over the rotation, eq. (6) with the differenced rate (eq. 3) and the
+        temperature difference, the one Kalman update (:func:`~gyrocompass.core.estimation.kalman.kalman_update_runs`);
+        then the steering to the filter's east."""
+        tun = self.tuning
+        rot = rotation_deg * RAD_PER_DEG
+        self.ekf_x[:, 0] += rot
+        self.ekf_P = self.ekf_P + tun.process_noise
+        self.ekf_stage = self.ekf_stage + rot
+        d_omega = differenced_rate_rad_s(plus["rate"] * RAD_PER_DEG, minus["rate"] * RAD_PER_DEG)
+        d_temp = 0.5 * (plus["temp"] - minus["temp"])
+        a = tun.amplitude_rad_s
+        psi, db = self.ekf_x[:, 0], self.ekf_x[:, 1]
+        theta = tun.theta_c_per_rad_s
+        use_temp = theta is not None and bool(np.all(np.isfinite(d_temp)))
+        m = 2 if use_temp else 1
+        H = np.zeros((self.R, m, 2))
+        H[:, 0, 0], H[:, 0, 1] = -a * np.sin(psi), 1.0
+        y = np.empty((self.R, m))
+        y[:, 0] = d_omega - (a * np.cos(psi) + db)
+        if use_temp:
+            assert theta is not None
+            H[:, 1, 1] = theta
+            y[:, 1] = d_temp - theta * db
+        x_new, P_new, _, nis = kalman_update_runs(self.ekf_x, self.ekf_P, y, H, tun.measurement_noise(use_temp))
+        keep = active[:, None]
+        self.ekf_x = np.where(keep, x_new, self.ekf_x)
+        self.ekf_P = np.where(keep[:, :, None], P_new, self.ekf_P)
+        self.nis.append(nis)
+        self.pair_log.append((rotation_deg * RAD_PER_DEG, plus["angle"] * RAD_PER_DEG, d_omega, d_temp, minus["t2"]))
+        self.rep_rad = (self.ekf_x[:, 0] - self.ekf_stage + math.pi) % (2.0 * math.pi) - math.pi
+        self.rep_var = np.maximum(self.ekf_P[:, 0, 0], 0.0)
+        self.rep_ok = np.ones(self.R, dtype=bool)
+        self.pairs += active
+        axis_deg = (self.ekf_x[:, 0] + (self.reference * RAD_PER_DEG - self.ekf_stage)) * DEG_PER_RAD
+        gamma = (90.0 - axis_deg + 180.0) % 360.0 - 180.0
+        self.plus_deg = (self.reference + gamma) % 360.0
+
+    def _ekf_result_fields(self, r: int, rep: HeadingReport) -> dict[str, Any]:
+        """The result's fields for run ``r`` with the paper's EKF reported: its checks against its
+        innovations and against the batch refit of the same pairs, which runs here once (batch-gn,
+        as the per-run seek runs it beside the EKF), and the mirror check."""
+        c = self.cfg
+        refit = make_estimator("batch-gn", self.tuning, model=c.noise_model, stage_position_sd_deg=c.stage_position_sd_deg)
+        refit.start(c.prior_heading_deg * RAD_PER_DEG, (c.prior_sd_deg * RAD_PER_DEG) ** 2, 0.0)
+        k = int(self.pairs[r])
+        for rot, ang, dw, dt, t in self.pair_log[:k]:
+            refit.predict(float(rot[r]))
+            refit.update(DifferencedRate(float(t[r]), float(ang[r]), float(dw[r]), float(dt[r]), 0, 0, 0))
+        nis = [float(v[r]) for v in self.nis[:k]]
+        dof = 1 if self.tuning.theta_c_per_rad_s is None else 2
+        fields = seek_summary((c.estimator, rep), rep, refit.estimate(), nis, dof)
+        fields.update(self.seek._mirror_check(cast(Any, SimpleNamespace(estimators={"batch-gn": refit})),
+                                              fields.get("warning")))
+        return fields
 
     def step_rows(self) -> tuple[np.ndarray, ...]:
         """Every pair's estimate of every run (pairs x runs): whether there is one, the time
@@ -429,6 +516,10 @@ class _Batch:
         """Run ``r``'s result as :meth:`~gyrocompass.experiments.seek.Seek.result` gives it."""
         rep = HeadingReport(float(self.rep_rad[r]), float(self.rep_var[r])) if self.rep_ok[r] else None
         name = self.cfg.estimator
+        if self.ekf and rep is not None:
+            fields = self._ekf_result_fields(r, rep)
+            result = SeekResult(pairs=int(self.pairs[r]), elapsed_s=float(self.now[r]), **fields).as_dict()
+            return score(result, self.headings_deg[r])
         fields = seek_summary(None if rep is None else (name, rep), None, None, [], 1)
         if rep is None:
             fields.update(estimator=name, quadrant_ambiguous=True,

@@ -82,30 +82,38 @@ def kalman_update(x, P, z, h, H, R) -> KalmanUpdate:
 
 
 def _update_small(x: np.ndarray, P: np.ndarray, z, h, H, R) -> KalmanUpdate:
-    """The same update written out for two states and one or two measurements (what the filters
-    here make), in plain floats: numpy's call overhead dominates matrices this small."""
+    """The update of two states by one or two measurements (what the filters here make): a batch
+    of one through :func:`kalman_update_runs`."""
     m = len(H)
-    Hl = [[float(H[i][0]), float(H[i][1])] for i in range(m)]
-    Rl = np.asarray(R, dtype=float).reshape(m, m).tolist()
-    p = [[float(P[0, 0]), float(P[0, 1])], [float(P[1, 0]), float(P[1, 1])]]
-    y = [float(z[i]) - float(h[i]) for i in range(m)]
-    ph = [[p[r][0] * Hl[i][0] + p[r][1] * Hl[i][1] for i in range(m)] for r in range(2)]  # P H^T, 2 x m
-    s = [[Hl[i][0] * ph[0][j] + Hl[i][1] * ph[1][j] + Rl[i][j] for j in range(m)] for i in range(m)]
+    y = np.array([[float(z[i]) - float(h[i]) for i in range(m)]])
+    x_new, P_new, S, nis = kalman_update_runs(x[None], P[None], y, np.asarray(H, dtype=float).reshape(1, m, 2),
+                                              np.asarray(R, dtype=float).reshape(m, m))
+    return KalmanUpdate(x_new[0], P_new[0], y[0], S[0], float(nis[0]))
+
+
+def kalman_update_runs(x: np.ndarray, P: np.ndarray, y: np.ndarray, H: np.ndarray, R: np.ndarray):
+    """:func:`kalman_update` of two states for a batch of runs at once (a campaign's batched
+    engine; a single filter is a batch of one): ``x`` runs x 2, ``P`` runs x 2 x 2, the
+    innovations ``y`` runs x m, ``H`` runs x m x 2, one ``R`` (m x m), m = 1 or 2.  Written out
+    element by element, in Joseph form.  Returns the new ``x`` and ``P``, ``S`` (runs x m x m)
+    and the NIS (runs)."""
+    m = y.shape[1]
+    ph = np.einsum("rab,rib->rai", P, H)  # P H^T, runs x 2 x m
+    S = np.einsum("ria,raj->rij", H, ph) + R[None]
     if m == 1:
-        si = [[1.0 / s[0][0]]]
+        si = 1.0 / S
     else:
-        det = s[0][0] * s[1][1] - s[0][1] * s[1][0]
-        si = [[s[1][1] / det, -s[0][1] / det], [-s[1][0] / det, s[0][0] / det]]
-    k = [[sum(ph[r][t] * si[t][j] for t in range(m)) for j in range(m)] for r in range(2)]  # 2 x m
-    a = [[(1.0 if r == c else 0.0) - sum(k[r][i] * Hl[i][c] for i in range(m)) for c in range(2)] for r in range(2)]
-    ap = [[a[r][0] * p[0][c] + a[r][1] * p[1][c] for c in range(2)] for r in range(2)]
-    kr = [[sum(k[r][i] * Rl[i][j] for i in range(m)) for j in range(m)] for r in range(2)]
-    pn = [[ap[r][0] * a[c][0] + ap[r][1] * a[c][1] + sum(kr[r][j] * k[c][j] for j in range(m)) for c in range(2)]
-          for r in range(2)]
-    x_new = np.array([float(x[0]) + sum(k[0][i] * y[i] for i in range(m)),
-                      float(x[1]) + sum(k[1][i] * y[i] for i in range(m))])
-    nis = sum(y[i] * si[i][j] * y[j] for i in range(m) for j in range(m))
-    return KalmanUpdate(x_new, np.array(pn), np.array(y), np.array(s), nis)
+        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+        si = np.empty_like(S)
+        si[:, 0, 0], si[:, 0, 1] = S[:, 1, 1] / det, -S[:, 0, 1] / det
+        si[:, 1, 0], si[:, 1, 1] = -S[:, 1, 0] / det, S[:, 0, 0] / det
+    K = np.einsum("rat,rtj->raj", ph, si)  # runs x 2 x m
+    A = np.eye(2)[None] - np.einsum("rai,ric->rac", K, H)
+    KR = np.einsum("rai,ij->raj", K, R)
+    P_new = np.einsum("rab,rbc,rdc->rad", A, P, A) + np.einsum("raj,rcj->rac", KR, K)
+    x_new = x + np.einsum("rai,ri->ra", K, y)
+    nis = np.einsum("ri,rij,rj->r", y, si, y)
+    return x_new, P_new, S, nis
 
 
 def _inverse(S: np.ndarray) -> np.ndarray:
