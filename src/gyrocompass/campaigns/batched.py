@@ -4,7 +4,7 @@
 about 14 ms of Python a run.  Here a chunk's runs advance together, every run's state an element
 of an array with a leading run axis, so a dwell of a thousand runs costs about what a dwell of
 one did.  What it runs is the paper's closed loop (:class:`~gyrocompass.experiments.seek.Seek`)
-with the default estimator ``best`` on the dwell-mean simulator
+with the default estimator ``best``, or with the paper's EKF, on the dwell-mean simulator
 (:class:`~gyrocompass.devices.sim.dwell_means.FastSimRig`), the same run for the same seed:
 
 - **the rig**: every run's random streams are its own, drawn from the same seeds in the same
@@ -25,15 +25,19 @@ with the default estimator ``best`` on the dwell-mean simulator
   factor high enough for the bias-step search), that run is handed to a
   :class:`~gyrocompass.core.estimation.gls.BestEstimator` rebuilt from its dwells, which carries it
   from there on: the screening has one implementation;
-- **the protocol**: the quarter-turn start while the quadrant is open, then the axis turned to the
-  estimated east, and the time budget of :meth:`~gyrocompass.experiments.base.Experiment.measure_dwell`
+- **the paper's EKF** (``--estimator paper-ekf``): eqs. (4)-(6) over the run axis through
+  :func:`~gyrocompass.core.estimation.kalman.kalman_update_runs`, which the per-run filters call as
+  a batch of one; its checks as the per-run seek makes them (the innovation test, the batch refit
+  of the same pairs, run once per run at the end by ``batch-gn`` itself, and the mirror);
+- **the protocol**: ``best``'s quarter-turn start while the quadrant is open, or the EKF's stated
+  prior, then the axis turned to the estimated east, and the time budget of :meth:`~gyrocompass.experiments.base.Experiment.measure_dwell`
   (no pair started that would end past it).
 
 Tested against :func:`~.runs.run_one` on the same seeds (``tests/campaigns/test_batched.py``):
 the same pairs, the same headings and 2-sigmas to 1e-6 deg.  What it does not do, and the
 per-run path does (:func:`unsupported` says which applies, and ``montecarlo`` then runs the
-runs one at a time): a sweep prior, a 2-sigma target, another estimator than ``best`` or further
-ones scored, the full-rate simulator, a protocol other than the seek.
+runs one at a time): a sweep prior, a 2-sigma target, another estimator than these two or
+further ones scored, the full-rate simulator, a protocol other than the seek.
 Its results leave out what the summary does not read: the tilt's summary (the compensation
 itself is done).
 """
