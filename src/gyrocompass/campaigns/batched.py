@@ -64,7 +64,8 @@ from gyrocompass.core.estimation.gls import (MAX_STEPS, OUTLIER_SIGMA, SCREEN_FR
 from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, residuals
 from gyrocompass.core.estimation.heading import HeadingReport
 from gyrocompass.core.estimation.kalman import kalman_update_runs
-from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
+from gyrocompass.core.estimation.batch import BatchGNEstimator, HeadingSums, compensated_rate_rad_s
+from gyrocompass.core.estimation.measurements import Dwell
 from gyrocompass.core.estimation.paper_ekf import PaperEKFEstimator
 from gyrocompass.core.physics.earth import differenced_rate_rad_s
 from gyrocompass.core.estimation.whitening import DwellWhitening
@@ -206,7 +207,9 @@ class _Batch:
             self.ekf_P[:, 1, 1] = tun.delta_b_prior_var_rad2_s2
             self.ekf_stage = np.zeros(R)  # the filter's own stage angle: the rotations summed, rad
             self.nis: list[np.ndarray] = []
-            self.pair_log: list[tuple[np.ndarray, ...]] = []  # rotation, stage angle, delta omega, delta T, t
+            counts: Any = np.zeros(R, dtype=np.int64)  # the sums of every run: arrays where one run's are numbers
+            zeros: Any = np.zeros(R)
+            self.refit_sums = HeadingSums(counts, zeros, zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy())
             axis_deg = self.ekf_x[:, 0] * DEG_PER_RAD
             self.plus_deg = (0.0 + ((90.0 - axis_deg + 180.0) % 360.0 - 180.0)) % 360.0
             self.starting = np.zeros(R, dtype=bool)
@@ -456,7 +459,8 @@ class _Batch:
         """:class:`~gyrocompass.core.estimation.paper_ekf.PaperEKFEstimator` over the pair, every
         run: eq. (5) over the rotation, eq. (6) with the differenced rate (eq. 3) and the
         temperature difference, the one Kalman update (:func:`~gyrocompass.core.estimation.kalman.kalman_update_runs`);
-        then the steering to the filter's east."""
+        the batch refit's sums (:class:`~gyrocompass.core.estimation.batch.HeadingSums`, batch-gn's
+        own update over the run axis); then the steering to the filter's east."""
         tun = self.tuning
         rot = rotation_deg * RAD_PER_DEG
         self.ekf_x[:, 0] += rot
@@ -482,7 +486,13 @@ class _Batch:
         self.ekf_x = np.where(keep, x_new, self.ekf_x)
         self.ekf_P = np.where(keep[:, :, None], P_new, self.ekf_P)
         self.nis.append(nis)
-        self.pair_log.append((rotation_deg * RAD_PER_DEG, plus["angle"] * RAD_PER_DEG, d_omega, d_temp, minus["t2"]))
+        # the batch refit's sums of the pairs (batch-gn's update), the done runs' left as they were
+        z = compensated_rate_rad_s(d_omega, d_temp, theta)
+        sums = self.refit_sums
+        before = [np.copy(getattr(sums, k)) for k in ("n", "szz", "c", "s", "c2", "s2")]
+        sums.add(plus["angle"] * RAD_PER_DEG, z)
+        for k, old in zip(("n", "szz", "c", "s", "c2", "s2"), before):
+            setattr(sums, k, np.where(active, getattr(sums, k), old))
         self.rep_rad = (self.ekf_x[:, 0] - self.ekf_stage + math.pi) % (2.0 * math.pi) - math.pi
         self.rep_var = np.maximum(self.ekf_P[:, 0, 0], 0.0)
         self.rep_ok = np.ones(self.R, dtype=bool)
@@ -493,15 +503,14 @@ class _Batch:
 
     def _ekf_result_fields(self, r: int, rep: HeadingReport) -> dict[str, Any]:
         """The result's fields for run ``r`` with the paper's EKF reported: its checks against its
-        innovations and against the batch refit of the same pairs, which runs here once (batch-gn,
-        as the per-run seek runs it beside the EKF), and the mirror check."""
+        innovations and against the batch refit of the same pairs (batch-gn from the batch's sums,
+        fitted here once, as the per-run seek fits it at the end), and the mirror check."""
         c = self.cfg
         refit = make_estimator("batch-gn", self.tuning, model=c.noise_model, stage_position_sd_deg=c.stage_position_sd_deg)
         refit.start(c.prior_heading_deg * RAD_PER_DEG, (c.prior_sd_deg * RAD_PER_DEG) ** 2, 0.0)
+        assert isinstance(refit, BatchGNEstimator)
+        refit.adopt(self.refit_sums.run(r))
         k = int(self.pairs[r])
-        for rot, ang, dw, dt, t in self.pair_log[:k]:
-            refit.predict(float(rot[r]))
-            refit.update(DifferencedRate(float(t[r]), float(ang[r]), float(dw[r]), float(dt[r]), 0, 0, 0))
         nis = [float(v[r]) for v in self.nis[:k]]
         dof = 1 if self.tuning.theta_c_per_rad_s is None else 2
         fields = seek_summary((c.estimator, rep), rep, refit.estimate(), nis, dof)

@@ -93,14 +93,21 @@ class HeadingSums:
     c2: float = 0.0
     s2: float = 0.0
 
-    def add(self, angle_rad: float, value_rad_s: float) -> None:
-        """Take one measurement at a stage angle."""
+    def add(self, angle_rad, value_rad_s) -> None:
+        """Take one measurement at a stage angle (floats; or arrays, into sums that are arrays:
+        a batch of runs' sums, :mod:`gyrocompass.campaigns.batched`)."""
+        xp: Any = np if isinstance(angle_rad, np.ndarray) else math
         self.n += 1
         self.szz += value_rad_s * value_rad_s
-        self.c += value_rad_s * math.cos(angle_rad)
-        self.s += value_rad_s * math.sin(angle_rad)
-        self.c2 += math.cos(2.0 * angle_rad)
-        self.s2 += math.sin(2.0 * angle_rad)
+        self.c += value_rad_s * xp.cos(angle_rad)
+        self.s += value_rad_s * xp.sin(angle_rad)
+        self.c2 += xp.cos(2.0 * angle_rad)
+        self.s2 += xp.sin(2.0 * angle_rad)
+
+    def run(self, r: int) -> HeadingSums:
+        """Run ``r``'s sums of a batch's (whose fields are arrays over runs)."""
+        n = self.n if isinstance(self.n, int) else int(self.n[r])
+        return HeadingSums(n, *(float(np.asarray(getattr(self, k))[r]) for k in ("szz", "c", "s", "c2", "s2")))
 
     def cost(self, psi, a: float):
         """``f(psi)`` (array or float)."""
@@ -207,6 +214,17 @@ def global_heading_fit(angles_rad, values_rad_s, *, amplitude_rad_s: float, sigm
                            iterations=it, residual_sd_rad_s=math.sqrt(max(c, 0.0) / sums.n))
 
 
+def compensated_rate_rad_s(delta_omega_rad_s, delta_temp_c, theta_c_per_rad_s: float | None):
+    """A pair's differenced rate less what its temperature difference explains (eq. 6's second
+    row: ``delta_b = delta_T / theta``), where it is known (floats, or arrays over runs)."""
+    if theta_c_per_rad_s is None:
+        return delta_omega_rad_s
+    if isinstance(delta_temp_c, np.ndarray):
+        return np.where(np.isfinite(delta_temp_c), delta_omega_rad_s - delta_temp_c / theta_c_per_rad_s,
+                        delta_omega_rad_s)
+    return delta_omega_rad_s - delta_temp_c / theta_c_per_rad_s if math.isfinite(delta_temp_c) else delta_omega_rad_s
+
+
 class BatchGNEstimator(HeadingEstimator):
     """``batch-gn``: all pairs so far fitted at once (eqs. 11-12) at the stage angles they were
     measured at.
@@ -240,11 +258,13 @@ class BatchGNEstimator(HeadingEstimator):
 
     def update(self, pair: DifferencedRate) -> None:
         """Take the pair, its rate compensated for the temperature difference."""
-        z = pair.delta_omega_rad_s
-        theta = self.tuning.theta_c_per_rad_s
-        if theta is not None and math.isfinite(pair.delta_temp_c):
-            z = z - pair.delta_temp_c / theta
+        z = compensated_rate_rad_s(pair.delta_omega_rad_s, pair.delta_temp_c, self.tuning.theta_c_per_rad_s)
         self.sums.add(float(pair.stage_angle_rad), float(z))
+
+    def adopt(self, sums: HeadingSums) -> None:
+        """Take the sums of pairs added elsewhere (a batch's, :meth:`HeadingSums.run`), as
+        :meth:`update` would have left them."""
+        self.sums, self._cache = sums, None
 
     def estimate(self) -> HeadingReport | None:
         """The global least-squares heading of the pairs so far (None without heading information)."""
