@@ -153,6 +153,16 @@ def run_one(spec: RunSpec) -> RunResult:
     return RunResult(spec.index, spec.rig.seed, finals, rows, time.perf_counter() - start)
 
 
+def warm_kernels() -> None:
+    """Load the compiled kernels a run calls (from numba's cache: they are compiled once per
+    machine)."""
+    from gyrocompass.core.estimation.gls import warm_kernels as warm_estimators
+    from gyrocompass.devices.sim.dwell_means import warm_kernels as warm_simulator
+
+    warm_simulator()
+    warm_estimators()
+
+
 def warm_worker(parent_pid: int | None = None) -> None:
     """Start a worker process: one BLAS thread, the compiled kernels a run calls loaded (from
     numba's cache, so the first chunk does not pay for it), and, given the pid of the process that started it, end
@@ -164,14 +174,10 @@ def warm_worker(parent_pid: int | None = None) -> None:
 
     from threadpoolctl import threadpool_limits
 
-    from gyrocompass.core.estimation.gls import warm_kernels as warm_estimators
-    from gyrocompass.devices.sim.dwell_means import warm_kernels as warm_simulator
-
     # one BLAS thread a worker: the pool has a worker per core, and the small factorisations of
     # a run (the bias-step search) would otherwise spin a second thread against the other worker
     threadpool_limits(1)
-    warm_simulator()
-    warm_estimators()
+    warm_kernels()
     if parent_pid is None:
         return
 
