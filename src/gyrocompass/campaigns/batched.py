@@ -74,7 +74,10 @@ from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
 from gyrocompass.core.physics.gyro_model import flicker_components
 from gyrocompass.core.physics.motion import trapezoid
 from gyrocompass.core.physics.tilt import tilt_pickup_deg_s_per_g
+from gyrocompass.devices.sim._kernel import ou_dwell_steps
 from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ
+from gyrocompass.devices.sim.dwell_means import (dwell_bias_deg_s, gyro_response_deg_s, sample_span,
+                                                 temperature_mean_c, temperature_readings, walk_and_white)
 from gyrocompass.devices.sim.world import SimWorld, Truth
 from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, seek_summary
 
@@ -267,30 +270,19 @@ class _Batch:
         t_end = t_start + dwell_s
         true_angle = self._angle_at(t_start)
         fs = spec.sample_rate_hz
-        first = np.floor(t_start * fs + 1e-9) + 1
-        last = np.floor(t_end * fs + 1e-9)
-        n = last - first + 1
-        t1, t2 = first / fs, last / fs
-        T = np.maximum(t2 - t1, 1.0 / fs)
+        _, _, n, t1, t2, T = sample_span(t_start, t_end, 0.0, fs)
         z = self.z[:, j]
         # the Gauss-Markov states over the gap since the last dwell, then over this one
         gap = np.maximum(t1 - self.t_state, 0.0)
         a_gap, innov_gap = ou_gap(self.tau, self.var, np.round(gap, 9)[:, None])  # the per-run cache's key
         a, c, l11, l21, l22 = ou_dwell(self.tau, self.var, T[:, None])
-        xi = a_gap * self.x + innov_gap * z[:, :k]
-        z1, z2 = z[:, k : 2 * k], z[:, 2 * k : 3 * k]
-        terms = c * xi + l11 * z1
-        noise = np.zeros(self.R)
-        for i in range(k):  # summed in the compiled loop's order
-            noise = noise + terms[:, i]
-        self.x = a * xi + l21 * z1 + l22 * z2
-        w11, w21, w22 = walk_dwell(spec.rrw_deg_s_rts**2, T)
-        self.b = self.b + np.sqrt(spec.rrw_deg_s_rts**2 * gap) * z[:, 3 * k]
-        noise = noise + (self.b + w11 * z[:, 3 * k + 1])
-        self.b = self.b + (w21 * z[:, 3 * k + 1] + w22 * z[:, 3 * k + 2])
+        gm = np.empty(self.R)
+        ou_dwell_steps(self.x, a_gap, innov_gap, np.ascontiguousarray(z[:, :k]), a, c, l11, l21, l22,
+                       np.ascontiguousarray(z[:, k : 2 * k]), np.ascontiguousarray(z[:, 2 * k : 3 * k]), gm)
+        share, self.b, white = walk_and_white(self.b, gap, n, T, z[:, 3 * k], z[:, 3 * k + 1], z[:, 3 * k + 2],
+                                              z[:, 3 * k + 3], walk_dwell(spec.rrw_deg_s_rts**2, T), spec)
+        noise = gm + share + white
         self.t_state = t2
-        white_var = spec.arw_deg_rts**2 / T + spec.quantization_deg_s**2 / (12.0 * n)
-        noise = noise + np.sqrt(white_var) * z[:, 3 * k + 3]
         env = self.world.environment
         x = self.world.input_rate_deg_s(true_angle, np.zeros(self.R), spec.cross_axis_sensitivity,
                                         spec.g_sensitivity_deg_s_per_g)
@@ -298,21 +290,10 @@ class _Batch:
         if spikes.on:  # each run's own spikes and steps (their times drawn from its seed), as the samples hold them
             x = x + np.array([spike_mean_deg_s(spikes, seed, a, b + 1.0 / fs)
                               for seed, a, b in zip(self.seeds, t1.tolist(), t2.tolist())])
-        sf_pos = spec.scale_factor_error_ppm * 1e-6
-        sf_neg = (spec.scale_factor_error_ppm + spec.scale_factor_asymmetry_ppm) * 1e-6
-        nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
-        pos = x >= 0
-        xs = x * (1.0 + np.where(pos, sf_pos, sf_neg)) + np.where(pos, nl, -nl) * x * x
-        bias = (self.turn_on + spec.rate_ramp_deg_s2 * (0.5 * (t1 + t2) - 0.0)
-                + spec.temp_coeff_deg_s_per_c * (env.mean_temperature_c(t1, t2) - spec.temp_ref_c))
-        ft = spec.temperature_rate_hz
-        j1 = np.floor(t1 * ft - 1e-9) + 1
-        j2 = np.floor(t2 * ft + 1e-9)
-        m = j2 - j1 + 1
-        r1, r2 = j1 / ft, j2 / ft
-        level = np.where(m > 1, env.mean_temperature_c(r1, np.where(m > 1, r2, r1 + 1.0)), env.temperature_c(r1))
-        sig2 = spec.temperature_noise_c**2 + spec.temperature_resolution_c**2 / 12.0
-        temp = level + np.sqrt(sig2 / m) * z[:, 3 * k + 4]
+        xs = gyro_response_deg_s(x, spec)
+        bias = dwell_bias_deg_s(self.turn_on, t1, t2, 0.0, spec, env)
+        r1, r2, m = temperature_readings(t1, t2, 0.0, spec)
+        temp = temperature_mean_c(r1, r2, m, z[:, 3 * k + 4], spec, env)
         mean = xs + bias + noise
         # the accelerometer's mean over the dwell: the specific force along the axis, its noise
         n_acc = max(1, int(float(dwell_s[0]) * ACCEL_RATE_HZ)) if np.all(dwell_s == dwell_s[0]) else None

@@ -75,12 +75,17 @@ def slow_bias(draws, a, innov_sd, states, rrw_step_sd, rrw_state, out):
 
 
 @njit(cache=True, nogil=True)
-def ou_dwell_step(x, a_gap, innov_gap, z_gap, a, c, l11, l21, l22, z1, z2):
-    """Propagate the Gauss-Markov states over a gap, then over a dwell; returns the dwell mean of
-    their sum (:mod:`gyrocompass.core.physics.dwell_noise`).  ``x`` is updated in place."""
-    m = 0.0
-    for i in range(x.size):
-        xi = a_gap[i] * x[i] + innov_gap[i] * z_gap[i]
-        m += c[i] * xi + l11[i] * z1[i]
-        x[i] = a[i] * xi + l21[i] * z1[i] + l22[i] * z2[i]
-    return m
+def ou_dwell_steps(x, a_gap, innov_gap, z_gap, a, c, l11, l21, l22, z1, z2, out):
+    """Propagate every run's Gauss-Markov states (runs x K) over a gap, then over a dwell, and
+    write the dwell mean of their sum into ``out`` (:mod:`gyrocompass.core.physics.dwell_noise`);
+    the coefficients are runs x K, or 1 x K for all runs alike.  ``x`` is updated in place."""
+    one = a.shape[0] == 1
+    for r in range(x.shape[0]):
+        q = 0 if one else r
+        g = 0 if a_gap.shape[0] == 1 else r
+        m = 0.0
+        for i in range(x.shape[1]):
+            xi = a_gap[g, i] * x[r, i] + innov_gap[g, i] * z_gap[r, i]
+            m += c[q, i] * xi + l11[q, i] * z1[r, i]
+            x[r, i] = a[q, i] * xi + l21[q, i] * z1[r, i] + l22[q, i] * z2[r, i]
+        out[r] = m

@@ -34,6 +34,78 @@ from gyrocompass.devices.sim.stage import SimStage
 from gyrocompass.devices.sim.world import SimClock, SimWorld, Truth
 
 
+def sample_span(t_start_s, t_end_s, t0_s: float, fs: float):
+    """The samples a dwell from ``t_start_s`` to ``t_end_s`` holds, on the gyro's clock from
+    ``t0_s`` at ``fs``: the first and last index, their count, the first and last sample's time
+    and the span between them (at least one sample period); floats for floats, arrays for arrays
+    (a batch of runs, :mod:`gyrocompass.campaigns.batched`)."""
+    xp: Any = np if isinstance(t_start_s, np.ndarray) else math
+    first = xp.floor((t_start_s - t0_s) * fs + 1e-9) + 1
+    last = xp.floor((t_end_s - t0_s) * fs + 1e-9)
+    t1, t2 = t0_s + first / fs, t0_s + last / fs
+    T = np.maximum(t2 - t1, 1.0 / fs) if xp is np else max(t2 - t1, 1.0 / fs)
+    return first, last, last - first + 1, t1, t2, T
+
+
+def walk_and_white(b, gap_s, n, T, z_gap, z1, z2, z_white, walk, spec):
+    """The rate random walk over the gap before a dwell and over it (``walk`` its
+    :func:`~gyrocompass.core.physics.dwell_noise.walk_dwell` factor), and the white part of the
+    mean (angle random walk and dithered quantisation): the walk's share of the mean, the walk's
+    state at the dwell's end, the white part (floats or arrays)."""
+    w11, w21, w22 = walk
+    xp: Any = np if isinstance(T, np.ndarray) else math
+    b = b + xp.sqrt(spec.rrw_deg_s_rts**2 * gap_s) * z_gap
+    share = b + w11 * z1
+    b = b + (w21 * z1 + w22 * z2)
+    white = xp.sqrt(spec.arw_deg_rts**2 / T + spec.quantization_deg_s**2 / (12.0 * n)) * z_white
+    return share, b, white
+
+
+def gyro_response_deg_s(x, spec):
+    """What the gyro reads for the true input ``x`` (deg/s): its scale factor, asymmetric by sign,
+    and its nonlinearity (floats or arrays)."""
+    sf_pos = spec.scale_factor_error_ppm * 1e-6
+    sf_neg = (spec.scale_factor_error_ppm + spec.scale_factor_asymmetry_ppm) * 1e-6
+    nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
+    if isinstance(x, np.ndarray):
+        pos = x >= 0
+        return x * (1.0 + np.where(pos, sf_pos, sf_neg)) + np.where(pos, nl, -nl) * x * x
+    return x * (1.0 + (sf_pos if x >= 0 else sf_neg)) + (nl if x >= 0 else -nl) * x * x
+
+
+def dwell_bias_deg_s(turn_on_deg_s, t1_s, t2_s, t0_s: float, spec, environment):
+    """The deterministic bias of a dwell's mean: the turn-on bias, the rate ramp at the dwell's
+    middle, the temperature coefficient over the environment's mean temperature (floats or
+    arrays)."""
+    return (turn_on_deg_s + spec.rate_ramp_deg_s2 * (0.5 * (t1_s + t2_s) - t0_s)
+            + spec.temp_coeff_deg_s_per_c * (environment.mean_temperature_c(t1_s, t2_s) - spec.temp_ref_c))
+
+
+def temperature_readings(t1_s, t2_s, t0_s: float, spec):
+    """The thermometer's readings within a dwell, at their own rate from power-on: the first and
+    last reading's times and their count (floats or arrays)."""
+    ft = spec.temperature_rate_hz
+    xp: Any = np if isinstance(t1_s, np.ndarray) else math
+    j1 = xp.floor((t1_s - t0_s) * ft - 1e-9) + 1
+    j2 = xp.floor((t2_s - t0_s) * ft + 1e-9)
+    m = j2 - j1 + 1
+    return t0_s + j1 / ft, t0_s + j2 / ft, (np.maximum(m, 0) if xp is np else max(0, m))
+
+
+def temperature_mean_c(r1_s, r2_s, m, z, spec, environment):
+    """The mean of ``m`` >= 1 readings from ``r1_s`` to ``r2_s``: the environment's mean between the
+    first and the last (a smooth curve: the difference is of the order of the readings' spacing
+    squared) plus the readings' noise, ``z`` a standard normal draw (floats or arrays)."""
+    sig2 = spec.temperature_noise_c**2 + spec.temperature_resolution_c**2 / 12.0
+    if isinstance(m, np.ndarray):
+        several = m > 1
+        level = np.where(several, environment.mean_temperature_c(r1_s, np.where(several, r2_s, r1_s + 1.0)),
+                         environment.temperature_c(r1_s))
+        return level + np.sqrt(sig2 / m) * z
+    level = environment.mean_temperature_c(r1_s, r2_s) if m > 1 else float(environment.temperature_c(r1_s))
+    return level + math.sqrt(sig2 / m) * z
+
+
 class DwellMeanGyro:
     """The gyro of :class:`FastSimRig`: no samples, dwell summaries (see the module notes)."""
 
@@ -53,9 +125,6 @@ class DwellMeanGyro:
         self._b = 0.0  # rate random walk
         self._t_state = self._t0
         self._k2 = spec.rrw_deg_s_rts**2
-        self._sf_pos = spec.scale_factor_error_ppm * 1e-6
-        self._sf_neg = (spec.scale_factor_error_ppm + spec.scale_factor_asymmetry_ppm) * 1e-6
-        self._nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
         self._dwell_moments: dict[float, tuple] = {}  # per dwell length: the coefficients repeat
         self._gap_moments: dict[float, tuple] = {}  # per gap between dwells
 
@@ -75,20 +144,16 @@ class DwellMeanGyro:
         """The summary of a dwell from ``t_start_s`` to ``t_end_s`` with the stage at rest."""
         spec = self.spec
         fs = spec.sample_rate_hz
-        first = math.floor((t_start_s - self._t0) * fs + 1e-9) + 1
-        last = math.floor((t_end_s - self._t0) * fs + 1e-9)
-        n = last - first + 1
+        first, last, n, t1, t2, T = sample_span(t_start_s, t_end_s, self._t0, fs)
         if n < 1:
             raise ValueError(f"a dwell of {t_end_s - t_start_s:g} s holds no sample at {fs:g} Hz")
-        t1, t2 = self._t0 + first / fs, self._t0 + last / fs
-        T = max(t2 - t1, 1.0 / fs)
         k = self._x.size
         z = self._rng.standard_normal(3 * k + 4)
         key = round(T, 9)
         moments = self._dwell_moments.get(key)
         if moments is None:
             moments = self._dwell_moments[key] = (ou_dwell(self._tau, self._var, T), walk_dwell(self._k2, T))
-        (a, c, l11, l21, l22), (w11, w21, w22) = moments
+        (a, c, l11, l21, l22), walk = moments
         # from the end of the last dwell to this one's start (moves, settling), then over the dwell
         gap = max(t1 - self._t_state, 0.0)
         gap_key = round(gap, 9)
@@ -100,43 +165,32 @@ class DwellMeanGyro:
         a_gap, innov_gap = over_gap
         from gyrocompass.devices.sim import _kernel  # numba: only a simulation needs it
 
-        noise = _kernel.ou_dwell_step(self._x, a_gap, innov_gap, z[:k], a, c, l11, l21, l22, z[k : 2 * k],
-                                      z[2 * k : 3 * k])
-        self._b += math.sqrt(self._k2 * gap) * z[3 * k]
-        noise += self._b + w11 * z[3 * k + 1]
-        self._b += w21 * z[3 * k + 1] + w22 * z[3 * k + 2]
+        out = np.empty(1)
+        x = self._x[None]
+        _kernel.ou_dwell_steps(x, a_gap[None], innov_gap[None], z[None, :k], a[None], c[None], l11[None], l21[None],
+                               l22[None], z[None, k : 2 * k], z[None, 2 * k : 3 * k], out)
+        self._x = x[0]
+        share, self._b, white = walk_and_white(self._b, gap, n, T, z[3 * k], z[3 * k + 1], z[3 * k + 2], z[3 * k + 3],
+                                               walk, spec)
+        noise = float(out[0]) + share + white
         self._t_state = t2
-        white_var = spec.arw_deg_rts**2 / T + spec.quantization_deg_s**2 / (12.0 * n)
-        noise += math.sqrt(white_var) * z[3 * k + 3]
         env = self.world.environment
         if self.world.is_static(t1, t2):
-            x = float(np.asarray(self.world.input_rate_deg_s(true_angle_deg, 0.0, spec.cross_axis_sensitivity,
-                                                             spec.g_sensitivity_deg_s_per_g)))
+            x_in = float(np.asarray(self.world.input_rate_deg_s(true_angle_deg, 0.0, spec.cross_axis_sensitivity,
+                                                                spec.g_sensitivity_deg_s_per_g)))
             if self.world.spikes.on:  # the spikes' share of the samples' mean (each sample holds 1/fs)
-                x += self.world.spike_mean_deg_s(t1, t2 + 1.0 / fs)
-            xs = x * (1.0 + (self._sf_pos if x >= 0 else self._sf_neg)) + (self._nl if x >= 0 else -self._nl) * x * x
+                x_in += self.world.spike_mean_deg_s(t1, t2 + 1.0 / fs)
+            xs = gyro_response_deg_s(x_in, spec)
         else:
             # the stage turns during the dwell (carouseling): the mean of the samples' input over
             # the true motion, each sample standing for 1/fs about its time
             xs = self._turning_mean_deg_s(t1 - 0.5 / fs, t2 + 0.5 / fs)
             if self.world.spikes.on:
                 xs += self.world.spike_mean_deg_s(t1, t2 + 1.0 / fs)
-        bias = (self.turn_on_bias_deg_s + spec.rate_ramp_deg_s2 * (0.5 * (t1 + t2) - self._t0)
-                + spec.temp_coeff_deg_s_per_c * (env.mean_temperature_c(t1, t2) - spec.temp_ref_c))
-        # the temperature readings of the dwell, at their own rate from power-on; their mean is the
-        # environment's mean between the first and the last (a smooth curve: the difference is
-        # of the order of the readings' spacing squared) plus the readings' noise
-        ft = spec.temperature_rate_hz
-        j1 = math.floor((t1 - self._t0) * ft - 1e-9) + 1
-        j2 = math.floor((t2 - self._t0) * ft + 1e-9)
-        m = max(0, j2 - j1 + 1)
-        temp = math.nan
-        if m:
-            r1, r2 = self._t0 + j1 / ft, self._t0 + j2 / ft
-            level = env.mean_temperature_c(r1, r2) if m > 1 else float(env.temperature_c(r1))
-            sig2 = spec.temperature_noise_c**2 + spec.temperature_resolution_c**2 / 12.0
-            temp = level + math.sqrt(sig2 / m) * float(self._rng.standard_normal())
-        return Dwell(t1, t2, float(stage_angle_deg), xs + bias + noise, temp, n, m)
+        bias = dwell_bias_deg_s(self.turn_on_bias_deg_s, t1, t2, self._t0, spec, env)
+        r1, r2, m = temperature_readings(t1, t2, self._t0, spec)
+        temp = temperature_mean_c(r1, r2, m, float(self._rng.standard_normal()), spec, env) if m else math.nan
+        return Dwell(t1, t2, float(stage_angle_deg), xs + bias + noise, temp, int(n), int(m))
 
     def _turning_mean_deg_s(self, t0_s: float, t1_s: float) -> float:
         """The mean over ``[t0_s, t1_s]`` of the gyro's response to the true input while the stage
@@ -148,8 +202,7 @@ class DwellMeanGyro:
         angle, rate = self.world.actual_angle_and_rate(t)
         x = np.asarray(self.world.input_rate_deg_s(angle, rate, spec.cross_axis_sensitivity,
                                                    spec.g_sensitivity_deg_s_per_g), dtype=float)
-        y = x * (1.0 + np.where(x >= 0, self._sf_pos, self._sf_neg)) + np.where(x >= 0, self._nl, -self._nl) * x * x
-        return float(simpson_weights(n) @ y)
+        return float(simpson_weights(n) @ gyro_response_deg_s(x, spec))
 
     def state_dict(self) -> dict[str, Any]:
         """The generator and the noise states."""
@@ -250,5 +303,5 @@ def warm_kernels() -> None:
     that a worker's first run does not pay for it."""
     from gyrocompass.devices.sim import _kernel
 
-    one = np.zeros(1)
-    _kernel.ou_dwell_step(np.zeros(1), one, one, one, one, one, one, one, one, one, one)
+    one = np.zeros((1, 1))
+    _kernel.ou_dwell_steps(one.copy(), one, one, one, one, one, one, one, one, one, one, np.zeros(1))
