@@ -79,12 +79,12 @@ from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ
 from gyrocompass.devices.sim.dwell_means import (dwell_bias_deg_s, gyro_response_deg_s, sample_span,
                                                  temperature_mean_c, temperature_readings, walk_and_white)
 from gyrocompass.devices.sim.world import SimWorld, Truth
-from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, seek_summary
+from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, east_stage_angle_deg, seek_summary
 
 from gyrocompass.campaigns.results_dir import ChunkResult
 from gyrocompass.campaigns.runs import RunResult, RunSpec, SpecRange
 from gyrocompass.campaigns.summary import CampaignSummary
-from gyrocompass.experiments.base import HEADING
+from gyrocompass.experiments.base import HEADING, next_pair_overruns
 
 #: A chunk's runs stepped together at most.
 BATCH = 1000
@@ -213,8 +213,7 @@ class _Batch:
             counts: Any = np.zeros(R, dtype=np.int64)  # the sums of every run: arrays where one run's are numbers
             zeros: Any = np.zeros(R)
             self.refit_sums = HeadingSums(counts, zeros, zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy())
-            axis_deg = self.ekf_x[:, 0] * DEG_PER_RAD
-            self.plus_deg = (0.0 + ((90.0 - axis_deg + 180.0) % 360.0 - 180.0)) % 360.0
+            self.plus_deg = east_stage_angle_deg(np.zeros(R), self.ekf_x[:, 0] * DEG_PER_RAD)
             self.starting = np.zeros(R, dtype=bool)
         self.rep_rad = np.zeros(R)  # the reported heading (rad) and its variance after the last pair
         self.rep_var = np.zeros(R)
@@ -412,9 +411,7 @@ class _Batch:
             for r, est in self.handed.items():
                 fit = est.fit()
                 open_[r] = fit is None or fit.ambiguous
-            axis_deg = (self.rep_rad + self.reference * RAD_PER_DEG) * DEG_PER_RAD
-            gamma = (90.0 - axis_deg + 180.0) % 360.0 - 180.0
-            east = (self.reference + gamma) % 360.0
+            east = east_stage_angle_deg(self.reference, (self.rep_rad + self.reference * RAD_PER_DEG) * DEG_PER_RAD)
             self.plus_deg = np.where(open_, (self.reference + 90.0) % 360.0, east)
             self.starting = open_
             self._pair_done(plus, minus, dwell_s, active)
@@ -426,11 +423,9 @@ class _Batch:
         c = self.cfg
         self.steps.append((active & self.rep_ok, minus["t2"], (self.rep_rad * DEG_PER_RAD + 180.0) % 360.0 - 180.0,
                            np.sqrt(self.rep_var) * DEG_PER_RAD))
-        span = self.now - self.pair_ended
-        self.pair_ended = self.now.copy()
         upcoming = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
-        span = span + 2.0 * (upcoming - dwell_s)
-        ending = active & (self.now + span > c.duration_s + 1e-6)
+        ending = active & next_pair_overruns(self.now, self.pair_ended, 0.0, dwell_s, upcoming, c.duration_s)
+        self.pair_ended = self.now.copy()
         for r_end in np.flatnonzero(ending).tolist():
             self.finals[r_end] = self._result(r_end)
         self.done |= ending
@@ -479,8 +474,7 @@ class _Batch:
         self.rep_ok = np.ones(self.R, dtype=bool)
         self.pairs += active
         axis_deg = (self.ekf_x[:, 0] + (self.reference * RAD_PER_DEG - self.ekf_stage)) * DEG_PER_RAD
-        gamma = (90.0 - axis_deg + 180.0) % 360.0 - 180.0
-        self.plus_deg = (self.reference + gamma) % 360.0
+        self.plus_deg = east_stage_angle_deg(self.reference, axis_deg)
 
     def _ekf_result_fields(self, r: int, rep: HeadingReport) -> dict[str, Any]:
         """The result's fields for run ``r`` with the paper's EKF reported: its checks against its

@@ -394,6 +394,15 @@ C = TypeVar("C", bound=ExperimentConfig)
 S = TypeVar("S", bound=RunState)
 
 
+def next_pair_overruns(now_s, last_pair_end_s, t0_s, dwell_s, next_dwell_s, duration_s: float):
+    """Whether a pair started now would end past the budget ``duration_s`` from ``t0_s``, judged
+    by the length of the pair just done (from ``last_pair_end_s`` to ``now_s``) with its dwells of
+    ``dwell_s`` changed to the next pair's ``next_dwell_s`` (a seek's start); floats, or arrays
+    over a batch of runs."""
+    span = now_s - last_pair_end_s + 2.0 * (next_dwell_s - dwell_s)
+    return now_s - t0_s + span > duration_s + 1e-6
+
+
 class Experiment(ABC, Generic[C, S]):
     """Base of the experiments (see the module notes).
 
@@ -509,13 +518,12 @@ class Experiment(ABC, Generic[C, S]):
         state.last_temperature_c = rec.last_temperature_c
         if ends_pair:
             now = rig.clock.now_s()
-            span = now - (state.t0_s if state.pair_ended_s is None else state.pair_ended_s)
+            last_end = state.t0_s if state.pair_ended_s is None else state.pair_ended_s
             state.pair_ended_s = now
             self.tick(state, now)
             upcoming = self.upcoming_dwell_s(state)
-            if upcoming is not None:  # the next pair's dwells differ from these (a seek's start)
-                span += 2.0 * (upcoming - dwell_s)
-            if now - state.t0_s + span > self.config.duration_s + 1e-6:
+            if next_pair_overruns(now, last_end, state.t0_s, dwell_s, dwell_s if upcoming is None else upcoming,
+                                  self.config.duration_s):
                 state.done = True  # the next pair would not end within the budget
         else:
             state.now_s = rig.clock.now_s()

@@ -253,8 +253,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
             state.stage_plus_deg = float(wrap_deg_360(asked))
             return
         axis_deg = steer.axis_heading_rad(tracker.reference_deg * RAD_PER_DEG) * DEG_PER_RAD
-        gamma_deg = float(wrap_deg_180(90.0 - axis_deg))
-        state.stage_plus_deg = float(wrap_deg_360(tracker.reference_deg + gamma_deg))
+        state.stage_plus_deg = float(east_stage_angle_deg(tracker.reference_deg, axis_deg))
 
     # ---------------------------------------------------------------- state
     def _sweep_plan(self) -> PairSweep:
@@ -460,6 +459,13 @@ class Seek(Experiment[SeekConfig, SeekState]):
         if state.pairs == 0 or state.tracker is None:
             return SeekResult(0, self.elapsed_s(state), note="no reversal pair completed", sweep_prior=state.sweep_fit)
         return self._summary(state, self._tracker(state))
+
+
+def east_stage_angle_deg(reference_deg, axis_heading_deg):
+    """The stage angle that turns the sensing axis to east (the paper's loop, fig. 7): the axis at
+    heading ``axis_heading_deg`` with the stage at ``reference_deg`` turns by the shortest way to
+    90 deg; in [0, 360) deg (floats, or arrays over a batch of runs)."""
+    return wrap_deg_360(reference_deg + wrap_deg_180(90.0 - axis_heading_deg))
 
 
 def seek_summary(reported: tuple[str, HeadingReport] | None, ekf: HeadingReport | None, refit: HeadingReport | None,
