@@ -71,6 +71,14 @@ def test_the_papers_ekf_is_the_per_run_seek_on_the_same_seeds():
     _same_runs(make_specs("seek", short, RIG, 16, root_seed=6, initial_offset_deg=None), "paper-ekf", EKF_KEYS)
 
 
+@pytest.mark.parametrize("positions", [4, 8])
+def test_indexing_is_the_per_run_indexing_on_the_same_seeds(positions):
+    """N positions in a fixed order, best's fit, nothing steering; with uniform true headings."""
+    cfg = experiment_config("indexing", RIG, {"dwell_s": 300.0, "duration_s": 4 * 3600.0, "positions": positions}, {})
+    specs = make_specs("indexing", cfg, RIG, 12, root_seed=positions, initial_offset_deg=None)
+    _same_runs(specs, "indexing", ())
+
+
 def test_the_same_with_a_mis_known_gyro_a_start_dwell_and_a_stage_with_backlash():
     """The estimator told a gyro 30 % quieter than it is (its variance factor high: the bias-step
     search runs, on the runs handed to best itself), a shorter start dwell, no settling time,
@@ -123,6 +131,7 @@ def test_what_it_does_not_do_is_named():
         is not None
     assert unsupported(make_specs("seek", _config(RIG, prior="sweep"), RIG, 1)) is not None
     assert unsupported([replace(specs[0], full_rate=True)]) is not None
+    assert unsupported(make_specs("carousel", experiment_config("carousel", RIG, {}, {}), RIG, 1))
     assert unsupported(make_specs("earth-rate", experiment_config("earth-rate", RIG, {"dwell_s": 300.0, "known_heading_deg": 0.0}, {}), RIG, 1))
     with pytest.raises(ValueError, match="batched engine cannot"):
         run_batch(make_specs("seek", _config(RIG, estimator="gls"), RIG, 1))
@@ -146,9 +155,9 @@ def test_montecarlo_says_which_engine_and_exact_gives_the_same_summary(tmp_path,
     for k, v in eb.items():
         if isinstance(v, float) and math.isfinite(v):
             assert ea[k] == pytest.approx(v, rel=1e-9, abs=1e-9), k
-    assert main(["montecarlo", "--runs", "2", "--protocol", "indexing", "--duration", "1h",
+    assert main(["montecarlo", "--runs", "2", "--protocol", "carousel", "--duration", "1h",
                  "--out", str(tmp_path / "e")]) == 0
-    assert "one run at a time (only the seek is batched)" in capsys.readouterr().out
+    assert "one run at a time (only the seek and indexing are batched)" in capsys.readouterr().out
 
 
 def test_a_resumed_campaign_gives_the_same_summary_to_the_bit(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Many seeks at once: a campaign's runs stepped through each dwell together, as arrays.
+"""Many seeks (or indexing runs) at once: a campaign's runs stepped through each dwell together, as arrays.
 
 :func:`~.runs.run_one` runs a seek through the objects a live experiment uses, one run at a time:
 about 14 ms of Python a run.  Here a chunk's runs advance together, every run's state an element
@@ -29,15 +29,17 @@ with the default estimator ``best``, or with the paper's EKF, on the dwell-mean 
   :func:`~gyrocompass.core.estimation.kalman.kalman_update_runs`, which the per-run filters call as
   a batch of one; its checks as the per-run seek makes them (the innovation test, the batch refit
   of the same pairs, run once per run at the end by ``batch-gn`` itself, and the mirror);
-- **the protocol**: ``best``'s quarter-turn start while the quadrant is open, or the EKF's stated
-  prior, then the axis turned to the estimated east, and the time budget of :meth:`~gyrocompass.experiments.base.Experiment.measure_dwell`
+- **the protocols**: the seek, ``best``'s quarter-turn start while the quadrant is open or the
+  EKF's stated prior, then the axis turned to the estimated east; and indexing
+  (:mod:`gyrocompass.experiments.indexing`: its N positions in their fixed order, ``best``'s fit,
+  nothing steering); each with the time budget of :meth:`~gyrocompass.experiments.base.Experiment.measure_dwell`
   (no pair started that would end past it).
 
 Tested against :func:`~.runs.run_one` on the same seeds (``tests/campaigns/test_batched.py``):
 the same pairs, the same headings and 2-sigmas to 1e-6 deg.  What it does not do, and the
 per-run path does (:func:`unsupported` says which applies, and ``montecarlo`` then runs the
 runs one at a time): a sweep prior, a 2-sigma target, another estimator than these two or
-further ones scored, the full-rate simulator, a protocol other than the seek.
+further ones scored, the full-rate simulator, a protocol other than the seek and indexing.
 Its results leave out what the summary does not read: the tilt's summary (the compensation
 itself is done).
 """
@@ -60,7 +62,7 @@ from gyrocompass.analysis.scoring import score
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
 from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, make_estimator
 from gyrocompass.core.estimation.gls import (MAX_STEPS, OUTLIER_SIGMA, SCREEN_FROM_DWELLS, STEP_EVERY, STEP_TRIGGER_SE,
-                                             BestEstimator, latitude_from_amplitude_deg)
+                                             BestEstimator, latitude_from_amplitude_deg, report_fields)
 from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, residuals
 from gyrocompass.core.estimation.heading import HeadingReport
 from gyrocompass.core.estimation.kalman import kalman_update_runs
@@ -79,6 +81,7 @@ from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ
 from gyrocompass.devices.sim.dwell_means import (dwell_bias_deg_s, gyro_response_deg_s, sample_span,
                                                  temperature_mean_c, temperature_readings, walk_and_white)
 from gyrocompass.devices.sim.world import SimWorld, Truth
+from gyrocompass.experiments.indexing import Indexing, IndexingConfig, IndexingResult
 from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, east_stage_angle_deg, seek_summary
 
 from gyrocompass.campaigns.results_dir import ChunkResult
@@ -97,15 +100,17 @@ def unsupported(specs: Sequence[RunSpec]) -> str | None:
         return "no runs"
     first = specs[0]
     cfg = first.config
-    if not issubclass(first.experiment, Seek) or not isinstance(cfg, SeekConfig):
-        return "only the seek is batched"
-    if ESTIMATORS.get(cfg.estimator) not in (BestEstimator, PaperEKFEstimator) or first.estimators:
-        return "only best and the paper's EKF, each scored alone, are batched"
-    if cfg.prior != "stated" or cfg.target_two_sigma_deg is not None:
-        return "a sweep prior or a 2-sigma target is run one run at a time"
+    indexing = issubclass(first.experiment, Indexing) and isinstance(cfg, IndexingConfig)
+    if not indexing and not (issubclass(first.experiment, Seek) and isinstance(cfg, SeekConfig)):
+        return "only the seek and indexing are batched"
+    if isinstance(cfg, SeekConfig):
+        if ESTIMATORS.get(cfg.estimator) not in (BestEstimator, PaperEKFEstimator) or first.estimators:
+            return "only best and the paper's EKF, each scored alone, are batched"
+        if cfg.prior != "stated" or cfg.target_two_sigma_deg is not None:
+            return "a sweep prior or a 2-sigma target is run one run at a time"
     rig = first.rig
     spec = rig.sensor
-    shortest = min(cfg.dwell_s, cfg.start_dwell_s or cfg.dwell_s)
+    shortest = min(cfg.dwell_s, getattr(cfg, "start_dwell_s", None) or cfg.dwell_s)
     if shortest * spec.temperature_rate_hz < 2.0 or shortest * spec.sample_rate_hz < 2.0:
         return "dwells shorter than two temperature readings are run one run at a time"
     if rig.stage.settle_amplitude_deg == 0.0 and cfg.settle_s == 0.0:
@@ -127,18 +132,23 @@ class _Batch:
     """The state of a batch of seeks (see the module notes): every attribute an array over runs."""
 
     def __init__(self, first: RunSpec, seeds: list[int], headings_deg: list[float]) -> None:
-        cfg = cast(SeekConfig, first.config)
+        cfg = cast(Any, first.config)  # a SeekConfig or an IndexingConfig
         rig = first.rig
+        # indexing: N positions in a fixed order, best's fit, nothing steers (experiments/indexing.py)
+        self.indexing: Indexing | None = Indexing(cfg) if isinstance(cfg, IndexingConfig) else None
+        self.start_dwell_s = getattr(cfg, "start_dwell_s", None)
+        #: the name its results go by: the seek's estimator's, or the protocol's (run_one's)
+        self.name = first.experiment.name if self.indexing is not None else cfg.estimator
         self.cfg, self.rig = cfg, rig
         self.spec = spec = rig.sensor
         R = self.R = len(seeds)
         self.headings_deg = headings_deg
         self.seeds = [int(x) for x in seeds]
-        self.seek = Seek.scoring(cfg, [cfg.estimator])
-        self.tuning = self.seek.tuning
+        self.seek = Seek.scoring(cfg, [cfg.estimator]) if self.indexing is None else None
+        self.tuning = (self.seek or self.indexing).tuning  # type: ignore[union-attr]
         # how many dwells a run can hold: the budget over the shortest pair (no move, no settling
         # beyond the settle time), and a pair more
-        shortest = min(cfg.dwell_s, cfg.start_dwell_s or cfg.dwell_s)
+        shortest = min(cfg.dwell_s, self.start_dwell_s or cfg.dwell_s)
         self.D = D = 2 * (int(cfg.duration_s // (2.0 * (shortest + cfg.settle_s))) + 2)
         tau, sd = flicker_components(spec)
         if spec.gm_bias_sd_deg_s > 0:
@@ -199,7 +209,7 @@ class _Batch:
         self.fits: Any = None
         # the paper's EKF (eqs. 4-6) where it reports and steers, from the stated prior; its
         # pairs kept for the batch refit of the checks (batch-gn, at the end)
-        self.ekf = ESTIMATORS[cfg.estimator] is PaperEKFEstimator
+        self.ekf = self.indexing is None and ESTIMATORS[cfg.estimator] is PaperEKFEstimator
         if self.ekf:
             tun = self.tuning
             prior = cfg.prior_heading_deg * RAD_PER_DEG
@@ -360,7 +370,10 @@ class _Batch:
         dwells; where it leaves none out and finds no step, the run goes back to the batch)."""
         c = self.cfg
         est = BestEstimator(self.tuning, model=c.noise_model, stage_position_sd_deg=c.stage_position_sd_deg)
-        est.start(c.prior_heading_deg * RAD_PER_DEG, (c.prior_sd_deg * RAD_PER_DEG) ** 2, 0.0)
+        if self.indexing is not None:
+            est.start(0.0, math.pi**2, 0.0)  # as the indexing starts it
+        else:
+            est.start(c.prior_heading_deg * RAD_PER_DEG, (c.prior_sd_deg * RAD_PER_DEG) ** 2, 0.0)
         est.adopt(self.dwells[r, : self.n].tolist(), self.W[r, : self.n], self.white.take(r), int(self.gls_moves[r]))
         self.handed[r] = est
 
@@ -370,12 +383,19 @@ class _Batch:
         c = self.cfg
         k_tilt = tilt_pickup_deg_s_per_g(c.latitude_deg, c.sensor.g_sensitivity_deg_s_per_g)
         j = 0
+        if self.indexing is not None:
+            self.starting[:] = False
         while not self.done.all():
             if j + 2 > self.D:
                 raise RuntimeError("batched seek: a run outgrew its dwells (a bug)")
-            dwell_s = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
+            dwell_s = np.where(self.starting & (self.start_dwell_s is not None), self.start_dwell_s or c.dwell_s,
+                               c.dwell_s)
             pair = []
-            for target in (self.plus_deg, (self.plus_deg + 180.0) % 360.0):
+            if self.indexing is not None:  # the fixed schedule: the j-th dwell of every run at the same angle
+                targets = (np.full(self.R, self.indexing.angle_deg(j)), np.full(self.R, self.indexing.angle_deg(j + 1)))
+            else:
+                targets = (self.plus_deg, (self.plus_deg + 180.0) % 360.0)
+            for target in targets:
                 self._move_to(target)
                 if c.settle_s > 0:
                     self.now = self.now + c.settle_s
@@ -392,6 +412,8 @@ class _Batch:
                 self._ekf_pair(rotation, plus, minus, active)
                 self._pair_done(plus, minus, dwell_s, active)
                 continue
+            if self.indexing is not None:
+                rotation = np.full(self.R, 180.0)  # it predicts over a half turn every pair
             self.gls_moves += np.where(rotation != 0.0, 2, 0)
             angle_rad = plus["angle"] * RAD_PER_DEG
             self._add_dwell(plus, angle_rad)
@@ -405,6 +427,9 @@ class _Batch:
                                       float(ang))
             self._fit()
             self.pairs += active
+            if self.indexing is not None:  # nothing steers
+                self._pair_done(plus, minus, dwell_s, active)
+                continue
             # the steering: a quarter turn on while the quadrant is open, else the estimated east
             f = self.fits
             open_ = ~f.valid | f.ambiguous
@@ -423,7 +448,7 @@ class _Batch:
         c = self.cfg
         self.steps.append((active & self.rep_ok, minus["t2"], (self.rep_rad * DEG_PER_RAD + 180.0) % 360.0 - 180.0,
                            np.sqrt(self.rep_var) * DEG_PER_RAD))
-        upcoming = np.where(self.starting & (c.start_dwell_s is not None), c.start_dwell_s or c.dwell_s, c.dwell_s)
+        upcoming = np.where(self.starting & (self.start_dwell_s is not None), self.start_dwell_s or c.dwell_s, c.dwell_s)
         ending = active & next_pair_overruns(self.now, self.pair_ended, 0.0, dwell_s, upcoming, c.duration_s)
         self.pair_ended = self.now.copy()
         for r_end in np.flatnonzero(ending).tolist():
@@ -489,6 +514,7 @@ class _Batch:
         nis = [float(v[r]) for v in self.nis[:k]]
         dof = 1 if self.tuning.theta_c_per_rad_s is None else 2
         fields = seek_summary((c.estimator, rep), rep, refit.estimate(), nis, dof)
+        assert self.seek is not None
         fields.update(self.seek._mirror_check(cast(Any, SimpleNamespace(estimators={"batch-gn": refit})),
                                               fields.get("warning")))
         return fields
@@ -503,6 +529,14 @@ class _Batch:
     def _result(self, r: int) -> dict[str, Any]:
         """Run ``r``'s result as :meth:`~gyrocompass.experiments.seek.Seek.result` gives it."""
         rep = HeadingReport(float(self.rep_rad[r]), float(self.rep_var[r])) if self.rep_ok[r] else None
+        if self.indexing is not None:
+            args = (int(self.pairs[r]), float(self.now[r]), self.cfg.positions)
+            if rep is None:
+                done = IndexingResult(*args, note="no heading yet: the fit needs pairs at two positions a quarter "
+                                                  "turn apart")
+            else:
+                done = IndexingResult(*args, **report_fields(rep, self._diagnostics(r), 0.0))
+            return score(done.as_dict(), self.headings_deg[r])
         name = self.cfg.estimator
         if self.ekf and rep is not None:
             fields = self._ekf_result_fields(r, rep)
@@ -514,6 +548,7 @@ class _Batch:
                           warning=f"no heading yet: {name} needs pairs at two stage angles a quarter turn apart before "
                                   "it can tell the quadrant; run at least 2 pairs")
         else:
+            assert self.seek is not None
             fields.update(self.seek._diagnosed(self._diagnostics(r), fields.get("warning"), 0.0))
         result = SeekResult(pairs=int(self.pairs[r]), elapsed_s=float(self.now[r]), **fields).as_dict()
         return score(result, self.headings_deg[r])
@@ -542,7 +577,7 @@ def run_batch(specs: Sequence[RunSpec]) -> list[RunResult]:
     :data:`BATCH`; each run's result as :func:`~.runs.run_one` gives it."""
     out: list[RunResult] = []
     for index, seeds, batch, each in _batches(specs):
-        name = batch.cfg.estimator
+        name = batch.name
         ok, t, v, sd, ref, err = batch.step_rows()
         for r, (i, seed) in enumerate(zip(index, seeds)):
             final = batch.finals[r]
@@ -587,7 +622,7 @@ def run_chunk_batched(specs: Sequence[RunSpec]) -> ChunkResult:
     steps, finals = [], []
     acc = CampaignSummary(specs[0].experiment.name, HEADING)
     for index_list, seed_list, batch, _ in _batches(specs):
-        name = batch.cfg.estimator
+        name = batch.name
         ok, t, v, sd, ref, err = batch.step_rows()
         pair, run = np.nonzero(ok)  # pair by pair, then run by run: the per-run tables' order
         order = np.lexsort((pair, run))

@@ -470,7 +470,11 @@ def heading_fields(est: HeadingEstimator, t0_s: float) -> dict[str, Any] | None:
     report = est.estimate()
     if report is None:
         return None
-    diag = est.diagnostics()
+    return report_fields(report, est.diagnostics(), t0_s)
+
+
+def report_fields(report: HeadingReport, diag: dict[str, Any], t0_s: float) -> dict[str, Any]:
+    """:func:`heading_fields` of an estimate and its diagnostics (a batch's run, too)."""
     note = left_out_note([(t - t0_s) / 3600.0 for t in diag.get("excluded_dwell_starts_s", [])],
                          [(t - t0_s) / 3600.0 for t in diag.get("bias_step_starts_s", [])])
     return {"heading_deg": report.heading_deg, "heading_two_sigma_deg": report.two_sigma_deg,
