@@ -23,12 +23,17 @@ with the default estimator ``best``, or with the paper's EKF, on the dwell-mean 
   all over the run axis.  Where a run's fit needs ``best``'s screening (a dwell's whitened
   residual beyond :data:`~gyrocompass.core.estimation.gls.OUTLIER_SIGMA`, or the variance
   factor high enough for the bias-step search), that run is handed to a
-  :class:`~gyrocompass.core.estimation.gls.BestEstimator` rebuilt from its dwells, which carries it
-  from there on: the screening has one implementation;
+  :class:`~gyrocompass.core.estimation.gls.BestEstimator` that adopts the batch's state of it for
+  that fit, and keeps the run if it leaves a dwell out or finds a step (else the run goes back to
+  the batch): the screening has one implementation, and so have the reported 2-sigma
+  (:func:`~gyrocompass.core.estimation.gls_fit.reported_var_rad2`) and the fit's diagnostics
+  (:meth:`~gyrocompass.core.estimation.gls.GLSFit.diagnostics`);
 - **the paper's EKF** (``--estimator paper-ekf``): eqs. (4)-(6) over the run axis through
   :func:`~gyrocompass.core.estimation.kalman.kalman_update_runs`, which the per-run filters call as
   a batch of one; its checks as the per-run seek makes them (the innovation test, the batch refit
-  of the same pairs, run once per run at the end by ``batch-gn`` itself, and the mirror);
+  of the same pairs, its sums accumulated over the run axis by ``batch-gn``'s own
+  :class:`~gyrocompass.core.estimation.batch.HeadingSums` and fitted once per run at the end by
+  ``batch-gn`` itself, and the mirror);
 - **the protocols**: the seek, ``best``'s quarter-turn start while the quadrant is open or the
   EKF's stated prior, then the axis turned to the estimated east; and indexing
   (:mod:`gyrocompass.experiments.indexing`: its N positions in their fixed order, ``best``'s fit,
@@ -56,14 +61,13 @@ from typing import Any, cast
 
 import numpy as np
 import pyarrow as pa
-from scipy import special
 
 from gyrocompass.analysis.scoring import score
 from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
 from gyrocompass.core.estimation.estimator_registry import ESTIMATORS, make_estimator
 from gyrocompass.core.estimation.gls import (MAX_STEPS, OUTLIER_SIGMA, SCREEN_FROM_DWELLS, STEP_EVERY, STEP_TRIGGER_SE,
-                                             BestEstimator, latitude_from_amplitude_deg, report_fields)
-from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, residuals
+                                             BestEstimator, GLSFit, report_fields)
+from gyrocompass.core.estimation.gls_fit import NU0, fit_grams, reported_var_rad2, residuals
 from gyrocompass.core.estimation.heading import HeadingReport
 from gyrocompass.core.estimation.kalman import kalman_update_runs
 from gyrocompass.core.estimation.batch import BatchGNEstimator, HeadingSums, compensated_rate_rad_s
@@ -353,11 +357,8 @@ class _Batch:
                     est.fit()  # the screening: nothing left out and no step found leaves the batch's fit
                     if not (est.excluded or est.steps):
                         del self.handed[r_f]
-        q = special.stdtrit(np.where(f.valid, f.dof, 1.0), 0.5 + 0.9545 / 2.0)
-        var = f.heading_var_rad2 * (q / 2.0) ** 2
-        with np.errstate(invalid="ignore"):
-            half = np.abs((f.other_heading_rad - f.heading_rad + math.pi) % (2 * math.pi) - math.pi) + 2.0 * np.sqrt(var)
-        var = np.where(f.ambiguous & np.isfinite(f.other_heading_rad), np.maximum(var, (half / 2.0) ** 2), var)
+        var = reported_var_rad2(f.heading_var_rad2, np.where(f.valid, f.dof, 1.0), f.ambiguous, f.other_heading_rad,
+                                f.heading_rad)
         self.rep_rad, self.rep_var, self.rep_ok = f.heading_rad.copy(), var, f.valid.copy()
         for r, est in self.handed.items():
             got = est.estimate()
@@ -554,22 +555,13 @@ class _Batch:
         return score(result, self.headings_deg[r])
 
     def _diagnostics(self, r: int) -> dict[str, Any]:
-        """:meth:`~gyrocompass.core.estimation.gls.GLSEstimator.diagnostics` of run ``r``."""
+        """:meth:`~gyrocompass.core.estimation.gls.GLSEstimator.diagnostics` of run ``r`` (nothing left
+        out and no step: a run where best finds either is its own)."""
         if r in self.handed:
             return self.handed[r].diagnostics()
-        f = self.fits
-        out: dict[str, Any] = {
-            "quadrant_ambiguous": bool(f.ambiguous[r]),
-            "noise_two_sigma_deg": 2 * math.degrees(math.sqrt(f.noise_var_rad2[r])),
-            "temperature_two_sigma_deg": 2 * math.degrees(math.sqrt(f.temperature_var_rad2[r])),
-            "stage_two_sigma_deg": 2 * math.degrees(math.sqrt(f.stage_var_rad2[r])),
-            "variance_factor": float(f.variance_factor[r]),
-        }
-        if math.isfinite(f.amplitude_rad_s[r]):
-            lat, sd = latitude_from_amplitude_deg(float(f.amplitude_rad_s[r]), float(f.amplitude_sd_rad_s[r]))
-            out.update(fitted_latitude_deg=lat, fitted_latitude_two_sigma_deg=2 * sd)
-        out.update(excluded_dwells=0, excluded_dwell_starts_s=[], bias_step_starts_s=[])
-        return out
+        fit = GLSFit.of_run(self.fits, r)
+        assert fit is not None  # a run with a heading has a fit
+        return {**fit.diagnostics(), "excluded_dwells": 0, "excluded_dwell_starts_s": [], "bias_step_starts_s": []}
 
 
 def run_batch(specs: Sequence[RunSpec]) -> list[RunResult]:

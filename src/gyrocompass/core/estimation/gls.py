@@ -66,12 +66,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import special
 
-from gyrocompass.core.conventions import wrap_rad_pi
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import residual_runs
-from gyrocompass.core.estimation.gls_fit import BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP, fit_grams
+from gyrocompass.core.estimation.gls_fit import (BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP,
+                                                 GramFits, fit_grams, reported_var_rad2)
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
@@ -136,6 +135,32 @@ class GLSFit:
     other_heading_rad: float | None
     amplitude_rad_s: float
     amplitude_sd_rad_s: float
+
+    @classmethod
+    def of_run(cls, fits: GramFits, r: int) -> GLSFit | None:
+        """Run ``r``'s fit of a batch's (:func:`~.gls_fit.fit_grams`), or None where it has none."""
+        if not fits.valid[r]:
+            return None
+        other = float(fits.other_heading_rad[r])
+        return cls(float(fits.heading_rad[r]), float(fits.heading_var_rad2[r]), float(fits.noise_var_rad2[r]),
+                   float(fits.temperature_var_rad2[r]), float(fits.stage_var_rad2[r]), float(fits.variance_factor[r]),
+                   float(fits.dof[r]), bool(fits.ambiguous[r]), None if math.isnan(other) else other,
+                   float(fits.amplitude_rad_s[r]), float(fits.amplitude_sd_rad_s[r]))
+
+    def diagnostics(self) -> dict[str, Any]:
+        """The fit's parts for the result: quadrant, uncertainty budget (2-sigma, deg), variance
+        factor and the latitude fitted from the data."""
+        out: dict[str, Any] = {
+            "quadrant_ambiguous": self.ambiguous,
+            "noise_two_sigma_deg": 2 * math.degrees(math.sqrt(self.noise_var_rad2)),
+            "temperature_two_sigma_deg": 2 * math.degrees(math.sqrt(self.temperature_var_rad2)),
+            "stage_two_sigma_deg": 2 * math.degrees(math.sqrt(self.stage_var_rad2)),
+            "variance_factor": self.variance_factor,
+        }
+        if math.isfinite(self.amplitude_rad_s):
+            lat, sd = latitude_from_amplitude_deg(self.amplitude_rad_s, self.amplitude_sd_rad_s)
+            out.update(fitted_latitude_deg=lat, fitted_latitude_two_sigma_deg=2 * sd)
+        return out
 
 
 def _full(d: list[float]) -> list[float]:
@@ -350,12 +375,9 @@ class GLSEstimator(HeadingEstimator):
         f = self.fit()
         if f is None:
             return None
-        q = float(special.stdtrit(f.dof, 0.5 + 0.9545 / 2.0))
-        var = f.heading_var_rad2 * (q / 2.0) ** 2
-        if f.ambiguous and f.other_heading_rad is not None:
-            half = abs(float(wrap_rad_pi(f.other_heading_rad - f.heading_rad))) + 2.0 * math.sqrt(var)
-            var = max(var, (half / 2.0) ** 2)
-        return HeadingReport(f.heading_rad, var)
+        other = math.nan if f.other_heading_rad is None else f.other_heading_rad
+        return HeadingReport(f.heading_rad, float(reported_var_rad2(f.heading_var_rad2, f.dof, f.ambiguous, other,
+                                                                    f.heading_rad)))
 
     def next_stage_angle_deg(self, reference_deg: float) -> float | None:
         """The first pair where the stage stands, the second a quarter turn on, and more quarter
@@ -374,16 +396,7 @@ class GLSEstimator(HeadingEstimator):
         f = self.fit()
         if f is None:
             return {"quadrant_ambiguous": True}
-        out: dict[str, Any] = {
-            "quadrant_ambiguous": f.ambiguous,
-            "noise_two_sigma_deg": 2 * math.degrees(math.sqrt(f.noise_var_rad2)),
-            "temperature_two_sigma_deg": 2 * math.degrees(math.sqrt(f.temperature_var_rad2)),
-            "stage_two_sigma_deg": 2 * math.degrees(math.sqrt(f.stage_var_rad2)),
-            "variance_factor": f.variance_factor,
-        }
-        if math.isfinite(f.amplitude_rad_s):
-            lat, sd = latitude_from_amplitude_deg(f.amplitude_rad_s, f.amplitude_sd_rad_s)
-            out.update(fitted_latitude_deg=lat, fitted_latitude_two_sigma_deg=2 * sd)
+        out = f.diagnostics()
         if self.screens_outliers:
             out.update(excluded_dwells=len(self.excluded),
                        excluded_dwell_starts_s=sorted(float(d[0]) for d in self.excluded),
@@ -399,13 +412,7 @@ class GLSEstimator(HeadingEstimator):
         f = fit_grams(self._G[None], np.array([n]), self.tuning.amplitude_rad_s,
                       np.array([self.stage_var_per_move_rad2 * self.moves / 3.0]), np.array([True]))
         self._nu = [j for j in (_BIAS, _DIR, *range(_STEPS, self._mu), _TEMP) if f.nuisances[0, j]]
-        if not f.valid[0]:
-            return None
-        other = float(f.other_heading_rad[0])
-        return GLSFit(float(f.heading_rad[0]), float(f.heading_var_rad2[0]), float(f.noise_var_rad2[0]),
-                      float(f.temperature_var_rad2[0]), float(f.stage_var_rad2[0]), float(f.variance_factor[0]),
-                      float(f.dof[0]), bool(f.ambiguous[0]), None if math.isnan(other) else other,
-                      float(f.amplitude_rad_s[0]), float(f.amplitude_sd_rad_s[0]))
+        return GLSFit.of_run(f, 0)
 
     # ---------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import special
 
 from gyrocompass.core.estimation._gls_kernel import fit_runs, residual_runs
 
@@ -106,3 +107,14 @@ def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: flo
     residual_runs(W, np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(fits.nuisances),
                   np.ascontiguousarray(fits.heading_rad, dtype=float), float(amplitude_rad_s), n, E)
     return E
+
+
+def reported_var_rad2(heading_var_rad2, dof, ambiguous, other_heading_rad, heading_rad):
+    """The variance a fit reports: its own scaled so that twice its square root is the Student
+    95.45 % half-width for its degrees of freedom; while the quadrant is ambiguous, wide enough
+    to span the rival minimum too (``other_heading_rad`` nan without one).  Floats or arrays."""
+    q = special.stdtrit(dof, 0.5 + 0.9545 / 2.0)
+    var = heading_var_rad2 * (q / 2.0) ** 2
+    with np.errstate(invalid="ignore"):
+        half = np.abs((other_heading_rad - heading_rad + math.pi) % (2.0 * math.pi) - math.pi) + 2.0 * np.sqrt(var)
+        return np.where(ambiguous & np.isfinite(other_heading_rad), np.maximum(var, (half / 2.0) ** 2), var)
