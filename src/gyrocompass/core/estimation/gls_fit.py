@@ -30,7 +30,9 @@ from scipy import special
 from gyrocompass.core.estimation._gls_kernel import fit_runs, residual_runs
 
 #: Pseudo-degrees of freedom of the sensor file's noise level in the variance factor (see
-#: :mod:`.gls`).
+#: :mod:`.gls`).  Campaigns with files 30 % off both ways (docs/north-finding.md) kept the coverage
+#: of the 2-sigma within 93-97 % at every hour only with the file worth about one dwell: the
+#: residuals decide, and the Student quantile pays for their few degrees of freedom early on.
 NU0 = 1.0
 #: A second minimum this much worse (in chi-square units) no longer makes the quadrant ambiguous.
 QUADRANT_DELTA_CHI2 = 16.0
