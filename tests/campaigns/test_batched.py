@@ -180,3 +180,19 @@ def test_a_resumed_campaign_gives_the_same_summary_to_the_bit(tmp_path, capsys):
             (tmp_path / "b" / sub / f"chunk-{k:06d}.parquet").unlink()
     assert main(base + ["--out", str(tmp_path / "b")]) == 0
     assert figures(capsys.readouterr().out) == whole
+
+
+def test_plan_verify_and_indexing_campaigns_run_on_the_engine(tmp_path, capsys):
+    """``plan --verify`` measures its seek on the batched engine and says so; an indexing
+    campaign runs on it too."""
+    assert main(["plan", "--latitude", "61.449", "--target-two-sigma", "10", "--protocol", "seek", "--verify", "40",
+                 "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["verify"]["engine"] == "batched" and doc["verify"]["runs"] == 40
+    assert 0.8 <= doc["verify"]["coverage_two_sigma"] <= 1.0
+    assert main(["montecarlo", "--runs", "8", "--protocol", "indexing", "--duration", "1h", "--initial-offset",
+                 "random", "--out", str(tmp_path / "i")]) == 0
+    assert "8 runs of indexing" in capsys.readouterr().out
+    assert main(["montecarlo", "--runs", "8", "--protocol", "indexing", "--duration", "1h", "--initial-offset",
+                 "random", "--out", str(tmp_path / "j"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["engine"] == "batched"
