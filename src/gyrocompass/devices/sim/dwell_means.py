@@ -254,8 +254,8 @@ class FastSimRig:
         if self.world.is_static(t0, t0 + dwell_s):
             g = self.accelerometer.specific_force_g(true_angle)
         else:  # the mean specific force over the turn (Simpson's rule: a sinusoid of the angle)
-            angles = [self.world.actual_angle_deg(t) for t in np.linspace(t0, t0 + dwell_s, 17)]
-            g = tuple(simpson_weights(17) @ np.array([self.accelerometer.specific_force_g(a) for a in angles]))
+            angles, _ = self.world.actual_angle_and_rate(np.linspace(t0, t0 + dwell_s, 17))
+            g = tuple(simpson_weights(17) @ np.stack(self.world.specific_force_g(np.asarray(angles)), axis=1))
         return d.with_accel((g[0] + float(noise[0]), g[1] + float(noise[1]), g[2] + float(noise[2])))
 
     def describe(self) -> dict[str, Any]:
