@@ -13,6 +13,7 @@ import json
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from gyrocompass.campaigns.batched import run_batch, run_chunk_batched, unsupported
@@ -196,3 +197,22 @@ def test_plan_verify_and_indexing_campaigns_run_on_the_engine(tmp_path, capsys):
     assert main(["montecarlo", "--runs", "8", "--protocol", "indexing", "--duration", "1h", "--initial-offset",
                  "random", "--out", str(tmp_path / "j"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["engine"] == "batched"
+
+
+def test_a_campaign_too_short_for_an_estimate_and_a_dwell_of_one_sample_say_so(tmp_path, capsys):
+    """Runs that end before their estimator has a heading: one line per estimator, not a
+    traceback; a dwell of one sample (its mean temperature over no time is the temperature then),
+    on both engines."""
+    from gyrocompass.core.physics.gyro_model import EnvironmentSpec
+
+    env = EnvironmentSpec(daily_amplitude_c=1.0)
+    assert env.mean_temperature_c(600.0, 600.0) == pytest.approx(float(env.temperature_c(600.0)))
+    assert env.mean_temperature_c(np.array([600.0, 0.0]), np.array([600.0, 7200.0]))[0] == \
+        pytest.approx(float(env.temperature_c(600.0)))
+    for extra in ([], ["--exact"]):
+        assert main(["montecarlo", "--runs", "4", "--duration", "10min", "--out", str(tmp_path / f"s{len(extra)}"),
+                     *extra]) == 0
+        assert "best: no run gave an estimate within" in capsys.readouterr().out
+        assert main(["montecarlo", "--runs", "4", "--duration", "10min", "--dwell", "1s", "--rate", "1",
+                     "--out", str(tmp_path / f"r{len(extra)}"), *extra]) == 0
+        assert "runs of seek" in capsys.readouterr().out

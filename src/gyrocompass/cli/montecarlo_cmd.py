@@ -298,6 +298,10 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     click.echo(f"{summary['runs']} runs of {protocol} ({rig.sensor.name}, {latitude_deg:g} deg, {duration_s / 3600:g} h), "
                f"{engine}; results in {out_dir}")
     for name, e in summary["estimators"].items():
+        if not e["runs_with_estimate"]:
+            click.echo(f"{name}: no run gave an estimate within {duration_s / 3600:g} h (each ended before its "
+                       "estimation had the dwells it needs); give a longer --duration")
+            continue
         lo, hi = e["coverage_two_sigma_interval_95"]
         click.echo(f"{name}: |error| p95 {e[f'final_abs_error_p95_{unit}']:.4g}, median 2-sigma "
                    f"{e[f'final_two_sigma_median_{unit}']:.4g}, bias {e[f'bias_{unit}']:+.3g}, coverage "

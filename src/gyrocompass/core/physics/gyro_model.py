@@ -231,9 +231,17 @@ class EnvironmentSpec:
         return asdict(self)
 
     def mean_temperature_c(self, t1_s, t2_s):
-        """The mean of :meth:`temperature_c` over ``[t1_s, t2_s]`` (s, ``t2 > t1``), in closed form, degC
-        (floats for floats, arrays for arrays: the runs of a batch)."""
-        xp: Any = math if isinstance(t1_s, float) and isinstance(t2_s, float) else np
+        """The mean of :meth:`temperature_c` over ``[t1_s, t2_s]`` (s, ``t2 >= t1``), in closed form,
+        degC; over no time at all (a dwell of one sample) the temperature at ``t1_s`` (floats for
+        floats, arrays for arrays: the runs of a batch)."""
+        scalar = isinstance(t1_s, float) and isinstance(t2_s, float)
+        if scalar and not t2_s > t1_s:
+            return float(self.temperature_c(t1_s))
+        if not scalar and not np.all(np.asarray(t2_s) > np.asarray(t1_s)):
+            t1, t2 = np.asarray(t1_s, dtype=float), np.asarray(t2_s, dtype=float)
+            span = t2 > t1
+            return np.where(span, self.mean_temperature_c(t1, np.where(span, t2, t1 + 1.0)), self.temperature_c(t1))
+        xp: Any = math if scalar else np
         T = t2_s - t1_s
         tau = self.warmup_tau_s
         day = 86400.0
