@@ -111,19 +111,19 @@ def unsupported(specs: Sequence[RunSpec]) -> str | None:
         if ESTIMATORS.get(cfg.estimator) not in (BestEstimator, PaperEKFEstimator) or first.estimators:
             return "only best and the paper's EKF, each scored alone, are batched"
         if cfg.prior != "stated" or cfg.target_two_sigma_deg is not None:
-            return "a sweep prior or a 2-sigma target is run one run at a time"
+            return "a sweep prior or a 2-sigma target is not batched"
     rig = first.rig
     spec = rig.sensor
     shortest = min(cfg.dwell_s, getattr(cfg, "start_dwell_s", None) or cfg.dwell_s)
     if shortest * spec.temperature_rate_hz < 2.0 or shortest * spec.sample_rate_hz < 2.0:
-        return "dwells shorter than two temperature readings are run one run at a time"
+        return "dwells shorter than two temperature readings are not batched"
     if rig.stage.settle_amplitude_deg == 0.0 and cfg.settle_s == 0.0:
-        return "a stage without settling and no settle time is run one run at a time"
+        return "a stage without settling and no settle time is not batched"
     truth = replace(rig.truth, heading_of_zero_deg=0.0)
     for s in specs:
         r = s.rig
         if s.full_rate:
-            return "the full-rate simulator runs one run at a time"
+            return "the full-rate simulator is not batched"
         if (s.experiment is not first.experiment or not (s.config is cfg or s.config == cfg)
                 or s.estimators != first.estimators or r.sensor != rig.sensor or r.stage != rig.stage
                 or r.environment != rig.environment or r.spikes != rig.spikes
