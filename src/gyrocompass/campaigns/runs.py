@@ -217,15 +217,17 @@ def iter_specs(experiment: str, config: ExperimentConfig, rig: SimRigConfig, run
     """
     if runs < 1:
         raise ValueError(f"runs={runs} must be >= 1")
-    yield from SpecRange(experiment, config, rig, 0, runs, root_seed, tuple(estimators), initial_offset_deg, full_rate)
+    yield from SpecRange(experiment_class(experiment), config, rig, 0, runs, root_seed, tuple(estimators),
+                         initial_offset_deg, full_rate)
 
 
 @dataclass(frozen=True)
 class SpecRange(Sequence[RunSpec]):
     """Runs ``start .. stop - 1`` of a campaign (:func:`iter_specs`), a spec made only when it is
-    asked for: a chunk sent to a worker as a few numbers, its specs made there."""
+    asked for: a chunk sent to a worker as a few numbers, its specs made there.  The experiment's
+    class is carried whole, as in :class:`RunSpec` (a worker needs no registry)."""
 
-    experiment: str
+    experiment: type[Experiment[Any, Any]]
     config: ExperimentConfig
     rig: SimRigConfig
     start: int
@@ -253,14 +255,14 @@ class SpecRange(Sequence[RunSpec]):
         child = np.random.SeedSequence(self.root_seed, spawn_key=(i,))
         seed_child, heading_child = child.spawn(2)
         seed = int(seed_child.generate_state(1, dtype=np.uint64)[0])
-        cls = experiment_class(self.experiment)
+        cls = self.experiment
         if self.initial_offset_deg is None and cls.quantity is not None and cls.quantity.is_angle:
             return seed, float(np.random.default_rng(heading_child).uniform(-180.0, 180.0))
         return seed, None
 
     def spec(self, i: int) -> RunSpec:
         """Run ``i`` of the campaign."""
-        cls = experiment_class(self.experiment)
+        cls = self.experiment
         seed, heading = self.seed_and_heading(i)
         truth = self.rig.truth
         if heading is not None:
@@ -276,8 +278,9 @@ def spec_chunks(experiment: str, config: ExperimentConfig, rig: SimRigConfig, ru
     """A campaign's runs (:func:`iter_specs`) in chunks of ``chunk_size``, each a :class:`SpecRange`."""
     if runs < 1:
         raise ValueError(f"runs={runs} must be >= 1")
+    cls = experiment_class(experiment)
     for lo in range(0, runs, max(1, int(chunk_size))):
-        yield SpecRange(experiment, config, rig, lo, min(lo + chunk_size, runs), root_seed, tuple(estimators),
+        yield SpecRange(cls, config, rig, lo, min(lo + chunk_size, runs), root_seed, tuple(estimators),
                         initial_offset_deg, full_rate)
 
 
