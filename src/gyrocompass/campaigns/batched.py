@@ -77,16 +77,16 @@ from gyrocompass.core.physics.earth import differenced_rate_rad_s
 from gyrocompass.core.estimation.whitening import DwellWhitening
 from gyrocompass.core.physics.disturbances import spike_mean_deg_s
 from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
-from gyrocompass.core.physics.gyro_model import flicker_components
+from gyrocompass.core.physics.gyro_model import markov_terms
 from gyrocompass.core.physics.motion import trapezoid
 from gyrocompass.core.physics.tilt import tilt_pickup_deg_s_per_g
-from gyrocompass.devices.sim._kernel import ou_dwell_steps
 from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ
-from gyrocompass.devices.sim.dwell_means import (dwell_bias_deg_s, gyro_response_deg_s, sample_span,
-                                                 temperature_mean_c, temperature_readings, walk_and_white)
-from gyrocompass.devices.sim.world import SimWorld, Truth
-from gyrocompass.experiments.indexing import Indexing, IndexingConfig, IndexingResult
-from gyrocompass.experiments.seek import Seek, SeekConfig, SeekResult, east_stage_angle_deg, seek_summary
+from gyrocompass.devices.sim.dwell_means import (dwell_bias_deg_s, gauss_markov_means, gyro_response_deg_s,
+                                                 sample_span, temperature_mean_c, temperature_readings, walk_and_white)
+from gyrocompass.devices.sim.world import SimWorld, Truth, settle_offset_deg
+from gyrocompass.experiments.indexing import Indexing, IndexingConfig, indexing_result
+from gyrocompass.experiments.seek import (Seek, SeekConfig, SeekResult, east_stage_angle_deg, no_heading_fields,
+                                          seek_summary)
 
 from gyrocompass.campaigns.results_dir import ChunkResult
 from gyrocompass.campaigns.runs import RunResult, RunSpec, SpecRange
@@ -96,6 +96,12 @@ from gyrocompass.experiments.base import HEADING, next_pair_overruns
 #: A chunk's runs stepped together at most.
 BATCH = 1000
 _COLUMNS = 6  # g cos, g sin, bias, temperature, direction, mean (no bias step: a run that finds one is handed over)
+
+
+def chunk_runs(runs: int) -> int:
+    """Runs per chunk on this engine: a quarter of the campaign (every worker of a small pool busy),
+    50 to 1000 (a batch long enough to pay for its Python, short enough to balance)."""
+    return min(1000, max(50, math.ceil(runs / 4)))
 
 
 def unsupported(specs: Sequence[RunSpec]) -> str | None:
@@ -154,9 +160,7 @@ class _Batch:
         # beyond the settle time), and a pair more
         shortest = min(cfg.dwell_s, self.start_dwell_s or cfg.dwell_s)
         self.D = D = 2 * (int(cfg.duration_s // (2.0 * (shortest + cfg.settle_s))) + 2)
-        tau, sd = flicker_components(spec)
-        if spec.gm_bias_sd_deg_s > 0:
-            tau, sd = np.append(tau, spec.gm_bias_tau_s), np.append(sd, spec.gm_bias_sd_deg_s)
+        tau, sd = markov_terms(spec)
         self.tau, self.var = tau, sd * sd
         k = self.k = tau.size
         # every run's random streams, in the order the per-run simulator draws them
@@ -243,8 +247,7 @@ class _Batch:
         ang = self.mv_start + sign * np.abs(self.mv_end - self.mv_start)
         if st.settle_amplitude_deg:
             s = np.where(moved, (t - self.mv_t0) - self.mv_motion, 0.0)
-            env = st.settle_amplitude_deg * np.exp(-s / st.settle_time_constant_s)
-            ang = ang + env * np.sin(2 * math.pi * st.settle_frequency_hz * s)
+            ang = ang + settle_offset_deg(s, st.settle_amplitude_deg, st.settle_time_constant_s, st.settle_frequency_hz)
         return np.where(moved, ang, 0.0)
 
     def _move_to(self, target_deg: np.ndarray) -> None:
@@ -289,9 +292,8 @@ class _Batch:
         gap = np.maximum(t1 - self.t_state, 0.0)
         a_gap, innov_gap = ou_gap(self.tau, self.var, np.round(gap, 9)[:, None])  # the per-run cache's key
         a, c, l11, l21, l22 = ou_dwell(self.tau, self.var, T[:, None])
-        gm = np.empty(self.R)
-        ou_dwell_steps(self.x, a_gap, innov_gap, np.ascontiguousarray(z[:, :k]), a, c, l11, l21, l22,
-                       np.ascontiguousarray(z[:, k : 2 * k]), np.ascontiguousarray(z[:, 2 * k : 3 * k]), gm)
+        gm = gauss_markov_means(self.x, (a_gap, innov_gap), (a, c, l11, l21, l22), z[:, :k], z[:, k : 2 * k],
+                                z[:, 2 * k : 3 * k])
         share, self.b, white = walk_and_white(self.b, gap, n, T, z[:, 3 * k], z[:, 3 * k + 1], z[:, 3 * k + 2],
                                               z[:, 3 * k + 3], walk_dwell(spec.rrw_deg_s_rts**2, T), spec)
         noise = gm + share + white
@@ -531,12 +533,8 @@ class _Batch:
         """Run ``r``'s result as :meth:`~gyrocompass.experiments.seek.Seek.result` gives it."""
         rep = HeadingReport(float(self.rep_rad[r]), float(self.rep_var[r])) if self.rep_ok[r] else None
         if self.indexing is not None:
-            args = (int(self.pairs[r]), float(self.now[r]), self.cfg.positions)
-            if rep is None:
-                done = IndexingResult(*args, note="no heading yet: the fit needs pairs at two positions a quarter "
-                                                  "turn apart")
-            else:
-                done = IndexingResult(*args, **report_fields(rep, self._diagnostics(r), 0.0))
+            fields = None if rep is None else report_fields(rep, self._diagnostics(r), 0.0)
+            done = indexing_result(int(self.pairs[r]), float(self.now[r]), self.cfg.positions, fields)
             return score(done.as_dict(), self.headings_deg[r])
         name = self.cfg.estimator
         if self.ekf and rep is not None:
@@ -545,9 +543,7 @@ class _Batch:
             return score(result, self.headings_deg[r])
         fields = seek_summary(None if rep is None else (name, rep), None, None, [], 1)
         if rep is None:
-            fields.update(estimator=name, quadrant_ambiguous=True,
-                          warning=f"no heading yet: {name} needs pairs at two stage angles a quarter turn apart before "
-                                  "it can tell the quadrant; run at least 2 pairs")
+            fields.update(no_heading_fields(name))
         else:
             assert self.seek is not None
             fields.update(self.seek._diagnosed(self._diagnostics(r), fields.get("warning"), 0.0))

@@ -5,13 +5,12 @@ of :mod:`~.batched` for the seek with ``best``), the same chunks and the same su
 
 from __future__ import annotations
 
-import math
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 
 from gyrocompass.campaigns.results_dir import run_chunk_tables
-from gyrocompass.campaigns.batched import run_chunk_batched, unsupported
+from gyrocompass.campaigns.batched import chunk_runs, run_chunk_batched, unsupported
 from gyrocompass.campaigns.runs import campaign, iter_specs, spec_chunks, warm_worker
 from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.devices.sim.sim_rig import SimRigConfig
@@ -28,7 +27,7 @@ def measure(experiment: str, config: ExperimentConfig, rig: SimRigConfig, runs: 
         raise ValueError(f"{experiment} has no result to score")
     first = next(iter_specs(experiment, config, rig, 1, root_seed=seed, initial_offset_deg=initial_offset_deg))
     batched = unsupported([first]) is None  # the seek with best: the batched engine, the same runs
-    size = min(1000, max(50, math.ceil(runs / 4))) if batched else max(1, min(50, runs // (4 * workers)))
+    size = chunk_runs(runs) if batched else max(1, min(50, runs // (4 * workers)))
     chunks = spec_chunks(experiment, config, rig, runs, size, root_seed=seed, initial_offset_deg=initial_offset_deg)
     acc = CampaignSummary(experiment, kind.quantity)
     with ProcessPoolExecutor(max_workers=workers, initializer=warm_worker) as ex:

@@ -152,20 +152,25 @@ class CampaignDir:
                 k = nxt[0]
                 if k in pending:
                     acc.merge(pending.pop(k))
-                elif k in before:  # summarised on its own, as where it ran, then added: the same sums
-                    one = CampaignSummary(acc.experiment, acc.quantity)
-                    one.add_tables(*self.read_chunk(k))
-                    acc.merge(one)
+                elif k in before:
+                    acc.merge(self.chunk_summary(k, acc))
                 else:
                     break
                 nxt[0] += 1
 
         return add
 
+    def chunk_summary(self, k: int, like: CampaignSummary) -> CampaignSummary:
+        """Finished chunk ``k`` summarised on its own, as where it ran (:func:`run_chunk_tables`),
+        for a summary like ``like``: merged, it adds the same sums."""
+        one = CampaignSummary(like.experiment, like.quantity)
+        one.add_tables(*self.read_chunk(k))
+        return one
+
     def summarize_into(self, acc: CampaignSummary, chunks) -> None:
-        """Add these finished chunks to a summary, one chunk in memory at a time."""
+        """Add these finished chunks to a summary, in order, one chunk in memory at a time."""
         for k in sorted(chunks):
-            acc.add_tables(*self.read_chunk(k))
+            acc.merge(self.chunk_summary(k, acc))
 
     def read(self) -> tuple[pa.Table, pa.Table]:
         """Every finished chunk's steps and finals.

@@ -197,14 +197,13 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
         spec = load_sensor(filter_sensor)
         values["sensor"] = spec.at_rate(rig.sensor.sample_rate_hz)
     config = experiment_config(protocol, rig, values, {"duration_s": f"{duration_s:g} s"})
-    from gyrocompass.campaigns.batched import run_chunk_batched, unsupported
+    from gyrocompass.campaigns.batched import chunk_runs, run_chunk_batched, unsupported
 
     first = next(iter_specs(protocol, config, rig, 1, root_seed=seed, estimators=names[1:], initial_offset_deg=offset,
                             full_rate=full_rate))
     why_not = "--exact" if exact else unsupported([first])
     batched = why_not is None
-    # the batched engine: chunks of a quarter of the runs (every worker busy), 50 to 1000 runs each
-    chunk_size = chunk_size or (min(1000, max(50, math.ceil(runs / 4))) if batched else 50)
+    chunk_size = chunk_size or (chunk_runs(runs) if batched else 50)
     definition = {"gyrocompass": __version__, "runs": runs, "protocol": protocol, "estimators": names,
                   "config": config.as_dict(), "rig": rig.as_dict(), "initial_offset_deg": offset, "seed": seed,
                   "full_rate": bool(full_rate), "chunk": chunk_size, "engine": "batched" if batched else "per-run"}

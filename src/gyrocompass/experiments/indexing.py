@@ -152,8 +152,13 @@ class Indexing(Experiment[IndexingConfig, IndexingState]):
         est = state.estimator
         if est is None:
             return IndexingResult(pairs, elapsed, positions, note="no reversal pair completed")
-        fields = heading_fields(est, state.t0_s)
-        if fields is None:
-            return IndexingResult(pairs, elapsed, positions,
-                                  note="no heading yet: the fit needs pairs at two positions a quarter turn apart")
-        return IndexingResult(pairs, elapsed, positions, **fields)
+        return indexing_result(pairs, elapsed, positions, heading_fields(est, state.t0_s))
+
+
+def indexing_result(pairs: int, elapsed_s: float, positions: int, fields: dict[str, Any] | None) -> IndexingResult:
+    """The result of an indexing run whose fit gave ``fields``
+    (:func:`~gyrocompass.core.estimation.gls.heading_fields`; None: no heading yet)."""
+    if fields is None:
+        return IndexingResult(pairs, elapsed_s, positions,
+                              note="no heading yet: the fit needs pairs at two positions a quarter turn apart")
+    return IndexingResult(pairs, elapsed_s, positions, **fields)

@@ -392,9 +392,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         elif shown is not None and state.sweep_fit is None:  # a sweep prior settled the quadrant itself
             fields.update(self._mirror_check(tracker, fields.get("warning")))
         elif shown is None:
-            fields.update(estimator=self.config.estimator, quadrant_ambiguous=True,
-                          warning=f"no heading yet: {self.config.estimator} needs pairs at two stage angles a "
-                                  "quarter turn apart before it can tell the quadrant; run at least 2 pairs")
+            fields.update(no_heading_fields(self.config.estimator))
         return SeekResult(pairs=state.pairs, elapsed_s=self.elapsed_s(state), sweep_prior=state.sweep_fit, **fields)
 
     def _mirror_check(self, tracker: SeekTracker, warning: str | None) -> dict[str, Any]:
@@ -459,6 +457,13 @@ class Seek(Experiment[SeekConfig, SeekState]):
         if state.pairs == 0 or state.tracker is None:
             return SeekResult(0, self.elapsed_s(state), note="no reversal pair completed", sweep_prior=state.sweep_fit)
         return self._summary(state, self._tracker(state))
+
+
+def no_heading_fields(estimator: str) -> dict[str, Any]:
+    """A seek's result fields while its steering estimator has no heading yet (one pair)."""
+    return {"estimator": estimator, "quadrant_ambiguous": True,
+            "warning": f"no heading yet: {estimator} needs pairs at two stage angles a quarter turn apart before it "
+                       "can tell the quadrant; run at least 2 pairs"}
 
 
 def east_stage_angle_deg(reference_deg, axis_heading_deg):

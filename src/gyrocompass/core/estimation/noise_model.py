@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gyrocompass.core.conventions import RAD_PER_DEG
-from gyrocompass.core.physics.gyro_model import GyroSpec, analytic_avar, flicker_components
+from gyrocompass.core.physics.gyro_model import GyroSpec, analytic_avar, markov_terms
 
 
 @dataclass(frozen=True)
@@ -81,10 +81,7 @@ class NoiseModel:
         ``same`` marks the pairs that are one interval.  The one home of the formulas."""
         spec = self.spec
         cov = np.where(same, self.white_mean_var_deg2_s2(Ta), 0.0)
-        taus, sds = flicker_components(spec)
-        if spec.gm_bias_sd_deg_s > 0:
-            taus = np.append(taus, spec.gm_bias_tau_s)
-            sds = np.append(sds, spec.gm_bias_sd_deg_s)
+        taus, sds = markov_terms(spec)
         # the gap between two non-overlapping intervals, whichever comes first
         gap = np.maximum(np.maximum(sb - (sa + Ta), sa - (sb + Tb)), 0.0)
         for tau, sd in zip(taus, sds):

@@ -32,7 +32,7 @@ import numpy as np
 from gyrocompass.core.conventions import RAD_PER_DEG
 from gyrocompass.core.estimation._gls_kernel import whiten_dwells
 from gyrocompass.core.estimation.noise_model import NoiseModel
-from gyrocompass.core.physics.gyro_model import flicker_components
+from gyrocompass.core.physics.gyro_model import markov_terms
 
 
 class DwellWhitening:
@@ -46,9 +46,7 @@ class DwellWhitening:
 
     def __init__(self, model: NoiseModel, columns: int, runs: int = 1, capacity: int = 16) -> None:
         spec = model.spec
-        taus, sds = flicker_components(spec)
-        if spec.gm_bias_sd_deg_s > 0:
-            taus, sds = np.append(taus, spec.gm_bias_tau_s), np.append(sds, spec.gm_bias_sd_deg_s)
+        taus, sds = markov_terms(spec)
         self.model = model
         self.tau = np.asarray(taus, dtype=float)
         self.var = np.asarray(sds, dtype=float) ** 2

@@ -302,6 +302,16 @@ def flicker_components(spec: GyroSpec) -> tuple[np.ndarray, np.ndarray]:
     return T, sd
 
 
+def markov_terms(spec: GyroSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Time constants (s) and standard deviations (deg/s) of every Gauss-Markov term of the bias:
+    the flicker's components (:func:`flicker_components`), then the Gauss-Markov wander where the
+    gyro has one."""
+    tau, sd = flicker_components(spec)
+    if spec.gm_bias_sd_deg_s > 0:
+        tau, sd = np.append(tau, spec.gm_bias_tau_s), np.append(sd, spec.gm_bias_sd_deg_s)
+    return tau, sd
+
+
 def _filter_response(bandwidth_hz: float, sample_rate_hz: float, order: int) -> np.ndarray:
     a = math.exp(-2.0 * math.pi * bandwidth_hz / sample_rate_hz)
     if a < 1e-12:

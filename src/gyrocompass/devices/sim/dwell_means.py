@@ -25,7 +25,7 @@ import numpy as np
 
 from gyrocompass.core.physics.dwell_noise import ou_dwell, ou_gap, walk_dwell
 from gyrocompass.core.estimation.measurements import Dwell
-from gyrocompass.core.physics.gyro_model import flicker_components
+from gyrocompass.core.physics.gyro_model import markov_terms
 from gyrocompass.core.support.jsonable import decode_array, encode_array, generator_state, set_generator_state
 from gyrocompass.devices.interfaces import GyroBlock
 from gyrocompass.devices.sim.accelerometer import ACCEL_NOISE_G, ACCEL_RATE_HZ, SimAccelerometer
@@ -45,6 +45,21 @@ def sample_span(t_start_s, t_end_s, t0_s: float, fs: float):
     t1, t2 = t0_s + first / fs, t0_s + last / fs
     T = np.maximum(t2 - t1, 1.0 / fs) if xp is np else max(t2 - t1, 1.0 / fs)
     return first, last, last - first + 1, t1, t2, T
+
+
+def gauss_markov_means(x, over_gap, over_dwell, z_gap, z1, z2) -> np.ndarray:
+    """Every run's Gauss-Markov states ``x`` (runs x K, updated in place) over the gap before a
+    dwell (``over_gap``: :func:`~gyrocompass.core.physics.dwell_noise.ou_gap`'s factors) and over
+    the dwell (``over_dwell``: :func:`~gyrocompass.core.physics.dwell_noise.ou_dwell`'s), with the
+    standard normal draws ``z_gap``, ``z1``, ``z2`` (runs x K); returns the dwell mean of their sum
+    per run.  The factors are runs x K, or 1 x K for every run alike."""
+    from gyrocompass.devices.sim import _kernel  # numba: only a simulation needs it
+
+    out = np.empty(x.shape[0])
+    c = np.ascontiguousarray
+    (a_gap, innov_gap), (a, m, l11, l21, l22) = over_gap, over_dwell
+    _kernel.ou_dwell_steps(x, c(a_gap), c(innov_gap), c(z_gap), c(a), c(m), c(l11), c(l21), c(l22), c(z1), c(z2), out)
+    return out
 
 
 def walk_and_white(b, gap_s, n, T, z_gap, z1, z2, z_white, walk, spec):
@@ -115,9 +130,7 @@ class DwellMeanGyro:
         self.world = world
         self.sample_rate_hz = spec.sample_rate_hz
         self._rng = np.random.default_rng(seed)
-        tau, sd = flicker_components(spec)
-        if spec.gm_bias_sd_deg_s > 0:
-            tau, sd = np.append(tau, spec.gm_bias_tau_s), np.append(sd, spec.gm_bias_sd_deg_s)
+        tau, sd = markov_terms(spec)
         self._tau, self._var = tau, sd * sd
         self._t0 = world.clock.now_s()
         self.turn_on_bias_deg_s = spec.bias_deg_s + spec.turn_on_bias_sd_deg_s * float(self._rng.standard_normal())
@@ -163,12 +176,9 @@ class DwellMeanGyro:
             if len(self._gap_moments) > 256:
                 self._gap_moments.clear()
         a_gap, innov_gap = over_gap
-        from gyrocompass.devices.sim import _kernel  # numba: only a simulation needs it
-
-        out = np.empty(1)
         x = self._x[None]
-        _kernel.ou_dwell_steps(x, a_gap[None], innov_gap[None], z[None, :k], a[None], c[None], l11[None], l21[None],
-                               l22[None], z[None, k : 2 * k], z[None, 2 * k : 3 * k], out)
+        out = gauss_markov_means(x, (a_gap[None], innov_gap[None]), (a[None], c[None], l11[None], l21[None], l22[None]),
+                                 z[None, :k], z[None, k : 2 * k], z[None, 2 * k : 3 * k])
         self._x = x[0]
         share, self._b, white = walk_and_white(self._b, gap, n, T, z[3 * k], z[3 * k + 1], z[3 * k + 2], z[3 * k + 3],
                                                walk, spec)

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from gyrocompass.core.physics.gyro_model import GyroSpec, flicker_components
+from gyrocompass.core.physics.gyro_model import GyroSpec, markov_terms
 from gyrocompass.core.support.jsonable import decode_array, encode_array, generator_state, set_generator_state
 from gyrocompass.devices.interfaces import GyroBlock, saturation_flags
 from gyrocompass.devices.sim.world import SimWorld
@@ -56,10 +56,7 @@ class SimGyro:
         self._nl = spec.nonlinearity_ppm_fs * 1e-6 / spec.range_deg_s
         self.turn_on_bias_deg_s = spec.bias_deg_s + spec.turn_on_bias_sd_deg_s * float(rng_turn_on.standard_normal())
         # slow bias at a low rate: flicker components and random walk
-        T, sd = flicker_components(spec)
-        if spec.gm_bias_sd_deg_s > 0:
-            T = np.append(T, spec.gm_bias_tau_s)
-            sd = np.append(sd, spec.gm_bias_sd_deg_s)
+        T, sd = markov_terms(spec)
         need_hz = max(1.0, 20.0 / T.min()) if T.size else 1.0
         decim = 1
         while fs / (decim * 2) >= need_hz and decim < 1 << 20:

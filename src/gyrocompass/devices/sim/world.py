@@ -90,6 +90,12 @@ class Truth:
         return asdict(self)
 
 
+def settle_offset_deg(since_s, amplitude_deg: float, time_constant_s: float, frequency_hz: float):
+    """How far a stepper's shaft still rings ``since_s`` after its motion ended: a damped
+    oscillation of ``amplitude_deg``, deg (floats or arrays)."""
+    return amplitude_deg * np.exp(-since_s / time_constant_s) * np.sin(2 * math.pi * frequency_hz * since_s)
+
+
 @dataclass
 class _Move:
     t0: float
@@ -136,7 +142,7 @@ class _Move:
             s = x - self.t_motion
             env = self.settle_amp_deg * np.exp(-s / self.settle_tau_s)
             wgt = 2 * math.pi * self.settle_hz
-            ang += env * np.sin(wgt * s)
+            ang += settle_offset_deg(s, self.settle_amp_deg, self.settle_tau_s, self.settle_hz)
             rate += env * (wgt * np.cos(wgt * s) - np.sin(wgt * s) / self.settle_tau_s)
         return ang, rate
 
@@ -169,7 +175,7 @@ class _Move:
             s = u[p4] - self.t_motion
             env = self.settle_amp_deg * np.exp(-s / self.settle_tau_s)
             wgt = 2 * math.pi * self.settle_hz
-            ang[p4] += env * np.sin(wgt * s)
+            ang[p4] += settle_offset_deg(s, self.settle_amp_deg, self.settle_tau_s, self.settle_hz)
             rate[p4] += env * (wgt * np.cos(wgt * s) - np.sin(wgt * s) / self.settle_tau_s)
         return ang, rate
 
