@@ -47,10 +47,12 @@ def characterize_session(data: Session) -> Any:
     session's dwell samples, with the verdict at its latitude."""
     from gyrocompass.analysis.allan_analysis import characterize_recording
     from gyrocompass.io.recordings import Recording, TimeReport
+    from gyrocompass.io.spill import decoded_once
 
     config = data.experiment.config
     rate = float(config.sensor.sample_rate_hz)
-    rec = Recording(str(data.store.dir), "rate_deg_s", "deg/s", SessionSource(data), rate, TimeReport("session", rate, True))
+    source = decoded_once(SessionSource(data))  # the analysis reads it several times over
+    rec = Recording(str(data.store.dir), "rate_deg_s", "deg/s", source, rate, TimeReport("session", rate, True))
     return characterize_recording(rec, latitude_deg=config.latitude_deg)
 
 

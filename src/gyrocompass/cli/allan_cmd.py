@@ -153,6 +153,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     from gyrocompass.analysis.allan_analysis import characterize_recording
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.io.recordings import list_rate_columns, open_recording, recording_pieces
+    from gyrocompass.io.spill import decoded_once
 
     kinds = _parse_kinds(deviation)
     tau_spec = _parse_taus(taus)
@@ -176,6 +177,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     pieces = []
     for path, col in jobs:
         rec = open_recording(path, column=col, units=units, rate_hz=rate_hz)
+        rec.source = decoded_once(rec.source)  # the analysis reads it several times over
         if input_kind == "phase":
             from gyrocompass.core.records.sources import PhaseToRateSource
 

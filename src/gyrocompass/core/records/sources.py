@@ -67,15 +67,18 @@ class SegmentedSource:
     with several readers at once (the Allan deviations' long terms read it at a few offsets beside
     the main pass), and each reader's current piece must stay loaded, or every reader's turn
     decodes its piece again.  Reads may come from two threads.
+
+    ``starts`` holds each piece's first sample (and, last, the record's length); ``load(i)``
+    decodes piece ``i`` afresh.
     """
 
     def __init__(self, sizes, load, *, cache_bytes: int = 1 << 26) -> None:
         import threading
         from collections import OrderedDict
 
-        self._starts = np.concatenate(([0], np.cumsum(np.asarray(sizes, dtype=np.int64)))).astype(np.int64)
-        self._load = load
-        self.n_samples = int(self._starts[-1])
+        self.starts = np.concatenate(([0], np.cumsum(np.asarray(sizes, dtype=np.int64)))).astype(np.int64)
+        self.load = load
+        self.n_samples = int(self.starts[-1])
         self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
         self._cache_bytes = int(cache_bytes)
         self._lock = threading.Lock()
@@ -86,7 +89,7 @@ class SegmentedSource:
             if got is not None:
                 self._cache.move_to_end(i)
                 return got
-        got = self._load(i)  # outside the lock: the other thread's reader decodes its own piece meanwhile
+        got = self.load(i)  # outside the lock: the other thread's reader decodes its own piece meanwhile
         with self._lock:
             self._cache[i] = got
             self._cache.move_to_end(i)
@@ -95,18 +98,23 @@ class SegmentedSource:
                 held -= self._cache.popitem(last=False)[1].nbytes
             return got
 
+    def clear_cache(self) -> None:
+        """Let go of the pieces held."""
+        with self._lock:
+            self._cache.clear()
+
     def read(self, start: int, stop: int) -> np.ndarray:
         """Samples ``start`` to ``stop``, gathered across segments."""
         start, stop = max(0, start), min(stop, self.n_samples)
         if stop <= start:
             return np.empty(0)
-        g0 = int(np.searchsorted(self._starts, start, side="right") - 1)
-        g1 = int(np.searchsorted(self._starts, stop - 1, side="right") - 1)
+        g0 = int(np.searchsorted(self.starts, start, side="right") - 1)
+        g1 = int(np.searchsorted(self.starts, stop - 1, side="right") - 1)
         parts = []
         for g in range(g0, g1 + 1):
             arr = self._piece(g)
-            lo = max(start, self._starts[g]) - self._starts[g]
-            hi = min(stop, self._starts[g + 1]) - self._starts[g]
+            lo = max(start, self.starts[g]) - self.starts[g]
+            hi = min(stop, self.starts[g + 1]) - self.starts[g]
             parts.append(arr[lo:hi])
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
