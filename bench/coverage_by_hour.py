@@ -35,7 +35,10 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--hours", type=int, default=4)
     ap.add_argument("--out", default="docs/coverage-by-hour.md")
+    ap.add_argument("--only", default=None, metavar="PROTOCOL:FILE:LAB",
+                    help="one row alone (e.g. 'seek:noise +30 %%:spikes and steps'), printed, no page written")
     a = ap.parse_args()
+    only = tuple(a.only.split(":")) if a.only else None
     hours = list(range(1, a.hours + 1))
     lines = [HEAD.format(runs=a.runs, hours=a.hours, disturbed=DISTURBED.strip()),
              "| protocol | sensor file | lab | " + " | ".join(f"{h} h" for h in hours)
@@ -49,6 +52,8 @@ def main() -> int:
         for protocol, extra in PROTOCOLS.items():
             for label, scale in FILES.items():
                 for lab, path in labs.items():
+                    if only is not None and only != (protocol, label, lab):
+                        continue
                     args = ["--runs", str(a.runs), "--rig", "LAB.toml", "--duration", f"{a.hours}h",
                             "--initial-offset", "random", "--seed", "2026", *extra]
                     real = [x.replace("LAB.toml", str(path)) for x in args]
@@ -78,6 +83,8 @@ def main() -> int:
                     lines.append(f"| {protocol} | {label} | {lab} | {cells} | {span} | {within} | "
                                  f"`gyrocompass montecarlo {' '.join(args)} --out DIR` |")
                     print(lines[-1], file=sys.stderr)
+    if only is not None:
+        return 0
     lines.append(TAIL)
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {a.out}")

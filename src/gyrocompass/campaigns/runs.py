@@ -38,7 +38,6 @@ from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
 from gyrocompass.experiments.base import Experiment, ExperimentConfig, Quantity
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.sessions.documents import Document, StepDone
-from gyrocompass.sessions.runner import run_experiment
 
 
 @dataclass(frozen=True)
@@ -135,6 +134,8 @@ def run_one(spec: RunSpec) -> RunResult:
     live = str(getattr(spec.config, "estimator")) if cls.scores_estimators else cls.name
     names = [live] + [n for n in spec.estimators if n != live]
     experiment = cls.scoring(spec.config, names)
+    from gyrocompass.sessions.runner import run_experiment  # (not for the batched engine's campaigns)
+
     outcome = run_experiment(experiment, rig, [keeper])
     truth = spec.rig.truth
     finals = {live: score(outcome.result, truth.heading_of_zero_deg)}

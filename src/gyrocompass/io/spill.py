@@ -70,7 +70,7 @@ class SpilledSource:
             raise ValueError(f"piece {g} holds {arr.size} samples, not the {count} its metadata gives")
         assert self._fh is not None
         try:
-            view = memoryview(arr).cast("B")
+            view = arr.data.cast("B")
             at, written = int(self._starts[g]) * 8, 0
             while written < view.nbytes:
                 written += os.pwrite(self._fh.fileno(), view[written:], at + written)
@@ -105,7 +105,7 @@ class SpilledSource:
             if buf is None or buf.size < stop - start:
                 buf = self._local.buf = np.empty(max(stop - start, 1 << 18))
             out = buf[: stop - start]
-            view, at, got = memoryview(out).cast("B"), start * 8, 0
+            view, at, got = out.data.cast("B"), start * 8, 0
             while got < view.nbytes:
                 k = os.preadv(fd, [view[got:]], at + got)
                 if k <= 0:
