@@ -19,9 +19,11 @@ from gyrocompass.experiments.seek import SeekConfig
 from gyrocompass.io.sensor_files import load_sensor
 
 LAT = 61.449
-# the paper's gyro at 20 Hz (its bandwidth 10 Hz), every term on but the turn-on bias, which is the
-# same in every dwell of a run and would hide the rest; a daily cycle makes the temperature work
-SPEC = load_sensor("scc1300-d02").with_changes(sample_rate_hz=20.0, bandwidth_hz=10.0, turn_on_bias_sd_deg_s=0.0)
+# the paper's gyro at 10 Hz (its bandwidth 5 Hz: the full-rate simulator's cost goes with the
+# samples, the dwell means' statistics with the angle random walk), every term on but the turn-on
+# bias, which is the same in every dwell of a run and would hide the rest; a daily cycle makes the
+# temperature work
+SPEC = load_sensor("scc1300-d02").with_changes(sample_rate_hz=10.0, bandwidth_hz=5.0, turn_on_bias_sd_deg_s=0.0)
 RIG = SimRigConfig(sensor=SPEC, truth=Truth(LAT, 0.0))
 RUNS = 300
 

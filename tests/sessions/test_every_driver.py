@@ -133,24 +133,29 @@ def test_run_kill_resume_replay_report(tmp_path, stage, gyro):
             extra = []
         rig = tmp_path / "rig.toml"
         rig.write_text(rig_text)
-        session = tmp_path / "s"
-        run = [sys.executable, "-m", "gyrocompass", "--quiet", "run", "seek", "--rig", str(rig), "--dwell", "0.6s", "--settle",
-               "0.1s", "--duration", "7s" if stage != "sim" else "2h", "--session", str(session), *extra]
-        if stage == "sim":
-            run[run.index("0.6s")] = "5min"
-        proc = subprocess.Popen(run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        deadline = time.monotonic() + 120
-        while _steps(session) < 2 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL)
-        out, err = proc.communicate(timeout=30)
-        if stage != "sim":  # a simulated run may finish before the kill lands; a real-time one may not
-            assert proc.returncode == -signal.SIGKILL, (proc.returncode, err)
-        assert _steps(session) >= 2, err
-        r = _gyrocompass(["resume", str(session), "--json"], env)
-        assert r.returncode == 0, r.stderr
-        resumed = json.loads(r.stdout.strip().splitlines()[-1])
+        # a kill that lands after the run has recorded its end (the loop below starved of CPU on a
+        # loaded machine, the run not) resumes nothing: then once more, with a run four times longer
+        for attempt, duration in enumerate(("7s", "28s") if stage != "sim" else ("2h", "8h")):
+            session = tmp_path / f"s{attempt}"
+            run = [sys.executable, "-m", "gyrocompass", "--quiet", "run", "seek", "--rig", str(rig), "--dwell", "0.6s",
+                   "--settle", "0.1s", "--duration", duration, "--session", str(session), *extra]
+            if stage == "sim":
+                run[run.index("0.6s")] = "5min"
+            proc = subprocess.Popen(run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+            deadline = time.monotonic() + 120
+            while _steps(session) < 2 and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGKILL)
+            out, err = proc.communicate(timeout=30)
+            if stage != "sim":  # a simulated run may finish before the kill lands; a real-time one may not
+                assert proc.returncode == -signal.SIGKILL, (proc.returncode, err)
+            assert _steps(session) >= 2, err
+            r = _gyrocompass(["resume", str(session), "--json"], env)
+            assert r.returncode == 0, r.stderr
+            resumed = json.loads(r.stdout.strip().splitlines()[-1])
+            if resumed["status"] != "already completed":
+                break
         assert resumed["status"] == "completed" and resumed["pairs"] >= 2
         r = _gyrocompass(["replay", str(session), "--json"], env)
         assert r.returncode == 0, r.stderr

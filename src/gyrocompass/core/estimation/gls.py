@@ -70,7 +70,7 @@ import numpy as np
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import residual_runs
 from gyrocompass.core.estimation.gls_fit import (BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP,
-                                                 GramFits, fit_grams, reported_var_rad2)
+                                                 GramFits, fit_grams, reported_var_rad2, residuals)
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
@@ -504,4 +504,5 @@ def warm_kernels() -> None:
     from gyrocompass.core.physics.gyro_model import GyroSpec
 
     DwellWhitening(NoiseModel(GyroSpec("warm-up", 0.1, 1.0)), 2).add(np.zeros(1), np.ones(1), np.ones((1, 2)))
-    fit_grams(np.eye(6)[None], np.array([0]), 1.0, np.zeros(1), np.array([False]))
+    fits = fit_grams(np.eye(6)[None], np.array([0]), 1.0, np.zeros(1), np.array([False]))
+    residuals(np.zeros((1, 1, 6)), np.eye(6)[None], fits, 1.0)  # (the screening's, at its first fit)
