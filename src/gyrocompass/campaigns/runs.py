@@ -38,6 +38,7 @@ from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
 from gyrocompass.experiments.base import Experiment, ExperimentConfig, Quantity
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.sessions.documents import Document, StepDone
+from gyrocompass.sessions.signals import stop_signals_deferred
 
 
 @dataclass(frozen=True)
@@ -297,6 +298,9 @@ def chunked(specs: Iterable[RunSpec], size: int) -> Iterator[list[RunSpec]]:
         yield chunk
 
 
+#: The longest a stop signal waits to act on while the driver waits for a chunk, seconds.
+STOP_CHECK_S = 0.25
+
 #: Chunks sent to the executor ahead of those finished: enough to keep every worker of a large
 #: cluster busy, few enough that the driver never holds a campaign's specs.
 IN_FLIGHT = 256
@@ -364,8 +368,13 @@ def campaign(specs: Iterable[RunSpec] | None, executor: Executor | None = None, 
             submit_more()
             while pending:
                 # woken by the first chunk to finish (a process pool's and Dask's executor both give
-                # concurrent futures), never polling
-                done, _ = futures.wait(list(pending), return_when=futures.FIRST_COMPLETED)
+                # concurrent futures).  A stop signal is held off while the wait takes and gives back
+                # the futures' locks: raised in the middle of that, it left one of them held, the
+                # pool's thread then waited on it forever to hand over a result, and the campaign
+                # never stopped (seen on a loaded machine).  It acts as the wait returns, which it
+                # does at least every STOP_CHECK_S.
+                with stop_signals_deferred():
+                    done, _ = futures.wait(list(pending), timeout=STOP_CHECK_S, return_when=futures.FIRST_COMPLETED)
                 for f in sorted(done, key=lambda f: pending[f]):
                     finished(pending.pop(f), f.result())  # and let go of it: a done future keeps its result
                 submit_more()
