@@ -388,7 +388,8 @@ class ParquetSource(SegmentedSource):
         super().__init__(sizes, self._row_group)
 
     def _row_group(self, g: int) -> np.ndarray:
-        col = self._file.read_row_group(g, columns=[self.column]).column(0)
+        # one column: pyarrow's threads have nothing to share out (decoding 1e8 samples took 10 % longer with them)
+        col = self._file.read_row_group(g, columns=[self.column], use_threads=False).column(0)
         return col.to_numpy(zero_copy_only=False).astype(np.float64, copy=False)
 
 
