@@ -12,7 +12,7 @@ import pytest
 
 from gyrocompass.analysis.allan_analysis import characterize_recording
 from gyrocompass.core.allan import analyse_source
-from gyrocompass.core.records.sources import ArraySource, SegmentedSource
+from gyrocompass.core.records.sources import ArraySource, SegmentedSource, SliceSource
 from gyrocompass.io import spill
 from gyrocompass.io.recordings import ParquetSource, open_recording
 
@@ -85,6 +85,20 @@ def test_a_sample_taken_far_ahead_does_not_decode_the_record_before_it(record):
     assert loads == [150]
     assert np.array_equal(src.read(0, 1000), y[:1000])
     assert loads == [150, 0]
+
+
+def test_a_window_is_decoded_once_from_its_start(record):
+    # (allan --window): the file starts at the window's first piece, nothing before it is decoded
+    path, y = record
+    pieces, loads = counted(path)
+    pieces._cache_bytes = 8 * ROWS * 8  # (as in the first test)
+    src = spill.decoded_once(pieces)
+    a, b = ROWS * 40 + 123, ROWS * 150
+    got = deviations(SliceSource(src, a, b), b - a)
+    want = deviations(ArraySource(y[a:b]), b - a)
+    for k in want:
+        assert np.array_equal(got[k], want[k], equal_nan=True), k
+    assert sorted(loads) == list(range(40, 150))
 
 
 def test_a_full_disk_falls_back_to_decoding_again(record, monkeypatch):

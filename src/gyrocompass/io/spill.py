@@ -13,7 +13,7 @@ writes its float64 samples to an unlinked temporary file (``tempfile.TemporaryFi
 ``TMPDIR``, gone when the process ends, however it ends; 8 bytes a sample of disk).  Every later
 read comes back from that file as a ``.npy``'s does.  A read far ahead of the pieces written
 (a sample of the record taken before the first pass) is decoded where it lies and does not
-write the pieces before it.  If the file cannot be made or written (a full disk), the pieces are
+write the pieces before it; the file starts at the piece first read (a window's start).  If the file cannot be made or written (a full disk), the pieces are
 decoded again wherever they are read, as without it: slower, never different.
 
 The decoding stays on the reading thread: in a thread of its own, beside an analysis that holds
@@ -53,7 +53,8 @@ class SpilledSource:
         self._starts = pieces.starts
         self._lock = threading.Lock()
         self._local = threading.local()  # each thread's read buffer
-        self._done = 0  # pieces written to the file
+        self._first: int | None = None  # the piece the file starts at: the first read's (a window's start)
+        self._done = 0  # the file holds pieces _first .. _done - 1
         self._current: tuple[int, np.ndarray] | None = None  # the piece written last
         self._fh = None
         try:
@@ -88,6 +89,10 @@ class SpilledSource:
         if stop <= start:
             return np.empty(0)
         with self._lock:
+            if self._first is None:  # the file starts where the record is first read
+                self._first = self._done = int(np.searchsorted(self._starts, start, side="right") - 1)
+            if start < self._starts[self._first]:  # before it (a window's analysis never reads there)
+                return self.pieces.read(start, stop)
             if self._fh is not None and self._starts[self._done] < stop:
                 if start >= self._starts[self._done + 1]:
                     # far ahead of the pieces written: decoded where it lies, written in its turn
