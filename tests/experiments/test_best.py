@@ -124,7 +124,7 @@ def test_a_wrong_latitude_is_called_out():
     diag = est.diagnostics()
     assert abs(diag["fitted_latitude_deg"] - 30.0) < diag["fitted_latitude_two_sigma_deg"] + 1.0
     assert diag["fitted_latitude_two_sigma_deg"] < 10.0
-    assert "the data put the latitude at" in seek._diagnosed(diag, None)["warning"]
+    assert "the data put the latitude at" in seek.diagnosed(diag, None)["warning"]
 
 
 def test_one_pair_reports_no_heading_rather_than_borrow_one(tmp_path, capsys):

@@ -72,7 +72,7 @@ from gyrocompass.core.estimation.heading import HeadingReport
 from gyrocompass.core.estimation.kalman import kalman_update_runs
 from gyrocompass.core.estimation.batch import BatchGNEstimator, HeadingSums, compensated_rate_rad_s
 from gyrocompass.core.estimation.measurements import Dwell
-from gyrocompass.core.estimation.paper_ekf import PaperEKFEstimator
+from gyrocompass.core.estimation.paper_ekf import PaperEKFEstimator, measurement_model
 from gyrocompass.core.physics.earth import differenced_rate_rad_s
 from gyrocompass.core.estimation.whitening import DwellWhitening
 from gyrocompass.core.physics.disturbances import spike_mean_deg_s
@@ -85,8 +85,8 @@ from gyrocompass.devices.sim.dwell_means import (dwell_bias_deg_s, gauss_markov_
                                                  sample_span, temperature_mean_c, temperature_readings, walk_and_white)
 from gyrocompass.devices.sim.world import SimWorld, Truth, settle_offset_deg
 from gyrocompass.experiments.indexing import Indexing, IndexingConfig, indexing_result
-from gyrocompass.experiments.seek import (Seek, SeekConfig, SeekResult, east_stage_angle_deg, no_heading_fields,
-                                          seek_summary)
+from gyrocompass.experiments.seek import (Seek, SeekConfig, SeekResult, east_stage_angle_deg, mirror_check,
+                                          no_heading_fields, seek_summary)
 
 from gyrocompass.campaigns.results_dir import ChunkResult
 from gyrocompass.campaigns.runs import RunResult, RunSpec, SpecRange
@@ -391,8 +391,7 @@ class _Batch:
         while not self.done.all():
             if j + 2 > self.D:
                 raise RuntimeError("batched seek: a run outgrew its dwells (a bug)")
-            dwell_s = np.where(self.starting & (self.start_dwell_s is not None), self.start_dwell_s or c.dwell_s,
-                               c.dwell_s)
+            dwell_s = self._dwell_lengths_s()
             pair = []
             if self.indexing is not None:  # the fixed schedule: the j-th dwell of every run at the same angle
                 targets = (np.full(self.R, self.indexing.angle_deg(j)), np.full(self.R, self.indexing.angle_deg(j + 1)))
@@ -444,6 +443,11 @@ class _Batch:
             self.starting = open_
             self._pair_done(plus, minus, dwell_s, active)
 
+    def _dwell_lengths_s(self) -> np.ndarray:
+        """Every run's dwell for its next pair: the start's where it is still starting, s."""
+        c = self.cfg
+        return np.where(self.starting & (self.start_dwell_s is not None), self.start_dwell_s or c.dwell_s, c.dwell_s)
+
     def _pair_done(self, plus: dict[str, np.ndarray], minus: dict[str, np.ndarray], dwell_s: np.ndarray,
                    active: np.ndarray) -> None:
         """The record of the pair (as HeadingReport.heading_deg and .sd_deg) and the budget of
@@ -451,8 +455,8 @@ class _Batch:
         c = self.cfg
         self.steps.append((active & self.rep_ok, minus["t2"], (self.rep_rad * DEG_PER_RAD + 180.0) % 360.0 - 180.0,
                            np.sqrt(self.rep_var) * DEG_PER_RAD))
-        upcoming = np.where(self.starting & (self.start_dwell_s is not None), self.start_dwell_s or c.dwell_s, c.dwell_s)
-        ending = active & next_pair_overruns(self.now, self.pair_ended, 0.0, dwell_s, upcoming, c.duration_s)
+        ending = active & next_pair_overruns(self.now, self.pair_ended, 0.0, dwell_s, self._dwell_lengths_s(),
+                                             c.duration_s)
         self.pair_ended = self.now.copy()
         for r_end in np.flatnonzero(ending).tolist():
             self.finals[r_end] = self._result(r_end)
@@ -472,19 +476,10 @@ class _Batch:
         self.ekf_stage = self.ekf_stage + rot
         d_omega = differenced_rate_rad_s(plus["rate"] * RAD_PER_DEG, minus["rate"] * RAD_PER_DEG)
         d_temp = 0.5 * (plus["temp"] - minus["temp"])
-        a = tun.amplitude_rad_s
-        psi, db = self.ekf_x[:, 0], self.ekf_x[:, 1]
         theta = tun.theta_c_per_rad_s
         use_temp = theta is not None and bool(np.all(np.isfinite(d_temp)))
-        m = 2 if use_temp else 1
-        H = np.zeros((self.R, m, 2))
-        H[:, 0, 0], H[:, 0, 1] = -a * np.sin(psi), 1.0
-        y = np.empty((self.R, m))
-        y[:, 0] = d_omega - (a * np.cos(psi) + db)
-        if use_temp:
-            assert theta is not None
-            H[:, 1, 1] = theta
-            y[:, 1] = d_temp - theta * db
+        h, H = measurement_model(tun, self.ekf_x, use_temp)
+        y = (np.stack([d_omega, d_temp], axis=1) if use_temp else d_omega[:, None]) - h
         x_new, P_new, _, nis = kalman_update_runs(self.ekf_x, self.ekf_P, y, H, tun.measurement_noise(use_temp))
         keep = active[:, None]
         self.ekf_x = np.where(keep, x_new, self.ekf_x)
@@ -518,8 +513,7 @@ class _Batch:
         dof = 1 if self.tuning.theta_c_per_rad_s is None else 2
         fields = seek_summary((c.estimator, rep), rep, refit.estimate(), nis, dof)
         assert self.seek is not None
-        fields.update(self.seek._mirror_check(cast(Any, SimpleNamespace(estimators={"batch-gn": refit})),
-                                              fields.get("warning")))
+        fields.update(mirror_check(refit, fields.get("warning")))
         return fields
 
     def step_rows(self) -> tuple[np.ndarray, ...]:
@@ -546,7 +540,7 @@ class _Batch:
             fields.update(no_heading_fields(name))
         else:
             assert self.seek is not None
-            fields.update(self.seek._diagnosed(self._diagnostics(r), fields.get("warning"), 0.0))
+            fields.update(self.seek.diagnosed(self._diagnostics(r), fields.get("warning"), 0.0))
         result = SeekResult(pairs=int(self.pairs[r]), elapsed_s=float(self.now[r]), **fields).as_dict()
         return score(result, self.headings_deg[r])
 

@@ -388,7 +388,7 @@ class Seek(Experiment[SeekConfig, SeekState]):
         nis, dof = (ekf.nis(), ekf.nis_dof()) if ekf is not None else ([], 1)
         fields = seek_summary(shown, reports.get("paper-ekf"), reports.get("batch-gn"), nis, dof)
         if shown is not None and shown[0] != "paper-ekf":
-            fields.update(self._diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning"), state.t0_s))
+            fields.update(self.diagnosed(tracker.estimators[shown[0]].diagnostics(), fields.get("warning"), state.t0_s))
         elif shown is not None and state.sweep_fit is None:  # a sweep prior settled the quadrant itself
             fields.update(self._mirror_check(tracker, fields.get("warning")))
         elif shown is None:
@@ -396,26 +396,11 @@ class Seek(Experiment[SeekConfig, SeekState]):
         return SeekResult(pairs=state.pairs, elapsed_s=self.elapsed_s(state), sweep_prior=state.sweep_fit, **fields)
 
     def _mirror_check(self, tracker: SeekTracker, warning: str | None) -> dict[str, Any]:
-        """For the paper EKF's heading: whether the pairs themselves settle the quadrant.  Its
-        loop holds the axis near its estimated east, and pairs at one direction fit the mirror
-        heading as well as the truth, so the quadrant is then the stated prior's alone; its
-        innovation test sees nothing of that before the later half of a run has pairs.  The
-        batch fit of the same pairs gives the mirror and its chi-square gap (the default
-        estimator's threshold, :data:`~gyrocompass.core.estimation.gls.QUADRANT_DELTA_CHI2`)."""
+        """:func:`mirror_check` of the tracker's batch refit."""
         batch = tracker.estimators.get("batch-gn")
-        rival = batch.mirror() if isinstance(batch, BatchGNEstimator) else None
-        ambiguous = rival is not None and rival[1] < QUADRANT_DELTA_CHI2
-        out: dict[str, Any] = {"quadrant_ambiguous": ambiguous}
-        if ambiguous:
-            assert rival is not None
-            note = (f"the pairs do not settle the quadrant: a heading of {math.degrees(rival[0]) % 360.0:.1f} deg fits "
-                    f"them almost as well (chi-square {rival[1]:.1f} worse), so the EKF's answer and its 2-sigma hold "
-                    "only if its prior had the right quadrant: start from a sweep (--prior sweep) or use the default "
-                    "estimator, which turns a quarter turn to settle it")
-            out["warning"] = note if warning is None else f"{warning}; {note}"
-        return out
+        return mirror_check(batch if isinstance(batch, BatchGNEstimator) else None, warning)
 
-    def _diagnosed(self, diag: dict[str, Any], warning: str | None, t0_s: float = 0.0) -> dict[str, Any]:
+    def diagnosed(self, diag: dict[str, Any], warning: str | None, t0_s: float = 0.0) -> dict[str, Any]:
         """An estimator's diagnostics in the result, with a warning line for an unsettled quadrant
         or a latitude the data contradict; the EKF checks' warnings concern the EKF only then."""
         out = {k: v for k, v in diag.items() if k in SeekResult.__dataclass_fields__}
@@ -457,6 +442,26 @@ class Seek(Experiment[SeekConfig, SeekState]):
         if state.pairs == 0 or state.tracker is None:
             return SeekResult(0, self.elapsed_s(state), note="no reversal pair completed", sweep_prior=state.sweep_fit)
         return self._summary(state, self._tracker(state))
+
+
+def mirror_check(refit: BatchGNEstimator | None, warning: str | None) -> dict[str, Any]:
+    """For the paper EKF's heading: whether the pairs themselves settle the quadrant.  Its loop
+    holds the axis near its estimated east, and pairs at one direction fit the mirror heading as
+    well as the truth, so the quadrant is then the stated prior's alone; its innovation test sees
+    nothing of that before the later half of a run has pairs.  The batch fit of the same pairs
+    (``refit``, None without one) gives the mirror and its chi-square gap (the default
+    estimator's threshold, :data:`~gyrocompass.core.estimation.gls.QUADRANT_DELTA_CHI2`)."""
+    rival = refit.mirror() if refit is not None else None
+    ambiguous = rival is not None and rival[1] < QUADRANT_DELTA_CHI2
+    out: dict[str, Any] = {"quadrant_ambiguous": ambiguous}
+    if ambiguous:
+        assert rival is not None
+        note = (f"the pairs do not settle the quadrant: a heading of {math.degrees(rival[0]) % 360.0:.1f} deg fits "
+                f"them almost as well (chi-square {rival[1]:.1f} worse), so the EKF's answer and its 2-sigma hold "
+                "only if its prior had the right quadrant: start from a sweep (--prior sweep) or use the default "
+                "estimator, which turns a quarter turn to settle it")
+        out["warning"] = note if warning is None else f"{warning}; {note}"
+    return out
 
 
 def no_heading_fields(estimator: str) -> dict[str, Any]:

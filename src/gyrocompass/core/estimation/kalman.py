@@ -94,8 +94,8 @@ def _update_small(x: np.ndarray, P: np.ndarray, z, h, H, R) -> KalmanUpdate:
 def kalman_update_runs(x: np.ndarray, P: np.ndarray, y: np.ndarray, H: np.ndarray, R: np.ndarray):
     """:func:`kalman_update` of two states for a batch of runs at once (a campaign's batched
     engine; a single filter is a batch of one): ``x`` runs x 2, ``P`` runs x 2 x 2, the
-    innovations ``y`` runs x m, ``H`` runs x m x 2, one ``R`` (m x m), m = 1 or 2.  Written out
-    element by element, in Joseph form.  Returns the new ``x`` and ``P``, ``S`` (runs x m x m)
+    innovations ``y`` runs x m, ``H`` runs x m x 2, one ``R`` (m x m), m = 1 or 2, the covariance
+    in Joseph form.  Returns the new ``x`` and ``P``, ``S`` (runs x m x m)
     and the NIS (runs)."""
     m = y.shape[1]
     ph = np.einsum("rab,rib->rai", P, H)  # P H^T, runs x 2 x m

@@ -86,11 +86,8 @@ class PaperEKF:
     def jacobian(self, psi_rad: float | None = None) -> np.ndarray:
         """Eq. (6) at ``psi`` (the current estimate by default); one row without temperature."""
         psi = self.x[0] if psi_rad is None else psi_rad
-        a = self.tuning.amplitude_rad_s
-        rows = [[-a * math.sin(psi), 1.0]]
-        if self.tuning.theta_c_per_rad_s is not None:
-            rows.append([0.0, self.tuning.theta_c_per_rad_s])
-        return np.array(rows)
+        x = np.array([[psi, self.x[1]]])
+        return measurement_model(self.tuning, x, self.tuning.theta_c_per_rad_s is not None)[1][0]
 
     def uses_temperature(self, delta_temp_c: float | None) -> bool:
         """Whether an update with this temperature difference uses eq. (6)'s second row."""
@@ -109,18 +106,30 @@ class PaperEKF:
             raise ValueError(f"delta_omega={delta_omega_rad_s} rad/s is not finite")
         tun = self.tuning
         use_temp = self.uses_temperature(delta_temp_c)
-        H = self.jacobian()
-        z = [delta_omega_rad_s]
-        h = [tun.amplitude_rad_s * math.cos(self.x[0]) + self.x[1]]
-        if use_temp:
-            assert tun.theta_c_per_rad_s is not None and delta_temp_c is not None
-            z.append(delta_temp_c)
-            h.append(tun.theta_c_per_rad_s * self.x[1])
-        else:
-            H = H[:1]
-        up = kalman_update(self.x, self.P, z, h, H, tun.measurement_noise(use_temp))
+        h, H = measurement_model(tun, self.x[None], use_temp)
+        z = [delta_omega_rad_s, delta_temp_c] if use_temp else [delta_omega_rad_s]
+        up = kalman_update(self.x, self.P, z, h[0], H[0], tun.measurement_noise(use_temp))
         self.x, self.P = up.x, up.P
         return EKFStep(float(self.x[0]), float(self.x[1]), float(up.innovation[0]), up.nis)
+
+
+def measurement_model(tuning: FilterTuning, x: np.ndarray, use_temp: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (6) for states ``x`` (runs x 2: ``psi``, ``delta_b``; a filter is a batch of one): the
+    measurements they predict, the differenced rate ``A cos(psi) + delta_b`` and, with the
+    temperature row, ``theta delta_b`` (runs x m), and their Jacobian (runs x m x 2)."""
+    a = tuning.amplitude_rad_s
+    psi, db = x[:, 0], x[:, 1]
+    m = 2 if use_temp else 1
+    h = np.empty((x.shape[0], m))
+    H = np.zeros((x.shape[0], m, 2))
+    h[:, 0] = a * np.cos(psi) + db
+    H[:, 0, 0], H[:, 0, 1] = -a * np.sin(psi), 1.0
+    if use_temp:
+        theta = tuning.theta_c_per_rad_s
+        assert theta is not None
+        h[:, 1] = theta * db
+        H[:, 1, 1] = theta
+    return h, H
 
 
 class PaperEKFEstimator(HeadingEstimator):

@@ -112,13 +112,9 @@ def temperature_mean_c(r1_s, r2_s, m, z, spec, environment):
     first and the last (a smooth curve: the difference is of the order of the readings' spacing
     squared) plus the readings' noise, ``z`` a standard normal draw (floats or arrays)."""
     sig2 = spec.temperature_noise_c**2 + spec.temperature_resolution_c**2 / 12.0
-    if isinstance(m, np.ndarray):
-        several = m > 1
-        level = np.where(several, environment.mean_temperature_c(r1_s, np.where(several, r2_s, r1_s + 1.0)),
-                         environment.temperature_c(r1_s))
-        return level + np.sqrt(sig2 / m) * z
-    level = environment.mean_temperature_c(r1_s, r2_s) if m > 1 else float(environment.temperature_c(r1_s))
-    return level + math.sqrt(sig2 / m) * z
+    xp: Any = np if isinstance(m, np.ndarray) else math
+    # (one reading: r1 == r2, a span of no time, whose mean is the temperature then)
+    return environment.mean_temperature_c(r1_s, r2_s) + xp.sqrt(sig2 / m) * z
 
 
 class DwellMeanGyro:
