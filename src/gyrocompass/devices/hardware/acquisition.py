@@ -149,11 +149,19 @@ class AcquisitionStats:
                 "flagged": {FLAG_NAMES[b]: c for b, c in sorted(self.flagged.items())}, **self.counters}
 
 
+#: The longest a read of a self-stamping device waits for the samples stamped before its now that
+#: are still on their way (:meth:`ThreadedGyro.read`), s.
+BACKLOG_WAIT_S = 1.0
+
+
 class SampleBuffer:
     """Rate samples and temperature readings handed from a sampling thread to the experiment."""
 
     def __init__(self, range_deg_s: float | None = None) -> None:
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)  # a reader waiting for a stamp (see wait_for_stamp)
+        self._waiting = 0
+        self._newest = -math.inf  # the newest rate sample's stamp, taken or not
         self._t: list[float] = []
         self._r: list[float] = []
         self._f: list[int] = []
@@ -168,6 +176,9 @@ class SampleBuffer:
             self._t.append(t_s)
             self._r.append(rate_deg_s)
             self._f.append(flags)
+            self._newest = t_s
+            if self._waiting:
+                self._arrived.notify_all()
 
     def add_temperature(self, t_s: float, temperature_c: float) -> None:
         """Append one temperature reading (rig time)."""
@@ -177,7 +188,21 @@ class SampleBuffer:
 
     def fail(self, message: str) -> None:
         """The sampling side broke: :meth:`feed_dwell` raises with this line (after handing over what came)."""
-        self.error = message
+        with self._lock:
+            self.error = message
+            self._arrived.notify_all()
+
+    def wait_for_stamp(self, until_s: float, timeout_s: float) -> bool:
+        """Wait, at most ``timeout_s``, until a rate sample stamped at ``until_s`` or later has
+        come (so every one stamped before it is here: the stream is in time order) or the
+        stream broke.  Whether it came."""
+        with self._lock:
+            self._waiting += 1
+            try:
+                return self._arrived.wait_for(lambda: self._newest >= until_s or self.error is not None,
+                                              timeout=timeout_s) and self._newest >= until_s
+            finally:
+                self._waiting -= 1
 
     def take(self, until_s: float = math.inf) -> GyroBlock:
         """Everything since the last call stamped up to ``until_s`` (the rest is kept for the
@@ -205,11 +230,13 @@ class ThreadedGyro:
     has_accelerometer = False
 
     def _start_acquisition(self, rate_hz: float, range_deg_s: float | None, name: str, *,
-                           stamps_mapped_by: HardwareClock | None = None) -> None:
-        """Start the thread; ``stamps_mapped_by`` is the host clock a device's own time stamps are
-        mapped onto (:class:`ClockMapper`), so that a read hands over none stamped after its now."""
+                           read_clock: HardwareClock | None = None) -> None:
+        """Start the thread.  ``read_clock``, where the samples reach the hand-off late (a device
+        that stamps its own, mapped onto this clock by :class:`ClockMapper`; a sampling process
+        that sends them in batches): a read hands over those stamped up to its now, and waits
+        for the ones still on their way (:meth:`read`)."""
         self._rate_hz = float(rate_hz)
-        self._mapped_clock = stamps_mapped_by
+        self._read_clock = read_clock
         self.buffer = SampleBuffer(range_deg_s)
         self.stats = AcquisitionStats(1.0 / rate_hz)
         self._accel: list[tuple[float, float, float, float]] = []
@@ -233,9 +260,18 @@ class ThreadedGyro:
         """Everything acquired since the last call, up to the clock's now.  A device that stamps
         its own samples has them mapped onto the host's clock with a slewed offset
         (:class:`ClockMapper`), which keeps their spacing but can put the newest a few ms after
-        the host's now while it works off a late start; those wait for the next read."""
-        clock = self._mapped_clock
-        return self.buffer.take(math.inf if clock is None else clock.now_s())
+        the host's now while it works off a late start; those wait for the next read.  Where
+        the samples reach the hand-off late (the transport's backlog: the USB and pty buffers,
+        a sampling process' batches, a reading thread that a loaded machine schedules late),
+        the read waits, at most :data:`BACKLOG_WAIT_S`, for those stamped up to its now, so
+        that a dwell's block holds the dwell's last samples instead of handing them to whatever
+        the experiment records next (the move)."""
+        clock = self._read_clock
+        if clock is None:
+            return self.buffer.take(math.inf)
+        now = clock.now_s()
+        self.buffer.wait_for_stamp(now, BACKLOG_WAIT_S)
+        return self.buffer.take(now)
 
     def add_accel(self, t_s: float, x_g: float, y_g: float, z_g: float) -> None:
         """Append one accelerometer reading (the acquisition side), under the hand-off's lock."""
@@ -596,7 +632,7 @@ class ProcessPolledGyro(_HostPolledGyro):
             self._end_child()
             raise DeviceError(hello[1] if len(hello) > 1 else "the gyro's sampling process failed")
         self._part_info, self.has_accelerometer = hello[1], bool(hello[2])
-        self._start_acquisition(rate_hz, range_deg_s, "gyro sampling reader")
+        self._start_acquisition(rate_hz, range_deg_s, "gyro sampling reader", read_clock=clock)
 
     def _loop(self) -> None:
         try:

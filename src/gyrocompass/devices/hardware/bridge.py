@@ -88,7 +88,7 @@ class BridgeGyro(ThreadedGyro):
         self._seq = bp.SequenceTracker()
         self._ticks = bp.TickUnwrapper(t_bits)
         self.has_accelerometer = True  # the firmware reads the part's accelerometer at 10 Hz
-        self._start_acquisition(rate_hz, range_deg_s, "bridge acquisition", stamps_mapped_by=clock)
+        self._start_acquisition(rate_hz, range_deg_s, "bridge acquisition", read_clock=clock)
 
     def _drain(self, quiet_s: float = 0.1) -> None:
         """Drop what a bridge left streaming (a host killed mid-run never said HALT) sends until it

@@ -45,7 +45,7 @@ class SerialLinesGyro(ThreadedGyro):
         self._link = link
         self._clock_map = ClockMapper()
         self._start_acquisition(rate_hz, range_deg_s if math.isfinite(range_deg_s) else None, "serial gyro acquisition",
-                                stamps_mapped_by=clock)
+                                read_clock=clock)
 
     def parse(self, line: str) -> tuple[float | None, float, float | None, int] | None:
         """(device time or None, rate, temperature or None, flags) of a line, or None if malformed."""
