@@ -74,6 +74,8 @@ def test_spikes_found_chunk_by_chunk_match_the_definition():
         pad = np.concatenate(([0.0], e, [0.0]))
         peaks = np.flatnonzero((e > limit) & (e >= pad[:-2]) & (e >= pad[2:]))
         assert ref.count == peaks.size and ref.first_indices == peaks[:20].tolist()
+        # and the largest residual, whichever chunk holds it (most chunks are only counted)
+        assert ref.max_score == (e.max() / (ref.noise_sd * np.sqrt(1.5)) if ref.noise_sd > 0 else 0.0)
         for chunk in (1, 3, 4, 5, 777):
             screen = OutlierScreen(src)
             for s in range(0, n, chunk):

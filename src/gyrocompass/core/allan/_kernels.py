@@ -40,6 +40,21 @@ _FAST = {"reassoc", "contract", "nsz", "arcp"}
 
 
 @njit(cache=True, nogil=True, fastmath=_FAST)
+def scan_chunk(y, mean0):
+    """The first pass' sums of a chunk of ``L`` samples: ``sum_t z_t`` and ``sum_t (L-1-t) z_t``,
+    ``z = y - mean0`` (the phase's increase over the chunk, and the sum of its phase values less
+    ``L`` times its first one); not finite where a sample is not, or where they overflow."""
+    n = y.size
+    total = 0.0
+    weighted = 0.0
+    for t in range(n):
+        z = y[t] - mean0
+        total += z
+        weighted += (n - 1 - t) * z
+    return total, weighted
+
+
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def _sum_d2(x0, x1, x2):
     s = 0.0
     for t in range(x0.size):

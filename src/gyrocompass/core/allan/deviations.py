@@ -144,23 +144,20 @@ def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
     X0_b = np.zeros(n_chunks + 1)
     x_run = 0.0
     X_run = 0.0
-    # Weights turning a chunk's increments into the sum of its phase values (no cumsum needed):
+    # A chunk's increments give the sum of its phase values with no cumsum (scan_chunk):
     # sum_{t<L} x[start+t] = L x[start] + sum_t (L-1-t) z_t.
-    ramp = np.arange(chunk - 1, -1, -1, dtype=np.float64)
     for c in range(n_chunks):
         start = c * chunk
         y = first if c == 0 else np.asarray(source.read(start, min(start + chunk, n)), np.float64)
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the error below, not a warning
-            z = y - mean0
-            total = float(z.sum())
-        if not math.isfinite(total):
+        total, weighted = _k.scan_chunk(y, mean0)
+        if not (math.isfinite(total) and math.isfinite(weighted)):
             bad_mask = ~np.isfinite(y)
             if bad_mask.any():
                 bad = int(np.flatnonzero(bad_mask)[0])
                 raise NonFiniteSampleError(start + bad, float(y[bad]))
             raise ValueError("the rates overflow a float64 when integrated (values near 1e308: not a rate "
                              "recording, or the wrong --units)")
-        X_run += y.size * x_run + float(np.dot(z, ramp[chunk - y.size :]))
+        X_run += y.size * x_run + weighted
         x_run += total
         if on_chunk is not None:
             on_chunk(y, start)

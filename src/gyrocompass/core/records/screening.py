@@ -144,18 +144,29 @@ class OutlierScreen:
         self.carry = np.empty(0)
         self.next_p = 1  # the next position whose peak test is due
         self.count = 0
-        self.max_score = 0.0
+        self.max_r = 0.0  # the largest residual so far
         self.first: list[int] = []
+
+    @property
+    def max_score(self) -> float:
+        """The largest residual so far, in noise deviations of a residual."""
+        return self.max_r / (self.sd * math.sqrt(1.5)) if self.limit is not None else 0.0
 
     def _pass(self, w: np.ndarray, w_start: int, lo: int, hi: int) -> None:
         """Peak tests of positions ``lo .. hi`` (inclusive), ``w`` the samples from ``w_start``."""
         if hi < lo or self.limit is None:
             return
+        a, b = lo - w_start, hi - w_start
+        # most chunks of a record hold no spike and not its largest residual: a vectorised count
+        # says so, and the exact loop runs only where it may find either (the count's rounding,
+        # a few ulps, is well inside the margin)
+        if _residuals_above(w, a, b, (1.0 - 1e-9) * min(float(self.limit), self.max_r)) == 0:
+            return
         room = np.empty(max(0, _KEEP_INDICES - len(self.first)), dtype=np.int64)
-        count, max_r, kept = _spike_pass(w, lo - w_start, hi - w_start, float(self.limit), room)
+        count, max_r, kept = _spike_pass(w, a, b, float(self.limit), room)
         self.count += int(count)
         self.first.extend(int(i) + w_start for i in room[:kept])
-        self.max_score = max(self.max_score, float(max_r) / (self.sd * math.sqrt(1.5)))
+        self.max_r = max(self.max_r, float(max_r))
 
     def feed(self, y: np.ndarray, offset: int) -> None:
         """The next chunk, which starts at sample ``offset``."""
@@ -163,14 +174,19 @@ class OutlierScreen:
         self.runs.feed(y, offset)
         if self.limit is None or y.size == 0:
             return
-        w = np.concatenate((self.carry, y)) if self.carry.size else y
-        w_start = offset - self.carry.size
-        w_end = w_start + w.size - 1
-        hi = w_end - 2  # its right neighbour's residual needs sample w_end
-        if hi >= self.next_p:
-            self._pass(w, w_start, self.next_p, hi)
-            self.next_p = hi + 1
-        self.carry = w[-4:].copy()
+        hi = offset + y.size - 3  # its right neighbour's residual needs the chunk's last sample
+        if self.carry.size and y.size > 8:
+            # the positions whose test needs the samples before the chunk, on a window of their
+            # own; the rest on the chunk itself (a peak test at p reads p - 2 .. p + 2)
+            head = np.concatenate((self.carry, y[:4]))
+            self._pass(head, offset - self.carry.size, self.next_p, offset + 1)
+            self.next_p = max(self.next_p, offset + 2)
+            self._pass(y, offset, self.next_p, hi)
+        else:
+            w = np.concatenate((self.carry, y)) if self.carry.size else y
+            self._pass(w, offset - self.carry.size, self.next_p, hi)
+        self.next_p = max(self.next_p, hi + 1)
+        self.carry = (np.concatenate((self.carry, y)) if y.size < 4 else y)[-4:].copy()
 
     def report(self) -> OutlierReport:
         """The report, once every sample was fed."""
@@ -182,6 +198,21 @@ class OutlierScreen:
         # the positions left: next_p .. n - 2 (position n - 1 has no residual: zero)
         self._pass(self.carry, self.n - self.carry.size, self.next_p, self.n - 2)
         return OutlierReport(self.count, self.n, self.threshold, self.sd, self.max_score, self.first, **stuck)
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "nsz", "arcp", "contract"})
+def _residuals_above(w, lo, hi, limit):
+    """How many residuals ``|w[q] - (w[q-1] + w[q+1]) / 2|`` over local positions lo .. hi exceed
+    ``limit`` (those at w's ends are zero), each to within a few ulps: vectorised (a NaN
+    residual counts as none, as the exact pass leaves it out too)."""
+    first = max(lo, 1)
+    last = min(hi, w.size - 2)
+    lim2 = limit * limit
+    count = 0
+    for q in range(first, last + 1):
+        d = w[q] - 0.5 * (w[q - 1] + w[q + 1])
+        count += d * d > lim2
+    return count
 
 
 @njit(cache=True)
