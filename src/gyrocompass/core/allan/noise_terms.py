@@ -25,8 +25,8 @@ white and flicker regions, which no sum of the five can make):
 
 The criterion: a likelihood-ratio test.  The six-term model is taken when it lowers the fit's
 chi-square by more than :data:`GM_CHI2_DROP` = 13.8, the 99.9 % point of chi-square with two
-degrees of freedom (the term brings two, sigma and T, the latter scanned over the record's taus;
-the strict level pays for that scan).  On white noise it then picks the term in none of 30
+degrees of freedom (the term brings two, sigma and T, the latter scanned over the record's taus,
+coarse to fine: :func:`_scan_gm_tau`; the strict level pays for that scan).  On white noise it then picks the term in none of 30
 records of 50,000 samples, where Akaike's criterion picked it in 7 %.
 
 Either way the fit reports how far its model lies from the measured curve, in units
@@ -276,11 +276,7 @@ def estimate_noise_terms(
     model = "five-term"
     # the Gauss-Markov term, its correlation time scanned over the fitted taus (module notes)
     if t_fit.size >= 6:
-        best = None
-        for T in np.geomspace(t_fit[2], t_fit[-2], 4 * max(1, int(np.log2(t_fit[-2] / t_fit[2]))) + 1):
-            f6, c6, r6, k6 = _fit(t_fit, v_fit, e_fit, confidence, gm_tau_s=float(T))
-            if f6["gm_bias_sd_deg_s"].value > 0 and (best is None or c6 < best[1]):
-                best = (f6, c6, r6, k6, float(T))
+        best = _scan_gm_tau(t_fit, v_fit, e_fit, confidence)
         if best is not None and chi2 - best[1] > GM_CHI2_DROP:
             fit, chi2, resid, k, T = best
             fit["gm_bias_tau_s"] = NoiseTerm("gm_bias_tau_s", T, math.nan, math.nan,
@@ -290,6 +286,33 @@ def estimate_noise_terms(
     return NoiseTerms(readoff, fit, floor, float(taus[i_min]), reached, confidence, float(taus[start]), model,
                       float(abs(resid[worst])), float(t_fit[worst]), float(np.sqrt(np.mean(resid**2))),
                       tuple(float(t) for t in t_fit), tuple(float(r) for r in resid))
+
+
+def _scan_gm_tau(t_fit, v_fit, e_fit, confidence):
+    """The best six-term fit (the least chi-square with a Gauss-Markov term) over a grid of
+    correlation times, four an octave between the fitted taus' third and last but one: every
+    fourth first, then the grid's points within one of those steps of the best of them (all of
+    them where none holds the term).  Returns (fit, chi-square, residuals, terms, T) or None."""
+    grid = np.geomspace(t_fit[2], t_fit[-2], 4 * max(1, int(np.log2(t_fit[-2] / t_fit[2]))) + 1)
+    fits: dict[int, tuple] = {}
+
+    def at(i: int) -> None:
+        if i not in fits and 0 <= i < grid.size:
+            f6, c6, r6, k6 = _fit(t_fit, v_fit, e_fit, confidence, gm_tau_s=float(grid[i]))
+            fits[i] = (f6, c6, r6, k6, float(grid[i]))
+
+    def best() -> int | None:
+        held = [i for i, f in fits.items() if f[0]["gm_bias_sd_deg_s"].value > 0]
+        return min(held, key=lambda i: (fits[i][1], i)) if held else None
+
+    for i in range(0, grid.size, 4):
+        at(i)
+    at(grid.size - 1)
+    coarse = best()
+    for i in range(grid.size) if coarse is None else range(coarse - 3, coarse + 4):
+        at(i)
+    i = best()
+    return None if i is None else fits[i]
 
 
 def _first_fit_index(taus: np.ndarray, dev: np.ndarray) -> int:
