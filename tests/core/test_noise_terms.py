@@ -107,3 +107,35 @@ def test_white_noise_gets_no_gauss_markov_term_and_a_hump_does():
     assert t2.model == "five-term + Gauss-Markov"
     assert t2.fit["gm_bias_sd_deg_s"].value == pytest.approx(0.005, rel=0.3)
     assert 7.0 < t2.fit["gm_bias_tau_s"].value < 60.0
+
+
+def test_the_coarse_to_fine_scan_finds_the_exhaustive_scans_correlation_time():
+    # the six-term fit at every point of the grid against the scan that visits a third of them:
+    # on a record with a hump at 20 s and on one with two (5 s and 300 s), which gives the
+    # chi-square curve more than one dip
+    from scipy.signal import lfilter
+
+    from gyrocompass.core.allan import noise_terms as nt
+
+    rng = np.random.default_rng(3)
+    fs, n = 100.0, 2_000_000
+    y = 0.05 * rng.normal(size=n)
+    records = []
+    for taus_s in ((20.0,), (5.0, 300.0)):
+        z = y.copy()
+        for tau in taus_s:
+            phi = np.exp(-1 / (fs * tau))
+            z += lfilter([1.0], [1.0, -phi], 0.004 * np.sqrt(1 - phi**2) * rng.normal(size=n))
+        records.append(z)
+    for z in records:
+        r, _ = _terms(z, fs)
+        taus, dev, edf = r.taus_s, r["oadev"].value, r["oadev"].edf
+        ok = np.isfinite(dev) & (dev > 0)
+        taus, dev, edf = taus[ok], dev[ok], edf[ok]
+        start = nt._first_fit_index(taus, dev)
+        t_fit, v_fit, e_fit = taus[start:], dev[start:] ** 2, edf[start:]
+        grid = np.geomspace(t_fit[2], t_fit[-2], 4 * max(1, int(np.log2(t_fit[-2] / t_fit[2]))) + 1)
+        every = [(nt._fit(t_fit, v_fit, e_fit, 0.683, gm_tau_s=float(T)), float(T)) for T in grid]
+        held = [(f[1], T) for f, T in every if f[0]["gm_bias_sd_deg_s"].value > 0]
+        best = nt._scan_gm_tau(t_fit, v_fit, e_fit, 0.683)
+        assert best is not None and (best[1], best[4]) == min(held)
