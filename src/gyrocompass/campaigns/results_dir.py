@@ -117,7 +117,10 @@ class CampaignDir:
         for sub, table in zip(("steps", "finals"), tables):
             path = self.dir / sub / f"chunk-{k:06d}.parquet"
             tmp = path.with_name(path.name + ".partial")
-            pq.write_table(table, tmp, compression="zstd")
+            # a dictionary for the columns of few values only (every float differs: 5.7 -> 2.6 ms a
+            # 250-run chunk's steps, 16 % smaller)
+            pq.write_table(table, tmp, compression="zstd", use_dictionary=[c for c in ("estimator", "step")
+                                                                           if c in table.column_names])
             os.replace(tmp, path)
 
     def read_chunk(self, k: int) -> tuple[pa.Table, pa.Table]:
