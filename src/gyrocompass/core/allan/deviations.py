@@ -410,19 +410,21 @@ def analyse_source(
     try:
         g = 0
         while True:
-            xs = main.next(chunk, main_out)
-            k = xs.size
-            if k == 0:
-                break
-            future = pool.submit(stream_step, xs, g) if pool is not None else None
-            if window_jobs:
-                if b_len + k > cap:
+            if window_jobs:  # the phase goes straight into the window (the stream thread is done with it)
+                if b_len + chunk > cap:
                     lo = min((j.next_i for j in window_jobs if not j.done), default=b0 + b_len)
                     lo = max(b0, min(lo, b0 + b_len))
                     keep_len = b0 + b_len - lo
                     wx[:keep_len] = wx[lo - b0 : lo - b0 + keep_len]
                     b0, b_len = lo, keep_len
-                wx[b_len : b_len + k] = xs
+                xs = main.next(chunk, wx[b_len : b_len + chunk])
+            else:
+                xs = main.next(chunk, main_out)
+            k = xs.size
+            if k == 0:
+                break
+            future = pool.submit(stream_step, xs, g) if pool is not None else None
+            if window_jobs:
                 b_len += k
                 _window_pass(window_jobs, wx, b0, b0 + b_len)
             for nid in noise_ids:
