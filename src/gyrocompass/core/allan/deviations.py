@@ -133,7 +133,7 @@ class _Scan:
 
 def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
     n = int(source.n_samples)
-    first = np.asarray(source.read(0, min(chunk, n)), dtype=np.float64)
+    first = np.ascontiguousarray(source.read(0, min(chunk, n)), dtype=np.float64)
     if first.size and not np.all(np.isfinite(first)):
         bad = int(np.flatnonzero(~np.isfinite(first))[0])
         raise NonFiniteSampleError(bad, float(first[bad]))
@@ -148,7 +148,7 @@ def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
     # sum_{t<L} x[start+t] = L x[start] + sum_t (L-1-t) z_t.
     for c in range(n_chunks):
         start = c * chunk
-        y = first if c == 0 else np.asarray(source.read(start, min(start + chunk, n)), np.float64)
+        y = first if c == 0 else np.ascontiguousarray(source.read(start, min(start + chunk, n)), np.float64)
         total, weighted = _k.scan_chunk(y, mean0)
         if not (math.isfinite(total) and math.isfinite(weighted)):
             bad_mask = ~np.isfinite(y)

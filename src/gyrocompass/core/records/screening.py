@@ -170,7 +170,7 @@ class OutlierScreen:
 
     def feed(self, y: np.ndarray, offset: int) -> None:
         """The next chunk, which starts at sample ``offset``."""
-        y = np.asarray(y, dtype=float)
+        y = np.ascontiguousarray(y, dtype=float)  # (the compiled passes take one layout)
         self.runs.feed(y, offset)
         if self.limit is None or y.size == 0:
             return
