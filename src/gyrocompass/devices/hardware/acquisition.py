@@ -1,7 +1,9 @@
 """Acquisition apart from the experiment: a thread samples, the experiment reads what came.
 
 :class:`SampleBuffer` is the hand-off: the sampling side appends under a short lock and never
-waits for the reader; :meth:`SampleBuffer.take` swaps the lists out.  :class:`AcquisitionStats`
+waits for the reader; :meth:`SampleBuffer.take` swaps the lists out, after the reader has waited
+(a bounded time, :meth:`SampleBuffer.wait_for_stamp`) for the samples stamped up to its now where
+they reach the hand-off late.  :class:`AcquisitionStats`
 keeps what a session reports about the stream: samples, achieved rate, the jitter and largest
 interval between samples, the gaps (intervals over 1.5 periods) and the flagged samples by cause.
 
