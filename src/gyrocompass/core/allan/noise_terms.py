@@ -26,8 +26,9 @@ white and flicker regions, which no sum of the five can make):
 The criterion: a likelihood-ratio test.  The six-term model is taken when it lowers the fit's
 chi-square by more than :data:`GM_CHI2_DROP` = 13.8, the 99.9 % point of chi-square with two
 degrees of freedom (the term brings two, sigma and T, the latter scanned over the record's taus,
-coarse to fine: :func:`_scan_gm_tau`; the strict level pays for that scan).  On white noise it then picks the term in none of 30
-records of 50,000 samples, where Akaike's criterion picked it in 7 %.
+coarse to fine: :func:`_scan_gm_tau`; the strict level pays for that scan).  On white noise it
+then picks the term in none of 30 records of 50,000 samples, where Akaike's criterion picked it
+in 7 %.
 
 Either way the fit reports how far its model lies from the measured curve, in units
 of each point's relative spread (about the half width of its 68 % interval): a model several
@@ -305,9 +306,8 @@ def _scan_gm_tau(t_fit, v_fit, e_fit, confidence):
         held = [i for i, f in fits.items() if f[0]["gm_bias_sd_deg_s"].value > 0]
         return min(held, key=lambda i: (fits[i][1], i)) if held else None
 
-    for i in range(0, grid.size, 4):
+    for i in range(0, grid.size, 4):  # (the grid's last point among them: it has 4 k + 1)
         at(i)
-    at(grid.size - 1)
     coarse = best()
     for i in range(grid.size) if coarse is None else range(coarse - 3, coarse + 4):
         at(i)
