@@ -15,14 +15,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from gyrocompass.core.records.samples import RECORDING_COLUMNS
+from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, RECORDING_COLUMNS
 from gyrocompass.core.records.samples import GyroBlock
 from gyrocompass.io.recordings import METADATA_KEY
 
 SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in RECORDING_COLUMNS])
-#: Dictionary-encoded: the columns of few distinct values (a quantised rate, the temperature's
-#: readings, the stage's angle), not the times (as a session's segments: SEGMENT_DICTIONARY_COLUMNS)
-DICTIONARY_COLUMNS = ["rate_deg_s", "temperature_c", "stage_angle_deg"]
+_DICTIONARY_COLUMNS = [name for name in SCHEMA.names if name in FEW_VALUED_COLUMNS]
 
 
 class RecordingWriter:
@@ -32,7 +30,7 @@ class RecordingWriter:
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + ".partial")
         schema = SCHEMA.with_metadata({METADATA_KEY: json.dumps(metadata).encode()})
-        self._writer = pq.ParquetWriter(self.tmp, schema, compression="zstd", use_dictionary=DICTIONARY_COLUMNS)
+        self._writer = pq.ParquetWriter(self.tmp, schema, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS)
         self._last_temp = float("nan")
         self.n = 0
 

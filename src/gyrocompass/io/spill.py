@@ -13,8 +13,9 @@ writes its float64 samples to an unlinked temporary file (``tempfile.TemporaryFi
 ``TMPDIR``, gone when the process ends, however it ends; 8 bytes a sample of disk).  Every later
 read comes back from that file as a ``.npy``'s does.  A read far ahead of the pieces written
 (a sample of the record taken before the first pass) is decoded where it lies and does not
-write the pieces before it; the file starts at the piece first read (a window's start).  If the file cannot be made or written (a full disk), the pieces are
-decoded again wherever they are read, as without it: slower, never different.
+write the pieces before it; the file starts at the piece first read (a window's start).  If the
+file cannot be made or written (a full disk), the pieces are decoded again wherever they are
+read, as without it: slower, never different.
 
 The decoding stays on the reading thread: in a thread of its own, beside an analysis that holds
 the GIL, each of its returns to Python waited for the interpreter's switch interval and the

@@ -42,7 +42,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.core.errors import GyrocompassError
-from gyrocompass.core.records.samples import STEP_COLUMNS
+from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, STEP_COLUMNS
 from gyrocompass.sessions.documents import EndStatus
 from gyrocompass.sessions.signals import stop_signals_deferred
 
@@ -52,12 +52,7 @@ LOCK = "session.lock"
 SEGMENTS = "segments"
 CHECKPOINTS = "checkpoints"
 SEGMENT_SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in STEP_COLUMNS])
-#: The segment's columns of few distinct values (a quantised rate, the temperature's readings, the
-#: stage's angle, the labels), dictionary-encoded; the times and the accelerometer's readings,
-#: nearly all distinct, are not: trying a dictionary on them took 60 % of the write, and made
-#: the file larger (a 1-h seek's segments at 1 kHz: 0.59 s and 8.9 MB with every column tried,
-#: 0.28 s and 6.6 MB so).
-SEGMENT_DICTIONARY_COLUMNS = ["rate_deg_s", "temperature_c", "stage_angle_deg", "phase", "channel", "flags"]
+_DICTIONARY_COLUMNS = [name for name in SEGMENT_SCHEMA.names if name in FEW_VALUED_COLUMNS]
 RECORD_TYPES = ("header", "step", "resume", "end")
 _SEGMENT_NAME = re.compile(r"^[0-9]{6}\.parquet$")
 _CHECKPOINT_NAME = re.compile(r"^[0-9]{6}\.json$")
@@ -368,7 +363,7 @@ class SessionStore:
             raise SessionError(f"segment {path} exists already; nothing recorded is rewritten")
         table = pa.table({k: columns[k] for k in SEGMENT_SCHEMA.names}, schema=SEGMENT_SCHEMA)
         sink = pa.BufferOutputStream()
-        pq.write_table(table, sink, compression="zstd", use_dictionary=SEGMENT_DICTIONARY_COLUMNS)
+        pq.write_table(table, sink, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS)
         data = sink.getvalue().to_pybytes()
         try:
             _write_file_atomically(path, data)

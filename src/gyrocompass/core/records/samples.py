@@ -48,6 +48,13 @@ STEP_COLUMNS: tuple[tuple[str, str], ...] = (
 #: Columns of a static recording (``gyrocompass simulate``): rate samples only.
 RECORDING_COLUMNS: tuple[tuple[str, str], ...] = STEP_COLUMNS[:4]
 
+#: The columns of few distinct values (a quantised rate, the temperature's readings, the stage's
+#: angle, the labels), which the Parquet writers dictionary-encode; the times and the
+#: accelerometer's readings, nearly all distinct, they do not: trying a dictionary on them took
+#: 60 % of a session segment's write and made it larger (a 1-h seek's segments at 1 kHz: 0.59 s
+#: and 8.9 MB with every column tried, 0.28 s and 6.6 MB so).
+FEW_VALUED_COLUMNS = frozenset({"rate_deg_s", "temperature_c", "stage_angle_deg", "phase", "channel", "flags"})
+
 #: Bits of ``flags``: a sample the sensor itself marked as bad (parity, self-test), or that sat at
 #: the range limit.  Flagged samples are kept in the record and left out of dwell means.
 FLAG_SENSOR_FAULT = 1
