@@ -17,6 +17,7 @@ with probability 0.991; one that covers 90 % reaches 370 with probability 0.052,
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -51,6 +52,12 @@ def test_the_generator_has_ieee_952s_flicker_floor():
         assert adev_at(x, m) == pytest.approx(FLICKER_FLOOR * B_DEG_S, rel=0.06), m
 
 
+@functools.cache
+def _mean_temperature_c(t0: int, t1: int) -> float:
+    """The mean of the 1-s temperatures over [t0, t1) (every run's dwells share their times)."""
+    return float(np.mean(temperature_c(np.arange(t0, t1) + 0.5)))
+
+
 def _run(rng, told, truth_deg: float, steps_per_hour: float = 0.0) -> tuple[float, float]:
     """One seek on the independent generator: (error, reported 2-sigma), deg; with bias steps of
     STEP_DEG_S (either sign) at uniform random times, ``steps_per_hour`` of them an hour."""
@@ -58,13 +65,15 @@ def _run(rng, told, truth_deg: float, steps_per_hour: float = 0.0) -> tuple[floa
     tuning = paper_ekf_tuning(model, latitude_rad=LAT * RAD_PER_DEG, dwell_s=DWELL_S, stage_position_sd_deg=0.0)
     est = BestEstimator(tuning, model=model, stage_position_sd_deg=0.0)
     est.start(math.radians(90.0), math.radians(45.0) ** 2, 0.0)
-    flicker = flicker_series(rng, B_DEG_S, 1 << 14)
+    flicker = np.concatenate(([0.0], np.cumsum(flicker_series(rng, B_DEG_S, 1 << 14))))  # its running sum
     bias = float(rng.normal(0.0, 0.05))
     n_steps = int(round(steps_per_hour * DURATION_S / 3600.0))
     step_at = rng.uniform(0.0, DURATION_S, n_steps)
     step_size = STEP_DEG_S * np.where(rng.random(n_steps) < 0.5, -1.0, 1.0)
 
     def stepped(t0: int, t1: int) -> float:  # the steps' share of the mean over [t0, t1)
+        if not n_steps:
+            return 0.0
         return float(np.sum(step_size * np.clip((t1 - np.maximum(step_at, t0)) / (t1 - t0), 0.0, 1.0)))
 
     t, k = 0, 0
@@ -74,9 +83,9 @@ def _run(rng, told, truth_deg: float, steps_per_hour: float = 0.0) -> tuple[floa
         dwells = []
         for angle in (stage, stage + 180.0):
             t0, t1 = t + GAP_S, t + GAP_S + DWELL_S
-            temp = float(np.mean(temperature_c(np.arange(t0, t1) + 0.5)))
+            temp = _mean_temperature_c(t0, t1)
             mean = (A_DEG_S * math.cos(math.radians(truth_deg + angle)) + bias + stepped(t0, t1)
-                    + float(np.mean(flicker[t0:t1]))
+                    + float(flicker[t1] - flicker[t0]) / (t1 - t0)
                     + TEMP_COEFF * (temp - 21.0) + ARW_DEG_RTS / math.sqrt(DWELL_S) * float(rng.standard_normal()))
             reading = temp + 0.01 * float(rng.standard_normal())
             dwells.append(Dwell(float(t0), float(t1), angle, mean, reading, DWELL_S * 100, 2 * DWELL_S))

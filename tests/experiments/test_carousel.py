@@ -100,24 +100,28 @@ def _carousel_run(rng, told, truth_deg: float) -> tuple[float, float]:
     leg_s = int(TRAVEL / RATE)
     per_leg = (leg_s - SETTLE) // int(SEGMENT / RATE)
     seg_s = (leg_s - SETTLE) // per_leg
-    t, leg = 0, 0
-    while t + leg_s <= DURATION_S:
-        sign = 1.0 if leg % 2 == 0 else -1.0
+    legs = np.arange(DURATION_S // leg_s)
+    sign = np.where(legs % 2 == 0, 1.0, -1.0)[:, None]  # (legs, 1): the leg's direction
+    t = (legs * leg_s)[:, None]
+    t0 = t + SETTLE + np.arange(per_leg)[None, :] * seg_s  # (legs, segments): each segment's start
+    secs = t0[..., None] + np.arange(seg_s)  # (legs, segments, seconds)
+    # the angle at each second's start and end: a sample is the mean over its second
+    fine = np.linspace(0.0, 1.0, 9)  # the trapezoid over 2 deg in 8 steps: 2e-6 of the Earth term
+    home = np.where(sign > 0, 0.0, TRAVEL)  # (legs, 1): where each leg starts
+    ang = home[..., None, None] + sign[..., None, None] * RATE * ((secs - t[..., None])[..., None] + fine)
+    earth = np.trapezoid(A_DEG_S * np.cos(np.radians(truth_deg + ang)), fine, axis=-1).mean(axis=-1)
+    temp = temperature_c(secs + 0.5).mean(axis=-1)
+    summed = np.concatenate(([0.0], np.cumsum(flicker)))
+    drift = (summed[t0 + seg_s] - summed[t0]) / seg_s  # the flicker's mean over each segment
+    mean = (earth + bias + sign * TURN_BIAS + drift + TEMP_COEFF * (temp - 21.0)
+            + ARW_DEG_RTS / math.sqrt(seg_s) * rng.standard_normal(t0.shape))
+    mid = home + sign * RATE * (t0 - t + seg_s / 2)
+    told_temp = temp + 0.01 * rng.standard_normal(t0.shape)
+    for leg in legs:
         for k in range(per_leg):
-            t0 = t + SETTLE + k * seg_s
-            secs = np.arange(t0, t0 + seg_s)
-            # the angle at each second's start and end: a sample is the mean over its second
-            fine = np.linspace(0.0, 1.0, 65)
-            ang = (0.0 if sign > 0 else TRAVEL) + sign * RATE * ((secs[:, None] - t) + fine[None, :])
-            earth = np.trapezoid(A_DEG_S * np.cos(np.radians(truth_deg + ang)), fine, axis=1)
-            temp = float(np.mean(temperature_c(secs + 0.5)))
-            mean = (float(np.mean(earth)) + bias + sign * TURN_BIAS + float(np.mean(flicker[t0:t0 + seg_s]))
-                    + TEMP_COEFF * (temp - 21.0) + ARW_DEG_RTS / math.sqrt(seg_s) * float(rng.standard_normal()))
-            mid = (0.0 if sign > 0 else TRAVEL) + sign * RATE * (t0 - t + seg_s / 2)
-            d = Dwell(float(t0), float(t0 + seg_s), mid, mean, temp + 0.01 * float(rng.standard_normal()), seg_s, 2 * seg_s)
-            est.add_dwell(d, mid * RAD_PER_DEG, gain=segment_gain(RATE * seg_s), direction=sign)
-        t += leg_s
-        leg += 1
+            a, s0 = float(mid[leg, k]), float(t0[leg, k])
+            d = Dwell(s0, s0 + seg_s, a, float(mean[leg, k]), float(told_temp[leg, k]), seg_s, 2 * seg_s)
+            est.add_dwell(d, a * RAD_PER_DEG, gain=segment_gain(RATE * seg_s), direction=float(sign[leg, 0]))
     rep = est.estimate()
     return float(wrap_deg_180(math.degrees(rep.heading_rad) - truth_deg)), 2.0 * math.degrees(math.sqrt(rep.var_rad2))
 
@@ -125,8 +129,8 @@ def _carousel_run(rng, told, truth_deg: float) -> tuple[float, float]:
 @pytest.mark.slow
 @pytest.mark.parametrize("noise_scale", [1.0, 0.7])
 def test_the_carousel_is_honest_on_spectral_flicker_with_a_turn_bias_it_is_not_told(noise_scale):
-    # the sensor file right, or its noise figures 30 % low; measured: 384 and 385 of 400 inside, the
-    # 95th percentile of the error 1.25 and 1.34 deg against a median 2-sigma of 1.35 deg (2 h)
+    # the sensor file right, or its noise figures 30 % low; measured: 387 and 381 of 400 inside, the
+    # 95th percentile of the error 1.29 and 1.31 deg against a median 2-sigma of 1.35 deg (2 h)
     told = SPEC.with_changes(arw_deg_rth=SPEC.arw_deg_rth * noise_scale,
                              bias_instability_deg_h=SPEC.bias_instability_deg_h * noise_scale)
     rng = np.random.default_rng(int(77 * noise_scale))

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from gyrocompass.cli.main import main
 from gyrocompass.devices.emulators.bridge import BridgeEmulator
 from gyrocompass.devices.emulators.scc1300 import SCC1300Emulator
 from gyrocompass.devices.emulators.serial_lines import LineGyroEmulator
@@ -115,7 +116,7 @@ def _gyrocompass(args, env, timeout=180):
 
 @pytest.mark.slow  # real time: emulated devices, a kill and a resume per case
 @pytest.mark.parametrize("stage,gyro", CASES, ids=[f"{s}-{g}" for s, g in CASES])
-def test_run_kill_resume_replay_report(tmp_path, stage, gyro):
+def test_run_kill_resume_replay_report(tmp_path, capsys, stage, gyro):
     (tmp_path / "quiet.toml").write_text(SENSOR)
     fake = tmp_path / "fake_modules"
     fake.mkdir()
@@ -157,14 +158,14 @@ def test_run_kill_resume_replay_report(tmp_path, stage, gyro):
             if resumed["status"] != "already completed":
                 break
         assert resumed["status"] == "completed" and resumed["pairs"] >= 2
-        r = _gyrocompass(["replay", str(session), "--json"], env)
-        assert r.returncode == 0, r.stderr
-        replayed = json.loads(r.stdout)
+        # the readers in this process (the run and the resume above are the processes that matter:
+        # killed, and started afresh)
+        assert main(["--quiet", "replay", str(session), "--json"]) == 0
+        replayed = json.loads(capsys.readouterr().out)
         assert replayed["pairs"] == resumed["pairs"]
         assert replayed["heading_deg"] == pytest.approx(resumed["heading_deg"], abs=1e-9)
         report = tmp_path / "report.html"
-        r = _gyrocompass(["report", str(session), "--out", str(report)], env)
-        assert r.returncode == 0, r.stderr
+        assert main(["--quiet", "report", str(session), "--out", str(report)]) == 0, capsys.readouterr().err
         assert report.stat().st_size > 10_000 and "seek" in report.read_text()
     finally:
         stack.close()
