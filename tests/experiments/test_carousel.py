@@ -142,7 +142,7 @@ def test_the_carousel_is_honest_on_spectral_flicker_with_a_turn_bias_it_is_not_t
 
 def test_a_carousel_runs_from_the_command_line_and_finds_north(tmp_path):
     res = subprocess.run([sys.executable, "-m", "gyrocompass", "run", "carousel", "--sensor", "adis16495",
-                          "--latitude", "45", "--true-heading", "30", "--duration", "1h", "--turn-rate", "2",
+                          "--latitude", "45", "--true-heading", "30", "--duration", "1h", "--turn-rate", "2", "--rate", "200",
                           "--session", str(tmp_path / "s"), "--json"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     import json

@@ -77,8 +77,10 @@ def test_the_wheel_and_the_sdist_carry_every_package_file(built):
 def test_the_installed_wheel_runs_every_command(built, tmp_path):
     wheel, _, work = built
     venv = work / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
-    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps"]
+    # no pip of its own (ensurepip costs 3.5 s of CPU): this interpreter's pip installs into it
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
+    pip = [sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "--quiet",
+           "--disable-pip-version-check", "--no-deps"]
     # the pinned dependencies are the ones this interpreter runs (requirements.lock), reached
     # through a path line at the end of the new environment's sys.path: a path line, not a site
     # directory, so the editable install's own .pth files there are never read, and the wheel
