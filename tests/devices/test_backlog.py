@@ -117,3 +117,52 @@ def test_a_read_waits_for_the_samples_still_in_the_transport():
     for (_, a, _), (_, b, _) in zip(blocks, blocks[1:]):
         assert b.time_s[0] - a.time_s[-1] < 2.0 / RATE_HZ
     assert np.all(np.diff(np.concatenate([b.time_s for _, b, _ in blocks])) > 0)
+
+
+def test_a_late_bridge_thread_samples_the_table_where_it_was_at_each_samples_time():
+    # The other end of the same race, in the emulated lab: its bridge's thread starved (here: held
+    # while the table makes a half turn), then catching up.  What it catches up on must be what
+    # the part measured at each sample's time, as a part sampled on the firmware's timer does:
+    # before, every late sample read the table where the turn had left it.  Seen through the
+    # part's accelerometer: the table's axis leans 5 deg toward north and the sensing axis points
+    # north at the stage zero.
+    from gyrocompass.devices.emulators.lab import STEPS_PER_DEG, EmulatedLab
+
+    # the specific force along the sensing axis from vectors, east-north-up: the axis's lean turns
+    # the table's frame about east by -5 deg (its vertical then leans toward north); +1 g up
+    t = np.radians(5.0)
+    lean = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(t), np.sin(t)], [0.0, -np.sin(t), np.cos(t)]])
+    assert np.allclose(lean @ [0.0, 0.0, 1.0], [0.0, np.sin(t), np.cos(t)])
+    up = np.array([0.0, 0.0, 1.0])
+    at_zero, at_half_turn = up @ (lean @ [0.0, 1.0, 0.0]), up @ (lean @ [0.0, -1.0, 0.0])  # -0.087, +0.087 g
+
+    with EmulatedLab(heading_of_zero_deg=0.0, stage_tilt_deg=5.0, stage_tilt_azimuth_deg=0.0, time_scale=20.0) as lab:
+        frames: list[bytes] = []
+        lab.bridge.send = frames.append  # every frame the bridge makes, as it makes it
+        with lab.bridge._lock:
+            lab.bridge.on_bytes(bp.GO)
+            start = lab.bridge._start
+        time.sleep(0.3)
+        with lab.bridge._lock:  # the bridge's thread takes no sample from here until released
+            held = time.monotonic()
+            time.sleep(0.8)
+            with lab.vxm._lock:
+                lab.vxm._start(lab.vxm.position - 180.0 * STEPS_PER_DEG)  # a half turn
+                turn_started = time.monotonic()
+            deadline = time.monotonic() + 20.0
+            while lab.vxm._motion is not None and time.monotonic() < deadline:
+                time.sleep(0.01)
+            turned = time.monotonic()
+            time.sleep(0.5)
+        time.sleep(0.3)  # caught up
+        with lab.bridge._lock:
+            lab.bridge.on_bytes(bp.HALT)
+    assert turned - turn_started < 10.0
+    decoded = [f for f in bp.FrameDecoder().feed(b"".join(frames)) if f.fresh & bp.FRESH_ACCEL]
+    stamp = np.array([start + f.t_us * 1e-6 for f in decoded])
+    along = np.array([f.accel[0] / sp.D02_ACC_LSB_PER_G for f in decoded])
+    late = along[(stamp > held) & (stamp < turn_started - 0.05)]  # taken late, stamped before the turn
+    after = along[stamp > turned + 0.05]
+    assert late.size >= 5 and after.size >= 5
+    np.testing.assert_allclose(late, at_zero, atol=0.005)
+    np.testing.assert_allclose(after, at_half_turn, atol=0.005)

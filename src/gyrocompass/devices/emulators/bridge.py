@@ -89,13 +89,15 @@ class BridgeEmulator(PtyDevice):
             k = self.frames_made
             self.frames_made += 1
             t_sample = self._start + k / self.rate_hz
-            status, rate = sp.split_frame(self.part.exchange(sp.gyro_frame(sp.RATE_X)))
+            # the part read at the sample's own time: a thread that ran late catches up on what the
+            # part measured then, as the firmware's timer would have sampled it
+            status, rate = sp.split_frame(self.part.exchange(sp.gyro_frame(sp.RATE_X), t_sample))
             fresh = 0
             if k % max(1, round(self.rate_hz / self.temperature_rate_hz)) == 0:
-                self._temp_word = sp.split_frame(self.part.exchange(sp.gyro_frame(sp.TEMP)))[1]
+                self._temp_word = sp.split_frame(self.part.exchange(sp.gyro_frame(sp.TEMP), t_sample))[1]
                 fresh |= bp.FRESH_TEMP
             if k % max(1, round(self.rate_hz / self.accel_rate_hz)) == 0:
-                regs = [self.part.exchange_accel(sp.accel_frame(sp.ACC_X_LSB + i))[1] for i in range(6)]
+                regs = [self.part.exchange_accel(sp.accel_frame(sp.ACC_X_LSB + i), t_sample)[1] for i in range(6)]
                 self._accel = tuple(sp.accel_axis(regs[2 * i], regs[2 * i + 1]) for i in range(3))  # type: ignore[assignment]
                 fresh |= bp.FRESH_ACCEL
             t_us = self.t_start_us + round((t_sample - self._start) * 1e6 * (1 + self.clock_ppm * 1e-6))

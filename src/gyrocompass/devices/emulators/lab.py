@@ -10,7 +10,8 @@ white noise; the accelerometer reads the specific force (+1 g up) along the part
 which sit on the plate as ``accel_along`` / ``accel_up`` say (so a lab can mount the part turned,
 and its rig file must then say so).  A hardware rig file (:meth:`EmulatedLab.rig_toml`) names
 the two ptys, so every command runs against the lab through the real drivers and the real
-pyserial paths; the motion runs ``time_scale`` times faster than real time, the gyro in real time.
+pyserial paths; the motion runs ``time_scale`` times faster than real time, the gyro in real time,
+each sample taken at the table's angle at its own time (the bridge's thread may run late).
 """
 
 from __future__ import annotations
@@ -72,17 +73,18 @@ class EmulatedLab:
         self.part = SCC1300Emulator(self._rate, lambda t: self.temperature_c, self._accel, powered_at_s=0.0, startup_s=0.0)
         self.bridge = BridgeEmulator(self.part, rate_hz=rate_hz)
 
-    def stage_angle_deg(self) -> float:
-        """The table's true angle, clockwise from its zero, deg."""
-        return -self.vxm.position / STEPS_PER_DEG
+    def stage_angle_deg(self, at_s: float | None = None) -> float:
+        """The table's true angle, clockwise from its zero, deg: now, or at host time ``at_s``."""
+        return -(self.vxm.position if at_s is None else self.vxm.position_at(at_s)) / STEPS_PER_DEG
 
-    def heading_deg(self) -> float:
-        """The sensing axis' true heading, deg."""
-        return self.heading_of_zero_deg + self.stage_angle_deg()
+    def heading_deg(self, at_s: float | None = None) -> float:
+        """The sensing axis' true heading, deg: now, or at host time ``at_s``."""
+        return self.heading_of_zero_deg + self.stage_angle_deg(at_s)
 
-    def frame_enu(self) -> np.ndarray:
-        """The plate's axes now as the columns of a matrix, in east-north-up coordinates."""
-        h = math.radians(self.heading_deg())
+    def frame_enu(self, at_s: float | None = None) -> np.ndarray:
+        """The plate's axes (now, or at host time ``at_s``) as the columns of a matrix, in
+        east-north-up coordinates."""
+        h = math.radians(self.heading_deg(at_s))
         level = np.array([[math.sin(h), -math.cos(h), 0.0],
                           [math.cos(h), math.sin(h), 0.0],
                           [0.0, 0.0, 1.0]])  # columns: along the sensing axis, to its left, up
@@ -92,15 +94,16 @@ class EmulatedLab:
         tilt = np.eye(3) + math.sin(t) * kx + (1.0 - math.cos(t)) * kx @ kx
         return tilt @ level
 
-    def _rate(self, _t: float) -> float:
+    def _rate(self, t: float) -> float:
         lat = math.radians(self.latitude_deg)
         earth_enu = EARTH_RATE_DEG_S * np.array([0.0, math.cos(lat), math.sin(lat)])
-        rate = float(self.frame_enu()[:, 0] @ earth_enu)
+        rate = float(self.frame_enu(t)[:, 0] @ earth_enu)
         return rate + self.bias_deg_s + self.noise_deg_s * float(self._rng.standard_normal())
 
-    def part_axes_enu(self) -> np.ndarray:
-        """The part's accelerometer axes x, y, z now as the columns of a matrix, east-north-up."""
-        plate = self.frame_enu()
+    def part_axes_enu(self, at_s: float | None = None) -> np.ndarray:
+        """The part's accelerometer axes x, y, z (now, or at host time ``at_s``) as the columns of
+        a matrix, east-north-up."""
+        plate = self.frame_enu(at_s)
         cols = {}
         for name, text in (("along", self.accel_along), ("up", self.accel_up)):
             axis = "xyz".index(text[1])
@@ -110,9 +113,9 @@ class EmulatedLab:
         cols[third] = np.cross(cols[(third + 1) % 3], cols[(third + 2) % 3])
         return np.column_stack([cols[0], cols[1], cols[2]])
 
-    def _accel(self, _t: float) -> tuple[float, float, float]:
+    def _accel(self, t: float) -> tuple[float, float, float]:
         """The specific force along the part's axes (+1 g up at rest), g, with the readings' noise."""
-        f = np.array([0.0, 0.0, 1.0]) @ self.part_axes_enu()
+        f = np.array([0.0, 0.0, 1.0]) @ self.part_axes_enu(t)
         noise = 0.0005 * self._rng.standard_normal(3)
         return float(f[0] + noise[0]), float(f[1] + noise[1]), float(f[2] + noise[2])
 

@@ -49,8 +49,9 @@ class SCC1300Emulator:
         bits = (p.S_OK_BIT if ok else 0) | (0 if self.loop_unlocked else p.LOOPF_OK_BIT)
         return p.with_parity(bits)
 
-    def exchange(self, mosi: bytes) -> bytes:
-        """One gyro frame: 4 bytes in, 4 bytes out."""
+    def exchange(self, mosi: bytes, at_s: float | None = None) -> bytes:
+        """One gyro frame: 4 bytes in, 4 bytes out; what it measures is taken at host time
+        ``at_s`` (now when None: a sampling timer that ran late still samples at its tick)."""
         if len(mosi) != 4:
             raise ValueError(f"the gyro frame is 32 bits under one chip select, got {len(mosi)} bytes")
         self.frames += 1
@@ -62,7 +63,7 @@ class SCC1300Emulator:
             self.bad_commands += 1
             return status.to_bytes(2, "big") + b"\x00\x00"  # an even-parity answer: the host sees the error
         address, write = cmd >> 3, bool(cmd & 0b100)
-        now = time.monotonic()
+        now = time.monotonic() if at_s is None else at_s
         if write:
             data = int.from_bytes(mosi[2:], "big") >> 1
             if address == p.IC_ID and data & p.SOFT_RESET:
@@ -87,8 +88,9 @@ class SCC1300Emulator:
             word = p.with_parity(0)
         return status.to_bytes(2, "big") + word.to_bytes(2, "big")
 
-    def exchange_accel(self, mosi: bytes) -> bytes:
-        """One accelerometer frame: address byte and data byte in, two bytes out (the data in the second)."""
+    def exchange_accel(self, mosi: bytes, at_s: float | None = None) -> bytes:
+        """One accelerometer frame: address byte and data byte in, two bytes out (the data in the
+        second); the axes latched at host time ``at_s`` (now when None)."""
         if len(mosi) != 2:
             raise ValueError(f"the accelerometer frame is 2 bytes, got {len(mosi)}")
         if self.dead:
@@ -102,7 +104,7 @@ class SCC1300Emulator:
             return b"\x00\x00"
         if p.ACC_X_LSB <= address <= p.ACC_X_LSB + 5:
             if address == p.ACC_X_LSB or self._latched is None:
-                self._latched = self.accel_g(time.monotonic())  # reading X LSB latches the three axes
+                self._latched = self.accel_g(time.monotonic() if at_s is None else at_s)  # X LSB latches all three
             g = self._latched
             axis = (address - p.ACC_X_LSB) // 2
             v = max(-32768, min(32767, round(g[axis] * p.D02_ACC_LSB_PER_G))) & 0xFFFF

@@ -26,9 +26,12 @@ moment the next program starts (a controller that dies mid-move).
 
 from __future__ import annotations
 
+import bisect
 import math
 import random
 import re
+import time
+from collections import deque
 
 from gyrocompass.devices.emulators.pty_device import PtyDevice
 
@@ -82,6 +85,10 @@ class VXMEmulator(PtyDevice):
         self.programs_run = 0
         self._motion: dict | None = None
         self._last_t: float | None = None
+        # where the shaft was while it moved lately, (host time, position): what a sensor on the
+        # table saw at a past instant (:meth:`position_at`); still since ``_still_since``
+        self._track: deque[tuple[float, float]] = deque(maxlen=8192)
+        self._still_since = -math.inf
         self._buf = b""
         self.switch_pressed = self._in_span(self.position)
         super().__init__()
@@ -153,6 +160,23 @@ class VXMEmulator(PtyDevice):
         if stop_at_switch and self.switch_pressed:
             return  # already on the switch: a run toward it does not move
         self._motion = {"target": target, "v": 0.0, "switch": stop_at_switch}
+        self._track.append((time.monotonic() if self._last_t is None else self._last_t, self.position))
+        self._still_since = math.inf
+
+    def position_at(self, t_s: float) -> float:
+        """The shaft's position (steps) at host time ``t_s`` (``time.monotonic``), not later than
+        now: an emulated sensor on the table that samples late, on a starved thread, still reads
+        the table where it was at its sample's time."""
+        with self._lock:
+            if t_s >= self._still_since:
+                return self.position
+            k = bisect.bisect_right(self._track, t_s, key=lambda r: r[0])
+            if k == 0:
+                return self._track[0][1] if self._track else self.position
+            if k == len(self._track):
+                return self.position
+            (t0, p0), (t1, p1) = self._track[k - 1], self._track[k]
+            return p0 + (p1 - p0) * (t_s - t0) / (t1 - t0) if t1 > t0 else p1
 
     # -- the switch
     def _offset(self, position: float) -> float:
@@ -233,6 +257,9 @@ class VXMEmulator(PtyDevice):
         if self.position == m["target"]:
             self.position = float(round(self.position))
             self._motion = None
+            self._still_since = now_s
+        self._track.append((now_s, self.position))
+        if self._motion is None:
             if self.running:
                 self._next_command()
             else:
