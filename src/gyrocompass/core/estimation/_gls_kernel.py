@@ -247,3 +247,23 @@ def residual_runs(W, G, nu, heading, a, n, E):  # pragma: no cover - compiled
             for x in range(k):
                 e -= W[r, i, cols[x]] * coef[x]
             E[r, i] = e
+
+
+@njit(cache=True, nogil=True)
+def whiten_columns(gap, dwell, p, H, d, run, lo, n, U, out):  # pragma: no cover - compiled
+    """Rows ``lo .. n-1`` of ``L^-1 U`` for run ``run``, columns ``U`` zero above row ``lo``, into
+    ``out`` (:meth:`~.whitening.DwellWhitening.whiten_from`): the recursion of
+    :func:`whiten_dwells` rerun from the generators kept per dwell, each column on its own."""
+    P = gap.shape[2]
+    for j in range(U.shape[1]):
+        z = np.zeros(P)
+        for i in range(lo, n):
+            s = 0.0
+            for a in range(P):
+                z[a] *= gap[i, run, a]
+                s += p[i, run, a] * z[a]
+            w = (U[i - lo, j] - s) / d[i, run]
+            out[i - lo, j] = w
+            for a in range(P):
+                z[a] = dwell[i, run, a] * z[a] + H[i, run, a] * w
+

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from gyrocompass.core.conventions import RAD_PER_DEG
-from gyrocompass.core.estimation._gls_kernel import whiten_dwells
+from gyrocompass.core.estimation._gls_kernel import whiten_columns, whiten_dwells
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.physics.gyro_model import markov_terms
 
@@ -136,12 +136,7 @@ class DwellWhitening:
     def whiten_from(self, run: int, lo: int, U: np.ndarray) -> np.ndarray:
         """Columns ``U`` (rows ``lo .. n-1`` of them; zero before ``lo``) of run ``run``
         whitened: rows ``lo .. n-1`` of ``L^-1 U``."""
-        U = np.asarray(U, dtype=float)
+        U = np.ascontiguousarray(U, dtype=float)
         out = np.empty_like(U)
-        Zu = np.zeros((self.tau.size + 1, U.shape[1]))
-        for i in range(lo, self.n):
-            Zu *= self._gap[i, run][:, None]
-            w = (U[i - lo] - self._p[i, run] @ Zu) / self._d[i, run]
-            out[i - lo] = w
-            Zu = self._dwell[i, run][:, None] * Zu + np.outer(self._H[i, run], w)
+        whiten_columns(self._gap, self._dwell, self._p, self._H, self._d, int(run), int(lo), int(self.n), U, out)
         return out
