@@ -161,7 +161,7 @@ def test_a_killed_campaign_resumes_and_skips_finished_runs(reference, tmp_path):
 def test_a_terminated_campaign_says_so_keeps_its_chunks_and_resumes(reference, tmp_path):
     # SIGTERM (a scheduler's stop, a closed terminal's SIGHUP) as Ctrl-C: one line, 128 + 15
     d = tmp_path / "terminated"
-    args = [*BASE, "--runs", "600", "--chunk", "5", "--workers", "2", "--out", str(d)]  # seconds of work
+    args = [*BASE, "--runs", "200", "--chunk", "5", "--workers", "2", "--out", str(d)]  # seconds of work
     proc = _gc(*args)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((d / "finals").glob("chunk-*.parquet"))) < 2:
@@ -171,12 +171,12 @@ def test_a_terminated_campaign_says_so_keeps_its_chunks_and_resumes(reference, t
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert err.strip().splitlines()[-1] == "gyrocompass: stopped by signal 15" and "Traceback" not in err
     kept = len(list((d / "finals").glob("chunk-*.parquet")))
-    assert 2 <= kept < 120
+    assert 2 <= kept < 40
     # the same command again finishes it: every run once
     head = _finals(reference)[:20]  # runs 0-9 of the reference, run as the first chunks here too
     assert main(args) == 0
     rows = _finals(d)
-    assert len(rows) == 1200 and sorted({r["run"] for r in rows}) == list(range(600))
+    assert len(rows) == 400 and sorted({r["run"] for r in rows}) == list(range(200))
     assert rows[:20] == head
 
 
