@@ -226,6 +226,33 @@ def test_cramer_rao_below_estimators_and_white_limit():
     assert lo < var / crb_w[-1] < hi, var / crb_w[-1]
 
 
+def test_a_schedules_bound_is_the_same_asked_again_after_another_sensor_and_white_is_closed_form():
+    # the bound keeps the factors of the schedules it saw last (a planner asks for one schedule's
+    # times at several sets of angles): asking again, or for another sensor in between, changes
+    # nothing, and the cached factor of one sensor is never another's
+    sched = bounds.two_position_schedule(300.0, 20.0, 2 * 3600)
+    a = float(horizontal_earth_rate_rad_s(math.radians(61.449)))
+    paper, adis = NoiseModel(load_sensor("scc1300-d02")), NoiseModel(load_sensor("adis16495"))
+    first = bounds.cramer_rao_sequence(paper, sched, psi0_rad=math.pi / 2, amplitude_rad_s=a)
+    other = bounds.cramer_rao_sequence(adis, sched, psi0_rad=math.pi / 2, amplitude_rad_s=a)
+    again = bounds.cramer_rao_sequence(paper, sched, psi0_rad=math.pi / 2, amplitude_rad_s=a)
+    np.testing.assert_array_equal(again, first)
+    assert other[-1] < 0.5 * first[-1]  # a quieter gyro
+    # white noise alone (no correlated term: the means are independent): with the pairs at east
+    # and west the bias column is orthogonal to the heading's once a pair is complete, so after k
+    # pairs the bound is sigma^2 / (A^2 2k), sigma^2 = N^2 / T the variance of one mean
+    spec = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, quantization_deg_s=0.0)
+    white = NoiseModel(spec)
+    assert not white.correlated and paper.correlated
+    crb = bounds.cramer_rao_sequence(white, sched, psi0_rad=math.pi / 2, amplitude_rad_s=a)
+    sigma2 = (spec.arw_deg_rth / 60.0 * RAD_PER_DEG) ** 2 / 300.0
+    k = np.arange(1, sched.starts_s.size // 2 + 1)
+    np.testing.assert_allclose(crb[1::2], sigma2 / (a * a * 2 * k), rtol=1e-9)
+    # and the variances alone are the full covariance's diagonal
+    cov = paper.dwell_mean_covariance_rad2_s2(sched.starts_s, sched.durations_s)
+    np.testing.assert_array_equal(paper.dwell_mean_variances_rad2_s2(sched.starts_s, sched.durations_s), np.diag(cov))
+
+
 def test_optimal_dwell_closed_form():
     spec = load_sensor("scc1300-d02").with_changes(rrw_deg_h_rth=0.0, quantization_deg_s=0.0, bandwidth_hz=400.0)
     model = NoiseModel(spec)

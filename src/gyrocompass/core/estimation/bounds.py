@@ -125,6 +125,35 @@ class Schedule:
         return self.starts_s + self.durations_s
 
 
+#: The Cholesky factors last computed, by sensor and dwell times, the oldest let go beyond
+#: :data:`FACTORS_KEPT_BYTES`: a planner asks for the bound of one schedule's times at several
+#: sets of angles (with and without the quarter-turn start; 4, 8 and 16 indexing positions).
+_FACTORS: dict[tuple, np.ndarray] = {}
+FACTORS_KEPT_BYTES = 32 << 20
+
+
+def _dwell_mean_factor(model: NoiseModel, starts_s, durations_s) -> np.ndarray:
+    """The lower Cholesky factor of the dwell means' covariance (read only), kept for the last few
+    schedules' times; where the model's noise is white alone, only its diagonal (a vector: the
+    means' standard deviations)."""
+    starts = np.ascontiguousarray(starts_s, dtype=float)
+    durations = np.ascontiguousarray(durations_s, dtype=float)
+    key = (model.spec, starts.tobytes(), durations.tobytes())
+    L = _FACTORS.get(key)
+    if L is None:
+        if model.correlated:
+            L = np.linalg.cholesky(model.dwell_mean_covariance_rad2_s2(starts, durations))
+        else:  # white noise alone: nothing off the diagonal
+            L = np.sqrt(model.dwell_mean_variances_rad2_s2(starts, durations))
+        L.flags.writeable = False
+        _FACTORS[key] = L
+        while sum(f.nbytes for f in _FACTORS.values()) > FACTORS_KEPT_BYTES and len(_FACTORS) > 1:
+            _FACTORS.pop(next(iter(_FACTORS)))
+    else:
+        _FACTORS[key] = _FACTORS.pop(key)  # the newest again
+    return L
+
+
 def cramer_rao_sequence(
     model: NoiseModel, schedule: Schedule, *, psi0_rad: float, amplitude_rad_s: float
 ) -> np.ndarray:
@@ -135,15 +164,15 @@ def cramer_rao_sequence(
     information of every prefix comes from one Cholesky factor of the full covariance (its
     leading blocks are the prefixes' factors).  Entries are inf until the heading is identifiable.
     """
-    cov = model.dwell_mean_covariance_rad2_s2(schedule.starts_s, schedule.durations_s)
-    L = np.linalg.cholesky(cov)
+    L = _dwell_mean_factor(model, schedule.starts_s, schedule.durations_s)
     psi = psi0_rad + schedule.angles_rad
     gain = np.ones_like(psi) if schedule.gains is None else np.asarray(schedule.gains, dtype=float)
     cols = [-amplitude_rad_s * gain * np.sin(psi), np.ones_like(psi)]
     turned = schedule.directions is not None and np.any(np.asarray(schedule.directions) != 0)
     if turned:  # the turn's own bias, a nuisance where both directions were turned (as gls fits it)
         cols.append(np.asarray(schedule.directions, dtype=float))
-    W = linalg.solve_triangular(L, np.column_stack(cols), lower=True)
+    X = np.column_stack(cols)
+    W = X / L[:, None] if L.ndim == 1 else linalg.solve_triangular(L, X, lower=True)
     f00 = np.cumsum(W[:, 0] ** 2)
     f01 = np.cumsum(W[:, 0] * W[:, 1])
     f11 = np.cumsum(W[:, 1] ** 2)

@@ -63,6 +63,18 @@ class NoiseModel:
         T = np.asarray(durations_s, dtype=float)
         return self._covariance(s[:, None], T[:, None], s[None, :], T[None, :], np.eye(s.size, dtype=bool), s.min())
 
+    @property
+    def correlated(self) -> bool:
+        """Whether any of the model's processes correlates one dwell mean with another (flicker,
+        a Gauss-Markov bias, the rate random walk); without, the covariance is diagonal."""
+        return bool(len(markov_terms(self.spec)[0])) or self.spec.rrw_deg_s_rts > 0
+
+    def dwell_mean_variances_rad2_s2(self, starts_s, durations_s) -> np.ndarray:
+        """The diagonal of :meth:`dwell_mean_covariance_rad2_s2` alone, (rad/s)^2."""
+        s = np.asarray(starts_s, dtype=float)
+        T = np.asarray(durations_s, dtype=float)
+        return self._covariance(s, T, s, T, np.ones(s.size, dtype=bool), s.min())
+
     def dwell_mean_cross_covariance_rad2_s2(self, starts_s, durations_s, start_s: float, duration_s: float,
                                             origin_s: float) -> tuple[np.ndarray, float]:
         """The covariances of one more dwell's mean with earlier dwells' means, and its variance,
