@@ -27,14 +27,19 @@ demo: $(STAMP)
 browser:
 	@bash tools/ensure_chromium.sh
 
+# the compiled kernels into numba's cache once, before the suite's workers would each compile them
+WARM = $(PY) tools/warm_kernels.py
+
 # the whole suite, what CI runs, on both cores
 test: $(STAMP) browser
 	$(PYC)
+	$(WARM)
 	$(PY) -m pytest -q -n 4 --dist loadgroup
 
 # for iteration: everything but the tests marked slow (statistics over many seeds, kills, the wheel)
 test-fast: $(STAMP)
 	$(PYC)
+	$(WARM)
 	$(PY) -m pytest -q -n 2 -m "not slow"
 
 bench: $(STAMP) browser
