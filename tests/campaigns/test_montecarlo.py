@@ -76,10 +76,12 @@ def test_an_in_process_dask_cluster_gives_the_same_results(reference):
     assert got == _finals(reference)
 
 
-@pytest.fixture
-def dask_cluster(tmp_path):
-    """A scheduler and two worker processes, started as a user would, on loopback."""
-    sched_file = tmp_path / "scheduler.json"
+@pytest.fixture(scope="module")
+def dask_cluster(tmp_path_factory):
+    """A scheduler and two worker processes, started as a user would, on loopback: one cluster
+    for the tests that use it (they share an xdist group, so one worker process runs both; the
+    one that kills a worker leaves the nanny's replacement behind)."""
+    sched_file = tmp_path_factory.mktemp("dask") / "scheduler.json"
     bin_dir = Path(sys.executable).parent
     sched = subprocess.Popen([str(bin_dir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
                               "--no-dashboard", "--scheduler-file", str(sched_file)],
@@ -105,6 +107,7 @@ def dask_cluster(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("dask")
 def test_a_separately_started_cluster_gives_the_same_results(reference, dask_cluster, tmp_path):
     address, _ = dask_cluster
     d = tmp_path / "dask"
@@ -115,6 +118,7 @@ def test_a_separately_started_cluster_gives_the_same_results(reference, dask_clu
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("dask")
 def test_a_worker_killed_mid_campaign_loses_no_run(reference, dask_cluster, tmp_path):
     import psutil
 
