@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,6 +130,7 @@ class Schedule:
 #: :data:`FACTORS_KEPT_BYTES`: a planner asks for the bound of one schedule's times at several
 #: sets of angles (with and without the quarter-turn start; 4, 8 and 16 indexing positions).
 _FACTORS: dict[tuple, np.ndarray] = {}
+_FACTORS_LOCK = threading.Lock()
 FACTORS_KEPT_BYTES = 32 << 20
 
 
@@ -139,18 +141,20 @@ def _dwell_mean_factor(model: NoiseModel, starts_s, durations_s) -> np.ndarray:
     starts = np.ascontiguousarray(starts_s, dtype=float)
     durations = np.ascontiguousarray(durations_s, dtype=float)
     key = (model.spec, starts.tobytes(), durations.tobytes())
-    L = _FACTORS.get(key)
-    if L is None:
-        if model.correlated:
-            L = np.linalg.cholesky(model.dwell_mean_covariance_rad2_s2(starts, durations))
-        else:  # white noise alone: nothing off the diagonal
-            L = np.sqrt(model.dwell_mean_variances_rad2_s2(starts, durations))
-        L.flags.writeable = False
+    with _FACTORS_LOCK:
+        L = _FACTORS.pop(key, None)
+        if L is not None:
+            _FACTORS[key] = L  # the newest again
+            return L
+    if model.correlated:
+        L = np.linalg.cholesky(model.dwell_mean_covariance_rad2_s2(starts, durations))
+    else:  # white noise alone: nothing off the diagonal
+        L = np.sqrt(model.dwell_mean_variances_rad2_s2(starts, durations))
+    L.flags.writeable = False
+    with _FACTORS_LOCK:
         _FACTORS[key] = L
         while sum(f.nbytes for f in _FACTORS.values()) > FACTORS_KEPT_BYTES and len(_FACTORS) > 1:
             _FACTORS.pop(next(iter(_FACTORS)))
-    else:
-        _FACTORS[key] = _FACTORS.pop(key)  # the newest again
     return L
 
 
