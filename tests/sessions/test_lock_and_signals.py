@@ -16,7 +16,7 @@ from gyrocompass.cli.main import main
 from gyrocompass.sessions.store import SessionStore
 from tamper import records
 
-RUN = ["run", "seek", "--rate", "1000", "--duration", "2h", "--dwell", "3min", "--settle", "5s", "--seed", "3"]
+RUN = ["run", "seek", "--rate", "1000", "--duration", "1h", "--dwell", "3min", "--settle", "5s", "--seed", "3"]
 
 
 def _gc(*args):
