@@ -26,6 +26,11 @@ from gyrocompass.devices.hardware import scc1300_protocol as sp
 class BridgeEmulator(PtyDevice):
     """See the module notes."""
 
+    #: the frames made in bursts of about five at 1 kHz (USB delivers a full-speed CDC stream in
+    #: 1-ms frames, and a busy host reads it in larger pieces still): half the wakeups' CPU of
+    #: the 2 ms of the other devices, 13 % -> 8 % of a core for a streaming lab
+    tick_s = 0.005
+
     def __init__(self, part: SCC1300Emulator | None = None, *, rate_hz: float = 1000.0, temperature_rate_hz: float = 2.0,
                  accel_rate_hz: float = 10.0, clock_ppm: float = 30.0, t_start_us: int = 0) -> None:
         self.part = part or SCC1300Emulator()
