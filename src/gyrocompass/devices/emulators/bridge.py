@@ -27,8 +27,8 @@ class BridgeEmulator(PtyDevice):
     """See the module notes."""
 
     #: the frames made in bursts of about five at 1 kHz (USB delivers a full-speed CDC stream in
-    #: 1-ms frames, and a busy host reads it in larger pieces still): half the wakeups' CPU of
-    #: the 2 ms of the other devices, 13 % -> 8 % of a core for a streaming lab
+    #: 1-ms frames, and a busy host reads it in larger pieces still): 200 wakeups a second where
+    #: the other devices' 2 ms make 500; a streaming lab 8 % of a core instead of 13 %
     tick_s = 0.005
 
     def __init__(self, part: SCC1300Emulator | None = None, *, rate_hz: float = 1000.0, temperature_rate_hz: float = 2.0,
