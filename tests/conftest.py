@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-# One BLAS thread from the start in every process of the suite: the workers xdist starts, the
-# commands the tests run and the processes those spawn inherit this environment.  A second
+# One BLAS thread from the start in every process of the suite: importing the command's package
+# sets its default (gyrocompass.cli) in this environment, before numpy loads here, and the workers
+# xdist starts, the commands the tests run and the processes those spawn inherit it.  A second
 # OpenBLAS thread spins as numpy loads (0.2 CPU-s a process here), and on two cores beside four
-# workers it only takes time from them.  (``gyrocompass`` sets the same default for itself.)
-for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
-    os.environ.setdefault(_name, "1")
+# workers it only takes time from them.
+import gyrocompass.cli  # noqa: F401
 
 import numpy as np  # noqa: E402  (after the environment above)
 import pytest

@@ -9,7 +9,8 @@ import sys
 
 import pytest
 
-VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
+from gyrocompass.cli import BLAS_THREADS_VARIABLES as VARS
+
 PROBE = ("import gyrocompass.cli.main, numpy, scipy.linalg, threadpoolctl; "
          "print(max(p['num_threads'] for p in threadpoolctl.threadpool_info() if p['user_api'] == 'blas'))")
 

@@ -227,9 +227,9 @@ def test_cramer_rao_below_estimators_and_white_limit():
 
 
 def test_a_schedules_bound_is_the_same_asked_again_after_another_sensor_and_white_is_closed_form():
-    # the bound keeps the factors of the schedules it saw last (a planner asks for one schedule's
-    # times at several sets of angles): asking again, or for another sensor in between, changes
-    # nothing, and the cached factor of one sensor is never another's
+    # a planner asks for one schedule's times at several sets of angles and hands the bound the
+    # factor it made for the first (``factor=``): the same bound as made afresh; asking again, or
+    # for another sensor in between, changes nothing
     sched = bounds.two_position_schedule(300.0, 20.0, 2 * 3600)
     a = float(horizontal_earth_rate_rad_s(math.radians(61.449)))
     paper, adis = NoiseModel(load_sensor("scc1300-d02")), NoiseModel(load_sensor("adis16495"))
@@ -238,6 +238,11 @@ def test_a_schedules_bound_is_the_same_asked_again_after_another_sensor_and_whit
     again = bounds.cramer_rao_sequence(paper, sched, psi0_rad=math.pi / 2, amplitude_rad_s=a)
     np.testing.assert_array_equal(again, first)
     assert other[-1] < 0.5 * first[-1]  # a quieter gyro
+    quarter = bounds.with_quarter_turn_start(sched)
+    given = bounds.dwell_mean_factor(paper, sched.starts_s, sched.durations_s)
+    np.testing.assert_array_equal(
+        bounds.cramer_rao_sequence(paper, quarter, psi0_rad=math.pi / 2, amplitude_rad_s=a, factor=given),
+        bounds.cramer_rao_sequence(paper, quarter, psi0_rad=math.pi / 2, amplitude_rad_s=a))
     # white noise alone (no correlated term: the means are independent): with the pairs at east
     # and west the bias column is orthogonal to the heading's once a pair is complete, so after k
     # pairs the bound is sigma^2 / (A^2 2k), sigma^2 = N^2 / T the variance of one mean

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -126,49 +125,28 @@ class Schedule:
         return self.starts_s + self.durations_s
 
 
-#: The Cholesky factors last computed, by sensor and dwell times, the oldest let go beyond
-#: :data:`FACTORS_KEPT_BYTES`: a planner asks for the bound of one schedule's times at several
-#: sets of angles (with and without the quarter-turn start; 4, 8 and 16 indexing positions).
-_FACTORS: dict[tuple, np.ndarray] = {}
-_FACTORS_LOCK = threading.Lock()
-FACTORS_KEPT_BYTES = 32 << 20
-
-
-def _dwell_mean_factor(model: NoiseModel, starts_s, durations_s) -> np.ndarray:
-    """The lower Cholesky factor of the dwell means' covariance (read only), kept for the last few
-    schedules' times; where the model's noise is white alone, only its diagonal (a vector: the
-    means' standard deviations)."""
-    starts = np.ascontiguousarray(starts_s, dtype=float)
-    durations = np.ascontiguousarray(durations_s, dtype=float)
-    key = (model.spec, starts.tobytes(), durations.tobytes())
-    with _FACTORS_LOCK:
-        L = _FACTORS.pop(key, None)
-        if L is not None:
-            _FACTORS[key] = L  # the newest again
-            return L
+def dwell_mean_factor(model: NoiseModel, starts_s, durations_s) -> np.ndarray:
+    """The lower Cholesky factor of the dwell means' covariance, or, where the model's noise is
+    white alone, only its diagonal (a vector: the means' standard deviations; no N x N matrix)."""
     if model.correlated:
-        L = np.linalg.cholesky(model.dwell_mean_covariance_rad2_s2(starts, durations))
-    else:  # white noise alone: nothing off the diagonal
-        L = np.sqrt(model.dwell_mean_variances_rad2_s2(starts, durations))
-    L.flags.writeable = False
-    with _FACTORS_LOCK:
-        _FACTORS[key] = L
-        while sum(f.nbytes for f in _FACTORS.values()) > FACTORS_KEPT_BYTES and len(_FACTORS) > 1:
-            _FACTORS.pop(next(iter(_FACTORS)))
-    return L
+        return np.linalg.cholesky(model.dwell_mean_covariance_rad2_s2(starts_s, durations_s))
+    return np.sqrt(model.dwell_mean_variances_rad2_s2(starts_s, durations_s))
 
 
 def cramer_rao_sequence(
-    model: NoiseModel, schedule: Schedule, *, psi0_rad: float, amplitude_rad_s: float
+    model: NoiseModel, schedule: Schedule, *, psi0_rad: float, amplitude_rad_s: float,
+    factor: np.ndarray | None = None,
 ) -> np.ndarray:
     """CRB on the heading of the stage zero after each dwell of the schedule (rad^2).
 
     Dwell means ``mu_i = A cos(psi0 + theta_i) + c`` with the noise covariance of
     :meth:`NoiseModel.dwell_mean_covariance_rad2_s2`; unknowns ``psi0`` and ``c``.  The Fisher
     information of every prefix comes from one Cholesky factor of the full covariance (its
-    leading blocks are the prefixes' factors).  Entries are inf until the heading is identifiable.
+    leading blocks are the prefixes' factors): :func:`dwell_mean_factor` of the schedule's times,
+    or ``factor`` where the caller has it already (the same times at other angles).  Entries are
+    inf until the heading is identifiable.
     """
-    L = _dwell_mean_factor(model, schedule.starts_s, schedule.durations_s)
+    L = dwell_mean_factor(model, schedule.starts_s, schedule.durations_s) if factor is None else factor
     psi = psi0_rad + schedule.angles_rad
     gain = np.ones_like(psi) if schedule.gains is None else np.asarray(schedule.gains, dtype=float)
     cols = [-amplitude_rad_s * gain * np.sin(psi), np.ones_like(psi)]

@@ -27,7 +27,7 @@ measures the winner by Monte Carlo.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -235,16 +235,27 @@ class _Context:
         return (self.budget_s / (dwell_s + self.dead_time_s) <= MAX_DWELLS
                 and self.budget_s >= dwells * (dwell_s + self.dead_time_s))
 
+    #: per noise model, the dwell means' factor of the schedule times it was asked for last: the
+    #: seek's schedule with and without its quarter-turn start, and indexing at 4, 8 and 16
+    #: positions, share their times and are asked for one after another (half the plan's
+    #: covariances and Choleskys)
+    _last_factor: dict = field(default_factory=dict, compare=False, repr=False)
+
     def time_to(self, model: NoiseModel, schedule: bounds.Schedule, psi0_rad: float = math.pi / 2):
-        return _time_to(model, schedule, self.amplitude_rad_s, self.target_rad, psi0_rad=psi0_rad)
+        times = (schedule.starts_s.tobytes(), schedule.durations_s.tobytes())
+        last = self._last_factor.get(id(model))
+        if last is None or last[0] != times:
+            last = self._last_factor[id(model)] = (times, bounds.dwell_mean_factor(model, schedule.starts_s,
+                                                                                    schedule.durations_s))
+        return _time_to(model, schedule, self.amplitude_rad_s, self.target_rad, psi0_rad=psi0_rad, factor=last[1])
 
 
 def _indexing_candidates(ctx: _Context, protocol: str, dwells_s, positions=(4, 8, 16)) -> list[Candidate]:
     """Indexing's candidates; whole cycles of evenly spread positions see every heading alike, so
     the bound is taken at heading 0."""
     out = []
-    for n_pos in positions:
-        for dwell in dwells_s:
+    for dwell in dwells_s:  # (each dwell's schedules share their times: one factor for them)
+        for n_pos in positions:
             if not ctx.fits(dwell, n_pos):
                 continue
             sched = indexing_schedule(dwell, ctx.dead_time_s, ctx.budget_s, n_pos)
@@ -317,13 +328,14 @@ def _seek_candidates(ctx: _Context, protocol: str, dwells_s) -> list[Candidate]:
 
 
 def _time_to(model: NoiseModel, schedule: bounds.Schedule, amplitude_rad_s: float, target_rad: float, *,
-             psi0_rad: float = math.pi / 2) -> tuple[float | None, float]:
+             psi0_rad: float = math.pi / 2, factor: np.ndarray | None = None) -> tuple[float | None, float]:
     """When the bound first reaches the target (the end of that pair, or of that mean where they
     are taken while turning), and its 2-sigma at the end, rad."""
     if schedule.starts_s.size < 4:
         return None, math.inf
     every = 1 if schedule.directions is not None else 2
-    crb = bounds.cramer_rao_sequence(model, schedule, psi0_rad=psi0_rad, amplitude_rad_s=amplitude_rad_s)[every - 1::every]
+    crb = bounds.cramer_rao_sequence(model, schedule, psi0_rad=psi0_rad, amplitude_rad_s=amplitude_rad_s,
+                                     factor=factor)[every - 1::every]
     two_sigma = 2.0 * np.sqrt(crb)
     ends = schedule.ends_s[every - 1::every]
     hit = np.flatnonzero(np.isfinite(two_sigma) & (two_sigma <= target_rad))

@@ -175,12 +175,14 @@ def predict_accuracy(
         psi0 = 0.0
     ends = sched.ends_s
     times = ends[per_cycle - 1 :: per_cycle][:k]
-    crb = bounds.cramer_rao_sequence(model, sched, psi0_rad=psi0, amplitude_rad_s=a)[per_cycle - 1 :: per_cycle][:k]
+    factor = bounds.dwell_mean_factor(model, sched.starts_s, sched.durations_s)  # (the quarter-turn start's too)
+    crb = bounds.cramer_rao_sequence(model, sched, psi0_rad=psi0, amplitude_rad_s=a,
+                                     factor=factor)[per_cycle - 1 :: per_cycle][:k]
     sources["cramer_rao_two_sigma_deg"] = "Cramer-Rao bound for this schedule under the full noise model (bias as nuisance)"
     quarter = None
     if schedule == "two-position" and sched.angles_rad.size >= 4:
         q = bounds.cramer_rao_sequence(model, bounds.with_quarter_turn_start(sched), psi0_rad=psi0,
-                                       amplitude_rad_s=a)[per_cycle - 1 :: per_cycle][:k]
+                                       amplitude_rad_s=a, factor=factor)[per_cycle - 1 :: per_cycle][:k]
         quarter = [float(v) for v in 2.0 * np.sqrt(q) * DEG_PER_RAD]
         sources["quarter_turn_start_cramer_rao_two_sigma_deg"] = (
             "Cramer-Rao bound of best's schedule: its first two pairs at 45 and 135 deg from east, then at east")
