@@ -184,3 +184,33 @@ def test_ci_uses_requested_confidence():
     a = allan_deviation(y, fs_hz=1.0, taus=[10], confidence=0.683)["oadev"]
     b = allan_deviation(y, fs_hz=1.0, taus=[10], confidence=0.95)["oadev"]
     assert b.ci_low[0] < a.ci_low[0] < a.value[0] < a.ci_high[0] < b.ci_high[0]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_record_that_starts_far_from_its_mean(threads):
+    # the first pass serves the window's lags from the phase about the first chunk's mean (the
+    # record's is not known yet): a start 1000 noise deviations off makes that phase climb by
+    # about 1e3 a sample, and still allantools' figures hold, on both passes' lags
+    rng = np.random.default_rng(5)
+    n = 60_000
+    y = rng.normal(size=n) + 2e-3 * np.cumsum(rng.normal(size=n))
+    y[:1500] += 1000.0
+    got = analyse_source(ArraySource(y), fs_hz=10.0, taus="octave", kinds=["oadev", "mdev", "ohdev"],
+                         chunk=1000, window_span=2000, threads=threads)
+    assert (got.m * 2 > 2000).any() and (got.m * 3 <= 2000).any()  # lags of both passes
+    for kind in ("oadev", "mdev", "ohdev"):
+        t, dev, _, _ = REFERENCE[kind](y, rate=10.0, data_type="freq", taus=got.taus_s)
+        np.testing.assert_allclose(got[kind].value[: len(dev)], dev, rtol=1e-8)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("where", [3, 2999, 45_678])
+def test_a_sample_that_is_not_finite_is_named(threads, where):
+    from gyrocompass.core.allan.deviations import NonFiniteSampleError
+
+    y = np.random.default_rng(2).normal(size=60_000)
+    y[where] = np.nan
+    y[where + 7000] = np.inf  # a later one is not the one named
+    with pytest.raises(NonFiniteSampleError) as err:
+        analyse_source(ArraySource(y), fs_hz=10.0, chunk=1000, window_span=2000, threads=threads)
+    assert err.value.index == where

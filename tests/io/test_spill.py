@@ -87,6 +87,21 @@ def test_a_sample_taken_far_ahead_does_not_decode_the_record_before_it(record):
     assert loads == [150, 0]
 
 
+def test_the_screenings_blocks_read_up_front_are_not_decoded_again(record):
+    # the whole characterisation: the screening's noise estimate reads blocks spread over the
+    # record before the first pass, which then reads the record from its start
+    path, y = record
+    pieces, loads = counted(path)
+    rec = open_recording(str(path), column=None, units="deg/s", rate_hz=100.0)
+    rec.source = spill.SpilledSource(pieces)
+    got = characterize_recording(rec).as_dict()
+    want = characterize_recording(open_recording(str(path), column=None, units="deg/s", rate_hz=100.0)).as_dict()
+    assert loads != sorted(loads)  # blocks far ahead were read first
+    assert sorted(loads) == list(range(GROUPS))  # and yet each piece was decoded once
+    for key in ("oadev", "noise", "outliers", "n_samples"):
+        assert json.dumps(got[key], sort_keys=True) == json.dumps(want[key], sort_keys=True), key
+
+
 def test_a_window_is_decoded_once_from_its_start(record):
     # (allan --window): the file starts at the window's first piece, nothing before it is decoded
     path, y = record

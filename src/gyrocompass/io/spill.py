@@ -13,13 +13,21 @@ writes its float64 samples to an unlinked temporary file (``tempfile.TemporaryFi
 ``TMPDIR``, gone when the process ends, however it ends; 8 bytes a sample of disk).  Every later
 read comes back from that file as a ``.npy``'s does.  A read far ahead of the pieces written
 (a sample of the record taken before the first pass) is decoded where it lies and does not
-write the pieces before it; the file starts at the piece first read (a window's start).  If the
-file cannot be made or written (a full disk), the pieces are decoded again wherever they are
-read, as without it: slower, never different.
+write the pieces before it, but is written to its own place in the file, so that the first pass
+reads it back there instead of decoding it again (the screening's noise estimate reads 16 blocks
+spread over the record before the first pass: 16 of 95 row groups at 1e8 samples, decoded
+twice before, 0.4 s); the file starts at the piece first read (a window's start).  If the file
+cannot be made or written (a full disk), the pieces are decoded again wherever they are read, as
+without it: slower, never different.
 
 The decoding stays on the reading thread: in a thread of its own, beside an analysis that holds
 the GIL, each of its returns to Python waited for the interpreter's switch interval and the
-piece took three times as long.
+piece took three times as long.  The writes go to a thread of their own (a few system calls a
+piece, which hold no GIL): the kernel's work of taking new pages for the file (0.3 s for 1e8
+samples where its memory was recently used, 1.5 s where it was not, on a virtual machine that
+hands freed memory back to its host) then runs beside the decoding instead of after it.  The
+last two pieces decoded stay in memory until their writes are done, and reads of them are
+served from there.
 """
 
 from __future__ import annotations
@@ -27,6 +35,8 @@ from __future__ import annotations
 import os
 import tempfile
 import threading
+from collections import OrderedDict
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -56,33 +66,88 @@ class SpilledSource:
         self._local = threading.local()  # each thread's read buffer
         self._first: int | None = None  # the piece the file starts at: the first read's (a window's start)
         self._done = 0  # the file holds pieces _first .. _done - 1
-        self._current: tuple[int, np.ndarray] | None = None  # the piece written last
+        self._recent: OrderedDict[int, tuple[np.ndarray, Future | None]] = OrderedDict()  # the last pieces, their writes
+        self._ahead: set[int] = set()  # pieces past _done already in the file (written by reads far ahead)
+        self._writer: ThreadPoolExecutor | None = None
         self._fh = None
         try:
             self._fh = tempfile.TemporaryFile(prefix="gyrocompass-spill-")
         except OSError:
             pass
 
-    def _advance(self) -> None:
-        """Decode the next piece and write it to the file."""
-        g = self._done
+    def _decode(self, g: int) -> np.ndarray:
         arr = np.ascontiguousarray(self.pieces.load(g), dtype=np.float64)
         count = int(self._starts[g + 1] - self._starts[g])
         if arr.size != count:
             raise ValueError(f"piece {g} holds {arr.size} samples, not the {count} its metadata gives")
+        return arr
+
+    def _put(self, g: int, arr: np.ndarray) -> None:
+        """Write piece ``g``'s samples to their place in the file (on any thread)."""
         assert self._fh is not None
+        fd = self._fh.fileno()
+        view = arr.data.cast("B")
+        at, written = int(self._starts[g]) * 8, 0
+        while written < view.nbytes:
+            written += os.pwrite(fd, view[written:], at + written)
+
+    def _write_ahead(self, g: int) -> None:
+        """Decode piece ``g`` (far ahead of the pieces written) and write it to its place now."""
+        arr = self._decode(g)
         try:
-            view = arr.data.cast("B")
-            at, written = int(self._starts[g]) * 8, 0
-            while written < view.nbytes:
-                written += os.pwrite(self._fh.fileno(), view[written:], at + written)
+            self._put(g, arr)
         except OSError:  # a full disk: read on as the pieces give it, decoding again
             self.close()
             return
-        self._current = (g, arr)
+        self._ahead.add(g)
+
+    def _settle(self, g: int | None = None) -> None:
+        """Wait for the write of piece ``g`` (of every recent piece if None); a failed write lets
+        go of the file."""
+        for h, (_, fut) in list(self._recent.items()):
+            if fut is not None and (g is None or h == g):
+                try:
+                    fut.result()
+                except OSError:  # a full disk: read on as the pieces give it, decoding again
+                    self.close()
+                    return
+                if self._fh is None:
+                    return
+                self._recent[h] = (self._recent[h][0], None)
+
+    def _advance(self) -> None:
+        """Decode the next piece and have it written to the file (or take it as written, if a
+        read far ahead wrote it)."""
+        g = self._done
+        if g in self._ahead:
+            self._ahead.discard(g)
+        else:
+            arr = self._decode(g)
+            while len(self._recent) >= 2:  # the oldest leaves memory once it is in the file
+                old = next(iter(self._recent))
+                self._settle(old)
+                if self._fh is None:
+                    return
+                self._recent.pop(old, None)
+            if self._writer is None:
+                self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="spill-write")
+            self._recent[g] = (arr, self._writer.submit(self._put, g, arr))
         self._done = g + 1
         if self._done == len(self._starts) - 1:
             self.pieces.clear_cache()  # all written: the pieces decoded for reads far ahead are not needed
+
+    def _from_recent(self, start: int, stop: int) -> np.ndarray | None:
+        """Samples ``start .. stop`` if the pieces in memory hold them all."""
+        parts = []
+        at = start
+        for h, (arr, _) in self._recent.items():
+            lo, hi = int(self._starts[h]), int(self._starts[h + 1])
+            if lo <= at < hi:
+                parts.append(arr[at - lo : min(stop, hi) - lo])
+                at = min(stop, hi)
+                if at == stop:
+                    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+        return None
 
     def read(self, start: int, stop: int) -> np.ndarray:
         """Samples ``start`` to ``stop``; valid until this thread's next read from this source."""
@@ -96,16 +161,22 @@ class SpilledSource:
                 return self.pieces.read(start, stop)
             if self._fh is not None and self._starts[self._done] < stop:
                 if start >= self._starts[self._done + 1]:
-                    # far ahead of the pieces written: decoded where it lies, written in its turn
-                    return self.pieces.read(start, stop)
-                while self._fh is not None and self._starts[self._done] < stop:
-                    self._advance()
+                    # far ahead of the pieces written: decoded where it lies and written to its place
+                    g0 = int(np.searchsorted(self._starts, start, side="right") - 1)
+                    g1 = int(np.searchsorted(self._starts, stop - 1, side="right") - 1)
+                    for g in range(g0, g1 + 1):
+                        if self._fh is not None and g not in self._ahead:
+                            self._write_ahead(g)
+                else:
+                    while self._fh is not None and self._starts[self._done] < stop:
+                        self._advance()
+            if self._fh is not None:
+                got = self._from_recent(start, stop)
+                if got is not None:
+                    return got
+                self._settle()  # what is read from the file must be in it
             if self._fh is None:
                 return self.pieces.read(start, stop)
-            cur = self._current
-            if cur is not None and self._starts[cur[0]] <= start and stop <= self._starts[cur[0] + 1]:
-                lo = start - int(self._starts[cur[0]])
-                return cur[1][lo : lo + stop - start]
             fd = self._fh.fileno()
             buf = getattr(self._local, "buf", None)
             if buf is None or buf.size < stop - start:
@@ -121,6 +192,10 @@ class SpilledSource:
 
     def close(self) -> None:
         """Let go of the file (also when the source is dropped); reads then decode the pieces."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.shutdown(wait=True)  # (a write under way ends before its file does)
+        self._recent.clear()
         if self._fh is not None:
             self._fh.close()
             self._fh = None

@@ -16,15 +16,20 @@ sampled every ``tau0 = 1/fs``.  Its phase (the integrated angle) is ``x[k] = tau
 
 Algorithm
 ---------
-A first pass checks every sample is finite, takes the mean (removing it changes none of the
-deviations, since a linear phase has no second difference, and it keeps the phase small), and
-records the phase at chunk boundaries.  A second pass walks the record once: short lags are
-served from a sliding window of the phase, long lags from extra sequential readers that start
-``m``, ``2m``, ``3m`` samples ahead.  Memory is bounded by the window (about 70 MB by default)
-whatever the record length; nothing holds the whole record.  The sums themselves run in compiled
-loops (:mod:`._kernels`) that serve every tau from each cache-sized block of the phase.  The
-modified variance keeps a running sum of ``m`` second differences, slid one start at a time; a
-long lag's first window sum comes from the identity
+Two passes over the record, each with its reads on a thread of their own one chunk ahead
+(:class:`_ReadAhead`; no source is ever read from two threads at once). The first pass checks
+every sample is finite, takes the mean, records the phase at chunk boundaries, and serves every
+lag short enough for a sliding window of the phase (all but a few of the longest) as it goes;
+that phase is taken about the mean of the first chunk, since the record's mean is not known yet
+(the phase of a constant rate is a straight line, which has no second or third difference: the
+deviations do not depend on the choice; it only keeps the phase small). The second pass, needed
+only for the longest lags, walks the record again with the main reader and extra sequential
+readers ``m``, ``2m``, ``3m`` samples ahead, which start from the phase the first pass recorded.
+Memory is bounded by the window (about 70 MB by default) whatever the record length; nothing
+holds the whole record. The sums themselves run in compiled loops (:mod:`._kernels`) that serve
+every tau from each cache-sized block of the phase. The modified variance keeps a running sum of
+``m`` second differences, slid one start at a time; a long lag's first window sum comes from the
+identity
 ``sum_{i=j}^{j+m-1} (x_{i+2m} - 2x_{i+m} + x_i) = X_{j+3m} - 3X_{j+2m} + 3X_{j+m} - X_j`` with ``X``
 the cumulative sum of the phase.
 """
@@ -117,7 +122,40 @@ class AllanResult:
 
 
 # --------------------------------------------------------------------------------------------
-# First pass
+# Reading ahead, and the first pass' sums
+
+
+class _ReadAhead:
+    """``fetch(step, slot)`` for ``step = 0 .. n_steps - 1``, in order, each one step ahead of
+    its use on a thread of its own (with ``threaded``; in line otherwise).
+
+    ``fetch`` writes into buffers of its own chosen by ``slot`` (0 or 1, alternating), so the
+    step being used and the one being read never share one.  Reads of the source happen on that
+    one thread only, one after another, as the sources' contract asks (:class:`RateSource`: a
+    result is valid until the next read).  An exception in ``fetch`` is raised where its step
+    is taken; a consumer that stops early waits for the read under way and no more.
+    """
+
+    def __init__(self, fetch: Callable[[int, int], object], n_steps: int, threaded: bool) -> None:
+        self.fetch = fetch
+        self.n_steps = int(n_steps)
+        self.threaded = threaded and self.n_steps > 1
+
+    def __iter__(self):
+        if not self.threaded:
+            for step in range(self.n_steps):
+                yield self.fetch(step, step % 2)
+            return
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="allan-read")
+        try:
+            pending = pool.submit(self.fetch, 0, 0)
+            for step in range(self.n_steps):
+                got = pending.result()
+                if step + 1 < self.n_steps:  # into the other slot: the one used by step - 1, now done
+                    pending = pool.submit(self.fetch, step + 1, (step + 1) % 2)
+                yield got
+        finally:
+            pool.shutdown(wait=True)
 
 
 @dataclass
@@ -131,42 +169,18 @@ class _Scan:
     X0_bounds: np.ndarray  # cumulative sum of that phase up to each chunk boundary
 
 
-def _scan(source: RateSource, chunk: int, progress, on_chunk=None) -> _Scan:
-    n = int(source.n_samples)
-    first = np.ascontiguousarray(source.read(0, min(chunk, n)), dtype=np.float64)
-    if first.size and not np.all(np.isfinite(first)):
-        bad = int(np.flatnonzero(~np.isfinite(first))[0])
-        raise NonFiniteSampleError(bad, float(first[bad]))
-    with np.errstate(over="ignore", invalid="ignore"):
-        mean0 = float(first.mean()) if first.size else 0.0
-    n_chunks = -(-n // chunk)
-    x0_b = np.zeros(n_chunks + 1)
-    X0_b = np.zeros(n_chunks + 1)
-    x_run = 0.0
-    X_run = 0.0
-    # A chunk's increments give the sum of its phase values with no cumsum (scan_chunk):
-    # sum_{t<L} x[start+t] = L x[start] + sum_t (L-1-t) z_t.
-    for c in range(n_chunks):
-        start = c * chunk
-        y = first if c == 0 else np.ascontiguousarray(source.read(start, min(start + chunk, n)), np.float64)
-        total, weighted = _k.scan_chunk(y, mean0)
-        if not (math.isfinite(total) and math.isfinite(weighted)):
-            bad_mask = ~np.isfinite(y)
-            if bad_mask.any():
-                bad = int(np.flatnonzero(bad_mask)[0])
-                raise NonFiniteSampleError(start + bad, float(y[bad]))
-            raise ValueError("the rates overflow a float64 when integrated (values near 1e308: not a rate "
-                             "recording, or the wrong --units)")
-        X_run += y.size * x_run + weighted
-        x_run += total
-        if on_chunk is not None:
-            on_chunk(y, start)
-        x0_b[c + 1] = x_run
-        X0_b[c + 1] = X_run
-        if progress is not None:
-            progress(y.size)
-    delta = x_run / n if n else 0.0
-    return _Scan(n, chunk, mean0 + delta, mean0, delta, x0_b, X0_b)
+def _check_chunk(y: np.ndarray, start: int, mean0: float) -> tuple[float, float]:
+    """The first pass' sums of one chunk (:func:`._kernels.scan_chunk`), or the error of its
+    first sample that is not finite, or of sums that overflow."""
+    total, weighted = _k.scan_chunk(y, mean0)
+    if not (math.isfinite(total) and math.isfinite(weighted)):
+        bad_mask = ~np.isfinite(y)
+        if bad_mask.any():
+            bad = int(np.flatnonzero(bad_mask)[0])
+            raise NonFiniteSampleError(start + bad, float(y[bad]))
+        raise ValueError("the rates overflow a float64 when integrated (values near 1e308: not a rate "
+                         "recording, or the wrong --units)")
+    return total, weighted
 
 
 def _phase_at(source: RateSource, scan: _Scan, p: int) -> tuple[float, float]:
@@ -184,27 +198,30 @@ def _phase_at(source: RateSource, scan: _Scan, p: int) -> tuple[float, float]:
 
 
 class _PhaseStream:
-    """Sequential reader of the mean-removed phase from position ``p`` on.
+    """Sequential phase, about ``mean``, from position ``p`` on, made from the rate samples read
+    for it (``span``, then ``advance``).
 
     Positions run ``0 .. N``; one more position, ``N+1``, is returned as NaN so that any misuse
     poisons the sums instead of passing unseen.
     """
 
-    def __init__(self, source: RateSource, scan: _Scan, p: int) -> None:
-        self.source = source
-        self.scan = scan
-        self.p = p
-        self.x_p = _phase_at(source, scan, p)[0] if p > 0 else 0.0
+    def __init__(self, n: int, mean: float, p: int, x_p: float) -> None:
+        self.n, self.mean, self.start, self.p, self.x_p = n, mean, p, p, x_p
 
-    def next(self, count: int, out: np.ndarray) -> np.ndarray:
-        """Phase at ``p .. p+count-1`` (fewer at the end), written into ``out``."""
-        n = self.scan.n
+    def span(self, count: int, step: int) -> tuple[int, int]:
+        """The samples to read for the ``step``-th ``count`` phase points (from position
+        ``start + step count``): a function of the step alone, for a reader ahead of ``advance``."""
+        p = self.start + step * count
+        return min(p, self.n), min(p + count, self.n)
+
+    def advance(self, y: np.ndarray, count: int, out: np.ndarray) -> np.ndarray:
+        """Phase at ``p .. p+count-1`` (fewer at the end) from the samples of :meth:`span`,
+        written into ``out``."""
         p = self.p
-        k = max(0, min(p + count, n + 2) - p)
+        k = max(0, min(p + count, self.n + 2) - p)
         if k == 0:
             return out[:0]
-        y = np.asarray(self.source.read(min(p, n), min(p + count, n)), dtype=np.float64)
-        self.x_p = _k.phase_chunk(y, self.scan.mean, self.x_p, out[:k])
+        self.x_p = _k.phase_chunk(y, self.mean, self.x_p, out[:k])
         self.p = p + k
         return out[:k]
 
@@ -319,11 +336,13 @@ def analyse_source(
     progress : callable, optional
         Called with the number of samples just processed (both passes, so ``2 N`` in all).
     threads : int
-        1 or 2: with 2, the window and the extra readers run side by side.  The result does not
-        depend on it.
+        1 or 2: with 2, each pass reads the record on a thread of its own, a chunk ahead of its
+        sums (the source is still read by one thread at a time).  The result does not depend
+        on it.
     on_chunk : callable, optional
-        Called with every chunk of the first pass and its first sample's index, in order: a
-        second consumer of the samples (the screening) that then needs no pass of its own.
+        Called with every chunk of the first pass and its first sample's index, in order (on
+        the reading thread): a second consumer of the samples (the screening) that then needs no
+        pass of its own.
 
     Returns
     -------
@@ -354,8 +373,6 @@ def analyse_source(
     min_order = min(KIND_ORDER[k] for k in kinds)
     ms = [int(m) for m in averaging_factors(taus, n_samples=n, fs_hz=fs_hz, order=min_order)]
 
-    scan = _scan(source, chunk, progress, on_chunk)
-
     jobs: list[_Job] = []
     for m in ms:
         for fam, fam_kinds in _FAMILY_KINDS.items():
@@ -373,74 +390,14 @@ def analyse_source(
             )
     window_jobs = [j for j in jobs if j.span <= window_span]
     stream_jobs = [j for j in jobs if j.span > window_span]
-    for job in stream_jobs:
-        if job.family == "mod":
-            job.wsum = _initial_window_sum(source, scan, job.m)
-
-    keep = max((j.span for j in window_jobs), default=0) + 1
-    cap = 2 * keep + chunk
-    wx = np.empty(cap) if window_jobs else np.empty(0)
-    b0 = 0  # position of wx[0]
-    b_len = 0
-
-    main = _PhaseStream(source, scan, 0)
-    main_out = np.empty(chunk)
-    offsets = sorted({k * j.m for j in stream_jobs for k in range(1, 4 if j.family != "d2" else 3)})
-    streams = {o: (_PhaseStream(source, scan, o), np.empty(chunk)) for o in offsets}
     noise_ids = [_NoiseIdPoints(m, n) for m in ms]
+    threaded = threads >= 2
 
-    def stream_step(xs: np.ndarray, g: int) -> None:
-        ahead = {o: st.next(chunk, buf) for o, (st, buf) in streams.items()}
-        empty = xs[:0]
-        for job in stream_jobs:
-            if job.done:
-                continue
-            nt = min(job.count, g + xs.size) - g
-            parts = [xs] + [ahead[i * job.m] for i in range(1, 4 if job.family != "d2" else 3)]
-            x3 = parts[3] if len(parts) > 3 else empty
-            s, ss, w = _k.stream_sums(
-                parts[0], parts[1], parts[2], x3, nt, _FAMILY_CODE[job.family], job.m, g, job.strided, job.wsum
-            )
-            job.sum_all += s
-            job.sum_strided += ss
-            job.wsum = w
-            job.next_i = g + nt
-
-    pool = ThreadPoolExecutor(max_workers=1) if (threads >= 2 and stream_jobs and window_jobs) else None
-    try:
-        g = 0
-        while True:
-            if window_jobs:  # the phase goes straight into the window (the stream thread is done with it)
-                if b_len + chunk > cap:
-                    lo = min((j.next_i for j in window_jobs if not j.done), default=b0 + b_len)
-                    lo = max(b0, min(lo, b0 + b_len))
-                    keep_len = b0 + b_len - lo
-                    wx[:keep_len] = wx[lo - b0 : lo - b0 + keep_len]
-                    b0, b_len = lo, keep_len
-                xs = main.next(chunk, wx[b_len : b_len + chunk])
-            else:
-                xs = main.next(chunk, main_out)
-            k = xs.size
-            if k == 0:
-                break
-            future = pool.submit(stream_step, xs, g) if pool is not None else None
-            if window_jobs:
-                b_len += k
-                _window_pass(window_jobs, wx, b0, b0 + b_len)
-            for nid in noise_ids:
-                nid.collect(xs, g)
-            if future is not None:
-                future.result()
-            elif stream_jobs:
-                stream_step(xs, g)
-            if progress is not None:
-                progress(max(0, min(k, n - g)))
-            g += k
-            if all(j.done for j in jobs):
-                break
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True)
+    scan = _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on_chunk)
+    if stream_jobs:
+        _second_pass(source, scan, chunk, stream_jobs, threaded, progress)
+    elif progress is not None:
+        progress(n)  # no lag needs the second pass: both passes' counts in all
 
     # ---- assemble
     alpha_adev, alpha_hdev = _identify_noise(noise_ids)
@@ -514,6 +471,133 @@ def analyse_source(
         confidence=float(confidence),
         mean_rate=scan.mean,
     )
+
+
+def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on_chunk) -> _Scan:
+    """The scan (finite samples, the mean, the phase at chunk boundaries) and, in the same
+    pass, every window job and the noise identification's points, from the phase about the
+    first chunk's mean.  The reading thread also checks each chunk and hands it to ``on_chunk``,
+    in order, before the window sees it."""
+    first = np.array(source.read(0, min(chunk, n)), dtype=np.float64)  # a copy: the next read reuses the buffer
+    with np.errstate(over="ignore", invalid="ignore"):  # (a sample that is not finite is named by its chunk's check)
+        mean0 = float(first.mean()) if first.size else 0.0
+    n_chunks = -(-n // chunk)
+    bufs = (np.empty(chunk), np.empty(chunk)) if threaded else None
+
+    def fetch(c: int, slot: int):
+        start = c * chunk
+        if c == 0:
+            y = first
+        else:
+            y = np.asarray(source.read(start, min(start + chunk, n)), dtype=np.float64)
+            if bufs is not None:  # the source's buffer is its own until the next read: a copy of it
+                dst = bufs[slot][: y.size]
+                dst[...] = y
+                y = dst
+            else:
+                y = np.ascontiguousarray(y)
+        sums = _check_chunk(y, start, mean0)
+        if on_chunk is not None:
+            on_chunk(y, start)
+        return y, sums
+
+    x0_b = np.zeros(n_chunks + 1)
+    X0_b = np.zeros(n_chunks + 1)
+    x_run = 0.0
+    X_run = 0.0
+    keep = max((j.span for j in window_jobs), default=0) + 1
+    cap = 2 * keep + chunk + 2  # (the last chunk brings the last phase point and a NaN past it)
+    wx = np.empty(cap) if window_jobs else np.empty(chunk + 2)
+    b0 = 0  # position of wx[0]
+    b_len = 0
+    x_w = 0.0  # the window's phase (about mean0) at the next position
+    steps = iter(_ReadAhead(fetch, n_chunks, threaded))
+    try:
+        for c, (y, (total, weighted)) in enumerate(steps):
+            start = c * chunk
+            # A chunk's increments give the sum of its phase values with no cumsum (scan_chunk):
+            # sum_{t<L} x[start+t] = L x[start] + sum_t (L-1-t) z_t.
+            X_run += y.size * x_run + weighted
+            x_run += total
+            x0_b[c + 1] = x_run
+            X0_b[c + 1] = X_run
+            k = y.size + (2 if start + y.size == n else 0)
+            if window_jobs:
+                if b_len + k > cap:
+                    lo = min((j.next_i for j in window_jobs if not j.done), default=b0 + b_len)
+                    lo = max(b0, min(lo, b0 + b_len))
+                    keep_len = b0 + b_len - lo
+                    wx[:keep_len] = wx[lo - b0 : lo - b0 + keep_len]
+                    b0, b_len = lo, keep_len
+                xs = wx[b_len : b_len + k]
+            else:
+                xs = wx[:k]
+            x_w = _k.phase_chunk(y, mean0, x_w, xs)
+            if window_jobs:
+                b_len += k
+                _window_pass(window_jobs, wx, b0, b0 + b_len)
+            for nid in noise_ids:  # (bin means about another mean: the identification removes a trend)
+                nid.collect(xs, start)
+            if progress is not None:
+                progress(y.size)
+    finally:
+        steps.close()
+    delta = x_run / n if n else 0.0
+    return _Scan(n, chunk, mean0 + delta, mean0, delta, x0_b, X0_b)
+
+
+def _second_pass(source, scan: _Scan, chunk: int, stream_jobs: list[_Job], threaded: bool, progress) -> None:
+    """The lags too long for the window: the main reader and readers ``m``, ``2m``, ``3m``
+    ahead of it, all from the phase about the record's mean."""
+    n = scan.n
+    for job in stream_jobs:
+        if job.family == "mod":
+            job.wsum = _initial_window_sum(source, scan, job.m)
+    offsets = [0, *sorted({k * j.m for j in stream_jobs for k in range(1, 4 if j.family != "d2" else 3)})]
+    streams = [_PhaseStream(n, scan.mean, o, _phase_at(source, scan, o)[0] if o > 0 else 0.0) for o in offsets]
+    raw = [[np.empty(chunk) for _ in offsets] for _ in range(2)]
+    phase = {o: np.empty(chunk) for o in offsets}
+    n_steps = -(-max(j.count for j in stream_jobs) // chunk)
+
+    def fetch(step: int, slot: int) -> list[np.ndarray]:
+        out = []
+        for st, buf in zip(streams, raw[slot]):
+            lo, hi = st.span(chunk, step)
+            dst = buf[: max(0, hi - lo)]
+            if hi > lo:
+                dst[...] = source.read(lo, hi)  # a copy: the next read reuses the source's buffer
+            out.append(dst)
+        return out
+
+    reported = 0
+    steps = iter(_ReadAhead(fetch, n_steps, threaded))
+    try:
+        for step, ys in enumerate(steps):
+            g = step * chunk
+            ahead = {o: st.advance(y, chunk, phase[o]) for o, st, y in zip(offsets, streams, ys)}
+            xs = ahead[0]
+            empty = xs[:0]
+            for job in stream_jobs:
+                if job.done:
+                    continue
+                nt = min(job.count, g + xs.size) - g
+                parts = [xs] + [ahead[i * job.m] for i in range(1, 4 if job.family != "d2" else 3)]
+                x3 = parts[3] if len(parts) > 3 else empty
+                s, ss, w = _k.stream_sums(
+                    parts[0], parts[1], parts[2], x3, nt, _FAMILY_CODE[job.family], job.m, g, job.strided, job.wsum
+                )
+                job.sum_all += s
+                job.sum_strided += ss
+                job.wsum = w
+                job.next_i = g + nt
+            if progress is not None:
+                done = max(0, min(xs.size, n - g))
+                progress(done)
+                reported += done
+    finally:
+        steps.close()
+    if progress is not None and reported < n:
+        progress(n - reported)  # the record's tail, which no long lag reads
 
 
 class _NoiseIdPoints:
