@@ -165,3 +165,31 @@ def test_the_allan_command_on_parquet_and_npy_agrees(record, tmp_path):
     b = characterize_recording(rec).as_dict()
     for key in ("oadev", "noise", "outliers", "n_samples"):
         assert json.dumps(a[key], sort_keys=True) == json.dumps(b[key], sort_keys=True), key
+
+
+def test_reads_into_a_callers_buffer_are_the_samples(record, tmp_path):
+    # the Allan passes read into buffers of their own (read_into): the same samples as read(),
+    # from a .npy of one float64 column (straight from the file), of another type or of two
+    # columns (through read), from the decoded copy, and from a time window of either
+    from gyrocompass.core.records.sources import read_into
+    from gyrocompass.io.recordings import NpySource
+
+    path, y = record
+    np.save(tmp_path / "one.npy", y)
+    np.save(tmp_path / "f32.npy", y.astype(np.float32))
+    np.save(tmp_path / "two.npy", np.column_stack([y, -y]))
+    spilled = spill.SpilledSource(ParquetSource(str(path), "rate_deg_s"))
+    spilled.read(0, y.size)  # all of it decoded and written
+    sources = {"npy": (NpySource(str(tmp_path / "one.npy")), y),
+               "float32": (NpySource(str(tmp_path / "f32.npy")), y.astype(np.float32).astype(float)),
+               "second column": (NpySource(str(tmp_path / "two.npy"), 1), -y),
+               "spilled": (spilled, y),
+               "window of the spilled": (SliceSource(spilled, 1000, y.size - 5), y[1000 : y.size - 5]),
+               "array": (ArraySource(y), y)}
+    out = np.full(70_000, np.nan)
+    for name, (src, want) in sources.items():
+        for a, b in ((0, 10), (ROWS - 3, ROWS + 60_000), (want.size - 7, want.size)):
+            got = read_into(src, a, b, out)
+            assert got.base is out or got is out, name
+            assert np.array_equal(got, want[a:b]), (name, a, b)
+            assert np.array_equal(got, src.read(a, b)), (name, a, b)

@@ -367,6 +367,18 @@ class NpySource:
         out[:] = arr
         return out
 
+    def read_into(self, start: int, stop: int, out: np.ndarray) -> None:
+        """Samples ``start..stop-1`` into ``out`` (float64), read straight into it where the file
+        holds one column of float64."""
+        if not (self.dtype == np.float64 and self.width == 1 and out.dtype == np.float64 and out.flags.c_contiguous):
+            out[: stop - start] = self.read(start, stop)
+            return
+        nbytes = (stop - start) * 8
+        view = out[: stop - start].data.cast("B")
+        got = os.preadv(self._fd, [view], self.offset + start * 8) if nbytes else 0
+        if got != nbytes:
+            raise InputError(f"{self.path}: file ends early (read {got} of {nbytes} bytes at sample {start})")
+
     def __del__(self) -> None:
         try:
             os.close(self._fd)

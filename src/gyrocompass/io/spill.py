@@ -177,18 +177,38 @@ class SpilledSource:
                 self._settle()  # what is read from the file must be in it
             if self._fh is None:
                 return self.pieces.read(start, stop)
-            fd = self._fh.fileno()
             buf = getattr(self._local, "buf", None)
             if buf is None or buf.size < stop - start:
                 buf = self._local.buf = np.empty(max(stop - start, 1 << 18))
-            out = buf[: stop - start]
-            view, at, got = out.data.cast("B"), start * 8, 0
-            while got < view.nbytes:
-                k = os.preadv(fd, [view[got:]], at + got)
-                if k <= 0:
-                    raise OSError(f"the decoded copy of the record ends early, at byte {at + got}")
-                got += k
-            return out
+            return self._from_file(start, stop, buf)
+
+    def _from_file(self, start: int, stop: int, buf: np.ndarray) -> np.ndarray:
+        assert self._fh is not None
+        fd = self._fh.fileno()
+        out = buf[: stop - start]
+        view, at, got = out.data.cast("B"), start * 8, 0
+        while got < view.nbytes:
+            k = os.preadv(fd, [view[got:]], at + got)
+            if k <= 0:
+                raise OSError(f"the decoded copy of the record ends early, at byte {at + got}")
+            got += k
+        return out
+
+    def read_into(self, start: int, stop: int, out: np.ndarray) -> None:
+        """Samples ``start`` to ``stop`` into ``out``: straight from the file where they are in it."""
+        start, stop = max(0, int(start)), min(int(stop), self.n_samples)
+        with self._lock:
+            if (self._fh is not None and self._first is not None and self._starts[self._first] <= start
+                    and stop <= self._starts[self._done] and out.dtype == np.float64 and out.flags.c_contiguous):
+                got = self._from_recent(start, stop)
+                if got is not None:
+                    out[: stop - start] = got
+                    return
+                self._settle()  # what is read from the file must be in it
+                if self._fh is not None:
+                    self._from_file(start, stop, out)
+                    return
+        out[: stop - start] = self.read(start, stop)
 
     def close(self) -> None:
         """Let go of the file (also when the source is dropped); reads then decode the pieces."""

@@ -37,6 +37,7 @@ the cumulative sum of the phase.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -46,7 +47,7 @@ import numpy as np
 from gyrocompass.core.allan import _kernels as _k
 from gyrocompass.core.allan import confidence as _ci
 from gyrocompass.core.allan.taus import averaging_factors, max_averaging_factor
-from gyrocompass.core.records.sources import ArraySource, RateSource
+from gyrocompass.core.records.sources import ArraySource, RateSource, read_into
 
 from gyrocompass.core.allan.kinds import DEFAULT_CONFIDENCE, KIND_ORDER, KINDS  # noqa: F401 (re-exported)
 
@@ -55,6 +56,12 @@ TOTDEV_MAX_SAMPLES = 50_000_000
 
 #: Starts processed per step of the window jobs: small enough to keep the phase in cache.
 _BLOCK = 1 << 15
+
+#: Chunks read ahead of the sums in the first pass (a Parquet row group of 2**20 samples is four
+#: chunks: its decode overlaps the sums of the chunks before it) and in the second (six reads a
+#: step): 2 MB a chunk and reader.
+_FIRST_PASS_DEPTH = 4
+_SECOND_PASS_DEPTH = 2
 
 #: Bins collected per tau for noise identification (lag-1 autocorrelation).
 NOISE_ID_MAX_BINS = 1 << 16
@@ -126,36 +133,51 @@ class AllanResult:
 
 
 class _ReadAhead:
-    """``fetch(step, slot)`` for ``step = 0 .. n_steps - 1``, in order, each one step ahead of
-    its use on a thread of its own (with ``threaded``; in line otherwise).
+    """``fetch(step, slot)`` for ``step = 0 .. n_steps - 1``, in order, up to ``depth`` steps
+    ahead of their use on a thread of their own (with ``threaded``; in line otherwise).
 
-    ``fetch`` writes into buffers of its own chosen by ``slot`` (0 or 1, alternating), so the
-    step being used and the one being read never share one.  Reads of the source happen on that
+    ``fetch`` writes into buffers of its own chosen by ``slot`` (``step % (depth + 1)``), so the
+    step being used and those being read never share one.  Reads of the source happen on that
     one thread only, one after another, as the sources' contract asks (:class:`RateSource`: a
-    result is valid until the next read).  An exception in ``fetch`` is raised where its step
-    is taken; a consumer that stops early waits for the read under way and no more.
+    result is valid until the next read).  Reading several steps ahead lets a slow read (a
+    Parquet row group decoded every few chunks) overlap the sums of the quick ones around it;
+    one step ahead, the sums waited for each decode.  An exception in ``fetch`` is raised where
+    its step is taken; a consumer that stops early waits for the reads under way and no more.
     """
 
-    def __init__(self, fetch: Callable[[int, int], object], n_steps: int, threaded: bool) -> None:
+    def __init__(self, fetch: Callable[[int, int], object], n_steps: int, threaded: bool, depth: int = 1) -> None:
         self.fetch = fetch
         self.n_steps = int(n_steps)
-        self.threaded = threaded and self.n_steps > 1
+        self.depth = max(1, int(depth))
+        self.threaded = self.runs_threaded(n_steps, threaded)
+
+    @staticmethod
+    def runs_threaded(n_steps: int, threaded: bool) -> bool:
+        """Whether the reads get a thread of their own (not for a single step)."""
+        return threaded and int(n_steps) > 1
+
+    @classmethod
+    def slots(cls, n_steps: int, threaded: bool, depth: int) -> int:
+        """How many buffers a ``fetch`` of these steps needs."""
+        return max(1, int(depth)) + 1 if cls.runs_threaded(n_steps, threaded) else 1
 
     def __iter__(self):
         if not self.threaded:
             for step in range(self.n_steps):
-                yield self.fetch(step, step % 2)
+                yield self.fetch(step, 0)
             return
         pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="allan-read")
+        slots = self.depth + 1
         try:
-            pending = pool.submit(self.fetch, 0, 0)
+            pending = deque(pool.submit(self.fetch, k, k % slots) for k in range(min(self.depth, self.n_steps)))
             for step in range(self.n_steps):
-                got = pending.result()
-                if step + 1 < self.n_steps:  # into the other slot: the one used by step - 1, now done
-                    pending = pool.submit(self.fetch, step + 1, (step + 1) % 2)
+                got = pending.popleft().result()
+                ahead = step + self.depth
+                if ahead < self.n_steps:  # its slot is none of those of steps step .. ahead - 1
+                    pending.append(pool.submit(self.fetch, ahead, ahead % slots))
                 yield got
         finally:
-            pool.shutdown(wait=True)
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 @dataclass
@@ -482,20 +504,19 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
     with np.errstate(over="ignore", invalid="ignore"):  # (a sample that is not finite is named by its chunk's check)
         mean0 = float(first.mean()) if first.size else 0.0
     n_chunks = -(-n // chunk)
-    bufs = (np.empty(chunk), np.empty(chunk)) if threaded else None
+    slots = _ReadAhead.slots(n_chunks, threaded, _FIRST_PASS_DEPTH)
+    bufs = [np.empty(chunk) for _ in range(slots)] if _ReadAhead.runs_threaded(n_chunks, threaded) else None
 
     def fetch(c: int, slot: int):
         start = c * chunk
         if c == 0:
             y = first
         else:
-            y = np.asarray(source.read(start, min(start + chunk, n)), dtype=np.float64)
-            if bufs is not None:  # the source's buffer is its own until the next read: a copy of it
-                dst = bufs[slot][: y.size]
-                dst[...] = y
-                y = dst
+            stop = min(start + chunk, n)
+            if bufs is not None:  # the source's buffer is its own until its next read: into one of ours
+                y = read_into(source, start, stop, bufs[slot])
             else:
-                y = np.ascontiguousarray(y)
+                y = np.ascontiguousarray(source.read(start, stop), dtype=np.float64)
         sums = _check_chunk(y, start, mean0)
         if on_chunk is not None:
             on_chunk(y, start)
@@ -511,7 +532,7 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
     b0 = 0  # position of wx[0]
     b_len = 0
     x_w = 0.0  # the window's phase (about mean0) at the next position
-    steps = iter(_ReadAhead(fetch, n_chunks, threaded))
+    steps = iter(_ReadAhead(fetch, n_chunks, threaded, depth=_FIRST_PASS_DEPTH))
     try:
         for c, (y, (total, weighted)) in enumerate(steps):
             start = c * chunk
@@ -555,26 +576,30 @@ def _second_pass(source, scan: _Scan, chunk: int, stream_jobs: list[_Job], threa
             job.wsum = _initial_window_sum(source, scan, job.m)
     offsets = [0, *sorted({k * j.m for j in stream_jobs for k in range(1, 4 if j.family != "d2" else 3)})]
     streams = [_PhaseStream(n, scan.mean, o, _phase_at(source, scan, o)[0] if o > 0 else 0.0) for o in offsets]
-    raw = [[np.empty(chunk) for _ in offsets] for _ in range(2)]
-    phase = {o: np.empty(chunk) for o in offsets}
     n_steps = -(-max(j.count for j in stream_jobs) // chunk)
+    slots = _ReadAhead.slots(n_steps, threaded, _SECOND_PASS_DEPTH)
+    raw = [[np.empty(chunk) for _ in offsets] for _ in range(slots)]
+    # The reading thread also integrates the main reader's phase and the farthest one's (a third
+    # of the phase's samples: its reads and theirs weigh about what the other phases and the sums
+    # weigh on this thread); each stream is integrated by one thread only, in order.
+    on_reader = {0, offsets[-1]} if _ReadAhead.runs_threaded(n_steps, threaded) else set()
+    phase_slots = [{o: np.empty(chunk) for o in on_reader} for _ in range(slots)]
+    phase = {o: np.empty(chunk) for o in offsets if o not in on_reader}
 
     def fetch(step: int, slot: int) -> list[np.ndarray]:
         out = []
-        for st, buf in zip(streams, raw[slot]):
+        for o, st, buf in zip(offsets, streams, raw[slot]):
             lo, hi = st.span(chunk, step)
-            dst = buf[: max(0, hi - lo)]
-            if hi > lo:
-                dst[...] = source.read(lo, hi)  # a copy: the next read reuses the source's buffer
-            out.append(dst)
+            y = read_into(source, lo, hi, buf)  # (the next read reuses the source's own buffer)
+            out.append(st.advance(y, chunk, phase_slots[slot][o]) if o in on_reader else y)
         return out
 
     reported = 0
-    steps = iter(_ReadAhead(fetch, n_steps, threaded))
+    steps = iter(_ReadAhead(fetch, n_steps, threaded, depth=_SECOND_PASS_DEPTH))
     try:
         for step, ys in enumerate(steps):
             g = step * chunk
-            ahead = {o: st.advance(y, chunk, phase[o]) for o, st, y in zip(offsets, streams, ys)}
+            ahead = {o: y if o in on_reader else st.advance(y, chunk, phase[o]) for o, st, y in zip(offsets, streams, ys)}
             xs = ahead[0]
             empty = xs[:0]
             for job in stream_jobs:

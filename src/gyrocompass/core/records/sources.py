@@ -17,7 +17,8 @@ class RateSource(Protocol):
 
     ``read(start, stop)`` returns samples ``start .. stop-1`` as a float64 array, which the
     caller only reads, and only until its next read from the same source (file sources reuse
-    one buffer).
+    one buffer).  A source may also offer ``read_into(start, stop, out)``, which puts the same
+    samples into the caller's ``out`` with no copy of its own (:func:`read_into`).
     """
 
     n_samples: int
@@ -25,6 +26,20 @@ class RateSource(Protocol):
     def read(self, start: int, stop: int) -> np.ndarray:
         """Samples ``start`` to ``stop`` (a slice of the whole record), deg/s."""
         ...
+
+
+def read_into(source, start: int, stop: int, out: np.ndarray) -> np.ndarray:
+    """Samples ``start .. stop-1`` of ``source`` (``stop`` within the record) into ``out[:stop - start]``,
+    through its ``read_into`` where it has one (a file read straight into ``out``), else copied
+    from :meth:`RateSource.read`; returns that part of ``out``."""
+    dst = out[: max(0, stop - start)]
+    if dst.size:
+        into = getattr(source, "read_into", None)
+        if into is not None:
+            into(start, stop, dst)
+        else:
+            dst[...] = source.read(start, stop)
+    return dst
 
 
 class ArraySource:
@@ -57,6 +72,10 @@ class SliceSource:
         """Samples ``start`` to ``stop`` of the slice."""
         stop = min(stop, self.n_samples)
         return self.source.read(self.start + start, self.start + stop)
+
+    def read_into(self, start: int, stop: int, out: np.ndarray) -> None:
+        """Samples ``start`` to ``stop`` of the slice into ``out`` (:func:`read_into`)."""
+        read_into(self.source, self.start + start, self.start + min(stop, self.n_samples), out)
 
 
 class SegmentedSource:
