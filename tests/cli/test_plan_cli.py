@@ -60,6 +60,52 @@ def test_the_dead_time_is_the_stages_trapezoid_and_its_ring_down():
     assert stage.settle_s(a_rad_s) == pytest.approx(first_below, abs=2e-4)
 
 
+def test_the_planned_dwell_starts_when_the_stage_has_rung_down(tmp_path, capsys):
+    # the simulated stage says a move is done only after waiting out its ring-down (five time
+    # constants); the plan's settle is what is left after that, so that a run's dwell starts when
+    # the ring-down's rate envelope 2 pi f a exp(-t / tau) has fallen to 1 % of the Earth rate,
+    # as the plan's dead time says, not a second later
+    rig = tmp_path / "rig.toml"
+    rig.write_text('[rig]\nkind = "sim"\n[stage]\nspeed_deg_s = 60\naccel_deg_s2 = 80\nsettle_amplitude_deg = 0.02\n'
+                   'settle_time_constant_s = 0.25\nsettle_frequency_hz = 4.0\n')
+    plan = tmp_path / "plan.toml"
+    assert main(["plan", "--rig", str(rig), "--latitude", "61.449", "--target-two-sigma", "10", "--out", str(plan)]) == 0
+    planned = tomllib.loads(plan.read_text())["plan"]
+    text = plan.read_text().replace(f"duration_s = {planned['duration_s']!r}", "duration_s = 600.0")
+    plan.write_text(text.replace(f"dwell_s = {planned['dwell_s']!r}", "dwell_s = 60.0"))
+    capsys.readouterr()
+    assert main(["--quiet", "run", "seek", "--rig", str(rig), "--plan", str(plan), "--rate", "50",
+                 "--session", str(tmp_path / "s")]) == 0
+    steps = [json.loads(line) for line in (tmp_path / "s" / "manifest.jsonl").read_text().splitlines()]
+    a_rad_s = math.radians(EARTH_RATE_DEG_H / 3600.0) * math.cos(math.radians(61.449))
+    ring_s = 0.25 * math.log(2 * math.pi * 4.0 * math.radians(0.02) / (0.01 * a_rad_s))  # envelope at 1 %
+    seen = 0
+    for st in steps:
+        if st.get("type") != "step":
+            continue
+        for mv, dw in zip(st["moves"], st["dwells"]):
+            turn = abs(mv["commanded_deg"] - mv["read_back_before_deg"])
+            if turn < 90:
+                continue
+            # the trapezoid at 60 deg/s and 80 deg/s^2: 0.75 s ramps, then the rest at speed
+            slew_s = 2 * 0.75 + (turn - 60 * 0.75) / 60
+            # (within a sample at 50 Hz and the plan file's millisecond; the wait it leaves out is 1.25 s)
+            assert dw["t_start_s"] - mv["t_start_s"] == pytest.approx(slew_s + ring_s, abs=0.021)
+            seen += 1
+    assert seen >= 3
+
+
+def test_verify_runs_the_plan_on_the_rigs_own_stage(tmp_path, capsys):
+    # a plan for a fast stage (the VXM at its top speed: 5.7 s a move) is measured on that stage,
+    # where its pairs end at the planned time; on the built-in one (11.4 s a move) the 15th pair
+    # would end 160 s later, past the budget, and the runs one pair short
+    rig = tmp_path / "vxm.toml"
+    rig.write_text('[rig]\nkind = "sim"\n[stage]\nspeed_deg_s = 60\naccel_deg_s2 = 80\n')
+    doc = _plan(capsys, "--rig", str(rig), "--latitude", "61.449", "--target-two-sigma", "10", "--verify", "20")
+    expected = doc["candidates"][0]["time_to_target_s"]
+    assert expected - 30 <= doc["verify"]["elapsed_median_s"] <= expected + 20
+
+
 def test_a_white_noise_gyro_on_an_ideal_stage_plans_at_the_limit():
     spec = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_deg_h_rth=0.0, gm_bias_sd_deg_s=0.0,
                                                     rate_ramp_deg_h2=0.0, temp_coeff_deg_s_per_c=0.0)
@@ -149,9 +195,12 @@ def test_montecarlo_measures_the_plan_at_its_planned_time(tmp_path, capsys):
     # interval fails that with probability 0.003)
     assert best["final_abs_error_p95_deg"] <= 11.5
     assert best["coverage_two_sigma"] * 300 >= 276
-    # measured at the planned time: the runs reach it, and end within half a pair after it
+    # measured at the planned time: the runs end with the pair the plan counted, neither one before
+    # it (two dwells and their moves earlier) nor one after; a little before the planned time, as
+    # the plan puts a move before the first dwell (the run starts where the stage is) and gives the
+    # quarter-turn start's 90-deg moves the time of 180-deg ones: 19.5 s here
     planned = tomllib.loads(out.read_text())["plan"]
-    assert planned["expected_time_s"] <= best["elapsed_median_s"] <= planned["expected_time_s"] + planned["dwell_s"] + 20
+    assert planned["expected_time_s"] - planned["dwell_s"] < best["elapsed_median_s"] <= planned["expected_time_s"] + 20
     # contradicting flags are one line, nothing written
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--dwell", "1min", "--out", str(tmp_path / "x")]) == 2
     assert main(["montecarlo", "--runs", "3", "--plan", str(out), "--protocol", "sweep", "--out", str(tmp_path / "x")]) == 2

@@ -17,7 +17,9 @@ from gyrocompass.core.errors import InputError
 
 def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float | None, travel_deg: float):
     """The stage's profile and ring-down: a simulated rig's [stage] (the built-in one by
-    default), with --slew-deg-s / --accel-deg-s2 over it; a hardware rig's file needs both."""
+    default), with --slew-deg-s / --accel-deg-s2 over it; a hardware rig's file needs both.
+    With the simulated stage that ``--verify`` runs the plan on: that one, or for hardware one
+    of the profile given and no ring-down."""
     from gyrocompass.cli.configs import BUILTIN_RIG, read_rig_file
     from gyrocompass.core.estimation.planning import StageMotion
     from gyrocompass.devices.rig_kinds import rig_kind
@@ -26,8 +28,10 @@ def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float
 
     stage = StageSpec()
     turns_at_speed = True
+    simulated = True  # (a hardware stage's controller says a move is done at its motion's end)
     if rig is not None and rig != BUILTIN_RIG:
         kind, tables = read_rig_file(rig)
+        simulated = rig_kind(kind).simulated
         if not rig_kind(kind).simulated and isinstance(tables.get("stage"), dict):
             from gyrocompass.devices.hardware.hardware_rig import STAGE_DRIVERS, check_driver_table, stage_turns_at_speed
 
@@ -44,11 +48,17 @@ def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float
         elif slew_deg_s is None or accel_deg_s2 is None:
             raise InputError(f"--rig {rig} is real hardware, whose file does not say how fast the stage turns: give "
                              "--slew-deg-s and --accel-deg-s2 (and --settle)")
+    from dataclasses import replace
+
+    if not simulated:
+        stage = replace(stage, settle_amplitude_deg=0.0)  # (the plan knows no ring-down of it)
     try:
-        return StageMotion(stage.speed_deg_s if slew_deg_s is None else slew_deg_s,
-                           stage.accel_deg_s2 if accel_deg_s2 is None else accel_deg_s2,
+        stage = replace(stage, speed_deg_s=stage.speed_deg_s if slew_deg_s is None else slew_deg_s,
+                        accel_deg_s2=stage.accel_deg_s2 if accel_deg_s2 is None else accel_deg_s2)
+        return StageMotion(stage.speed_deg_s, stage.accel_deg_s2,
                            stage.settle_amplitude_deg, stage.settle_time_constant_s, stage.settle_frequency_hz,
-                           turns_at_speed=turns_at_speed, travel_deg=travel_deg)
+                           turns_at_speed=turns_at_speed, travel_deg=travel_deg,
+                           done_after_motion_s=stage.done_after_motion_s), stage
     except ValueError as exc:
         raise InputError(f"--slew-deg-s/--accel-deg-s2: {exc}") from None
 
@@ -57,9 +67,10 @@ def _hours(s: float | None) -> str:
     return "not within the budget" if s is None else f"{s / 3600:.3g} h"
 
 
-def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed: int) -> dict[str, Any]:
-    """A Monte Carlo of the winner on the simulated lab (uniform starts, the planned dwell and
-    settle, for the planned time): its summary's figures, as ``montecarlo`` gives them."""
+def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed: int, stage) -> dict[str, Any]:
+    """A Monte Carlo of the winner on the simulated lab with the planned stage (uniform starts,
+    the planned dwell and settle, for the planned time): its summary's figures, as
+    ``montecarlo`` gives them."""
     from gyrocompass.campaigns.in_memory import measure
     from gyrocompass.devices.sim.sim_rig import SimRigConfig
     from gyrocompass.devices.sim.world import Truth
@@ -72,8 +83,8 @@ def _verify(plan_doc: dict[str, Any], spec, latitude_deg: float, runs: int, seed
     extra = {k: plan_doc[k] for k in ("positions", "turn_rate_deg_s") if plan_doc.get(k) is not None}
     cfg = kind.config_type(latitude_deg=latitude_deg, sensor=spec, dwell_s=plan_doc["dwell_s"],
                            settle_s=plan_doc["settle_s"], duration_s=duration, **extra)
-    summary = measure(plan_doc["protocol"], cfg, SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0)), runs,
-                      seed=seed)
+    summary = measure(plan_doc["protocol"], cfg, SimRigConfig(sensor=spec, truth=Truth(latitude_deg, 0.0), stage=stage),
+                      runs, seed=seed)
     entry = next(iter(summary["estimators"].values()))  # the reported estimator's (the only one scored)
     return {"runs": runs, "duration_s": duration, "engine": summary["engine"],
             **{k: entry[k] for k in ("runs_with_estimate", "elapsed_median_s", "final_abs_error_p95_deg",
@@ -129,7 +140,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
         raise InputError(f"--protocol {unknown[0]}: a plan searches {', '.join(searched)}")
     if protocols:
         searched = {p: searched[p] for p in protocols}
-    stage = _stage_motion(rig, slew_deg_s, accel_deg_s2, travel_deg)
+    stage, stage_spec = _stage_motion(rig, slew_deg_s, accel_deg_s2, travel_deg)
     if not stage.turns_at_speed and all(s == "constant-rate" for s in searched.values()):
         raise InputError(f"--protocol carousel: the stage of --rig {rig} cannot be told a speed, so it cannot turn at a "
                          "constant rate; plan a seek or indexing")
@@ -154,7 +165,7 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     if verify_runs:
         if best.time_to_target_s is None:
             raise InputError("--verify: the best schedule does not reach the target within the budget; nothing to verify")
-        doc["verify"] = _verify(winner, model.spec, latitude_deg, verify_runs, seed)
+        doc["verify"] = _verify(winner, model.spec, latitude_deg, verify_runs, seed, stage_spec)
     if out_path is not None:
         if best.time_to_target_s is None:
             end = (f"{best.two_sigma_at_budget_deg:.3g} deg at its end" if best.two_sigma_at_budget_deg < 180.0
@@ -173,7 +184,8 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
         return 0 if reached else _unreached(best, target_two_sigma_deg, budget_s, result.white_limit_s)
     click.echo(f"{model.spec.name} at {latitude_deg:g} deg: 2-sigma {target_two_sigma_deg:g} deg; white-noise limit "
                f"(axis held at east the whole time) {_hours(result.white_limit_s)}")
-    click.echo(f"stage: 180-deg slew {stage.slew_s(180.0):.3g} s, settle {best.settle_s:.3g} s")
+    waits = f", says it is done {stage.done_after_motion_s:.3g} s after" if stage.done_after_motion_s else ""
+    click.echo(f"stage: 180-deg slew {stage.slew_s(180.0):.3g} s{waits}, settle {best.settle_s:.3g} s")
     click.echo(f"{'protocol':>15} {'dwell':>7} {'dead':>7} {'time to target':>15} {'2-sigma at budget':>18}  x dead  "
                "x flicker  x quadrant  x off east  limited by")
     for c in result.candidates[:top]:

@@ -18,7 +18,10 @@ schedule pays on top of it, and the plan says how much each part costs, as facto
 
 The settling is taken from the stage's transient where it is known: its ring-down
 ``amplitude exp(-t / tau) cos(2 pi f t)`` leaves a rate envelope ``2 pi f amplitude exp(-t/tau)``,
-and the dwell starts once that is below :data:`SETTLED_SHARE` of the observable Earth rate.
+and the dwell starts once that is below :data:`SETTLED_SHARE` of the observable Earth rate.  A
+stage that says a move is done only some time after its motion (the simulated stage waits out
+its ring-down; a stepper's controller says so at its last step) has rung down that long already:
+the settling discarded after it is the rest, and the dead time the slew, that wait and the rest.
 
 Everything here is a bound for the schedule, not a promise of an estimator; ``plan --verify``
 measures the winner by Monte Carlo.
@@ -67,13 +70,15 @@ class StageMotion:
     #: may turn before it must come back (the cable's travel, deg; 0: without end).
     turns_at_speed: bool = True
     travel_deg: float = 360.0
+    #: How long after its motion the stage says a move is done, s (0: at the motion's end).
+    done_after_motion_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("speed_deg_s", "accel_deg_s2"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} = {v!r} must be a finite number > 0")
-        for name in ("settle_amplitude_deg", "settle_time_constant_s", "settle_frequency_hz"):
+        for name in ("settle_amplitude_deg", "settle_time_constant_s", "settle_frequency_hz", "done_after_motion_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} = {v!r} must be a finite number >= 0")
@@ -86,12 +91,17 @@ class StageMotion:
 
     def settle_s(self, amplitude_rad_s: float) -> float:
         """How long the ring-down takes to fall below :data:`SETTLED_SHARE` of the Earth rate
-        ``amplitude_rad_s`` (0 when the stage has none)."""
+        ``amplitude_rad_s`` (0 when the stage has none), from the motion's end."""
         peak = 2.0 * math.pi * self.settle_frequency_hz * self.settle_amplitude_deg * RAD_PER_DEG
         floor = SETTLED_SHARE * amplitude_rad_s
         if peak <= floor or self.settle_time_constant_s <= 0:
             return 0.0
         return self.settle_time_constant_s * math.log(peak / floor)
+
+    def discard_s(self, amplitude_rad_s: float) -> float:
+        """The settling to discard once the stage says a move is done: what is left of
+        :meth:`settle_s` after :attr:`done_after_motion_s`."""
+        return max(0.0, self.settle_s(amplitude_rad_s) - self.done_after_motion_s)
 
 
 @dataclass(frozen=True)
@@ -377,9 +387,9 @@ def plan_schedules(model: NoiseModel, stage: StageMotion, *, latitude_deg: float
     unknown = [v for v in protocols.values() if v not in PLAN_SCHEDULES]
     if unknown:
         raise ValueError(f"schedule {unknown[0]!r} is unknown; a plan searches {', '.join(PLAN_SCHEDULES)}")
-    settle = stage.settle_s(a) if settle_s is None else float(settle_s)
+    settle = stage.discard_s(a) if settle_s is None else float(settle_s)
     ctx = _Context(model, _white_only(model), a, target, white_limit_s(arw, a, target), settle,
-                   stage.slew_s(180.0) + settle, float(budget_s), stage)
+                   stage.slew_s(180.0) + stage.done_after_motion_s + settle, float(budget_s), stage)
     candidates = {"seek-pairs": _seek_candidates, "spread-pairs": _indexing_candidates,
                   "constant-rate": _carousel_candidates}
     out: list[Candidate] = []

@@ -17,7 +17,7 @@ import numpy as np
 from gyrocompass.core.support.jsonable import generator_state, set_generator_state
 from gyrocompass.core.support.validation import Limit, check_fields
 from gyrocompass.devices.interfaces import DeviceError
-from gyrocompass.devices.sim.world import SimWorld, _Move
+from gyrocompass.devices.sim.world import SimWorld, _Move, settled_after_s
 
 
 _STAGE_LIMITS = {
@@ -53,6 +53,12 @@ class StageSpec:
     def as_dict(self) -> dict:
         """The fields as a plain dict."""
         return asdict(self)
+
+    @property
+    def done_after_motion_s(self) -> float:
+        """How long after its motion the stage says a move is done: it waits out its ring-down
+        (:func:`~gyrocompass.devices.sim.world.settled_after_s`)."""
+        return settled_after_s(self.settle_amplitude_deg, self.settle_time_constant_s)
 
 
 class SimStage:

@@ -96,6 +96,17 @@ def settle_offset_deg(since_s, amplitude_deg: float, time_constant_s: float, fre
     return amplitude_deg * np.exp(-since_s / time_constant_s) * np.sin(2 * math.pi * frequency_hz * since_s)
 
 
+#: A simulated move is done (the stage no longer says it is moving) this many time constants of
+#: its ring-down after its motion: the settling is part of the move here, where a stepper's
+#: controller (the VXM) says it is done at its last step.
+SETTLED_AFTER_TIME_CONSTANTS = 5.0
+
+
+def settled_after_s(amplitude_deg: float, time_constant_s: float) -> float:
+    """How long after its motion a simulated move with this ring-down is done, s."""
+    return SETTLED_AFTER_TIME_CONSTANTS * time_constant_s if amplitude_deg else 0.0
+
+
 @dataclass
 class _Move:
     t0: float
@@ -112,7 +123,7 @@ class _Move:
                                                        self.accel_deg_s2)
         self.sign = 1.0 if self.end_deg >= self.start_deg else -1.0
         self.t_motion = 2 * self.t_acc + self.t_flat
-        self.t_end = self.t0 + self.t_motion + (5.0 * self.settle_tau_s if self.settle_amp_deg else 0.0)
+        self.t_end = self.t0 + self.t_motion + settled_after_s(self.settle_amp_deg, self.settle_tau_s)
 
     def _one(self, u: np.ndarray):
         """:meth:`angle_and_rate` of a single time, as arrays of one element."""
