@@ -18,8 +18,9 @@ from gyrocompass.core.errors import InputError
 def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float | None, travel_deg: float):
     """The stage's profile and ring-down: a simulated rig's [stage] (the built-in one by
     default), with --slew-deg-s / --accel-deg-s2 over it; a hardware rig's file needs both.
-    With the simulated stage that ``--verify`` runs the plan on: that one, or for hardware one
-    of the profile given and no ring-down."""
+    A hardware stage's ring-down is the built-in one's (unless --settle says otherwise), and its
+    controller says a move is done at its motion's end.  With the simulated stage that
+    ``--verify`` runs the plan on: that one, or for hardware the built-in one at the profile given."""
     from gyrocompass.cli.configs import BUILTIN_RIG, read_rig_file
     from gyrocompass.core.estimation.planning import StageMotion
     from gyrocompass.devices.rig_kinds import rig_kind
@@ -50,15 +51,13 @@ def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float
                              "--slew-deg-s and --accel-deg-s2 (and --settle)")
     from dataclasses import replace
 
-    if not simulated:
-        stage = replace(stage, settle_amplitude_deg=0.0)  # (the plan knows no ring-down of it)
     try:
         stage = replace(stage, speed_deg_s=stage.speed_deg_s if slew_deg_s is None else slew_deg_s,
                         accel_deg_s2=stage.accel_deg_s2 if accel_deg_s2 is None else accel_deg_s2)
         return StageMotion(stage.speed_deg_s, stage.accel_deg_s2,
                            stage.settle_amplitude_deg, stage.settle_time_constant_s, stage.settle_frequency_hz,
                            turns_at_speed=turns_at_speed, travel_deg=travel_deg,
-                           done_after_motion_s=stage.done_after_motion_s), stage
+                           done_after_motion_s=stage.done_after_motion_s if simulated else 0.0), stage
     except ValueError as exc:
         raise InputError(f"--slew-deg-s/--accel-deg-s2: {exc}") from None
 
