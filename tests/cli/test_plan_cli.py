@@ -95,6 +95,21 @@ def test_the_planned_dwell_starts_when_the_stage_has_rung_down(tmp_path, capsys)
     assert seen >= 3
 
 
+def test_a_hardware_stage_settles_the_whole_ring_down(tmp_path, capsys):
+    # a stepper's controller (the VXM) says a move is done at its last step: nothing of the
+    # ring-down has passed then, and the plan settles all of it (the built-in stage's, 0.01 deg
+    # at 5 Hz decaying in 0.2 s, to 1 % of the Earth rate), its dead time the slew and that
+    rig = tmp_path / "lab.toml"
+    rig.write_text('[rig]\nkind = "hardware"\nlatitude_deg = 45.0\n[stage]\ndriver = "vxm"\nport = "/dev/null"\n')
+    doc = _plan(capsys, "--rig", str(rig), "--latitude", "61.449", "--target-two-sigma", "10", "--slew-deg-s", "60",
+                "--accel-deg-s2", "80")
+    a_rad_s = math.radians(EARTH_RATE_DEG_H / 3600.0) * math.cos(math.radians(61.449))
+    ring_s = 0.2 * math.log(2 * math.pi * 5.0 * math.radians(0.01) / (0.01 * a_rad_s))
+    best = doc["candidates"][0]
+    assert best["settle_s"] == pytest.approx(ring_s, abs=1e-6)
+    assert best["dead_time_s"] == pytest.approx(2 * 0.75 + (180 - 45) / 60 + ring_s, abs=1e-6)
+
+
 def test_verify_runs_the_plan_on_the_rigs_own_stage(tmp_path, capsys):
     # a plan for a fast stage (the VXM at its top speed: 5.7 s a move) is measured on that stage,
     # where its pairs end at the planned time; on the built-in one (11.4 s a move) the 15th pair
