@@ -353,9 +353,7 @@ class NpySource:
         if self._raw is None or self._raw.size < nbytes:
             self._raw = np.empty(max(nbytes, 1 << 21), dtype=np.uint8)
         view = self._raw[:nbytes]
-        got = os.preadv(self._fd, [view.data], self.offset + start * item)
-        if got != nbytes:
-            raise InputError(f"{self.path}: file ends early (read {got} of {nbytes} bytes at sample {start})")
+        self._pread(view.data, start)
         arr = view.view(self.dtype)
         if self.width > 1:
             arr = arr.reshape(-1, self.width)[:, self.column]
@@ -373,11 +371,15 @@ class NpySource:
         if not (self.dtype == np.float64 and self.width == 1 and out.dtype == np.float64 and out.flags.c_contiguous):
             out[: stop - start] = self.read(start, stop)
             return
-        nbytes = (stop - start) * 8
-        view = out[: stop - start].data.cast("B")
-        got = os.preadv(self._fd, [view], self.offset + start * 8) if nbytes else 0
-        if got != nbytes:
-            raise InputError(f"{self.path}: file ends early (read {got} of {nbytes} bytes at sample {start})")
+        if stop > start:
+            self._pread(out[: stop - start].data.cast("B"), start)
+
+    def _pread(self, view: memoryview, start: int) -> None:
+        """The file's bytes of the rows from ``start`` on into ``view``, all of them."""
+        item = self.dtype.itemsize * self.width
+        got = os.preadv(self._fd, [view], self.offset + start * item)
+        if got != view.nbytes:
+            raise InputError(f"{self.path}: file ends early (read {got} of {view.nbytes} bytes at sample {start})")
 
     def __del__(self) -> None:
         try:

@@ -133,48 +133,39 @@ class AllanResult:
 
 
 class _ReadAhead:
-    """``fetch(step, slot)`` for ``step = 0 .. n_steps - 1``, in order, up to ``depth`` steps
-    ahead of their use on a thread of their own (with ``threaded``; in line otherwise).
+    """Reads of ``n_steps`` steps, each up to ``depth`` steps ahead of its use on a thread of its
+    own (with ``threaded``, and more than one step; in line otherwise): :meth:`steps`.
 
-    ``fetch`` writes into buffers of its own chosen by ``slot`` (``step % (depth + 1)``), so the
-    step being used and those being read never share one.  Reads of the source happen on that
-    one thread only, one after another, as the sources' contract asks (:class:`RateSource`: a
-    result is valid until the next read).  Reading several steps ahead lets a slow read (a
-    Parquet row group decoded every few chunks) overlap the sums of the quick ones around it;
-    one step ahead, the sums waited for each decode.  An exception in ``fetch`` is raised where
-    its step is taken; a consumer that stops early waits for the reads under way and no more.
+    Each read writes into buffers of its own chosen by its slot (``step % slots``), so the step
+    being used and those being read never share one.  Reads of the source happen on that one
+    thread only, one after another, as the sources' contract asks (:class:`RateSource`: a result
+    is valid until the next read).  Reading several steps ahead lets a slow read (a Parquet row
+    group decoded every few chunks) overlap the sums of the quick ones around it; one step ahead,
+    the sums waited for each decode.  An exception in a read is raised where its step is taken;
+    a consumer that stops early waits for the reads under way and no more.
     """
 
-    def __init__(self, fetch: Callable[[int, int], object], n_steps: int, threaded: bool, depth: int = 1) -> None:
-        self.fetch = fetch
+    def __init__(self, n_steps: int, threaded: bool, depth: int) -> None:
         self.n_steps = int(n_steps)
         self.depth = max(1, int(depth))
-        self.threaded = self.runs_threaded(n_steps, threaded)
+        self.threaded = threaded and self.n_steps > 1
+        #: how many sets of buffers the reads need
+        self.slots = self.depth + 1 if self.threaded else 1
 
-    @staticmethod
-    def runs_threaded(n_steps: int, threaded: bool) -> bool:
-        """Whether the reads get a thread of their own (not for a single step)."""
-        return threaded and int(n_steps) > 1
-
-    @classmethod
-    def slots(cls, n_steps: int, threaded: bool, depth: int) -> int:
-        """How many buffers a ``fetch`` of these steps needs."""
-        return max(1, int(depth)) + 1 if cls.runs_threaded(n_steps, threaded) else 1
-
-    def __iter__(self):
+    def steps(self, fetch: Callable[[int, int], object]):
+        """``fetch(step, slot)`` of every step, in order."""
         if not self.threaded:
             for step in range(self.n_steps):
-                yield self.fetch(step, 0)
+                yield fetch(step, 0)
             return
         pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="allan-read")
-        slots = self.depth + 1
         try:
-            pending = deque(pool.submit(self.fetch, k, k % slots) for k in range(min(self.depth, self.n_steps)))
+            pending = deque(pool.submit(fetch, k, k % self.slots) for k in range(min(self.depth, self.n_steps)))
             for step in range(self.n_steps):
                 got = pending.popleft().result()
                 ahead = step + self.depth
                 if ahead < self.n_steps:  # its slot is none of those of steps step .. ahead - 1
-                    pending.append(pool.submit(self.fetch, ahead, ahead % slots))
+                    pending.append(pool.submit(fetch, ahead, ahead % self.slots))
                 yield got
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -504,8 +495,8 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
     with np.errstate(over="ignore", invalid="ignore"):  # (a sample that is not finite is named by its chunk's check)
         mean0 = float(first.mean()) if first.size else 0.0
     n_chunks = -(-n // chunk)
-    slots = _ReadAhead.slots(n_chunks, threaded, _FIRST_PASS_DEPTH)
-    bufs = [np.empty(chunk) for _ in range(slots)] if _ReadAhead.runs_threaded(n_chunks, threaded) else None
+    reads = _ReadAhead(n_chunks, threaded, _FIRST_PASS_DEPTH)
+    bufs = [np.empty(chunk) for _ in range(reads.slots)] if reads.threaded else None
 
     def fetch(c: int, slot: int):
         start = c * chunk
@@ -532,7 +523,7 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
     b0 = 0  # position of wx[0]
     b_len = 0
     x_w = 0.0  # the window's phase (about mean0) at the next position
-    steps = iter(_ReadAhead(fetch, n_chunks, threaded, depth=_FIRST_PASS_DEPTH))
+    steps = reads.steps(fetch)
     try:
         for c, (y, (total, weighted)) in enumerate(steps):
             start = c * chunk
@@ -577,13 +568,13 @@ def _second_pass(source, scan: _Scan, chunk: int, stream_jobs: list[_Job], threa
     offsets = [0, *sorted({k * j.m for j in stream_jobs for k in range(1, 4 if j.family != "d2" else 3)})]
     streams = [_PhaseStream(n, scan.mean, o, _phase_at(source, scan, o)[0] if o > 0 else 0.0) for o in offsets]
     n_steps = -(-max(j.count for j in stream_jobs) // chunk)
-    slots = _ReadAhead.slots(n_steps, threaded, _SECOND_PASS_DEPTH)
-    raw = [[np.empty(chunk) for _ in offsets] for _ in range(slots)]
+    reads = _ReadAhead(n_steps, threaded, _SECOND_PASS_DEPTH)
+    raw = [[np.empty(chunk) for _ in offsets] for _ in range(reads.slots)]
     # The reading thread also integrates the main reader's phase and the farthest one's (a third
     # of the phase's samples: its reads and theirs weigh about what the other phases and the sums
     # weigh on this thread); each stream is integrated by one thread only, in order.
-    on_reader = {0, offsets[-1]} if _ReadAhead.runs_threaded(n_steps, threaded) else set()
-    phase_slots = [{o: np.empty(chunk) for o in on_reader} for _ in range(slots)]
+    on_reader = {0, offsets[-1]} if reads.threaded else set()
+    phase_slots = [{o: np.empty(chunk) for o in on_reader} for _ in range(reads.slots)]
     phase = {o: np.empty(chunk) for o in offsets if o not in on_reader}
 
     def fetch(step: int, slot: int) -> list[np.ndarray]:
@@ -595,7 +586,7 @@ def _second_pass(source, scan: _Scan, chunk: int, stream_jobs: list[_Job], threa
         return out
 
     reported = 0
-    steps = iter(_ReadAhead(fetch, n_steps, threaded, depth=_SECOND_PASS_DEPTH))
+    steps = reads.steps(fetch)
     try:
         for step, ys in enumerate(steps):
             g = step * chunk
