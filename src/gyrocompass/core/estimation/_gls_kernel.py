@@ -92,8 +92,15 @@ def fit_runs(G, n_dwells, a, grid, grid_cos, grid_sin, enough, nu0, delta_chi2, 
                 nf += 1
         if nf == 0:
             continue
-        # by cost, then angle
-        order = np.argsort(found_cost[:nf], kind="mergesort")
+        # by cost, then angle; the minima are few (one to three), so a stable insertion sort (numba's
+        # own argsort of kind mergesort, the same order, took 2.4 s to compile on a fresh cache)
+        order = np.empty(nf, np.int64)
+        for k in range(nf):
+            j = k
+            while j > 0 and found_cost[order[j - 1]] > found_cost[k]:
+                order[j] = order[j - 1]
+                j -= 1
+            order[j] = k
         best = order[0]
         for k in range(1, nf):  # equal costs: the smaller angle first, as sorting the pairs would
             o = order[k]
