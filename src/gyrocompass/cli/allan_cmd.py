@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import json
 import math
+import threading
 
 import click
 
@@ -11,6 +14,18 @@ from gyrocompass.cli.params import check_plot_path, parse_duration_s
 from gyrocompass.core.allan.kinds import ANGLE_KINDS, DEFAULT_CONFIDENCE, KINDS
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.errors import InputError
+
+
+def _import_in_background(name: str) -> None:
+    """Import module ``name`` on a thread of its own.  The noise-term fit at the end of an analysis
+    needs ``scipy.optimize`` (0.1-0.2 s to import); imported beside the passes, whose compiled
+    loops hold no GIL, it is there when the fit starts.  Should it fail, the fit's own import
+    says why."""
+    def run() -> None:
+        with contextlib.suppress(Exception):
+            importlib.import_module(name)
+
+    threading.Thread(target=run, name=f"import {name}", daemon=True).start()
 
 
 def _parse_taus(text: str):
@@ -190,6 +205,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         for a, b in skipped:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
         pieces += kept
+    _import_in_background("scipy.optimize")  # after every import of the passes, before them
     for rec in pieces:
         path = rec.path
         # the analysis reports its two passes over the samples: the bar counts samples
