@@ -16,16 +16,18 @@ from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.errors import InputError
 
 
-def _import_in_background(name: str) -> None:
-    """Import module ``name`` on a thread of its own.  The noise-term fit at the end of an analysis
-    needs ``scipy.optimize`` (0.1-0.2 s to import); imported beside the passes, whose compiled
-    loops hold no GIL, it is there when the fit starts.  Should it fail, the fit's own import
-    says why."""
+def _import_in_background(*names: str) -> None:
+    """Import modules ``names`` on a thread of their own.  What an analysis needs only after its
+    passes, ``scipy.special`` for the deviations' intervals and ``scipy.optimize`` for the
+    noise-term fit (0.1-0.2 s each to import), is imported beside the passes, whose compiled
+    loops hold no GIL, and is there when they end.  Should an import fail, the user's own import
+    of it says why."""
     def run() -> None:
-        with contextlib.suppress(Exception):
-            importlib.import_module(name)
+        for name in names:
+            with contextlib.suppress(Exception):
+                importlib.import_module(name)
 
-    threading.Thread(target=run, name=f"import {name}", daemon=True).start()
+    threading.Thread(target=run, name="imports after the passes", daemon=True).start()
 
 
 def _parse_taus(text: str):
@@ -205,7 +207,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         for a, b in skipped:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
         pieces += kept
-    _import_in_background("scipy.optimize")  # after every import of the passes, before them
+    _import_in_background("scipy.special", "scipy.optimize")  # after every import of the passes, before them
     for rec in pieces:
         path = rec.path
         # the analysis reports its two passes over the samples: the bar counts samples

@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import special
 
 #: The identification needs at least this many points (Riley and Greenhall 2004).
 NOISE_ID_MIN_POINTS = 30
@@ -218,6 +217,8 @@ def edf_greenhall(*, alpha: int, d: int, m: int, n_phase: int, overlapping: bool
         return 1.0 / inv
 
     # alpha == 2, unmodified: eq. (13) in closed form once there are more than d strides.
+    from scipy import special  # imported where used: the analysis needs it only after its passes
+
     a0 = special.comb(4 * d, 2 * d) / special.comb(2 * d, d) ** 2
     a1 = d / 2.0
     if math.ceil(r) > d or J > 10**6:
@@ -234,7 +235,10 @@ def deviation_interval(dev: float, edf: float, confidence: float) -> tuple[float
     if not (math.isfinite(dev) and math.isfinite(edf) and edf > 0):
         return math.nan, math.nan
     # chi-square quantiles through the inverse regularised gamma function (scipy.special is
-    # far lighter to import than scipy.stats, which matters for the streaming memory budget)
+    # far lighter to import than scipy.stats, which matters for the streaming memory budget; imported
+    # here, not at the module's top, since the intervals come after the passes: see cli/allan_cmd)
+    from scipy import special
+
     lo_q = 2.0 * special.gammaincinv(0.5 * edf, 0.5 * (1.0 + confidence))
     hi_q = 2.0 * special.gammaincinv(0.5 * edf, 0.5 * (1.0 - confidence))
     var = dev * dev

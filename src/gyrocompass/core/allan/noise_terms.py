@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
 from gyrocompass.core.conventions import (
     deg_rts_to_deg_rth,
@@ -184,7 +183,7 @@ def _fit(taus, avar, edf, confidence, gm_tau_s: float | None = None) -> tuple[di
     than that; the covariance is inflated by the reduced chi-square when the fit is worse than
     the spreads allow, so the intervals stay honest for a poor fit.
     """
-    from scipy import optimize  # only the fit needs it
+    from scipy import optimize, special  # only the fit needs them (imported early beside the passes: cli/allan_cmd)
 
     A = _design(taus, gm_tau_s)
     n_terms = A.shape[1]
