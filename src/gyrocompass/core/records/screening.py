@@ -201,18 +201,27 @@ class OutlierScreen:
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "nsz", "arcp", "contract"})
+def _count_above(left, mid, right, lim2):
+    count = 0
+    for t in range(mid.size):
+        d = mid[t] - 0.5 * (left[t] + right[t])
+        count += d * d > lim2
+    return count
+
+
+@njit(cache=True, nogil=True)
 def _residuals_above(w, lo, hi, limit):
     """How many residuals ``|w[q] - (w[q-1] + w[q+1]) / 2|`` over local positions lo .. hi exceed
     ``limit`` (those at w's ends are zero), each to within a few ulps: vectorised (a NaN
-    residual counts as none, as the exact pass leaves it out too)."""
+    residual counts as none, as the exact pass leaves it out too).  The loop runs over three
+    slices of ``w`` with one index from zero: indexing ``w[q - 1]`` itself made numba check for
+    a negative index at every sample, which kept it from vectorising (1.2-2.3 ns a sample
+    against 0.18 on this machine; most of the screening's cost)."""
     first = max(lo, 1)
     last = min(hi, w.size - 2)
-    lim2 = limit * limit
-    count = 0
-    for q in range(first, last + 1):
-        d = w[q] - 0.5 * (w[q - 1] + w[q + 1])
-        count += d * d > lim2
-    return count
+    if last < first:
+        return 0
+    return _count_above(w[first - 1 : last], w[first : last + 1], w[first + 1 : last + 2], limit * limit)
 
 
 @njit(cache=True)
