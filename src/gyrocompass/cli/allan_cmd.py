@@ -207,7 +207,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         for a, b in skipped:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
         pieces += kept
-    _import_in_background("scipy.special", "scipy.optimize")  # after every import of the passes, before them
+    _import_in_background("scipy.special", "scipy.optimize")  # the passes' own modules are loaded by now
     for rec in pieces:
         path = rec.path
         # the analysis reports its two passes over the samples: the bar counts samples
