@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +50,6 @@ def _stage_motion(rig: str | None, slew_deg_s: float | None, accel_deg_s2: float
         elif slew_deg_s is None or accel_deg_s2 is None:
             raise InputError(f"--rig {rig} is real hardware, whose file does not say how fast the stage turns: give "
                              "--slew-deg-s and --accel-deg-s2 (and --settle)")
-    from dataclasses import replace
-
     try:
         stage = replace(stage, speed_deg_s=stage.speed_deg_s if slew_deg_s is None else slew_deg_s,
                         accel_deg_s2=stage.accel_deg_s2 if accel_deg_s2 is None else accel_deg_s2)

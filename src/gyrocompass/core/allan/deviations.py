@@ -16,7 +16,7 @@ sampled every ``tau0 = 1/fs``.  Its phase (the integrated angle) is ``x[k] = tau
 
 Algorithm
 ---------
-Two passes over the record, each with its reads on a thread of their own one chunk ahead
+Two passes over the record, each with its reads on a thread of their own a few chunks ahead
 (:class:`_ReadAhead`; no source is ever read from two threads at once). The first pass checks
 every sample is finite, takes the mean, records the phase at chunk boundaries, and serves every
 lag short enough for a sliding window of the phase (all but a few of the longest) as it goes;
@@ -349,8 +349,8 @@ def analyse_source(
     progress : callable, optional
         Called with the number of samples just processed (both passes, so ``2 N`` in all).
     threads : int
-        1 or 2: with 2, each pass reads the record on a thread of its own, a chunk ahead of its
-        sums (the source is still read by one thread at a time).  The result does not depend
+        1 or 2: with 2, each pass reads the record on a thread of its own, a few chunks ahead of
+        its sums (the source is still read by one thread at a time).  The result does not depend
         on it.
     on_chunk : callable, optional
         Called with every chunk of the first pass and its first sample's index, in order (on
@@ -496,18 +496,11 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
         mean0 = float(first.mean()) if first.size else 0.0
     n_chunks = -(-n // chunk)
     reads = _ReadAhead(n_chunks, threaded, _FIRST_PASS_DEPTH)
-    bufs = [np.empty(chunk) for _ in range(reads.slots)] if reads.threaded else None
+    bufs = [np.empty(chunk) for _ in range(reads.slots)]  # (a source's own buffer is reused by its next read)
 
     def fetch(c: int, slot: int):
         start = c * chunk
-        if c == 0:
-            y = first
-        else:
-            stop = min(start + chunk, n)
-            if bufs is not None:  # the source's buffer is its own until its next read: into one of ours
-                y = read_into(source, start, stop, bufs[slot])
-            else:
-                y = np.ascontiguousarray(source.read(start, stop), dtype=np.float64)
+        y = first if c == 0 else read_into(source, start, min(start + chunk, n), bufs[slot])
         sums = _check_chunk(y, start, mean0)
         if on_chunk is not None:
             on_chunk(y, start)
