@@ -139,3 +139,19 @@ def test_the_coarse_to_fine_scan_finds_the_exhaustive_scans_correlation_time():
         held = [(f[1], T) for f, T in every if f[0]["gm_bias_sd_deg_s"].value > 0]
         best = nt._scan_gm_tau(t_fit, v_fit, e_fit, 0.683)
         assert best is not None and (best[1], best[4]) == min(held)
+
+
+def test_a_short_white_record_is_read_off_where_its_deviation_is_best_known():
+    # 5 s of white noise at 1 kHz (the emulated lab's characterize run): every tau's slope is near
+    # -1/2, and the 1-ms point, 5000 terms, gives the ARW to about 1.2 % (one sigma).  Read off
+    # at whichever tau's slope chance put nearest -1/2, it came from a point of a few dozen terms
+    # in 7 of these 60 records, up to 18 % off; the truth here is the generator's own sigma.
+    fs, n, arw_deg_rth = 1000.0, 5000, 0.0569
+    off = []
+    for seed in range(60):
+        y = np.random.default_rng(seed).normal(size=n) * deg_rth_to_deg_rts(arw_deg_rth) * np.sqrt(fs)
+        _, t = _terms(y, fs)
+        ro = t.readoff["arw_deg_rth"]
+        if abs(ro.value / arw_deg_rth - 1.0) > 0.05:  # over 4 sigma of the 1-ms point
+            off.append((seed, ro.value, ro.tau_s))
+    assert not off, off

@@ -12,8 +12,9 @@ The Allan variance of a gyro's rate is modelled as the sum of five independent t
   tau = 3 s;
 - ``R`` rate ramp (deg/s^2, reported in deg/h^2), slope +1.
 
-Two estimates are given: the slope read-offs of IEEE Std 952 (each from the one tau where the
-curve's slope is closest to the term's), and a weighted least-squares fit of the whole model to
+Two estimates are given: the slope read-offs of IEEE Std 952 (each from one tau where the
+curve has the term's slope: of the points within :data:`SLOPE_BAND` of it, or as near as the
+nearest, the one with the narrowest interval), and a weighted least-squares fit of the whole model to
 ``log AVAR`` in which every point is weighted by its relative chi-square spread
 ``sqrt(2 / edf)`` (see :func:`_fit`).
 
@@ -62,6 +63,10 @@ GM_CHI2_DROP = 13.8
 
 #: Slope read-offs are accepted where the log-log slope is within this of the term's slope.
 SLOPE_TOLERANCE = 0.15
+
+#: Of the points whose slope is within this of the term's (or as near as the nearest one), the
+#: read-off takes the best-determined: the one with the narrowest interval.
+SLOPE_BAND = 0.02
 
 # name, slope, unit, (deviation, tau) -> value in deg units, conversion to the reported unit
 _TERMS = {
@@ -135,9 +140,17 @@ def _readoff(name: str, taus: np.ndarray, dev: np.ndarray, lo: np.ndarray, hi: n
     if taus.size > 2:
         point[1:-1] = 0.5 * (seg[:-1] + seg[1:])
     err = np.abs(point - slope_target)
-    i = int(np.argmin(err))
-    if err[i] > SLOPE_TOLERANCE:
+    nearest = float(err.min())
+    if nearest > SLOPE_TOLERANCE:
         return None
+    # the nearest slope alone would take a long tau's point, few terms and a wide interval, as
+    # soon as chance put its slope a hair nearer (white noise read at 0.256 s of a 5-s record, 14 %
+    # low, where its slope at 1 ms was -0.49 and that point known to 1 %): among the points on the
+    # slope, the one known best
+    on_slope = np.flatnonzero(err <= max(nearest, SLOPE_BAND))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        width = np.log(hi[on_slope] / lo[on_slope])
+    i = int(on_slope[int(np.nanargmin(width))]) if np.isfinite(width).any() else int(np.argmin(err))
     t = float(taus[i])
     return NoiseTerm(
         name,
