@@ -19,11 +19,15 @@ from gyrocompass.experiments.seek import SeekConfig
 from gyrocompass.io.sensor_files import load_sensor
 
 LAT = 61.449
-# the paper's gyro at 10 Hz (its bandwidth 5 Hz: the full-rate simulator's cost goes with the
+# the paper's gyro at 5 Hz (its bandwidth 2.5 Hz: the full-rate simulator's cost goes with the
 # samples, the dwell means' statistics with the angle random walk), every term on but the turn-on
 # bias, which is the same in every dwell of a run and would hide the rest; a daily cycle makes the
-# temperature work
-SPEC = load_sensor("scc1300-d02").with_changes(sample_rate_hz=10.0, bandwidth_hz=5.0, turn_on_bias_sd_deg_s=0.0)
+# temperature work.  Its quantization step is halved to 0.025 deg/s: at 2.5 Hz the white noise of
+# a sample (0.019 deg/s, measured) is too far below the part's 0.05-deg/s step for the step to act
+# as added noise, and the full-rate dwell means came out 18 % less variable than the noise model,
+# which knows no quantization, says (at 10 Hz, 0.027 deg/s a sample, they agreed)
+SPEC = load_sensor("scc1300-d02").with_changes(sample_rate_hz=5.0, bandwidth_hz=2.5, quantization_deg_s=0.025,
+                                               turn_on_bias_sd_deg_s=0.0)
 RIG = SimRigConfig(sensor=SPEC, truth=Truth(LAT, 0.0))
 RUNS = 300
 
