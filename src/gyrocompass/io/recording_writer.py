@@ -15,12 +15,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, RECORDING_COLUMNS
+from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, GRID_COLUMNS, RECORDING_COLUMNS
 from gyrocompass.core.records.samples import GyroBlock
 from gyrocompass.io.recordings import METADATA_KEY
 
 SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in RECORDING_COLUMNS])
 _DICTIONARY_COLUMNS = [name for name in SCHEMA.names if name in FEW_VALUED_COLUMNS]
+_SPLIT_COLUMNS = [name for name in SCHEMA.names if name in GRID_COLUMNS]
 
 
 class RecordingWriter:
@@ -30,7 +31,8 @@ class RecordingWriter:
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + ".partial")
         schema = SCHEMA.with_metadata({METADATA_KEY: json.dumps(metadata).encode()})
-        self._writer = pq.ParquetWriter(self.tmp, schema, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS)
+        self._writer = pq.ParquetWriter(self.tmp, schema, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS,
+                                        use_byte_stream_split=_SPLIT_COLUMNS)
         self._last_temp = float("nan")
         self.n = 0
 

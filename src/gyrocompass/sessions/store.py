@@ -42,7 +42,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.core.errors import GyrocompassError
-from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, STEP_COLUMNS
+from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, GRID_COLUMNS, STEP_COLUMNS
 from gyrocompass.sessions.documents import EndStatus
 from gyrocompass.sessions.signals import stop_signals_deferred
 
@@ -53,6 +53,7 @@ SEGMENTS = "segments"
 CHECKPOINTS = "checkpoints"
 SEGMENT_SCHEMA = pa.schema([(name, pa.from_numpy_dtype(np.dtype(dtype))) for name, dtype in STEP_COLUMNS])
 _DICTIONARY_COLUMNS = [name for name in SEGMENT_SCHEMA.names if name in FEW_VALUED_COLUMNS]
+_SPLIT_COLUMNS = [name for name in SEGMENT_SCHEMA.names if name in GRID_COLUMNS]
 RECORD_TYPES = ("header", "step", "resume", "end")
 _SEGMENT_NAME = re.compile(r"^[0-9]{6}\.parquet$")
 _CHECKPOINT_NAME = re.compile(r"^[0-9]{6}\.json$")
@@ -363,7 +364,8 @@ class SessionStore:
             raise SessionError(f"segment {path} exists already; nothing recorded is rewritten")
         table = pa.table({k: columns[k] for k in SEGMENT_SCHEMA.names}, schema=SEGMENT_SCHEMA)
         sink = pa.BufferOutputStream()
-        pq.write_table(table, sink, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS)
+        pq.write_table(table, sink, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS,
+                       use_byte_stream_split=_SPLIT_COLUMNS)
         data = sink.getvalue().to_pybytes()
         try:
             _write_file_atomically(path, data)

@@ -55,6 +55,11 @@ RECORDING_COLUMNS: tuple[tuple[str, str], ...] = STEP_COLUMNS[:4]
 #: and 8.9 MB with every column tried, 0.28 s and 6.6 MB so).
 FEW_VALUED_COLUMNS = frozenset({"rate_deg_s", "temperature_c", "stage_angle_deg", "phase", "channel", "flags"})
 
+#: The sample times, a regular grid whose neighbours share their leading bytes: the Parquet writers
+#: store them byte-stream-split, which zstd then packs far better (a 200-s segment at 1 kHz: 131 kB
+#: for 311 kB with every column, and 20 ms to write for 25 ms); readers need nothing new.
+GRID_COLUMNS = frozenset({"time_s"})
+
 #: Bits of ``flags``: a sample the sensor itself marked as bad (parity, self-test), or that sat at
 #: the range limit.  Flagged samples are kept in the record and left out of dwell means.
 FLAG_SENSOR_FAULT = 1
