@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
+
+# pytest rewrites a test module's asserts as it imports it and keeps the result beside it
+# (tests/**/__pycache__) unless bytecode writing is off, as PYTHONDONTWRITEBYTECODE turns it off
+# here: then every worker rewrote every module at every run, 2 of the 4.6 CPU-s it took to collect
+# the suite.  This process writes them; the commands the tests start inherit the environment as it is.
+sys.dont_write_bytecode = False
 
 # One BLAS thread from the start in every process of the suite: importing the command's package
 # sets its default (gyrocompass.cli) in this environment, before numpy loads here, and the workers
