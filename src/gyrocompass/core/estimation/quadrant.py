@@ -34,6 +34,13 @@ class SineFit:
     n: int
 
 
+def _t_two_sigma(dof: int) -> float:
+    """Student's t at the normal's 2-sigma level (97.725 % one-sided) for ``dof`` degrees of freedom."""
+    from scipy import special  # here: the commands that never fit a sine do not pay its import
+
+    return float(special.stdtrit(dof, special.ndtr(2.0)))
+
+
 def _check_angles(angles: np.ndarray, values: np.ndarray, need: int) -> None:
     if angles.shape != values.shape or angles.ndim != 1:
         raise ValueError("angles and values must be 1-D arrays of the same length")
@@ -59,7 +66,11 @@ def fit_sine(angles_rad, values_rad_s, *, sigma_rad_s: float | None = None, offs
     values_rad_s : array
         Measured rates (dwell means, or differenced rates of eq. 3), rad/s.
     sigma_rad_s : float, optional
-        Standard deviation of one value; estimated from the residuals if omitted.
+        Standard deviation of one value; estimated from the residuals if omitted.  Then the
+        variances are widened by ``(t / 2)^2``, ``t`` Student's quantile of the 95.45 % interval
+        at the fit's degrees of freedom, so that twice their root is that interval's half-width:
+        four pairs fitted with two unknowns would otherwise cover the truth in 82 % of runs, not
+        95 % (2 degrees of freedom: t = 4.53; 8: 2.37; 44, a 450-deg sweep in 10-deg steps: 2.06).
     offset : bool
         Fit a constant offset too (the bias); pass False for differenced rates.
     """
@@ -76,9 +87,11 @@ def fit_sine(angles_rad, values_rad_s, *, sigma_rad_s: float | None = None, offs
         if dof <= 0:
             raise ValueError(f"with {th.size} positions and {p} unknowns the noise cannot be estimated; give sigma")
         sigma = math.sqrt(float(resid @ resid) / dof)
+        widen = (_t_two_sigma(dof) / 2.0) ** 2
     else:
         sigma = float(sigma_rad_s)
-    cov = sigma**2 * np.linalg.inv(X.T @ X)
+        widen = 1.0
+    cov = widen * sigma**2 * np.linalg.inv(X.T @ X)
     a, b = coef[0], coef[1]
     amp2 = a * a + b * b
     if amp2 == 0:
