@@ -155,12 +155,12 @@ def test_earth_rate_characterize_and_sweep_end_to_end_on_the_emulated_lab(lab, t
         replayed = json.loads(capsys.readouterr().out)
         if protocol == "sweep":
             # four positions a quarter turn apart, each a pair: the sine fit finds the lab's zero.
-            # Its own 2-sigma comes from the residuals of four pairs with two unknowns (two degrees
-            # of freedom): an error beyond 1.5 times it happens in 10 % of runs by chance alone
-            # (Student's t), as it did here once (9.8 deg for 5.3).  The bound is the lab's own
-            # noise instead: a pair's difference of two 1.5-s means of 0.03-deg/s samples with the
-            # 0.02-deg/s step (uniform, q^2/12), against twice the horizontal Earth rate, at four
-            # positions whose sines' squares sum to 2
+            # Its own 2-sigma comes from the residuals of four pairs with two unknowns, two degrees
+            # of freedom, and is as wide as those residuals happen to be (once 5.3 deg, when
+            # twice the residual sigma was reported, for an error of 9.8).  The bound is the lab's
+            # own noise instead: a pair's difference of two 1.5-s means of 0.03-deg/s samples with
+            # the 0.02-deg/s step (uniform, q^2/12), against twice the horizontal Earth rate, at
+            # four positions whose sines' squares sum to 2
             assert res["pairs"] == 4 and replayed["heading_deg"] == pytest.approx(res["heading_deg"], abs=1e-9)
             err = (res["heading_deg"] - 137.0 + 180.0) % 360.0 - 180.0
             pair_sd = math.sqrt(2.0 * (0.03**2 + 0.02**2 / 12.0) / 1500.0)
