@@ -163,8 +163,9 @@ def test_earth_rate_characterize_and_sweep_end_to_end_on_the_emulated_lab(lab, t
             # four positions whose sines' squares sum to 2
             assert res["pairs"] == 4 and replayed["heading_deg"] == pytest.approx(res["heading_deg"], abs=1e-9)
             err = (res["heading_deg"] - 137.0 + 180.0) % 360.0 - 180.0
-            pair_sd = math.sqrt(2.0 * (0.03**2 + 0.02**2 / 12.0) / 1500.0)
-            horizontal = 360.0 / 86164.0905 * math.cos(math.radians(61.449))
+            per_dwell = 1.5 * lab.bridge.rate_hz  # the --dwell above
+            pair_sd = math.sqrt(2.0 * (lab.noise_deg_s**2 + 0.02**2 / 12.0) / per_dwell)
+            horizontal = 360.0 / 86164.0905 * math.cos(math.radians(lab.latitude_deg))
             sd_deg = math.degrees(pair_sd / (2.0 * horizontal * math.sqrt(2.0)))  # 11.3 deg
             assert abs(err) < 4.0 * sd_deg, (err, sd_deg, res["heading_two_sigma_deg"])
             assert res["tilt"]["tilt_deg"] == pytest.approx(0.3, abs=0.02)

@@ -111,12 +111,18 @@ def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: flo
     return E
 
 
+def student_variance_scale(dof):
+    """``(t / 2)^2``, ``t`` Student's quantile of the 95.45 % interval at ``dof`` degrees of
+    freedom: the factor that makes twice the root of a variance whose noise level was estimated
+    from ``dof`` residuals that interval's half-width.  Float or array."""
+    return (special.stdtrit(dof, 0.5 + 0.9545 / 2.0) / 2.0) ** 2
+
+
 def reported_var_rad2(heading_var_rad2, dof, ambiguous, other_heading_rad, heading_rad):
     """The variance a fit reports: its own scaled so that twice its square root is the Student
     95.45 % half-width for its degrees of freedom; while the quadrant is ambiguous, wide enough
     to span the rival minimum too (``other_heading_rad`` nan without one).  Floats or arrays."""
-    q = special.stdtrit(dof, 0.5 + 0.9545 / 2.0)
-    var = heading_var_rad2 * (q / 2.0) ** 2
+    var = heading_var_rad2 * student_variance_scale(dof)
     with np.errstate(invalid="ignore"):
         half = np.abs((other_heading_rad - heading_rad + math.pi) % (2.0 * math.pi) - math.pi) + 2.0 * np.sqrt(var)
         return np.where(ambiguous & np.isfinite(other_heading_rad), np.maximum(var, (half / 2.0) ** 2), var)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from gyrocompass.core.conventions import wrap_rad_pi
+from gyrocompass.core.estimation.gls_fit import student_variance_scale
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate
 from gyrocompass.core.estimation.noise_model import FilterTuning
@@ -32,13 +33,6 @@ class SineFit:
     offset_rad_s: float
     residual_sd_rad_s: float
     n: int
-
-
-def _t_two_sigma(dof: int) -> float:
-    """Student's t at the normal's 2-sigma level (97.725 % one-sided) for ``dof`` degrees of freedom."""
-    from scipy import special  # here: the commands that never fit a sine do not pay its import
-
-    return float(special.stdtrit(dof, special.ndtr(2.0)))
 
 
 def _check_angles(angles: np.ndarray, values: np.ndarray, need: int) -> None:
@@ -87,7 +81,7 @@ def fit_sine(angles_rad, values_rad_s, *, sigma_rad_s: float | None = None, offs
         if dof <= 0:
             raise ValueError(f"with {th.size} positions and {p} unknowns the noise cannot be estimated; give sigma")
         sigma = math.sqrt(float(resid @ resid) / dof)
-        widen = (_t_two_sigma(dof) / 2.0) ** 2
+        widen = float(student_variance_scale(dof))
     else:
         sigma = float(sigma_rad_s)
         widen = 1.0
