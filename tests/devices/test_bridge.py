@@ -207,3 +207,40 @@ def test_a_read_hands_over_only_the_samples_stamped_up_to_now():
     assert first.time_s.tolist() == [1.0, 2.0] and first.temp_time_s.tolist() == [1.5]
     rest = buf.take()
     assert rest.time_s.tolist() == [3.0] and rest.temp_time_s.tolist() == [2.5, 3.5]
+
+
+@pytest.mark.parametrize("device", ["bridge", "serial-lines"])
+def test_a_resumed_runs_clock_jump_moves_the_stamps_with_it(bridge, device):
+    # a resume continues the session's time line: the rig's clock jumps forward by the time
+    # already recorded (HardwareRig.load_state_dict).  The stamps of a self-stamping gyro must
+    # jump with it at once; mapped on the rig's clock they slewed into it at 0.5 % a second, and
+    # a resumed session's samples sat 3 s (here: 600 s) behind its moves
+    from gyrocompass.devices.emulators.serial_lines import LineGyroEmulator
+    from gyrocompass.devices.hardware.serial_lines import SerialLinesGyro
+
+    clock = HardwareClock()
+    emu = None
+    if device == "bridge":
+        g = BridgeGyro.open(bridge.port, clock)
+    else:
+        emu = LineGyroEmulator(lambda t: 0.1, rate_hz=200.0)
+        g = SerialLinesGyro.open(emu.port, clock, rate_hz=200.0, columns=("t_s", "rate_deg_s", "temperature_c"))
+    try:
+        time.sleep(1.0)
+        g.read()
+        clock._origin -= 600.0  # what load_state_dict does for a run 600 s further on
+        lag = []
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:  # as above: a loaded machine's emulator may lag a while
+            time.sleep(0.2)
+            b = g.read()
+            if b.n:
+                lag.append(clock.now_s() - b.time_s[-1])
+                if abs(lag[-1]) < 0.1:
+                    break
+        assert lag and abs(lag[-1]) < 0.1, lag[-5:]
+        assert g.acquisition()["gaps"] == 0  # the jump is the clock's, not a gap in the stream
+    finally:
+        g.close()
+        if emu is not None:
+            emu.close()

@@ -403,7 +403,7 @@ class _HostPolledGyro(ThreadedGyro):
         """One rate sample (monotonic time)."""
         t = self.clock.to_rig(t_mono)
         self.buffer.add_rate(t, rate, flags)
-        self.stats.add(t, flags)
+        self.stats.add(t_mono, flags)  # the stream's regularity, on a clock that does not jump
 
     def temperature(self, t_mono: float, temp_c: float) -> None:
         """One temperature reading (monotonic time)."""

@@ -117,7 +117,10 @@ class BridgeGyro(ThreadedGyro):
         try:
             while not self._stop.is_set():
                 data = self._link.read_some(0.05)
-                rx = self.clock.to_rig(time.monotonic())
+                # the map works on the monotonic clock, and each stamp goes onto the rig's clock as
+                # it is handed over: a resumed run's clock jump (load_state_dict) then moves every
+                # later stamp with it, where a map on the rig's clock would slew into it at 0.5 % a second
+                rx = time.monotonic()
                 if not data:
                     if time.monotonic() - last_frame > STALL_S:
                         raise DeviceError(f"gyro bridge on {self.port}: no frame for {STALL_S:g} s (bridge reset or unplugged?)")
@@ -143,12 +146,13 @@ class BridgeGyro(ThreadedGyro):
             return
         if lost:
             self.stats.count("dropped_frames", lost)
-        t = self._clock_map.host_s(bridge_s)
+        t_mono = self._clock_map.host_s(bridge_s)
+        t = self.clock.to_rig(t_mono)
         value, _s_ok, _par = sp.decode_rate_word(f.rate)
         flags = sp.sample_flags(f.status, f.rate)
         rate = value / self.lsb_per_deg_s
         self.buffer.add_rate(t, rate, flags)
-        self.stats.add(t, flags)
+        self.stats.add(t_mono, flags)  # the stream's regularity, on a clock that does not jump
         if f.fresh & bp.FRESH_TEMP:
             if sp.parity_ok(f.temp):
                 self.buffer.add_temperature(t, sp.temperature_c(f.temp, offset_lsb=self.temp_offset_lsb,

@@ -77,19 +77,21 @@ class SerialLinesGyro(ThreadedGyro):
                         raise DeviceError(f"serial gyro on {self.port}: no line for 2 s") from None
                     continue
                 last = time.monotonic()
-                arrival = self.clock.to_rig(last)
                 parsed = self.parse(raw.decode(errors="replace"))
                 if parsed is None:
                     self.stats.count("malformed_lines")
                     continue
                 dev_t, rate, temp, flags = parsed
                 if dev_t is not None:
-                    self._clock_map.observe(arrival, dev_t)
-                    t = self._clock_map.host_s(dev_t)
+                    # mapped on the monotonic clock, then put on the rig's as it is handed over (a
+                    # resumed run's clock jump moves every later stamp with it; see the bridge)
+                    self._clock_map.observe(last, dev_t)
+                    t_mono = self._clock_map.host_s(dev_t)
                 else:
-                    t = arrival
+                    t_mono = last
+                t = self.clock.to_rig(t_mono)
                 self.buffer.add_rate(t, rate if math.isfinite(rate) else 0.0, flags)
-                self.stats.add(t, flags)
+                self.stats.add(t_mono, flags)  # the stream's regularity, on a clock that does not jump
                 if temp is not None and math.isfinite(temp):
                     self.buffer.add_temperature(t, temp)
         except DeviceError as exc:
