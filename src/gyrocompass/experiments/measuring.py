@@ -22,6 +22,11 @@ from gyrocompass.devices.interfaces import Accelerometer, DeviceError, GyroBlock
 
 #: Longest wait between two reads of the gyro while dwelling or settling, s.
 READ_BLOCK_S = 60.0
+#: How long a dwell waits, past its end, for a transport running behind to deliver its last
+#: samples (a stream that stops altogether is the driver's to report: the bridge's after 2 s)
+DWELL_CATCH_UP_S = 10.0
+#: How often it looks for them meanwhile, s
+CATCH_UP_POLL_S = 0.05
 _NO_ROWS = {name: np.empty(0, dtype=dtype) for name, dtype in STEP_COLUMNS}
 
 
@@ -37,12 +42,26 @@ class StepRecorder:
     _parts: list[dict[str, np.ndarray]] = field(default_factory=list)
     moves: list[dict[str, Any]] = field(default_factory=list)
     dwells: list[dict[str, Any]] = field(default_factory=list)
+    _last_rate_stamp_s: float = -math.inf
 
-    def add_block(self, block: GyroBlock, stage_angle_deg: float, phase: int) -> None:
-        """Record a block read while the stage was in ``phase`` at ``stage_angle_deg``."""
+    def last_rate_stamp_s(self) -> float:
+        """The latest rate sample's stamp recorded so far, s (-inf before the first)."""
+        return self._last_rate_stamp_s
+
+    def add_block(self, block: GyroBlock, stage_angle_deg: float, phase: int, *,
+                  phase_from_s: float = -math.inf, phase_until_s: float = math.inf) -> None:
+        """Record a block read while the stage was in ``phase`` at ``stage_angle_deg``.
+
+        Rows stamped before ``phase_from_s`` or after ``phase_until_s`` (rig clock, s) are
+        recorded as settling instead: a transport's backlog can hand a dwell's reads samples
+        measured before the dwell began, during the settling, the move or even the dwell before
+        it, at the other end of a pair, which must not join this dwell's means.
+        """
         n, m = block.n, int(block.temp_time_s.size)
         if n == 0 and m == 0:
             return
+        if n:
+            self._last_rate_stamp_s = max(self._last_rate_stamp_s, float(block.time_s[-1]))
         temps = block.temperature_at_samples(self.last_temperature_c)
         if m:
             self.last_temperature_c = float(block.temperature_c[-1])
@@ -51,7 +70,7 @@ class StepRecorder:
             "rate_deg_s": np.concatenate((block.rate_deg_s, np.full(m, math.nan))),
             "temperature_c": np.concatenate((temps, block.temperature_c)),
             "stage_angle_deg": np.full(n + m, float(stage_angle_deg)),
-            "phase": np.full(n + m, phase, dtype=np.int8),
+            "phase": _phases(np.concatenate((block.time_s, block.temp_time_s)), phase, phase_from_s, phase_until_s),
             "channel": np.concatenate((np.full(n, CHANNEL_RATE, np.int8), np.full(m, CHANNEL_TEMPERATURE, np.int8))),
             "flags": np.concatenate((block.sample_flags(), np.zeros(m, np.int16))),
             "accel_g": np.full(n + m, math.nan),
@@ -93,6 +112,14 @@ class StepRecorder:
                                stage_angle_deg=stage_angle_deg)
 
 
+def _phases(time_s: np.ndarray, phase: int, phase_from_s: float, phase_until_s: float) -> np.ndarray:
+    """``phase`` for the rows stamped from ``phase_from_s`` to ``phase_until_s``, settling for the rest."""
+    out = np.full(time_s.size, phase, dtype=np.int8)
+    if phase_from_s > -math.inf or phase_until_s < math.inf:
+        out[(time_s < phase_from_s) | (time_s > phase_until_s)] = PHASE_SETTLING
+    return out
+
+
 def turn_to(rig: Rig, rec: StepRecorder, angle_deg: float, *, timeout_s: float = 600.0) -> None:
     """Move the stage to ``angle_deg`` and wait; the samples taken meanwhile are recorded."""
     before = rig.stage.angle_deg()
@@ -129,7 +156,8 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
         return d
     accel: Accelerometer | None = getattr(rig, "accelerometer", None)
     angle = rig.stage.angle_deg()
-    t_end = rig.clock.now_s() + dwell_s
+    t_start = rig.clock.now_s()
+    t_end = t_start + dwell_s
     mark = rec.n_parts()
     while rig.clock.now_s() < t_end - 1e-9:
         span = min(block_s, t_end - rig.clock.now_s())
@@ -144,7 +172,17 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
                 pass  # no reading in this block: the dwell's means come from the others
             if rig.clock.now_s() < before + span - 1e-9:
                 rig.clock.sleep(before + span - rig.clock.now_s())
-        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL)
+        # a read returns what is stamped up to its now: whatever is stamped before the dwell's
+        # start came late, and is settling (a microsecond's slack for a clock's rounding)
+        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL, phase_from_s=t_start - 1e-6, phase_until_s=t_end + 1e-6)
+    # a transport running behind (a loaded host, a burst after a stall) has not yet delivered the
+    # dwell's last samples: wait for them, a while, still here, rather than end the dwell on
+    # what was measured before it
+    deadline = rig.clock.now_s() + DWELL_CATCH_UP_S
+    period_s = 1.0 / rig.gyro.sample_rate_hz
+    while rec.last_rate_stamp_s() < t_end - 1.5 * period_s and rig.clock.now_s() < deadline:
+        rig.clock.sleep(CATCH_UP_POLL_S)
+        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL, phase_from_s=t_start - 1e-6, phase_until_s=t_end + 1e-6)
     d = rec.dwell_since(mark, angle)  # the accelerometer's means too, from its rows
     rec.dwells.append(d.as_dict())
     return d
