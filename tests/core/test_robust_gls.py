@@ -34,6 +34,10 @@ SPEC = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_d
                                                rate_ramp_deg_h2=0.0)
 WHITE_SD_DEG_S = SPEC.arw_deg_rth / 60.0 / math.sqrt(DWELL_S)  # deg/sqrt(h) to deg/sqrt(s), over a dwell
 RUNS, NEED, MOST = 600, 557, 591
+#: The plain fit, shown hurt by the spikes, on the first 200 runs only (a third of the test's CPU
+#: less): over them its p95 is 2.6 and 1.8 times the clean one's at the two noise scales, above
+#: the 1.5 asked (2.2 to 2.5 over all 600).
+PLAIN_RUNS = 200
 
 
 def _estimator(cls):
@@ -82,14 +86,15 @@ def _campaign(noise_scale: float, seed: int):
     rng = np.random.default_rng(seed)
     clean, spiky_gls, spiky_best = [], [], []
     hits = 0
-    for _ in range(RUNS):
+    for i in range(RUNS):
         truth = float(rng.uniform(-180.0, 180.0))
         noise = rng.standard_normal(200) * WHITE_SD_DEG_S * noise_scale
         bias = float(rng.normal(0.0, 0.05))
         spikes = _spikes(rng)
         hits += len(spikes)
         clean.append(_run(BestEstimator, truth, noise, bias, []))
-        spiky_gls.append(_run(GLSEstimator, truth, noise, bias, spikes))
+        if i < PLAIN_RUNS:
+            spiky_gls.append(_run(GLSEstimator, truth, noise, bias, spikes))
         spiky_best.append(_run(BestEstimator, truth, noise, bias, spikes))
     return np.array(clean), np.array(spiky_gls), np.array(spiky_best), hits
 
@@ -100,7 +105,7 @@ def test_spikes_are_left_out_and_the_two_sigma_stays_honest(noise_scale):
     clean, spiky_gls, spiky_best, hits = _campaign(noise_scale, seed=int(noise_scale * 10))
     p95 = lambda runs: float(np.percentile(np.abs(runs[:, 0]), 95))  # noqa: E731
     # the spikes hurt the plain fit, and the screened one hardly: within 15 % of the clean p95
-    assert p95(spiky_gls) > 1.5 * p95(clean), (p95(spiky_gls), p95(clean))
+    assert p95(spiky_gls) > 1.5 * p95(clean[:PLAIN_RUNS]), (p95(spiky_gls), p95(clean[:PLAIN_RUNS]))
     assert p95(spiky_best) <= 1.15 * p95(clean), (p95(spiky_best), p95(clean))
     # honest 2-sigma, spikes or not, the sensor's file right or its noise 30 % low
     for runs in (clean, spiky_best):

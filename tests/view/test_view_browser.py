@@ -26,8 +26,10 @@ def _chromium() -> str:
                 "tools/ensure_chromium.sh)")
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def browser():
+    # one browser for the module (its launch and Playwright's driver cost 2 to 3 CPU-s each
+    # time); every test opens pages of its own
     sync_api = pytest.importorskip("playwright.sync_api")
     with sync_api.sync_playwright() as pw:
         b = pw.chromium.launch(executable_path=_chromium(), args=["--no-sandbox", "--disable-gpu"])
