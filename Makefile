@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench clean browser
+.PHONY: demo test test-fast test-loaded bench clean browser
 
 $(STAMP): requirements.lock requirements-dev.lock requirements-firmware.lock pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -31,10 +31,17 @@ browser:
 WARM = $(PY) tools/warm_kernels.py
 
 # the whole suite, what CI runs, on both cores
+SUITE = $(PY) -m pytest -q -n 4 --dist loadgroup
 test: $(STAMP) browser
 	$(PYC)
 	$(WARM)
-	$(PY) -m pytest -q -n 4 --dist loadgroup
+	$(SUITE)
+
+# the same beside a process spinning on a core (CI's machines are loaded): its time and CPU
+test-loaded: $(STAMP) browser
+	$(PYC)
+	$(WARM)
+	$(PY) tools/beside_hog.py --hogs 1 -- $(SUITE)
 
 # for iteration: everything but the tests marked slow (statistics over many seeds, kills, the wheel)
 test-fast: $(STAMP)
