@@ -400,3 +400,38 @@ def test_rates_and_taus_are_given_to_the_digits_they_are_known(tmp_path, capsys)
     assert all(digits(repr(t)) <= 10 for t in [doc["rate_hz"], *doc["taus_s"]]), doc["taus_s"][:3]
     rows = (tmp_path / "t.csv").read_text().splitlines()[1:]
     assert digits(rows[0].split(",")[3]) <= 10
+
+
+def test_a_characterize_session_is_analysed_from_its_dwells_and_other_sessions_are_refused(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
+
+    d = tmp_path / "c"
+    assert main(["--quiet", "run", "characterize", "--sensor", "adis16495", "--rate", "100", "--duration", "20min",
+                 "--seed", "2", "--session", str(d)]) == 0
+    capsys.readouterr()
+    # the dwells' gyro rows, counted from the segments as the README's schema describes them
+    n = 0
+    for seg in sorted((d / "segments").glob("*.parquet")):
+        t = pq.read_table(seg, columns=["channel", "phase"]).to_pydict()
+        n += sum(c == CHANNEL_RATE and p == PHASE_DWELL for c, p in zip(t["channel"], t["phase"]))
+    assert len(list((d / "segments").glob("*.parquet"))) >= 2 and n > 100_000  # every step's, not one segment's
+    assert main(["allan", str(d), "--json"]) == 0
+    (doc,) = json.loads(capsys.readouterr().out)
+    assert doc["n_samples"] == n and doc["rate_hz"] == 100.0 and doc["units"] == "deg/s"
+    # the preset's angle random walk (0.09 deg/sqrt(h), its data sheet's) read back from the session
+    assert doc["noise"]["arw_deg_rth"] == pytest.approx(0.09, rel=0.1)
+    # the very curve the session's own analysis gives
+    assert main(["replay", str(d), "--json"]) == 0
+    replayed = json.loads(capsys.readouterr().out)["allan"]
+    assert np.allclose(replayed["oadev"], doc["oadev"], rtol=1e-12, atol=0)
+    # a session that turned is not one static record; a segment alone is not a recording
+    s = tmp_path / "s"
+    assert main(["--quiet", "run", "seek", "--rate", "10", "--duration", "1h", "--session", str(s)]) == 0
+    capsys.readouterr()
+    for args, match in (([str(s)], "dwelt at"), ([str(d / "segments" / "000000.parquet")], "give the session's directory"),
+                        ([str(d), "--rate", "100"], "leave --column, --units, --rate and --input out")):
+        assert main(["allan", *args]) == 2
+        err = [line for line in capsys.readouterr().err.strip().splitlines() if "warning" not in line]
+        assert len(err) == 1 and match in err[0], err

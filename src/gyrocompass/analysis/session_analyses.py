@@ -42,18 +42,45 @@ class SessionAnalysis:
     rows: Callable[[dict[str, Any]], list[tuple[str, str, str]]]
 
 
+def dwell_recording(data: Session) -> Any:
+    """A session's dwell-phase rate samples, in step order, as one recording
+    (:class:`~gyrocompass.io.recordings.Recording`, deg/s at the sensor's rate)."""
+    from gyrocompass.io.recordings import Recording, TimeReport
+    from gyrocompass.io.spill import decoded_once
+
+    rate = float(data.experiment.config.sensor.sample_rate_hz)
+    source = decoded_once(SessionSource(data))  # the analysis reads it several times over
+    return Recording(str(data.store.dir), "rate_deg_s", "deg/s", source, rate, TimeReport("session", rate, True))
+
+
+def static_session_recording(directory: str) -> Any:
+    """``gyrocompass allan SESSION``: the dwell samples of a session whose dwells all sit at one
+    stage angle (a ``characterize`` session: one static record); InputError otherwise, or
+    :class:`~gyrocompass.sessions.store.SessionDamage` for a damaged one."""
+    from gyrocompass.core.errors import InputError
+    from gyrocompass.sessions.reader import open_session
+
+    data = open_session(directory)
+    angles = sorted({round(float(d["stage_angle_deg"]) % 360.0, 6) for step in data.steps for d in step.dwells})
+    name = type(data.experiment).name
+    if not angles:
+        raise InputError(f"{directory}: the {name} session has no dwell recorded yet")
+    if len(angles) > 1:
+        shown = ", ".join(f"{a:g}" for a in angles[:4]) + (", ..." if len(angles) > 4 else "")
+        raise InputError(f"{directory}: the {name} session dwelt at {len(angles)} stage angles ({shown} deg): not one "
+                         "static record; allan analyses a characterize session (replay and report analyse this one)")
+    rec = dwell_recording(data)
+    if rec.n_samples == 0:
+        raise InputError(f"{directory}: the {name} session's dwells hold no gyro samples")
+    return rec
+
+
 def characterize_session(data: Session) -> Any:
     """The Allan analysis (a :class:`~gyrocompass.analysis.allan_analysis.Characterization`) of a
     session's dwell samples, with the verdict at its latitude."""
     from gyrocompass.analysis.allan_analysis import characterize_recording
-    from gyrocompass.io.recordings import Recording, TimeReport
-    from gyrocompass.io.spill import decoded_once
 
-    config = data.experiment.config
-    rate = float(config.sensor.sample_rate_hz)
-    source = decoded_once(SessionSource(data))  # the analysis reads it several times over
-    rec = Recording(str(data.store.dir), "rate_deg_s", "deg/s", source, rate, TimeReport("session", rate, True))
-    return characterize_recording(rec, latitude_deg=config.latitude_deg)
+    return characterize_recording(dwell_recording(data), latitude_deg=data.experiment.config.latitude_deg)
 
 
 def characterization_summary(res: Any) -> dict[str, Any]:

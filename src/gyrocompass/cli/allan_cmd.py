@@ -6,6 +6,7 @@ import contextlib
 import importlib
 import json
 import math
+import os
 import threading
 
 import click
@@ -14,6 +15,10 @@ from gyrocompass.cli.params import check_plot_path, parse_duration_s
 from gyrocompass.core.allan.kinds import ANGLE_KINDS, DEFAULT_CONFIDENCE, KINDS
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.errors import InputError
+
+
+#: The column of a session's directory among ``allan``'s inputs (its dwell samples)
+_SESSION = object()
 
 
 def _import_in_background(*names: str) -> None:
@@ -183,7 +188,12 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     results = []
     jobs = []
     for path in paths:
-        if column == "all":  # every gyro and accelerometer column
+        if os.path.isfile(os.path.join(path, "manifest.jsonl")):  # a session's directory: its dwells
+            if column not in (None, "rate_deg_s") or units not in (None, "deg/s") or input_kind != "rate" or rate_hz:
+                raise InputError(f"{path}: a session's dwells are its gyro's rate in deg/s at its own rate; leave --column, --units, "
+                                 "--rate and --input out")
+            jobs.append((path, _SESSION))
+        elif column == "all":  # every gyro and accelerometer column
             jobs += [(path, c) for c in list_rate_columns(path, accelerometers=True)]
         elif column is not None and "," in column:
             jobs += [(path, c.strip()) for c in column.split(",") if c.strip()]
@@ -193,8 +203,13 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
             jobs.append((path, column))
     pieces = []
     for path, col in jobs:
-        rec = open_recording(path, column=col, units=units, rate_hz=rate_hz)
-        rec.source = decoded_once(rec.source)  # the analysis reads it several times over
+        if col is _SESSION:
+            from gyrocompass.analysis.session_analyses import static_session_recording
+
+            rec = static_session_recording(path)
+        else:
+            rec = open_recording(path, column=col, units=units, rate_hz=rate_hz)
+            rec.source = decoded_once(rec.source)  # the analysis reads it several times over
         if input_kind == "phase":
             from gyrocompass.core.records.sources import PhaseToRateSource
 

@@ -645,6 +645,9 @@ def _open_parquet(path, column, units, rate_hz) -> Recording:
     except (pa.ArrowInvalid, OSError) as exc:
         raise _fail(path, f"is not a readable Parquet file ({str(exc).splitlines()[0]})") from None
     names = [f.name for f in pf.schema_arrow]
+    if SEGMENT_COLUMNS <= set(names):  # its time column interleaves the channels: not a recording
+        raise _fail(path, "is one step of a session (its rows of every channel and phase together): give "
+                          "the session's directory, whose dwells allan analyses")
     name = _choose_column(path, names, column)
     unit = _resolve_units(path, name, units)
     meta = {}
@@ -669,6 +672,11 @@ def _open_parquet(path, column, units, rate_hz) -> Recording:
             checker.feed(batch.column(0).to_numpy(zero_copy_only=False))
         time = checker.report(rate_hz)
     return Recording(path, name, unit, src, time.rate_hz, time, meta)
+
+
+#: The columns that make a Parquet file a session's segment (``segments/NNNNNN.parquet``: the rows
+#: of one step, every channel and phase together; :data:`~gyrocompass.core.records.samples.STEP_COLUMNS`)
+SEGMENT_COLUMNS = frozenset({"time_s", "rate_deg_s", "channel", "phase", "stage_angle_deg"})
 
 
 def open_recording(
