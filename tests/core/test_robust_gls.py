@@ -34,8 +34,8 @@ SPEC = load_sensor("scc1300-d02").with_changes(bias_instability_deg_h=0.0, rrw_d
                                                rate_ramp_deg_h2=0.0)
 WHITE_SD_DEG_S = SPEC.arw_deg_rth / 60.0 / math.sqrt(DWELL_S)  # deg/sqrt(h) to deg/sqrt(s), over a dwell
 RUNS, NEED, MOST = 600, 557, 591
-#: The plain fit, shown hurt by the spikes, on the first 200 runs only (a third of the test's CPU
-#: less): over them its p95 is 2.6 and 1.8 times the clean one's at the two noise scales, above
+#: The plain fit, shown hurt by the spikes, on the first 200 runs only (400 of the 1800 seeks a
+#: noise scale fewer): over them its p95 is 2.6 and 1.8 times the clean one's at the two noise scales, above
 #: the 1.5 asked (2.2 to 2.5 over all 600).
 PLAIN_RUNS = 200
 

@@ -10,6 +10,7 @@ name), the rows of the report's result table and the report's figure.
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -61,7 +62,7 @@ def static_session_recording(directory: str) -> Any:
     from gyrocompass.sessions.reader import open_session
 
     data = open_session(directory)
-    angles = sorted({round(float(d["stage_angle_deg"]) % 360.0, 6) for step in data.steps for d in step.dwells})
+    angles = sorted({round(float(d.get("stage_angle_deg", math.nan)) % 360.0, 6) for step in data.steps for d in step.dwells})
     name = type(data.experiment).name
     if not angles:
         raise InputError(f"{directory}: the {name} session has no dwell recorded yet")
