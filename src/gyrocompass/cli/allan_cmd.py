@@ -6,7 +6,6 @@ import contextlib
 import importlib
 import json
 import math
-import os
 import threading
 
 import click
@@ -15,6 +14,7 @@ from gyrocompass.cli.params import check_plot_path, parse_duration_s
 from gyrocompass.core.allan.kinds import ANGLE_KINDS, DEFAULT_CONFIDENCE, KINDS
 from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE
 from gyrocompass.core.errors import InputError
+from gyrocompass.sessions import is_session_dir
 
 
 #: The column of a session's directory among ``allan``'s inputs (its dwell samples)
@@ -188,7 +188,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     results = []
     jobs = []
     for path in paths:
-        if os.path.isfile(os.path.join(path, "manifest.jsonl")):  # a session's directory: its dwells
+        if is_session_dir(path):  # a session's directory: its dwells
             if column not in (None, "rate_deg_s") or units not in (None, "deg/s") or input_kind != "rate" or rate_hz:
                 raise InputError(f"{path}: a session's dwells are its gyro's rate in deg/s at its own rate; leave --column, --units, "
                                  "--rate and --input out")

@@ -54,6 +54,7 @@ def view_url(host: str, sock) -> str:
 def check_session_dir(session_dir: str) -> None:
     """A directory that is a session, undamaged, or a campaign's results: else one line (for a
     damaged session, what ``resume`` would say)."""
+    from gyrocompass.sessions import is_session_dir
     from gyrocompass.sessions.reader import open_session
     from gyrocompass.view.campaign import is_campaign_dir
 
@@ -61,7 +62,7 @@ def check_session_dir(session_dir: str) -> None:
         raise InputError(f"{session_dir}: no such session directory")
     if is_campaign_dir(session_dir):
         return
-    if not os.path.exists(os.path.join(session_dir, "manifest.jsonl")):
+    if not is_session_dir(session_dir):
         raise InputError(f"{session_dir}: not a session (no manifest.jsonl); give the --session directory of a run")
     open_session(session_dir, segments="none")  # damage: its one line, exit 2
 

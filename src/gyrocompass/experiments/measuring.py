@@ -42,11 +42,16 @@ class StepRecorder:
     _parts: list[dict[str, np.ndarray]] = field(default_factory=list)
     moves: list[dict[str, Any]] = field(default_factory=list)
     dwells: list[dict[str, Any]] = field(default_factory=list)
-    _last_rate_stamp_s: float = -math.inf
 
-    def last_rate_stamp_s(self) -> float:
-        """The latest rate sample's stamp recorded so far, s (-inf before the first)."""
-        return self._last_rate_stamp_s
+    def last_rate_stamp_s(self, since: int = 0) -> float:
+        """The latest rate sample's stamp in the blocks recorded after mark ``since``, s (-inf
+        before the first)."""
+        latest = -math.inf
+        for part in self._parts[since:]:
+            t = part["time_s"][part["channel"] == CHANNEL_RATE]
+            if t.size:
+                latest = max(latest, float(t.max()))
+        return latest
 
     def add_block(self, block: GyroBlock, stage_angle_deg: float, phase: int, *,
                   phase_from_s: float = -math.inf, phase_until_s: float = math.inf) -> None:
@@ -60,8 +65,6 @@ class StepRecorder:
         n, m = block.n, int(block.temp_time_s.size)
         if n == 0 and m == 0:
             return
-        if n:
-            self._last_rate_stamp_s = max(self._last_rate_stamp_s, float(block.time_s[-1]))
         temps = block.temperature_at_samples(self.last_temperature_c)
         if m:
             self.last_temperature_c = float(block.temperature_c[-1])
@@ -158,6 +161,9 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
     angle = rig.stage.angle_deg()
     t_start = rig.clock.now_s()
     t_end = t_start + dwell_s
+    # a read returns what is stamped up to its now: whatever is stamped before the dwell's start
+    # (or after its end) came late, and is settling (a microsecond's slack for a clock's rounding)
+    inside = {"phase_from_s": t_start - 1e-6, "phase_until_s": t_end + 1e-6}
     mark = rec.n_parts()
     while rig.clock.now_s() < t_end - 1e-9:
         span = min(block_s, t_end - rig.clock.now_s())
@@ -172,17 +178,15 @@ def dwell(rig: Rig, rec: StepRecorder, dwell_s: float, *, block_s: float = READ_
                 pass  # no reading in this block: the dwell's means come from the others
             if rig.clock.now_s() < before + span - 1e-9:
                 rig.clock.sleep(before + span - rig.clock.now_s())
-        # a read returns what is stamped up to its now: whatever is stamped before the dwell's
-        # start came late, and is settling (a microsecond's slack for a clock's rounding)
-        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL, phase_from_s=t_start - 1e-6, phase_until_s=t_end + 1e-6)
+        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL, **inside)
     # a transport running behind (a loaded host, a burst after a stall) has not yet delivered the
     # dwell's last samples: wait for them, a while, still here, rather than end the dwell on
     # what was measured before it
     deadline = rig.clock.now_s() + DWELL_CATCH_UP_S
     period_s = 1.0 / rig.gyro.sample_rate_hz
-    while rec.last_rate_stamp_s() < t_end - 1.5 * period_s and rig.clock.now_s() < deadline:
+    while rec.last_rate_stamp_s(mark) < t_end - 1.5 * period_s and rig.clock.now_s() < deadline:
         rig.clock.sleep(CATCH_UP_POLL_S)
-        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL, phase_from_s=t_start - 1e-6, phase_until_s=t_end + 1e-6)
+        rec.add_block(rig.gyro.read(), angle, PHASE_DWELL, **inside)
     d = rec.dwell_since(mark, angle)  # the accelerometer's means too, from its rows
     rec.dwells.append(d.as_dict())
     return d

@@ -25,6 +25,7 @@ import numpy as np
 
 from gyrocompass.core.conventions import (ACCEL_UNIT_SUFFIXES, ACCEL_UNITS_TO_M_S2, RATE_UNIT_SUFFIXES,
                                           RATE_UNITS_TO_DEG_S)
+from gyrocompass.core.records.samples import RECORDING_COLUMNS
 from gyrocompass.core.records.sources import ArraySource, RateSource, SegmentedSource
 from gyrocompass.core.errors import InputError
 
@@ -675,8 +676,9 @@ def _open_parquet(path, column, units, rate_hz) -> Recording:
 
 
 #: The columns that make a Parquet file a session's segment (``segments/NNNNNN.parquet``: the rows
-#: of one step, every channel and phase together; :data:`~gyrocompass.core.records.samples.STEP_COLUMNS`)
-SEGMENT_COLUMNS = frozenset({"time_s", "rate_deg_s", "channel", "phase", "stage_angle_deg"})
+#: of one step, every channel and phase together): a recording's, with the phase and channel of
+#: each row (:data:`~gyrocompass.core.records.samples.STEP_COLUMNS`)
+SEGMENT_COLUMNS = frozenset({name for name, _ in RECORDING_COLUMNS} | {"phase", "channel"})
 
 
 def open_recording(

@@ -42,12 +42,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gyrocompass.core.errors import GyrocompassError
+from gyrocompass.sessions import MANIFEST
 from gyrocompass.core.records.samples import FEW_VALUED_COLUMNS, GRID_COLUMNS, STEP_COLUMNS
 from gyrocompass.sessions.documents import EndStatus
 from gyrocompass.sessions.signals import stop_signals_deferred
 
 SCHEMA_VERSION = 2
-MANIFEST = "manifest.jsonl"
 LOCK = "session.lock"
 SEGMENTS = "segments"
 CHECKPOINTS = "checkpoints"

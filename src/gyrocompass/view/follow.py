@@ -23,6 +23,7 @@ from gyrocompass.analysis.scoring import score
 from gyrocompass.core.errors import GyrocompassError
 from gyrocompass.core.records.samples import CHANNEL_RATE, CHANNEL_TEMPERATURE
 from gyrocompass.core.support.jsonable import json_safe
+from gyrocompass.sessions import MANIFEST
 from gyrocompass.sessions.reader import Session, open_session
 from gyrocompass.core.records.decimation import MinMaxSeries, PointSeries
 
@@ -85,7 +86,7 @@ class SessionFollower:
             session = open_session(self.dir, segments="none")
         except GyrocompassError as exc:
             text = str(exc)
-            if not (self.dir / "manifest.jsonl").exists():
+            if not (self.dir / MANIFEST).exists():
                 return self._set(("waiting", text), {"state": "waiting", "message": f"waiting for the session: {text}"})
             return self._set(("damage", text), {"state": "damaged", "damage": text})
         except (OSError, ValueError) as exc:
