@@ -364,8 +364,10 @@ class SessionStore:
             raise SessionError(f"segment {path} exists already; nothing recorded is rewritten")
         table = pa.table({k: columns[k] for k in SEGMENT_SCHEMA.names}, schema=SEGMENT_SCHEMA)
         sink = pa.BufferOutputStream()
+        # no column statistics: nothing reads a segment by its row groups' min and max, and
+        # computing them took about a third of the write (15 against 24 ms for 330 000 rows)
         pq.write_table(table, sink, compression="zstd", use_dictionary=_DICTIONARY_COLUMNS,
-                       use_byte_stream_split=_SPLIT_COLUMNS)
+                       use_byte_stream_split=_SPLIT_COLUMNS, write_statistics=False)
         data = sink.getvalue().to_pybytes()
         try:
             _write_file_atomically(path, data)
