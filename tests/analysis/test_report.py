@@ -118,6 +118,17 @@ def test_a_runs_json_beside_the_report_is_never_overwritten(tmp_path, capsys):
     assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0
 
 
+def test_a_directory_that_holds_no_session_is_said_so_first(tmp_path, capsys):
+    """``report DIR --out DIR/r.html`` of a directory without a session said that a report is never
+    written into "the session directory it reads", of a directory that is no session."""
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    assert main(["report", str(notes), "--out", str(notes / "r.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "manifest.jsonl is missing" in err and "session directory it reads" not in err, err
+    assert len(err.splitlines()) == 1 and not (notes / "r.html").exists()
+
+
 def test_a_level_stage_is_given_no_direction_and_fig_7_shows_the_whole_run(tmp_path, capsys, saved_figures):
     """A tilt inside its 2-sigma was given a direction; fig. 7's axis was cut at +-6 deg, which hid
     the first hours' errors and bounds."""

@@ -299,8 +299,8 @@ def write_report(directory: str | os.PathLike[str], out_path: str | os.PathLike[
         file the report did not write.
     """
     out = Path(out_path)
+    data = open_session(directory)  # (first: what is wrong with the session is the first thing to say)
     summary_path = _check_outputs(Path(directory), out)
-    data = open_session(directory)
     cfg = data.experiment.config
     summary: dict[str, Any] = {
         "session": str(data.store.dir), "protocol": data.name, "status": data.status, "steps": len(data.steps),

@@ -485,6 +485,14 @@ def _text_layout(path: str) -> _TextLayout:
     return _TextLayout(delimiter, comments, header)
 
 
+def _check_regular_file(path: str) -> None:
+    """Refuse what is no regular file (a device, a pipe, a socket): the analysis reads a recording
+    more than once and must know its length, which such a file has not (``/dev/zero`` would
+    otherwise be "empty", a named pipe waited on for ever)."""
+    if not Path(path).is_file():
+        raise InputError(f"{path}: is not a regular file (a device, a pipe or a socket); give a recording file")
+
+
 def list_rate_columns(path: str | os.PathLike, *, accelerometers: bool = False) -> list[str]:
     """The columns of a file whose names declare a rate unit (and with ``accelerometers`` an
     acceleration unit), in file order (none for .npy)."""
@@ -497,6 +505,8 @@ def list_rate_columns(path: str | os.PathLike, *, accelerometers: bool = False) 
             return rosbags_input.rate_columns(path)
         except InputError:
             return []
+    if os.path.exists(path) and not os.path.isdir(path):
+        _check_regular_file(path)  # (before a read that would wait on a pipe for ever)
     if low.endswith(".npy"):
         return []
     if low.endswith(".parquet"):
@@ -717,6 +727,7 @@ def open_recording(
         return _open_rosbag(p, column, units, rate_hz)
     if Path(p).is_dir():
         raise InputError(f"{p}: is a directory, not a recording")
+    _check_regular_file(p)
     if Path(p).stat().st_size == 0:
         raise InputError(f"{p}: is empty")
     low = p.lower()
