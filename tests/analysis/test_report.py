@@ -2,6 +2,7 @@
 how the run was made, and a resume hint for a session that did not complete."""
 
 import json
+import os
 import re
 from html.parser import HTMLParser
 
@@ -116,6 +117,10 @@ def test_a_runs_json_beside_the_report_is_never_overwritten(tmp_path, capsys):
     assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0
     assert json.loads((tmp_path / "b.json").read_text())["generator"] == "gyrocompass report"
     assert main(["report", str(s), "--out", str(tmp_path / "b.html")]) == 0
+    # an --out that is a named pipe is no report of ours, said at once (it was read whole: for ever)
+    os.mkfifo(tmp_path / "p.html")
+    assert main(["report", str(s), "--out", str(tmp_path / "p.html")]) == 2
+    assert "exists and is not a gyrocompass report" in capsys.readouterr().err
 
 
 def test_a_directory_that_holds_no_session_is_said_so_first(tmp_path, capsys):

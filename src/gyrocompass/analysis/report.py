@@ -35,6 +35,7 @@ from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.experiments.base import Figure
 from gyrocompass.plots import session_plots
 from gyrocompass.sessions.reader import Session, open_session
+from gyrocompass.io.small_files import MAX_SMALL_FILE_BYTES
 
 GENERATOR = "gyrocompass report"
 
@@ -256,6 +257,13 @@ def _experiment_figures(data: Session, summary: dict[str, Any]) -> list[tuple[by
     return [(_draw(f), f.caption) for f in data.experiment.figures(est, result, reference)]
 
 
+def _head(path: Path) -> str:
+    """The start of a file, where a report says it is one (not the whole file: --out may name a
+    huge one by mistake)."""
+    with open(path, "rb") as fh:
+        return fh.read(2000).decode("utf-8", errors="replace")
+
+
 def _check_outputs(session_dir: Path, out: Path) -> Path:
     if out.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"--out {out}: the report is HTML; give a .html name (its JSON summary goes beside it)")
@@ -264,13 +272,14 @@ def _check_outputs(session_dir: Path, out: Path) -> Path:
     session = session_dir.resolve()
     if resolved.parent == session or session in resolved.parents:
         raise InputError(f"--out {out}: a report is never written into the session directory it reads")
-    if out.exists() and (out.is_dir() or GENERATOR not in out.read_text(encoding="utf-8", errors="replace")[:2000]):
+    if out.exists() and (not out.is_file() or GENERATOR not in _head(out)):
         raise InputError(f"--out {out} exists and is not a gyrocompass report; remove it or choose another name")
     if summary.exists():
         # ours: it says it is a report's summary (an older report's says so by its report beside it);
         # a run's --json output has session and protocol keys too and must never be overwritten
         try:
-            held = json.loads(summary.read_text(encoding="utf-8")) if summary.is_file() else None
+            held = (json.loads(summary.read_text(encoding="utf-8"))
+                    if summary.is_file() and summary.stat().st_size <= MAX_SMALL_FILE_BYTES else None)
             ours = isinstance(held, dict) and (held.get("generator") == GENERATOR or (
                 "generator" not in held and {"session", "protocol"} <= set(held) and out.is_file()))
         except (ValueError, UnicodeDecodeError, TypeError):

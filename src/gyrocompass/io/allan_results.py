@@ -12,6 +12,7 @@ from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE, RATE_UNITS_TO_DEG_S
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.core.errors import InputError
+from gyrocompass.io.small_files import check_small_file
 
 
 def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool = False) -> NoiseModel:
@@ -22,11 +23,12 @@ def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool 
     adds none.  A recording says nothing about the temperature: ``base``'s coefficient is kept
     only when the user chose ``base`` (``base_chosen``), and is zero otherwise.
     """
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    check_small_file(path, str(path))
     try:
         with open(path, encoding="utf-8") as fh:
             doc = json.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
     except (OSError, ValueError) as exc:
         raise InputError(f"{path}: not the JSON of 'gyrocompass allan --json' ({exc})") from None
     if isinstance(doc, list):

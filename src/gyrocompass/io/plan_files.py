@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gyrocompass.core.errors import InputError
+from gyrocompass.io.small_files import check_small_file
 
 #: The keys of a plan file's [plan] table.
 PLAN_KEYS = ("protocol", "positions", "turn_rate_deg_s", "dwell_s", "settle_s", "duration_s", "target_two_sigma_deg", "expected_time_s",
@@ -34,8 +35,9 @@ def read_plan(path: str, protocols: Collection[str]) -> dict[str, Any]:
     """A plan file's [plan] table, checked, its ``protocol`` one of ``protocols`` (InputError in
     one line)."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise InputError(f"--plan {path}: no such file")
+    check_small_file(p, f"--plan {path}")
     try:
         table = tomllib.loads(p.read_text(encoding="utf-8")).get("plan")
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

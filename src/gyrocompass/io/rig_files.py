@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from gyrocompass.core.errors import InputError
+from gyrocompass.io.small_files import check_small_file
 
 
 def read_rig_file(path: str, *, kinds: tuple[str, ...], label: str = "--rig") -> tuple[str, dict[str, Any]]:
@@ -28,8 +29,9 @@ def read_rig_file(path: str, *, kinds: tuple[str, ...], label: str = "--rig") ->
     p = Path(path)
     if p.is_dir():
         raise InputError(f"{label} {path}: is a directory, not a rig file (use 'sim' or a rig TOML file)")
-    if not p.is_file():
+    if not p.exists():
         raise InputError(f"{label} {path}: no such file (use 'sim' or a rig TOML file)")
+    check_small_file(p, f"{label} {path}")
     try:
         tables = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as exc:

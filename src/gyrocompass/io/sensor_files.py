@@ -14,6 +14,7 @@ from pathlib import Path
 from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.core.support.validation import check_table
 from gyrocompass.core.errors import InputError
+from gyrocompass.io.small_files import check_small_file
 
 def _preset_dir():
     return resources.files("gyrocompass") / "data" / "sensors"
@@ -51,6 +52,7 @@ def load_sensor(name_or_path: str) -> GyroSpec:
     if p.suffix == ".toml" or p.exists():
         if not p.exists():
             raise InputError(f"{p}: no such sensor file")
+        check_small_file(p, str(p))
         try:
             text = p.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
