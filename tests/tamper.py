@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import os
+import threading
 from pathlib import Path
 
 
@@ -40,3 +43,27 @@ def tree_digest(d: Path) -> dict:
         elif p.is_file():
             out[str(p.relative_to(d))] = digest(p)
     return out
+
+
+@contextlib.contextmanager
+def fed_pipe(path: Path, data: bytes = b"not what was asked for\n"):
+    """Put a named pipe at ``path`` for the block's length.  A feeder writes ``data`` into it each
+    time a reader opens it, so that code that reads the pipe ends (on the wrong message, which the
+    test then fails on) instead of waiting for ever; at the end the feeder is let go."""
+    os.mkfifo(path)
+    stop = threading.Event()
+
+    def feed():
+        while not stop.is_set():
+            with contextlib.suppress(OSError), open(path, "wb") as fh:  # (waits for a reader)
+                fh.write(data)
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    try:
+        yield path
+    finally:
+        stop.set()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # the feeder's waiting open returns
+        feeder.join(5)
+        os.close(fd)

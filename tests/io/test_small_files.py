@@ -3,13 +3,11 @@ an Allan analysis) is refused in one line when it is no regular file or far too 
 as a sensor file filled memory until the process was killed, a named pipe was waited on for ever,
 and a huge file was read whole before it was parsed."""
 
-import os
-import threading
-
 import pytest
 
 from gyrocompass.cli.main import main
 from gyrocompass.io.small_files import MAX_SMALL_FILE_BYTES
+from tamper import fed_pipe
 
 COMMANDS = {
     "predict --allan": lambda p, s: ["predict", "--latitude", "45", "--allan", p],
@@ -21,38 +19,18 @@ COMMANDS = {
 }
 
 
-def _pipe(path):
-    """A named pipe that a feeder writes a valid-looking line into once a reader opens it (so that
-    a command that reads it ends, on the wrong message, instead of waiting for ever)."""
-    os.mkfifo(path)
-
-    def feed():
-        with open(path, "wb") as fh:
-            fh.write(b"name = 1\n")
-
-    feeder = threading.Thread(target=feed, daemon=True)
-    feeder.start()
-    return feeder
-
-
 @pytest.mark.parametrize("command", list(COMMANDS))
 @pytest.mark.parametrize("kind", ["pipe", "huge"])
 def test_a_pipe_or_a_huge_file_is_one_line_at_once(tmp_path, capsys, command, kind):
     path = tmp_path / ("in.json" if "allan" in command else "in.toml")
-    feeder = None
+    session = tmp_path / "session"
     if kind == "pipe":
-        feeder = _pipe(path)
+        with fed_pipe(path, b"name = 1\n"):
+            code = main(COMMANDS[command](str(path), str(session)))
     else:
         with open(path, "wb") as fh:
             fh.truncate(MAX_SMALL_FILE_BYTES + 1)  # sparse: no disk used
-    session = tmp_path / "session"
-    try:
         code = main(COMMANDS[command](str(path), str(session)))
-    finally:
-        if feeder is not None:  # let the feeder's open return where nothing read the pipe
-            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-            feeder.join(5)
-            os.close(fd)
     err = capsys.readouterr().err.strip()
     want = "is not a regular file" if kind == "pipe" else "far larger than any file of this kind"
     assert code == 2 and want in err and len(err.splitlines()) == 1, err

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from gyrocompass.cli.main import main
-from tamper import digest, records, tree_digest, write_records
+from tamper import digest, fed_pipe, records, tree_digest, write_records
 
 RUN = ["run", "seek", "--rate", "20", "--duration", "40min", "--dwell", "2min", "--settle", "5s"]
 
@@ -122,6 +122,43 @@ def test_damage_is_refused_in_one_line_and_nothing_changes(originals, tmp_path, 
     assert len(err.splitlines()) == 1 and match in err and "Traceback" not in err, err
     assert tree_digest(d) == before
     assert not (tmp_path / "r.html").exists()
+
+
+PIPES = {  # a session's file replaced by a named pipe: each was read, and waited on, for ever
+    "manifest": lambda d: d / "manifest.jsonl",
+    "segment": lambda d: d / "segments" / "000002.parquet",
+    "checkpoint": _last_checkpoint,
+}
+
+
+@pytest.mark.parametrize("which", list(PIPES))
+@pytest.mark.parametrize("command", ["resume", "replay", "report"])
+def test_a_pipe_in_place_of_a_sessions_file_is_one_line(originals, tmp_path, capsys, which, command):
+    d = tmp_path / "a"
+    shutil.copytree(originals / "a", d, symlinks=True)
+    _interrupted(d)
+    path = PIPES[which](d)
+    path.unlink()
+    args = [command, str(d)] + (["--out", str(tmp_path / "r.html")] if command == "report" else [])
+    with fed_pipe(path):
+        before = tree_digest(d)
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert tree_digest(d) == before
+    assert len(err.splitlines()) == 1 and "is not a regular file" in err, err
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_a_pipe_as_the_sessions_lock_is_one_line(originals, tmp_path, capsys):
+    d = tmp_path / "a"
+    shutil.copytree(originals / "a", d, symlinks=True)
+    _interrupted(d)
+    lock = d / "session.lock"
+    lock.unlink(missing_ok=True)
+    with fed_pipe(lock):
+        assert main(["resume", str(d)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "session.lock is not a regular file" in err, err
 
 
 @pytest.mark.parametrize("damage", ["flipped-byte-segment", "missing-segment", "foreign-segment"])

@@ -209,6 +209,9 @@ class SessionStore:
         path = self.dir / LOCK
         if path.is_symlink():
             raise SessionError(f"session {self.dir}: {LOCK} is a symbolic link; refusing to follow it")
+        if path.exists() and not path.is_file():
+            raise SessionError(f"session {self.dir}: {LOCK} is not a regular file (a device, a pipe or a socket); "
+                               "a session's lock is one")
         try:  # made here (not left by a run), a refused command takes it away again
             fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
             self._lock_made = True
@@ -421,6 +424,9 @@ class SessionStore:
             raise SessionError(f"session {self.dir}: {MANIFEST} is a symbolic link; refusing to follow it")
         if not self.manifest_path.exists():
             raise SessionError(f"session {self.dir}: {MANIFEST} is missing; this is not a session (or it was deleted)")
+        if not self.manifest_path.is_file():  # (a pipe would be read for ever)
+            raise SessionError(f"session {self.dir}: {MANIFEST} is not a regular file (a device, a pipe or a socket); "
+                               "this is not a session")
         data = self.manifest_path.read_bytes()
         lines = data.split(b"\n")
         tail = lines.pop()  # after the last newline: empty when the file ends cleanly
@@ -573,6 +579,8 @@ class SessionStore:
             return f"{what} is a symbolic link"
         if not path.exists():
             return f"{what} is missing"
+        if not path.is_file():  # (a pipe would be read for ever)
+            return f"{what} is not a regular file (a device, a pipe or a socket)"
         if size is not None:
             actual_size = path.stat().st_size
             if actual_size != size:
