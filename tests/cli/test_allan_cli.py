@@ -1,13 +1,11 @@
 import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from gyrocompass.cli.main import main
+from tamper import fed_pipe
 
 
 @pytest.fixture
@@ -355,16 +353,13 @@ def test_a_huge_or_binary_file_is_refused_in_bounded_memory_and_time(tmp_path, n
     assert took < 30 and peak_mb < 600, (took, peak_mb)
 
 
-def test_a_device_or_a_named_pipe_is_refused_at_once(tmp_path):
+def test_a_device_or_a_named_pipe_is_refused_at_once(tmp_path, capsys):
     """A named pipe called .csv was waited on for ever (its first line read before any check), and
     /dev/zero, an endless stream of zeros, was said to be "empty"."""
-    pipe = tmp_path / "rates.csv"
-    os.mkfifo(pipe)  # no writer ever opens it: a read would block
-    for path in (pipe, "/dev/zero"):
-        r = subprocess.run([sys.executable, "-m", "gyrocompass", "allan", str(path), "--rate", "100", "--units", "deg/s"],
-                           capture_output=True, text=True, timeout=60)
-        err = r.stderr.strip()
-        assert r.returncode == 2 and "is not a regular file" in err and len(err.splitlines()) == 1, err
+    with fed_pipe(tmp_path / "rates.csv", b"time_s,rate_deg_s\n0,1\n0.01,2\n") as pipe:
+        codes = [main(["allan", str(path), "--rate", "100", "--units", "deg/s"]) for path in (pipe, "/dev/zero")]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert codes == [2, 2] and len(err) == 2 and all("is not a regular file" in e for e in err), err
 
 
 def test_rates_that_overflow_are_one_line_and_no_numpy_warning(tmp_path, capsys):
