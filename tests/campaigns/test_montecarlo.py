@@ -16,6 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from gyrocompass.cli.main import main
+from tamper import fed_pipe
 
 BASE = ["montecarlo", "--protocol", "seek", "--duration", "4h", "--estimator", "paper-ekf,batch-gn", "--seed", "5"]
 
@@ -239,3 +240,14 @@ def test_a_directory_holding_another_campaign_is_refused(reference, capsys):
     assert main(BASE[:-2] + ["--seed", "6", "--runs", "60", "--chunk", "10", "--out", str(reference)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "holds another campaign" in err and "seed" in err, err
+
+
+def test_a_definition_that_is_a_pipe_is_one_line(tmp_path, capsys):
+    """A named pipe as campaign.json was read, and waited on, for ever."""
+    out = tmp_path / "camp"
+    out.mkdir()
+    with fed_pipe(out / "campaign.json", b"{}"):
+        assert main(BASE[:-2] + ["--runs", "4", "--chunk", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "campaign.json: is not a regular file" in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["campaign.json"]

@@ -138,3 +138,17 @@ def test_montecarlo_view_fills_in_and_ends_on_the_campaigns_summary(tmp_path):
     assert final["estimators"]["best"]["coverage_two_sigma"] == best["coverage_two_sigma"]
     curve = final["figures"][0]["data"]["estimators"]["best"]
     assert len(curve["t_s"]) > 10 and all(a <= b for a, b in zip(curve["t_s"], curve["t_s"][1:]))
+
+
+def test_a_campaign_whose_definition_is_a_pipe_is_waited_for_not_read(tmp_path):
+    """The campaign view read campaign.json whole: a named pipe there held its thread for ever."""
+    from gyrocompass.view.campaign import CampaignFollower
+    from tamper import fed_pipe
+
+    (tmp_path / "steps").mkdir()
+    (tmp_path / "finals").mkdir()
+    with fed_pipe(tmp_path / "campaign.json", b"{}"):
+        follower = CampaignFollower(tmp_path)
+        assert follower.refresh()
+    snap = follower.snapshot
+    assert snap["state"] == "waiting" and "is not a regular file" in snap["message"], snap

@@ -29,6 +29,7 @@ import pyarrow.parquet as pq
 from gyrocompass.campaigns.runs import RunResult
 from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.core.errors import InputError
+from gyrocompass.io.small_files import check_small_file
 
 DEFINITION = "campaign.json"
 _CHUNK = re.compile(r"^chunk-([0-9]{6})\.parquet$")
@@ -51,6 +52,7 @@ class CampaignDir:
         """
         path = self.dir / DEFINITION
         if path.exists():
+            check_small_file(path, f"--out {self.dir}: {DEFINITION}")  # (a pipe would be read for ever)
             try:
                 held = json.loads(path.read_text(encoding="utf-8"))
             except (ValueError, UnicodeDecodeError):

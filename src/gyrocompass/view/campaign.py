@@ -18,9 +18,10 @@ from typing import Any
 
 from gyrocompass.campaigns.results_dir import DEFINITION, CampaignDir
 from gyrocompass.campaigns.summary import CampaignSummary
-from gyrocompass.core.errors import GyrocompassError
+from gyrocompass.core.errors import GyrocompassError, InputError
 from gyrocompass.core.support.jsonable import json_safe
 from gyrocompass.experiments.registry import experiment_class
+from gyrocompass.io.small_files import check_small_file
 
 
 def is_campaign_dir(directory: str | os.PathLike[str]) -> bool:
@@ -43,8 +44,10 @@ class CampaignFollower:
     def refresh(self) -> bool:
         """Read the chunks finished since the last call; True when the snapshot changed."""
         try:
+            if (self.dir / DEFINITION).exists():  # (a pipe would be read for ever)
+                check_small_file(self.dir / DEFINITION, str(self.dir / DEFINITION))
             definition = json.loads((self.dir / DEFINITION).read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, InputError) as exc:
             return self._set(-1, {"state": "waiting", "message": f"waiting for the campaign: {exc}"})
         store = CampaignDir(self.dir)
         chunks = store.finished_chunks()
