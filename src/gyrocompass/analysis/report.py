@@ -33,9 +33,9 @@ from gyrocompass.core.errors import InputError
 from gyrocompass.core.records.decimation import MinMaxSeries
 from gyrocompass.core.records.samples import CHANNEL_RATE, PHASE_DWELL
 from gyrocompass.experiments.base import Figure
+from gyrocompass.io.input_files import MAX_SMALL_FILE_BYTES
 from gyrocompass.plots import session_plots
 from gyrocompass.sessions.reader import Session, open_session
-from gyrocompass.io.small_files import MAX_SMALL_FILE_BYTES
 
 GENERATOR = "gyrocompass report"
 

@@ -29,7 +29,7 @@ import pyarrow.parquet as pq
 from gyrocompass.campaigns.runs import RunResult
 from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.core.errors import InputError
-from gyrocompass.io.small_files import check_small_file
+from gyrocompass.io.input_files import check_small_file
 
 DEFINITION = "campaign.json"
 _CHUNK = re.compile(r"^chunk-([0-9]{6})\.parquet$")

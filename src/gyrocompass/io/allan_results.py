@@ -12,7 +12,7 @@ from gyrocompass.core.conventions import ANGLE_UNIT_OF_RATE, RATE_UNITS_TO_DEG_S
 from gyrocompass.core.estimation.noise_model import NoiseModel
 from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.core.errors import InputError
-from gyrocompass.io.small_files import check_small_file
+from gyrocompass.io.input_files import check_small_file
 
 
 def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool = False) -> NoiseModel:

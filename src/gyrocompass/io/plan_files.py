@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gyrocompass.core.errors import InputError
-from gyrocompass.io.small_files import check_small_file
+from gyrocompass.io.input_files import check_small_file
 
 #: The keys of a plan file's [plan] table.
 PLAN_KEYS = ("protocol", "positions", "turn_rate_deg_s", "dwell_s", "settle_s", "duration_s", "target_two_sigma_deg", "expected_time_s",

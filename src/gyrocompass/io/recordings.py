@@ -28,6 +28,7 @@ from gyrocompass.core.conventions import (ACCEL_UNIT_SUFFIXES, ACCEL_UNITS_TO_M_
 from gyrocompass.core.records.samples import RECORDING_COLUMNS
 from gyrocompass.core.records.sources import ArraySource, RateSource, SegmentedSource
 from gyrocompass.core.errors import InputError
+from gyrocompass.io.input_files import check_regular_file
 
 #: Time columns by name, with the factor to seconds; None: seconds, unless the stamps' size says
 #: epoch milli-, micro- or nanoseconds (:func:`_unitless_time_scale`).  ``%time`` and
@@ -485,12 +486,7 @@ def _text_layout(path: str) -> _TextLayout:
     return _TextLayout(delimiter, comments, header)
 
 
-def _check_regular_file(path: str) -> None:
-    """Refuse what is no regular file (a device, a pipe, a socket): the analysis reads a recording
-    more than once and must know its length, which such a file has not (``/dev/zero`` would
-    otherwise be "empty", a named pipe waited on for ever)."""
-    if not Path(path).is_file():
-        raise InputError(f"{path}: is not a regular file (a device, a pipe or a socket); give a recording file")
+_RECORDING_HINT = "; give a recording file"
 
 
 def list_rate_columns(path: str | os.PathLike, *, accelerometers: bool = False) -> list[str]:
@@ -506,7 +502,7 @@ def list_rate_columns(path: str | os.PathLike, *, accelerometers: bool = False) 
         except InputError:
             return []
     if os.path.exists(path) and not os.path.isdir(path):
-        _check_regular_file(path)  # (before a read that would wait on a pipe for ever)
+        check_regular_file(path, path, hint=_RECORDING_HINT)  # (before a read that would wait on a pipe for ever)
     if low.endswith(".npy"):
         return []
     if low.endswith(".parquet"):
@@ -727,7 +723,8 @@ def open_recording(
         return _open_rosbag(p, column, units, rate_hz)
     if Path(p).is_dir():
         raise InputError(f"{p}: is a directory, not a recording")
-    _check_regular_file(p)
+    # the analysis reads a recording more than once and must know its length: no device or pipe
+    check_regular_file(p, p, hint=_RECORDING_HINT)
     if Path(p).stat().st_size == 0:
         raise InputError(f"{p}: is empty")
     low = p.lower()

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from gyrocompass.core.errors import InputError
-from gyrocompass.io.small_files import check_small_file
+from gyrocompass.io.input_files import check_small_file
 
 
 def read_rig_file(path: str, *, kinds: tuple[str, ...], label: str = "--rig") -> tuple[str, dict[str, Any]]:

@@ -14,7 +14,7 @@ from pathlib import Path
 from gyrocompass.core.physics.gyro_model import GyroSpec
 from gyrocompass.core.support.validation import check_table
 from gyrocompass.core.errors import InputError
-from gyrocompass.io.small_files import check_small_file
+from gyrocompass.io.input_files import check_small_file
 
 def _preset_dir():
     return resources.files("gyrocompass") / "data" / "sensors"

@@ -21,7 +21,7 @@ from gyrocompass.campaigns.summary import CampaignSummary
 from gyrocompass.core.errors import GyrocompassError, InputError
 from gyrocompass.core.support.jsonable import json_safe
 from gyrocompass.experiments.registry import experiment_class
-from gyrocompass.io.small_files import check_small_file
+from gyrocompass.io.input_files import check_small_file
 
 
 def is_campaign_dir(directory: str | os.PathLike[str]) -> bool:

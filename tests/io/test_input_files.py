@@ -6,7 +6,7 @@ and a huge file was read whole before it was parsed."""
 import pytest
 
 from gyrocompass.cli.main import main
-from gyrocompass.io.small_files import MAX_SMALL_FILE_BYTES
+from gyrocompass.io.input_files import MAX_SMALL_FILE_BYTES
 from tamper import fed_pipe
 
 COMMANDS = {
