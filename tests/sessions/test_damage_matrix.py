@@ -107,17 +107,26 @@ DAMAGE = {
 }
 
 
-@pytest.mark.parametrize("damage", list(DAMAGE))
-@pytest.mark.parametrize("command", ["resume", "replay", "report"])
-def test_damage_is_refused_in_one_line_and_nothing_changes(originals, tmp_path, capsys, damage, command):
+def _interrupted_copy(originals: Path, tmp_path: Path) -> Path:
+    """A copy of session a, its end record dropped."""
     d = tmp_path / "a"
     shutil.copytree(originals / "a", d, symlinks=True)
     _interrupted(d)
+    return d
+
+
+def _argv(command: str, d: Path, tmp_path: Path) -> list[str]:
+    return [command, str(d)] + (["--out", str(tmp_path / "r.html")] if command == "report" else [])
+
+
+@pytest.mark.parametrize("damage", list(DAMAGE))
+@pytest.mark.parametrize("command", ["resume", "replay", "report"])
+def test_damage_is_refused_in_one_line_and_nothing_changes(originals, tmp_path, capsys, damage, command):
+    d = _interrupted_copy(originals, tmp_path)
     edit, match = DAMAGE[damage]
     edit(d, originals / "b")
     before = tree_digest(d)
-    args = [command, str(d)] + (["--out", str(tmp_path / "r.html")] if command == "report" else [])
-    assert main(args) == 2
+    assert main(_argv(command, d, tmp_path)) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err and "Traceback" not in err, err
     assert tree_digest(d) == before
@@ -134,15 +143,12 @@ PIPES = {  # a session's file replaced by a named pipe: each was read, and waite
 @pytest.mark.parametrize("which", list(PIPES))
 @pytest.mark.parametrize("command", ["resume", "replay", "report"])
 def test_a_pipe_in_place_of_a_sessions_file_is_one_line(originals, tmp_path, capsys, which, command):
-    d = tmp_path / "a"
-    shutil.copytree(originals / "a", d, symlinks=True)
-    _interrupted(d)
+    d = _interrupted_copy(originals, tmp_path)
     path = PIPES[which](d)
     path.unlink()
-    args = [command, str(d)] + (["--out", str(tmp_path / "r.html")] if command == "report" else [])
     with fed_pipe(path):
         before = tree_digest(d)
-        assert main(args) == 2
+        assert main(_argv(command, d, tmp_path)) == 2
         err = capsys.readouterr().err.strip()
         assert tree_digest(d) == before
     assert len(err.splitlines()) == 1 and "is not a regular file" in err, err
@@ -150,9 +156,7 @@ def test_a_pipe_in_place_of_a_sessions_file_is_one_line(originals, tmp_path, cap
 
 
 def test_a_pipe_as_the_sessions_lock_is_one_line(originals, tmp_path, capsys):
-    d = tmp_path / "a"
-    shutil.copytree(originals / "a", d, symlinks=True)
-    _interrupted(d)
+    d = _interrupted_copy(originals, tmp_path)
     lock = d / "session.lock"
     lock.unlink(missing_ok=True)
     with fed_pipe(lock):
