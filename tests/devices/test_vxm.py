@@ -225,9 +225,14 @@ def test_moving_timeout_stops_the_stage(emu):
     st.close()
 
 
-def test_no_such_port_and_bad_settings():
+def test_no_such_port_and_bad_settings(tmp_path):
     with pytest.raises(DeviceError, match="cannot open the port"):
         VXMStage.open("/dev/does-not-exist")
+    # a device or a file that is no terminal: said so (it was "Inappropriate ioctl for device")
+    (tmp_path / "port").write_text("")
+    for port in ("/dev/null", str(tmp_path / "port")):
+        with pytest.raises(DeviceError, match="cannot open the port .not a serial port"):
+            VXMStage.open(port)
     # refused before a byte is sent
     from gyrocompass.devices.emulators.scripted import ScriptedLink
 

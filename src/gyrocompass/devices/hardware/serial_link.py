@@ -56,6 +56,8 @@ def open_serial(port: str, baud: int, *, what: str) -> serial.SerialBase:
             hint = "no such port: check the cable and the name (ls /dev/ttyUSB* /dev/ttyACM*)"
         elif err in (errno.EBUSY, errno.EAGAIN) or "lock" in text.lower():
             hint = "the port is in use by another program"
+        elif err == errno.ENOTTY or "Inappropriate ioctl" in text:
+            hint = "not a serial port: a file or a device that is no terminal (ls /dev/ttyUSB* /dev/ttyACM*)"
         else:
             hint = text.splitlines()[0] if text else type(exc).__name__
         raise DeviceError(f"{what} on {port}: cannot open the port ({hint})") from None
