@@ -94,6 +94,8 @@ DAMAGE = {
     "symlinked-segment": (lambda d, b: (os.replace(d / "segments" / "000001.parquet", d.parent / "elsewhere.parquet"),
                                         os.symlink(d.parent / "elsewhere.parquet", d / "segments" / "000001.parquet")), "symbolic link"),
     "missing-segment": (lambda d, b: (d / "segments" / "000003.parquet").unlink(), "is missing"),
+    # told by its length, before it is read (a huge file put there was hashed whole)
+    "grown-segment": (lambda d, b: os.truncate(d / "segments" / "000002.parquet", 1 << 20), "bytes, recorded"),
     "zero-byte-checkpoint": (lambda d, b: _last_checkpoint(d).write_bytes(b""), "checkpoint"),
     "truncated-checkpoint": (lambda d, b: _last_checkpoint(d).write_bytes(_last_checkpoint(d).read_bytes()[:100]), "checkpoint"),
     "nan-in-state-rechained": (lambda d, b: _set_checkpoint(d, {**json.loads(_last_checkpoint(d).read_text()),

@@ -536,7 +536,7 @@ class SessionStore:
                     seg = rec["segment"]
                     problem = self._check_file(self.segments_dir / seg["name"], seg["sha256"],
                                                f"segment {SEGMENTS}/{seg['name']}",
-                                               size=seg["bytes"] if segments == "size" else None)
+                                               size=seg["bytes"], digest=segments == "digest")
                     if problem:
                         problems.append(f"{problem} (step {rec['step']})")
             notes = self._leftovers(steps)
@@ -574,7 +574,10 @@ class SessionStore:
                 notes.append(f"{rel} has no step record: its step was interrupted before the record")
         return notes
 
-    def _check_file(self, path: Path, digest: str, what: str, *, size: int | None = None) -> str | None:
+    def _check_file(self, path: Path, sha256: str, what: str, *, size: int | None = None, digest: bool = True) -> str | None:
+        """What is wrong with a session's file (None: nothing): its byte count, where the record
+        has one, then (``digest``) its SHA-256; a file of another length is told without reading
+        it (a huge one put there was hashed whole first)."""
         if path.is_symlink():
             return f"{what} is a symbolic link"
         if not path.exists():
@@ -583,15 +586,19 @@ class SessionStore:
             return f"{what} is not a regular file (a device, a pipe or a socket)"
         if size is not None:
             actual_size = path.stat().st_size
+            if actual_size != size and digest:
+                return (f"{what} is not the one its record names ({actual_size} bytes, recorded {size}): "
+                        "altered, truncated or copied from elsewhere")
             if actual_size != size:
                 return f"{what} holds {actual_size} bytes; its record says {size}: truncated or replaced"
-            return None
+            if not digest:
+                return None
         try:
             actual = sha256_file(path)
         except OSError as exc:
             return f"{what} cannot be read ({_reason(exc)})"
-        if actual != digest:
-            return (f"{what} is not the one its record names (SHA-256 {actual[:12]}..., recorded {digest[:12]}...): "
+        if actual != sha256:
+            return (f"{what} is not the one its record names (SHA-256 {actual[:12]}..., recorded {sha256[:12]}...): "
                     "altered, truncated or copied from elsewhere")
         return None
 
