@@ -65,6 +65,12 @@ def test_a_move_at_a_speed_sends_that_speed_in_steps_and_refuses_one_beyond_the_
     assert st.angle_deg() == 45.0
     with pytest.raises(DeviceError, match="6000"):
         st.move_at(90.0, 61.0)  # 6100 steps/s
+    # an angle whose steps overflow a float (it was an OverflowError), and one beyond the range
+    emu.received.clear()
+    for angle in (1e308, -1e308, 1e6):
+        with pytest.raises(DeviceError, match=r"beyond the controller's \+-16000000"):
+            st.move_to(angle)
+    assert b"IA" not in bytes(emu.received)  # nothing sent
     st.close()
 
 

@@ -41,6 +41,10 @@ def test_refusal_is_an_error_line(emu):
     st = ZaberStage.open(emu.port)
     with pytest.raises(DeviceError, match=r"refused 'spin' \(BADCOMMAND\)"):
         st._ask("spin")
+    # an angle whose microsteps overflow a float (it was an OverflowError): nothing sent
+    for angle in (1e308, -1e308):
+        with pytest.raises(DeviceError, match="beyond any position the stage can take"):
+            st.move_to(angle)
     st.close()
 
 

@@ -132,7 +132,10 @@ class VXMStage:
 
     # -- the Stage interface
     def _steps(self, angle_deg: float) -> int:
-        steps = round(self._sign * angle_deg * self.steps_per_deg)
+        x = self._sign * angle_deg * self.steps_per_deg
+        if not math.isfinite(x):  # (1e308 deg: no whole number of steps at all)
+            raise DeviceError(f"VXM: {angle_deg:g} deg is beyond the controller's +-{MAX_STEPS} steps")
+        steps = round(x)
         if abs(steps) > MAX_STEPS:
             raise DeviceError(f"VXM: {angle_deg:g} deg is {steps} steps, beyond the controller's +-{MAX_STEPS}")
         return int(steps)

@@ -22,6 +22,7 @@ belong to whatever ran before.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from gyrocompass.devices.hardware.serial_link import Link, on_port, wait_for_rest
@@ -133,7 +134,10 @@ class ZaberStage:
 
     def move_to(self, angle_deg: float) -> None:
         """Start a move to an absolute angle (clockwise, deg)."""
-        self._target = int(round(self._sign * angle_deg * self.steps_per_deg))
+        x = self._sign * angle_deg * self.steps_per_deg
+        if not math.isfinite(x):  # (1e308 deg: no whole number of microsteps at all)
+            raise DeviceError(f"Zaber stage on {self.port}: {angle_deg:g} deg is beyond any position the stage can take")
+        self._target = int(round(x))
         self._ask(f"move abs {self._target}")
 
     def is_moving(self) -> bool:
