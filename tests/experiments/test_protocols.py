@@ -132,6 +132,9 @@ def test_every_move_and_the_temperature_are_recorded(tmp_path, capsys):
     (["sweep", "--duration", "20min"], "shorter than the 6 dwells"),
     (["sweep", "--rate", "20", "--duration", "1h"], "holds at most 5 of the sweep's 46 positions (40 of its 450 deg"),
     (["seek", "--initial-offset", "nan"], "--initial-offset nan must be a finite angle"),
+    # a float cannot add a stage angle to these: every position sensed the same rate, silently
+    (["seek", "--true-heading", "1e308"], "--true-heading 1e+308 must lie within +-1e+06 deg"),
+    (["seek", "--initial-offset", "-2e6"], "--initial-offset -2e+06 must lie within +-1e+06 deg"),
     (["seek", "--target-two-sigma", "-1"], "must be > 0"),
 ])
 def test_bad_run_arguments(tmp_path, capsys, args, match):
@@ -157,6 +160,9 @@ def test_rig_file(tmp_path, capsys):
     rig.write_text('[rig]\nkind = "velmex"\n')
     assert main(["run", "seek", "--rig", str(rig), "--session", str(tmp_path / "r2")]) == 2
     assert "no driver" in capsys.readouterr().err
+    rig.write_text('[rig]\nkind = "sim"\n[truth]\nheading_of_zero_deg = 1e308\n')  # it ran, every position alike
+    assert main(["run", "seek", "--rig", str(rig), "--session", str(tmp_path / "r3")]) == 2
+    assert "heading_of_zero_deg=1e+308 must lie within +-1e+06 deg" in capsys.readouterr().err
 
 
 def test_seek_with_batch_gn_reports_the_refit(tmp_path, capsys):

@@ -11,7 +11,7 @@ import math
 from dataclasses import fields
 from typing import Any
 
-from gyrocompass.cli.params import parse_duration_s
+from gyrocompass.cli.params import check_finite_deg, parse_duration_s
 from gyrocompass.core.errors import InputError
 from gyrocompass.devices.hardware.hardware_rig import HardwareRigConfig, hardware_rig_config
 from gyrocompass.devices.rig_kinds import RIG_KINDS, RigConfig, rig_kind
@@ -48,12 +48,6 @@ def flag_error(exc: ConfigError, shown: dict[str, str]) -> InputError:
     flag = FLAGS.get(exc.field, exc.field)
     value = shown.get(exc.field, str(exc.value))
     return InputError(f"{flag} {value} {exc.requirement}")
-
-
-def check_finite_deg(value: float | None, flag: str) -> None:
-    """Refuse a NaN or infinite angle given on the command line."""
-    if value is not None and not math.isfinite(value):
-        raise InputError(f"{flag} {value} must be a finite angle (deg)")
 
 
 def sensor_at_rate(spec, rate_hz: float):

@@ -30,7 +30,7 @@ def emulate(rig_out, latitude_deg, heading_deg, tilt_deg, tilt_azimuth_deg, time
     """
     from pathlib import Path
 
-    from gyrocompass.cli.configs import check_finite_deg
+    from gyrocompass.cli.params import check_finite_deg
     from gyrocompass.cli.params import parse_duration_s
     from gyrocompass.core.physics.earth import check_latitude_deg
     from gyrocompass.core.errors import InputError

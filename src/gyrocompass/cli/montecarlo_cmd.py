@@ -129,7 +129,8 @@ def montecarlo(runs, protocol, estimators, rig_file, sensor, filter_sensor, lati
     from gyrocompass.campaigns.runs import campaign, iter_specs, spec_chunks
     from gyrocompass.campaigns.results_dir import CampaignDir, run_chunk_tables
     from gyrocompass.campaigns.summary import CampaignSummary
-    from gyrocompass.cli.configs import check_finite_deg, experiment_config, sim_rig_config
+    from gyrocompass.cli.configs import experiment_config, sim_rig_config
+    from gyrocompass.cli.params import check_finite_deg
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.core.estimation.estimator_registry import ESTIMATORS
     from gyrocompass.experiments.registry import experiment_class

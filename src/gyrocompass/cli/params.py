@@ -9,6 +9,7 @@ from typing import Any
 
 import click
 
+from gyrocompass.core.conventions import MAX_ANGLE_DEG
 from gyrocompass.core.physics.earth import check_latitude_deg
 from gyrocompass.core.errors import InputError
 
@@ -135,3 +136,12 @@ def carousel_options(command):
     ]):
         command = option(command)
     return command
+
+
+def check_finite_deg(value: float | None, flag: str) -> None:
+    """Refuse a NaN, infinite or absurdly large angle given on the command line
+    (:data:`~gyrocompass.core.conventions.MAX_ANGLE_DEG`)."""
+    if value is not None and not math.isfinite(value):
+        raise InputError(f"{flag} {value} must be a finite angle (deg)")
+    if value is not None and abs(value) > MAX_ANGLE_DEG:
+        raise InputError(f"{flag} {value:g} must lie within +-{MAX_ANGLE_DEG:g} deg (an angle: 400 is 40)")

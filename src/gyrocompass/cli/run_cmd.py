@@ -149,8 +149,9 @@ def run(experiment, rig, sensor, filter_sensor, latitude_deg, true_heading_deg, 
         target_two_sigma_deg, step_deg, span_deg, positions, turn_rate_deg_s, segment_deg, travel_deg, tilt_compensation, seed, time_scale, plan_path, session_dir, as_json,
         with_view, view_port, view_host):
     """Run an experiment on a rig, recording a crash-safe session."""
-    from gyrocompass.cli.configs import (check_finite_deg, durations, experiment_config, hardware_config,
-                                          is_simulated_rig, plan_flags, sim_rig_config)
+    from gyrocompass.cli.configs import (durations, experiment_config, hardware_config, is_simulated_rig, plan_flags,
+                                          sim_rig_config)
+    from gyrocompass.cli.params import check_finite_deg
     from gyrocompass.core.errors import InputError
     from gyrocompass.devices.rig_kinds import rig_true_heading_deg
     from gyrocompass.experiments.registry import experiment_class

@@ -22,9 +22,8 @@ from gyrocompass.core.errors import InputError
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False), help="Output recording (.parquet).")
 def simulate(sensor, latitude_deg, heading_deg, duration, rate_hz, seed, out_path):
     """Write a static recording of a simulated gyro (Parquet, readable by 'gyrocompass allan')."""
-    import math
-
     from gyrocompass import __version__
+    from gyrocompass.cli.params import check_finite_deg
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.devices.sim.sim_rig import make_sim_rig
     from gyrocompass.devices.sim.world import Truth
@@ -34,8 +33,7 @@ def simulate(sensor, latitude_deg, heading_deg, duration, rate_hz, seed, out_pat
 
     duration_s = parse_duration_s(duration)
     check_latitude(latitude_deg)
-    if not math.isfinite(heading_deg):
-        raise InputError(f"--heading {heading_deg} must be finite (deg)")
+    check_finite_deg(heading_deg, "--heading")
     if not out_path.endswith((".parquet", ".pq")):
         raise InputError(f"--out {out_path}: recordings are Parquet; use a .parquet name")
     spec = load_sensor(sensor)

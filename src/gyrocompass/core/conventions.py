@@ -35,6 +35,11 @@ SECONDS_PER_HOUR = 3600.0
 SQRT_SECONDS_PER_HOUR = 60.0  # sqrt(3600 s/h): converts per-sqrt(s) to per-sqrt(h)
 DEG_PER_RAD = 180.0 / math.pi
 RAD_PER_DEG = math.pi / 180.0
+
+#: The largest angle taken as a heading, an offset or an azimuth, deg (about 2800 turns; 400 is
+#: 40): beyond it a float cannot hold a stage angle added to it (1e308 + 90 == 1e308), and every
+#: position of a run would sense the same rate.
+MAX_ANGLE_DEG = 1e6
 MDEG_PER_DEG = 1000.0
 
 #: Rate units understood at the edge, as the factor that turns one unit into deg/s.

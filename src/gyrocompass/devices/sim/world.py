@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from gyrocompass.core.conventions import DEG_PER_RAD, RAD_PER_DEG
+from gyrocompass.core.conventions import DEG_PER_RAD, MAX_ANGLE_DEG, RAD_PER_DEG
 from gyrocompass.core.physics.disturbances import SpikeSpec, spike_mean_deg_s, spike_rate_deg_s
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S, check_latitude_deg
 from gyrocompass.core.physics.gyro_model import EnvironmentSpec
@@ -82,6 +82,8 @@ class Truth:
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise ValueError(f"{name}={v} must be finite (deg)")
+            if abs(v) > MAX_ANGLE_DEG:
+                raise ValueError(f"{name}={v:g} must lie within +-{MAX_ANGLE_DEG:g} deg (an angle: 400 is 40)")
         if abs(self.stage_tilt_deg) > 10 or abs(self.mount_elevation_deg) > 10:
             raise ValueError("stage_tilt_deg and mount_elevation_deg must lie within [-10, 10] deg of level")
 
