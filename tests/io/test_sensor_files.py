@@ -36,6 +36,9 @@ def test_scc1300_preset_reproduces_the_paper():
         ('name = "x"\narw_deg_rth = 0.1\nbias_instability_deg_h = 1\nwobble = 3\n', "unknown field 'wobble'"),
         ('name = "x"\narw_deg_rth = "a lot"\nbias_instability_deg_h = 1\n', "must be a number"),
         ('name = "x"\narw_deg_rth = 0.1\nbias_instability_deg_h = 1\nbandwidth_hz = 600\nsample_rate_hz = 1000\n', "below twice the bandwidth"),
+        # a bandwidth so small the filter had no impulse response (a ZeroDivisionError in predict and run)
+        ('name = "x"\narw_deg_rth = 0.1\nbias_instability_deg_h = 1\nbandwidth_hz = 1e-300\nsample_rate_hz = 1000\n',
+         "more than 10000 times the bandwidth_hz=1e-300 Hz"),
         ("name = ", "not valid TOML"),
     ],
 )

@@ -51,6 +51,9 @@ from gyrocompass.core.conventions import (
 FLICKER_PER_DECADE = 3
 
 
+#: The most a sensor may be sampled above its bandwidth (the presets: 2 to 87 times).
+MAX_OVERSAMPLING = 1e4
+
 _GYRO_LIMITS: dict[str, Limit] = {
     "arw_deg_rth": Limit(0.0, 100.0, "deg/sqrt(h)"),
     "bias_instability_deg_h": Limit(0.0, 1e4, "deg/h"),
@@ -122,6 +125,13 @@ class GyroSpec:
             raise ValueError(
                 f"{owner}: sample_rate_hz={self.sample_rate_hz:g} Hz is below twice the bandwidth_hz="
                 f"{self.bandwidth_hz:g} Hz: the samples would alias the sensor noise"
+            )
+        if self.sample_rate_hz > MAX_OVERSAMPLING * self.bandwidth_hz:
+            # (the low-pass' impulse response, which the noise model sums, grows as the ratio: at
+            # 1e-300 Hz it had no length at all, a division by zero)
+            raise ValueError(
+                f"{owner}: sample_rate_hz={self.sample_rate_hz:g} Hz is more than {MAX_OVERSAMPLING:g} times the "
+                f"bandwidth_hz={self.bandwidth_hz:g} Hz: give the sensor's real bandwidth (a part's is a few Hz and up)"
             )
 
     # derived quantities, in deg and seconds
