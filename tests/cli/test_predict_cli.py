@@ -148,6 +148,12 @@ def test_an_allan_record_shorter_than_the_pairs_is_said_and_a_nan_tau_refused(tm
     assert main(["predict", "--allan", str(allan_json), "--latitude", "45"]) == 2
     err = capsys.readouterr().err.strip()
     assert "is not a positive number" in err and len(err.splitlines()) == 1
+    # taus fewer than the deviations: each deviation was paired with another tau's, silently
+    doc["taus_s"] = doc["taus_s"][3:]
+    allan_json.write_text(json.dumps(doc))
+    assert main(["predict", "--allan", str(allan_json), "--latitude", "45"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "taus_s and oadev, of different lengths" in err and len(err.splitlines()) == 1
 
 
 def test_a_noiseless_sensor_is_one_line_in_words(tmp_path, capsys):

@@ -38,8 +38,10 @@ def noise_model_from_allan_json(path: str, base: GyroSpec, *, base_chosen: bool 
     try:
         noise = doc["noise"]
         to_deg_s = RATE_UNITS_TO_DEG_S[doc["units"]]
-        taus = [float(t) for t, v in zip(doc["taus_s"], doc["oadev"]) if v is not None]
-        devs = [float(v) * to_deg_s for v in doc["oadev"] if v is not None]
+        if len(doc["taus_s"]) != len(doc["oadev"]):  # (each deviation is its tau's: a shorter list shifts them)
+            raise ValueError("taus_s and oadev, of different lengths")
+        pairs = [(float(t), float(v) * to_deg_s) for t, v in zip(doc["taus_s"], doc["oadev"]) if v is not None]
+        taus, devs = [t for t, _ in pairs], [v for _, v in pairs]
         name = os.path.basename(path)
         spec = base.at_rate(
             float(doc["rate_hz"]),
