@@ -166,6 +166,8 @@ def test_the_plan_file_runs_and_stops_at_its_target(tmp_path, capsys):
     (["--latitude", "45", "--target-two-sigma", "1", "--slew-deg-s", "-3"], "slew"),
     (["--latitude", "45", "--target-two-sigma", "1", "--out", "p.json"], "TOML"),
     (["--latitude", "45", "--target-two-sigma", "0.001", "--budget", "1h", "--out", "p.toml"], "lengthen --budget"),
+    # the carousel's leg count overflowed: an internal OverflowError
+    (["--latitude", "45", "--target-two-sigma", "5", "--protocol", "carousel", "--travel", "1e308"], "180 to 1e+06 deg"),
 ])
 def test_bad_plan_input_is_one_line(tmp_path, capsys, monkeypatch, args, match):
     monkeypatch.chdir(tmp_path)

@@ -135,6 +135,7 @@ def test_every_move_and_the_temperature_are_recorded(tmp_path, capsys):
     # a float cannot add a stage angle to these: every position sensed the same rate, silently
     (["seek", "--true-heading", "1e308"], "--true-heading 1e+308 must lie within +-1e+06 deg"),
     (["seek", "--initial-offset", "-2e6"], "--initial-offset -2e+06 must lie within +-1e+06 deg"),
+    (["carousel", "--travel", "2e6"], "--travel 2000000.0 must be at most 1e+06 deg"),
     (["seek", "--target-two-sigma", "-1"], "must be > 0"),
 ])
 def test_bad_run_arguments(tmp_path, capsys, args, match):

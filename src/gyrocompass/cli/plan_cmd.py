@@ -13,6 +13,7 @@ from typing import Any
 import click
 
 from gyrocompass.cli.params import check_latitude, parse_duration_s
+from gyrocompass.core.conventions import MAX_ANGLE_DEG
 from gyrocompass.core.errors import InputError
 
 
@@ -130,8 +131,8 @@ def plan(sensor, allan_json, latitude_deg, target_two_sigma_deg, budget, rig, sl
     settle_s = None if settle is None else parse_duration_s(settle, "--settle", allow_zero=True)
     if out_path is not None and Path(out_path).suffix.lower() != ".toml":
         raise InputError(f"--out {out_path}: a plan is written as TOML (.toml)")
-    if not (math.isfinite(travel_deg) and (travel_deg == 0 or travel_deg >= 180)):
-        raise InputError(f"--travel {travel_deg:g}: give 0 (one way without end) or at least 180 deg")
+    if not (math.isfinite(travel_deg) and (travel_deg == 0 or 180 <= travel_deg <= MAX_ANGLE_DEG)):
+        raise InputError(f"--travel {travel_deg:g}: give 0 (one way without end) or 180 to {MAX_ANGLE_DEG:g} deg")
     searched = planned_experiments()
     unknown = [p for p in protocols if p not in searched]
     if unknown:

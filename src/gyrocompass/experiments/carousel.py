@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from gyrocompass.core.conventions import RAD_PER_DEG
+from gyrocompass.core.conventions import MAX_ANGLE_DEG, RAD_PER_DEG
 from gyrocompass.core.estimation.estimator_registry import make_estimator
 from gyrocompass.core.estimation.gls import GLSEstimator, heading_fields
 from gyrocompass.core.estimation.measurements import Dwell
@@ -71,6 +71,8 @@ class CarouselConfig(ExperimentConfig):
             raise ConfigError("segment_deg", self.segment_deg, "must be at most 180 deg (a mean over a whole turn "
                               "holds no heading)")
         travel = _finite("travel_deg", self.travel_deg, low=0.0, unit="deg")
+        if travel > MAX_ANGLE_DEG:  # (no stage turns that far; the legs' count overflowed)
+            raise ConfigError("travel_deg", self.travel_deg, f"must be at most {MAX_ANGLE_DEG:g} deg")
         least = 2.0 * self.segment_deg + self.turn_rate_deg_s * self.settle_s
         if 0.0 < travel < least:
             raise ConfigError("travel_deg", self.travel_deg,
