@@ -155,7 +155,10 @@ def test_run_kill_resume_replay_report(tmp_path, capsys, stage, gyro):
             r = _gyrocompass(["resume", str(session), "--json"], env)
             assert r.returncode == 0, r.stderr
             resumed = json.loads(r.stdout.strip().splitlines()[-1])
-            if resumed["status"] != "already completed":
+            # a session's time runs on while it is down: where the resume got going only after the
+            # 7-s budget (a loaded machine; seen: 8.1 s after the start, one pair), it completes at
+            # once, having measured nothing new; then too once more, four times longer
+            if resumed["status"] == "completed" and resumed["pairs"] >= 2:
                 break
         assert resumed["status"] == "completed" and resumed["pairs"] >= 2
         # the readers in this process (the run and the resume above are the processes that matter:
