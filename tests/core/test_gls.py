@@ -104,3 +104,29 @@ def test_its_state_round_trips_to_the_bit_and_an_east_held_run_is_ambiguous():
     twin.load_state_dict(est.state_dict())
     assert twin.estimate() == report
     assert twin.fit() == fit
+
+
+@pytest.mark.parametrize("angles", [[0.0, 180.0, 1.0, 181.0, -1.0, 179.0],  # held at one place: ambiguous
+                                    [0.0, 180.0, 90.0, 270.0, 45.0, 225.0, 100.0, 280.0]])
+def test_a_live_runs_fit_in_floats_is_the_batch_of_ones_to_the_bit(angles):
+    # the live estimator refits with gls_fit.fit_gram and the float path of reported_var_rad2; a
+    # campaign's batched engine with fit_grams and the array path: the same figures, bit for bit
+    from gyrocompass.core.estimation.gls import GLSFit
+    from gyrocompass.core.estimation.gls_fit import fit_grams, reported_var_rad2
+
+    spec = load_sensor("scc1300-d02")
+    est, _, tun = _estimator(spec, stage_sd=0.005)
+    rng = np.random.default_rng(3)
+    means = [math.degrees(tun.amplitude_rad_s * math.cos(0.7 + math.radians(a))) + 1e-4 * rng.standard_normal()
+             for a in angles]
+    _feed(est, angles, means, [25.0 + 0.1 * i for i in range(len(angles))])
+    live = est.fit()
+    batch = fit_grams(est._G[None], np.array([len(angles)]), tun.amplitude_rad_s,
+                      np.array([est.stage_var_per_move_rad2 * est.moves / 3.0]), np.array([True]))
+    assert live is not None and live == GLSFit.of_run(batch, 0)
+    other = math.nan if live.other_heading_rad is None else live.other_heading_rad
+    assert live.ambiguous == (len(angles) == 6)
+    one = reported_var_rad2(live.heading_var_rad2, live.dof, live.ambiguous, other, live.heading_rad)
+    many = reported_var_rad2(batch.heading_var_rad2, batch.dof, batch.ambiguous, batch.other_heading_rad,
+                             batch.heading_rad)
+    assert isinstance(one, float) and one == float(many[0])

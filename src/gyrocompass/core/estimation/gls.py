@@ -70,7 +70,7 @@ import numpy as np
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import residual_runs
 from gyrocompass.core.estimation.gls_fit import (BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP,
-                                                 GramFits, fit_grams, reported_var_rad2, residuals)
+                                                 GramFits, fit_gram, fit_grams, reported_var_rad2, residuals)
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
@@ -245,13 +245,13 @@ class GLSEstimator(HeadingEstimator):
         start, duration, angle, temp, mean, gain, direction = dwell
         n = len(self.dwells)
         after = [min(max((start + duration - t) / duration, 0.0), 1.0) for t in self.steps]  # each step's share
-        v = np.array([gain * math.cos(angle), gain * math.sin(angle), 1.0, temp - self.noise.spec.temp_ref_c,
-                      direction, *after, mean])
+        v = np.array([[gain * math.cos(angle), gain * math.sin(angle), 1.0, temp - self.noise.spec.temp_ref_c,
+                       direction, *after, mean]])
         if n == self._W.shape[0]:
             W = np.zeros((2 * n, self._W.shape[1]))
             W[:n] = self._W
             self._W = W
-        self._W[n] = self._white.add(np.array([start]), np.array([duration]), v[None])[0]
+        self._white.add_one(start, duration, v, self._W[n : n + 1])
         self.dwells.append(list(dwell))
         self._angles.add(round(angle % (2 * math.pi), 6))
 
@@ -405,14 +405,20 @@ class GLSEstimator(HeadingEstimator):
 
     # ---------------------------------------------------------------- the fit
     def _compute(self) -> GLSFit | None:
-        """The fit of the dwells so far: :func:`~.gls_fit.fit_grams` on a batch of one."""
+        """The fit of the dwells so far: :func:`~.gls_fit.fit_gram`, the batch of one of
+        :func:`~.gls_fit.fit_grams`."""
         n = len(self.dwells)
         if n < 4 or len(self._angles) < 3:
             return None
-        f = fit_grams(self._G[None], np.array([n]), self.tuning.amplitude_rad_s,
-                      np.array([self.stage_var_per_move_rad2 * self.moves / 3.0]), np.array([True]))
-        self._nu = [j for j in (_BIAS, _DIR, *range(_STEPS, self._mu), _TEMP) if f.nuisances[0, j]]
-        return GLSFit.of_run(f, 0)
+        got = fit_gram(self._G, n, self.tuning.amplitude_rad_s, self.stage_var_per_move_rad2 * self.moves / 3.0, True)
+        if got is None:
+            self._nu = []
+            return None
+        fields, nuisances = got
+        self._nu = [j for j in (_BIAS, _DIR, *range(_STEPS, self._mu), _TEMP) if nuisances[j]]
+        heading, var, noise, temp, stage, factor, dof, ambiguous, other, amp, amp_sd = fields
+        return GLSFit(heading, var, noise, temp, stage, factor, dof, ambiguous, None if math.isnan(other) else other,
+                      amp, amp_sd)
 
     # ---------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:

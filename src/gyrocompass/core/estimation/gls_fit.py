@@ -21,6 +21,7 @@ coefficient known; the amplitude fitted freely gives the latitude.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -91,12 +92,40 @@ def fit_grams(G: np.ndarray, n_dwells: np.ndarray, amplitude_rad_s: float, stage
     fit_runs(G, np.ascontiguousarray(n_dwells, dtype=np.int64), float(amplitude_rad_s), _GRID, _GRID_COS, _GRID_SIN,
              np.ascontiguousarray(enough, dtype=np.bool_), NU0, QUADRANT_DELTA_CHI2, out, nu)
     valid = out[:, 0] == 1.0
-    var_all, var_known, factor = out[:, 2], out[:, 3], out[:, 4]
+    var_stage = np.asarray(stage_var_rad2, dtype=float) * np.ones(runs)
+    var_heading, var_noise, var_temp = _budget(out[:, 2], out[:, 3], out[:, 4], var_stage)
+    return GramFits(valid, out[:, 1], var_heading, var_noise, var_temp, var_stage, out[:, 4], out[:, 5], out[:, 6] == 1.0,
+                    out[:, 7], out[:, 8], out[:, 9], nu)
+
+
+def fit_gram(G: np.ndarray, n_dwells: int, amplitude_rad_s: float, stage_var_rad2: float,
+             enough: bool) -> tuple[tuple[float, ...], list[bool]] | None:
+    """One run's fit from its Gram matrix ``G`` (m x m): :func:`fit_grams` for a batch of one,
+    in Python floats (a live run refits at every pair, and a batch's arrays cost more than its
+    arithmetic there); the same compiled loop and :func:`_budget`.  None where the run has no
+    fit; else the fields of :class:`GramFits` but ``valid`` and ``nuisances``, in their order, as
+    floats (``ambiguous`` a bool), and the nuisance flags as a list."""
+    m = G.shape[0]
+    out = np.empty((1, 12))
+    nu = np.empty((1, m), dtype=np.bool_)
+    fit_runs(G.reshape(1, m, m), np.array([n_dwells], dtype=np.int64), float(amplitude_rad_s), _GRID, _GRID_COS, _GRID_SIN,
+             np.array([enough], dtype=np.bool_), NU0, QUADRANT_DELTA_CHI2, out, nu)
+    row = out[0].tolist()
+    if row[0] != 1.0:
+        return None
+    var_stage = float(stage_var_rad2)
+    var_heading, var_noise, var_temp = (float(v) for v in _budget(row[2], row[3], row[4], var_stage))
+    return ((row[1], var_heading, var_noise, var_temp, var_stage, row[4], row[5], row[6] == 1.0, row[7], row[8], row[9]),
+            nu[0].tolist())
+
+
+def _budget(var_all, var_known, factor, var_stage):
+    """The heading's variance and its noise and temperature shares from the fit's variances with
+    the temperature coefficient unknown and known, scaled by the variance factor, with the
+    stage's share added; floats or arrays."""
     var_noise = np.minimum(var_known, var_all)
     var_temp = np.maximum(var_all - var_noise, 0.0)
-    var_stage = np.asarray(stage_var_rad2, dtype=float) * np.ones(runs)
-    return GramFits(valid, out[:, 1], factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp,
-                    var_stage, factor, out[:, 5], out[:, 6] == 1.0, out[:, 7], out[:, 8], out[:, 9], nu)
+    return factor * (var_noise + var_temp) + var_stage, factor * var_noise, factor * var_temp
 
 
 def residuals(W: np.ndarray, G: np.ndarray, fits: GramFits, amplitude_rad_s: float, n: int | None = None) -> np.ndarray:
@@ -115,7 +144,16 @@ def student_variance_scale(dof):
     """``(t / 2)^2``, ``t`` Student's quantile of the 95.45 % interval at ``dof`` degrees of
     freedom: the factor that makes twice the root of a variance whose noise level was estimated
     from ``dof`` residuals that interval's half-width.  Float or array."""
+    if isinstance(dof, float):
+        return _student_variance_scale_of(dof)
     return (special.stdtrit(dof, 0.5 + 0.9545 / 2.0) / 2.0) ** 2
+
+
+@functools.lru_cache(maxsize=4096)
+def _student_variance_scale_of(dof: float) -> float:
+    """:func:`student_variance_scale` of one float (a run's few distinct ``dof`` recur at every
+    refit and in every run of a campaign)."""
+    return float((special.stdtrit(dof, 0.5 + 0.9545 / 2.0) / 2.0) ** 2)
 
 
 def reported_var_rad2(heading_var_rad2, dof, ambiguous, other_heading_rad, heading_rad):
@@ -123,6 +161,13 @@ def reported_var_rad2(heading_var_rad2, dof, ambiguous, other_heading_rad, headi
     95.45 % half-width for its degrees of freedom; while the quadrant is ambiguous, wide enough
     to span the rival minimum too (``other_heading_rad`` nan without one).  Floats or arrays."""
     var = heading_var_rad2 * student_variance_scale(dof)
+    if (isinstance(var, float) and isinstance(other_heading_rad, float) and isinstance(heading_rad, float)
+            and var >= 0.0):
+        # one fit (a live run's, at every pair): the same steps in floats
+        if not (ambiguous and math.isfinite(other_heading_rad)):
+            return var
+        half = abs((other_heading_rad - heading_rad + math.pi) % (2.0 * math.pi) - math.pi) + 2.0 * math.sqrt(var)
+        return max(var, (half / 2.0) ** 2)
     with np.errstate(invalid="ignore"):
         half = np.abs((other_heading_rad - heading_rad + math.pi) % (2.0 * math.pi) - math.pi) + 2.0 * np.sqrt(var)
         return np.where(ambiguous & np.isfinite(other_heading_rad), np.maximum(var, (half / 2.0) ** 2), var)

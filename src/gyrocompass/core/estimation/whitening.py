@@ -97,27 +97,36 @@ class DwellWhitening:
     def add(self, start_s: np.ndarray, duration_s: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Every run's next dwell: start and length (s, arrays over the runs) and its columns
         (runs x m); returns the whitened rows (runs x m)."""
-        n = self.n
         start = np.asarray(start_s, dtype=float)
         T = np.asarray(duration_s, dtype=float)
-        if n == 0:
-            self._s0 = start.copy()
         if T.size == 1 or np.all(T == T[0]):
             which = np.full(T.size, self._table(float(T[0])), dtype=np.int64)
         else:  # dwells of different lengths in one batch (by a sample): each length's row
             lengths, inverse = np.unique(T, return_inverse=True)
             which = np.array([self._table(float(t)) for t in lengths], dtype=np.int64)[inverse]
+        W = np.empty((self.runs, self.columns))
+        self._whiten(start, T, which, np.ascontiguousarray(v, dtype=float), W)
+        return W
+
+    def add_one(self, start_s: float, duration_s: float, v: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`add` for a batch of one (a live run's next dwell), its whitened row written
+        into ``out`` (1 x m, contiguous); ``v`` its columns (1 x m)."""
+        self._whiten(np.array([start_s]), np.array([duration_s]), np.array([self._table(float(duration_s))]),
+                     v, out)
+
+    def _whiten(self, start: np.ndarray, T: np.ndarray, which: np.ndarray, v: np.ndarray, W: np.ndarray) -> None:
+        n = self.n
+        if n == 0:
+            self._s0 = start.copy()
         if n == self._d.shape[0]:
             for name in ("_gap", "_dwell", "_p", "_H", "_d"):
                 a = getattr(self, name)
                 setattr(self, name, np.concatenate([a, np.zeros_like(a)], axis=0))
-        W = np.empty((self.runs, self.columns))
         whiten_dwells(self.M, self.Z, self.G, start, T, self._t_ref, self._s0, n, self.tau, self.k2, which,
-                      self._p_tab, self._e_tab, self._q_tab, self._own_tab, np.ascontiguousarray(v, dtype=float), W,
+                      self._p_tab, self._e_tab, self._q_tab, self._own_tab, v, W,
                       self._gap, self._dwell, self._p, self._H, self._d)
         self._t_ref = start + T
         self.n = n + 1
-        return W
 
     def take(self, run: int) -> DwellWhitening:
         """Run ``run``'s whitening on its own (a batch of one, its state copied)."""

@@ -69,6 +69,7 @@ class EmulatedLab:
             raise ValueError("accel_along and accel_up must name two axes")
         self.accel_along, self.accel_up = accel_along, accel_up
         self._rng = np.random.default_rng(seed)
+        self._earth_along: tuple = (None, 0.0)  # _rate's Earth rate along the axis, and the geometry it is for
         self.vxm = VXMEmulator(time_scale=time_scale, home_switch_steps=0)  # the switch at the true zero
         self.part = SCC1300Emulator(self._rate, lambda t: self.temperature_c, self._accel, powered_at_s=0.0, startup_s=0.0)
         self.bridge = BridgeEmulator(self.part, rate_hz=rate_hz)
@@ -95,10 +96,15 @@ class EmulatedLab:
         return tilt @ level
 
     def _rate(self, t: float) -> float:
-        lat = math.radians(self.latitude_deg)
-        earth_enu = EARTH_RATE_DEG_S * np.array([0.0, math.cos(lat), math.sin(lat)])
-        rate = float(self.frame_enu(t)[:, 0] @ earth_enu)
-        return rate + self.bias_deg_s + self.noise_deg_s * float(self._rng.standard_normal())
+        # the Earth rate along the axis is the same at every sample while the table stands (most
+        # of them, a thousand a second): worked out again only when the geometry changed
+        key = (self.heading_deg(t), self.latitude_deg, self.stage_tilt_deg, self.stage_tilt_azimuth_deg)
+        cached = self._earth_along  # (key, rate): one object, whichever thread reads it
+        if cached[0] != key:
+            lat = math.radians(self.latitude_deg)
+            earth_enu = EARTH_RATE_DEG_S * np.array([0.0, math.cos(lat), math.sin(lat)])
+            cached = self._earth_along = (key, float(self.frame_enu(t)[:, 0] @ earth_enu))
+        return cached[1] + self.bias_deg_s + self.noise_deg_s * float(self._rng.standard_normal())
 
     def part_axes_enu(self, at_s: float | None = None) -> np.ndarray:
         """The part's accelerometer axes x, y, z (now, or at host time ``at_s``) as the columns of
