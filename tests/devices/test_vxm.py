@@ -298,3 +298,43 @@ def test_every_error_a_vanishing_port_raises_is_one_line(where, exc):
     if where in ("write", "flush", "read", "in_waiting") and "no answer" not in msg:
         assert "the port vanished" in msg, msg
     link.close()  # never raises, whatever close() does
+
+
+@pytest.mark.parametrize("exc", ["termios", "oserror"])
+def test_a_signal_during_the_drain_is_waited_out_not_called_a_vanished_port(exc):
+    """A signal with a Python handler (Ctrl-C, a stop signal, a profiler attaching) breaks off
+    ``tcdrain`` with EINTR, and termios, unlike Python's own OS calls (PEP 475), does not retry it:
+    at 9600 baud a VXM command spends tens of ms there.  The write is taken up again and the
+    bytes arrive; only an interruption that goes on past the write's 2 s is an error (one line)."""
+    import errno
+    import termios
+
+    from gyrocompass.devices.hardware.serial_link import SerialLink
+
+    interrupted = {"termios": termios.error(errno.EINTR, "Interrupted system call"),
+                   "oserror": InterruptedError(errno.EINTR, "Interrupted system call")}[exc]
+    link = SerialLink("loop://", 9600, what="VXM", timeout_s=0.5)
+    drains = []
+    real_flush = link._ser.flush
+
+    def flush():
+        drains.append(1)
+        if len(drains) <= 2:
+            raise interrupted
+        return real_flush()
+
+    link._ser.flush = flush
+    link.write(b"V\r")
+    assert len(drains) == 3 and link.read_until(b"\r", asked="V") == b"V\r"  # loop:// sends it back
+
+    def always():
+        raise interrupted
+
+    link._ser.flush = always
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError) as info:
+        link.write(b"V\r")
+    assert 1.9 < time.monotonic() - t0 < 10.0
+    msg = str(info.value)
+    assert "did not finish" in msg and "vanished" not in msg and "\n" not in msg, msg
+    link.close()

@@ -151,11 +151,30 @@ class SerialLink:
             raise self._fail("the port is closed")
         try:
             self._ser.write(data)
-            self._ser.flush()
+            self._drain()
         except serial.SerialTimeoutException:
             raise self._fail(f"sending {data!r} did not finish within 2 s (flow control? cable?)") from None
         except PORT_ERRORS as exc:
             raise self._fail("the port vanished while sending (adapter unplugged?)", exc) from None
+
+    def _drain(self) -> None:
+        """Wait until what was written has gone out (``tcdrain``).  A signal that lands during the
+        wait (Ctrl-C, a stop signal whose handler then ends the run cleanly, a profiler) breaks it
+        off with EINTR, which termios does not retry as the OS calls of Python do: the wait is
+        taken up again, within the write's own 2 s, rather than reported as a port that vanished."""
+        assert self._ser is not None
+        deadline = time.monotonic() + 2.0
+        while True:
+            try:
+                self._ser.flush()
+                return
+            except PORT_ERRORS as exc:
+                code = exc.errno if isinstance(exc, OSError) else (exc.args[0] if exc.args else None)
+                if code != errno.EINTR:
+                    raise
+                if time.monotonic() >= deadline:
+                    raise serial.SerialTimeoutException("the wait for the write kept being interrupted") from None
+                time.sleep(0.005)  # a storm of signals is not spun through
 
     def _fill(self, until: float) -> bool:
         """Read what has arrived (waiting up to ``until``); False when nothing came."""
