@@ -98,8 +98,13 @@ def fit_grams(G: np.ndarray, n_dwells: np.ndarray, amplitude_rad_s: float, stage
                     out[:, 7], out[:, 8], out[:, 9], nu)
 
 
+#: One run's fit from :func:`fit_gram`: heading, its variance, the noise, temperature and stage
+#: shares, variance factor, dof, ambiguous, rival minimum, amplitude and its sd.
+OneFit = tuple[float, float, float, float, float, float, float, bool, float, float, float]
+
+
 def fit_gram(G: np.ndarray, n_dwells: int, amplitude_rad_s: float, stage_var_rad2: float,
-             enough: bool) -> tuple[tuple[float, ...], list[bool]] | None:
+             enough: bool) -> tuple[OneFit, list[bool]] | None:
     """One run's fit from its Gram matrix ``G`` (m x m): :func:`fit_grams` for a batch of one,
     in Python floats (a live run refits at every pair, and a batch's arrays cost more than its
     arithmetic there); the same compiled loop and :func:`_budget`.  None where the run has no
