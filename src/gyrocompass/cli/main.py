@@ -41,6 +41,33 @@ def _register() -> None:
     cli.add_command(view_cmd.view)
     for cmd in (run_cmd.run, run_cmd.resume, run_cmd.replay, run_cmd.report):
         cli.add_command(cmd)
+    _refuse_empty_values(cli)
+
+
+def _refuse_empty_values(group: click.Group) -> None:
+    """An empty value (``--csv ''``, ``--sensor ''``, a path ``''``) is refused in every command:
+    none has a meaning for it, and taken as given it was ignored (no CSV written, the default
+    sensor run) or read as the working directory."""
+    import functools
+
+    for cmd in group.commands.values():
+        if isinstance(cmd, click.Group):
+            _refuse_empty_values(cmd)
+            continue
+        callback = cmd.callback
+        if callback is None or getattr(callback, "_refuses_empty", False):
+            continue
+
+        @functools.wraps(callback)
+        def checked(*args, _callback=callback, _cmd=cmd, **kwargs):
+            for param in _cmd.params:
+                value = kwargs.get(param.name or "")
+                if value == "" or (isinstance(value, tuple) and "" in value):
+                    raise click.BadParameter("is empty", ctx=click.get_current_context(), param=param)
+            return _callback(*args, **kwargs)
+
+        checked._refuses_empty = True  # type: ignore[attr-defined]
+        cmd.callback = checked
 
 
 _register()

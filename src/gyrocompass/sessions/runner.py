@@ -210,8 +210,12 @@ def _header(experiment: Experiment[Any, Any], rig_config: RigConfig, rig: Rig, a
 
 def check_new_session(directory: str | os.PathLike[str]) -> None:
     """Refuse, before anything runs, a session directory that exists and holds anything."""
+    if not str(directory).strip():
+        raise SessionError("--session is empty: name the session's directory")
     d = Path(directory)
-    if d.is_symlink() or (d.exists() and (not d.is_dir() or any(d.iterdir()))):
+    if d.exists() and not d.is_symlink() and not d.is_dir():
+        raise SessionError(f"session {d} exists and is not a directory; choose another --session")
+    if d.is_symlink() or (d.exists() and any(d.iterdir())):
         raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
 
 

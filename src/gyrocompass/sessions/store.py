@@ -272,7 +272,9 @@ class SessionStore:
         d = Path(directory)
         if d.is_symlink():
             raise SessionError(f"session {d} is a symbolic link; give a real directory")
-        if d.exists() and (not d.is_dir() or any(d.iterdir())):
+        if d.exists() and not d.is_dir():
+            raise SessionError(f"session {d} exists and is not a directory; choose another --session")
+        if d.exists() and any(d.iterdir()):
             raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
         made = not d.exists()
         store = cls(d)
@@ -287,13 +289,16 @@ class SessionStore:
         except (OSError, SessionError) as exc:
             # nothing was recorded: leave the directory as it was, so the same run can start again
             store.close()
-            for name in (MANIFEST, LOCK):
-                (d / name).unlink(missing_ok=True)
-            for sub in (SEGMENTS, CHECKPOINTS):
-                if (d / sub).is_dir() and not (d / sub).is_symlink():
-                    (d / sub).rmdir()
-            if made:
-                d.rmdir()
+            try:
+                for name in (MANIFEST, LOCK):
+                    (d / name).unlink(missing_ok=True)
+                for sub in (SEGMENTS, CHECKPOINTS):
+                    if (d / sub).is_dir() and not (d / sub).is_symlink():
+                        (d / sub).rmdir()
+                if made and d.is_dir():
+                    d.rmdir()
+            except OSError:
+                pass  # what could not be made cannot be taken back either: the reason below is the one to tell
             if isinstance(exc, SessionError):
                 raise
             raise SessionError(f"session {d} cannot be created ({_reason(exc)})") from None
