@@ -34,6 +34,9 @@ def parse_duration_s(text: str, name: str = "--duration", *, allow_zero: bool = 
     if not match:
         raise InputError(f"{name} {text!r} is not a duration; use e.g. 90s, 5min, 8h")
     value = float(match.group(1)) * _FACTORS[match.group(2)]
+    if math.isinf(value):  # 1e400s: a number too large for a float, not one below zero
+        raise InputError(f"{name} {text!r} is longer than a year ({MAX_DURATION_S / 86400:g} d), the longest "
+                         "experiment this tool plans or simulates")
     if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
         raise InputError(f"{name} {text!r} must be {'>= 0' if allow_zero else '> 0'}")
     if value > MAX_DURATION_S:
