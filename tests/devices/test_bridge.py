@@ -5,6 +5,7 @@ duplicated and corrupted frames counted, never passed on."""
 from __future__ import annotations
 
 import importlib.util
+import math
 import random
 import time
 from pathlib import Path
@@ -191,6 +192,33 @@ def test_the_clock_mapping_keeps_the_devices_spacing_under_a_loaded_host():
     # and it still sits on the host's clock: a start that came late is worked off at the slew
     # (5 ms a second), to within the fastest delivery's delay
     assert abs(mapped[-1] - (1.0 + 19_999e-3)) < 0.01
+
+
+def test_the_clock_mapping_takes_the_smallest_offset_of_its_window():
+    """The mapper's target is the smallest (arrival - device time) over the last window_s of
+    arrivals: worked out here over every offset kept, for arrivals in bursts, repeats and gaps
+    longer than the window, the mapper's stamps are those of that definition, to the bit."""
+    from gyrocompass.devices.hardware.acquisition import ClockMapper
+
+    rng = np.random.default_rng(5)
+    m = ClockMapper(0.5)
+    seen: list[tuple[float, float]] = []
+    offset, last, last_device = None, -math.inf, None
+    arrival = 0.0
+    for k in range(5_000):
+        device = k * 1e-3
+        arrival = max(arrival, device) + float(rng.choice([0.0, 1e-4, 3e-3, 0.7], p=[0.3, 0.5, 0.19, 0.01]))
+        m.observe(arrival, device)
+        seen.append((arrival, arrival - device))
+        target = min(o for a, o in seen if a >= arrival - 0.5)
+        if offset is None:
+            offset = target
+        else:
+            step = 5e-3 * max(device - last_device, 0.0)
+            offset += min(max(target - offset, -step), step)
+        last_device = device
+        last = max(device + offset, last + 1e-6)
+        assert m.host_s(device) == last, k
 
 
 def test_a_read_hands_over_only_the_samples_stamped_up_to_now():

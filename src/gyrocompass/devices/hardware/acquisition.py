@@ -81,13 +81,19 @@ class ClockMapper:
 
     def observe(self, arrival_s: float, device_s: float) -> None:
         """A sample stamped ``device_s`` by the device had arrived by ``arrival_s`` (host clock)."""
-        self._offsets.append((arrival_s, arrival_s - device_s))
-        while self._offsets and self._offsets[0][0] < arrival_s - self.window_s:
+        offset = arrival_s - device_s
+        # the window's minimum kept at the front: an earlier offset that is not smaller than this
+        # one leaves the window before it and can never be the minimum again (the minimum over the
+        # window at every read, without going through a thousand offsets a sample at 1 kHz)
+        while self._offsets and self._offsets[-1][1] >= offset:
+            self._offsets.pop()
+        self._offsets.append((arrival_s, offset))
+        while self._offsets[0][0] < arrival_s - self.window_s:
             self._offsets.popleft()
 
     def host_s(self, device_s: float) -> float:
         """A device time on the host clock (after at least one :meth:`observe`)."""
-        target = min(o for _, o in self._offsets)
+        target = self._offsets[0][1]
         if self._offset is None or self._last_device is None:
             self._offset = target
         else:
