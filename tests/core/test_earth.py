@@ -55,6 +55,10 @@ def test_impossible_latitudes_are_errors(lat):
 def test_polar_latitude_warns_with_reason():
     with pytest.warns(earth.PolarLatitudeWarning, match="sees only"):
         earth.check_latitude_deg(85.0)
+    # a latitude a hair off the pole is shown as given, with the share it leaves (cos 89.99999 deg
+    # = 1.745e-7), not rounded to "latitude 90 deg ... 0.0 %"
+    with pytest.warns(earth.PolarLatitudeWarning, match=r"latitude 89\.99999 deg: .* only 1\.7e-05 % "):
+        earth.check_latitude_deg(89.99999)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         earth.check_latitude_deg(61.449)

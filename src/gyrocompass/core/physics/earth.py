@@ -59,7 +59,7 @@ def check_latitude_deg(latitude_deg: float) -> float:
     if abs(lat) > POLAR_WARNING_LATITUDE_DEG:
         frac = math.cos(lat * RAD_PER_DEG)
         warnings.warn(
-            f"latitude {lat:g} deg: a leveled gyro sees only {100 * frac:.1f} % of the Earth rate "
+            f"latitude {lat!r} deg: a leveled gyro sees only {100 * frac:.2g} % of the Earth rate "
             "here; north finding needs a proportionally better gyro",
             PolarLatitudeWarning,
             stacklevel=2,
