@@ -208,17 +208,6 @@ def _header(experiment: Experiment[Any, Any], rig_config: RigConfig, rig: Rig, a
             "versions": software_versions(), "argv": list(argv or []), "rig_description": rig.describe()}
 
 
-def check_new_session(directory: str | os.PathLike[str]) -> None:
-    """Refuse, before anything runs, a session directory that exists and holds anything."""
-    if not str(directory).strip():
-        raise SessionError("--session is empty: name the session's directory")
-    d = Path(directory)
-    if d.exists() and not d.is_symlink() and not d.is_dir():
-        raise SessionError(f"session {d} exists and is not a directory; choose another --session")
-    if d.is_symlink() or (d.exists() and any(d.iterdir())):
-        raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
-
-
 def _stop_and_close(rig: Rig) -> None:
     """Tell the stage to stop (it may be homing) and release the rig, whatever fails."""
     try:
@@ -234,7 +223,7 @@ def run_session(experiment: Experiment[Any, Any], rig_config: RigConfig, directo
     """Create a session, run the experiment on the rig the configuration describes, to its end
     (a simulated rig paced at ``time_scale`` times real time where given: the session is the
     same, only its wall time changes)."""
-    check_new_session(directory)
+    SessionStore.check_new(directory)  # refused before the rig is built or homed
     rig = build_rig(rig_config, time_scale=time_scale)
     try:
         with stop_signals_as_interrupts():  # a stop signal while homing stops the stage, too

@@ -260,6 +260,21 @@ class SessionStore:
             self._lock_fd = None
 
     # ------------------------------------------------------------------ creating
+    @staticmethod
+    def check_new(directory: str | os.PathLike[str]) -> Path:
+        """``directory`` as a Path, if a new session may be made there: nothing there yet, or an
+        empty directory (SessionError in one line otherwise)."""
+        if not str(directory).strip():
+            raise SessionError("the session's directory is an empty path: name one")
+        d = Path(directory)
+        if d.is_symlink():
+            raise SessionError(f"session {d} is a symbolic link; give a real directory")
+        if d.exists() and not d.is_dir():
+            raise SessionError(f"session {d} exists and is not a directory; choose another --session")
+        if d.exists() and any(d.iterdir()):
+            raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
+        return d
+
     @classmethod
     def create(cls, directory: str | os.PathLike[str], header: dict[str, Any]) -> SessionStore:
         """A new session with its header written; the lock is held until :meth:`close`.
@@ -269,13 +284,7 @@ class SessionStore:
         SessionError
             If the directory exists and holds anything, or cannot be created.
         """
-        d = Path(directory)
-        if d.is_symlink():
-            raise SessionError(f"session {d} is a symbolic link; give a real directory")
-        if d.exists() and not d.is_dir():
-            raise SessionError(f"session {d} exists and is not a directory; choose another --session")
-        if d.exists() and any(d.iterdir()):
-            raise SessionError(f"session {d} already exists and is not empty; resume it or choose another --session")
+        d = cls.check_new(directory)
         made = not d.exists()
         store = cls(d)
         try:
