@@ -6,6 +6,7 @@ exits 130 (Ctrl-C) or 128 + the signal's number (SIGTERM, SIGHUP, SIGQUIT).  ``G
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 
@@ -95,6 +96,23 @@ def _interrupted(exc: BaseException | None) -> int:
         return 128 + int(signum)
     click.echo("gyrocompass: interrupted", err=True)
     return 130
+
+
+def console_main() -> int:
+    """The ``gyrocompass`` program (its console script and ``python -m gyrocompass``): :func:`main`
+    on the process' arguments, then the process ends.
+
+    Before it ends, every object left is moved out of the cyclic garbage collector's reach
+    (``gc.freeze``).  An interpreter that has loaded numba and scipy holds over 10^5 objects, and
+    its shutdown walks them in several full collections: 0.4-0.5 s of the wall time of every
+    command, a third of a short one.  Nothing is lost by skipping them: every file and session is
+    closed by the time :func:`main` returns, buffered output is flushed as usual, and objects that
+    are not in reference cycles are still freed (and finalized) one by one.  Only the process does
+    this, never a caller of :func:`main` that goes on running.
+    """
+    code = main()
+    gc.freeze()
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:
