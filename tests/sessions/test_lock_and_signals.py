@@ -25,13 +25,25 @@ def _gc(*args):
                             stderr=subprocess.PIPE, text=True, env=env)
 
 
+def _has_whole_step(session: Path, step: int) -> bool:
+    """Whether the manifest holds the record of ``step``, its line ended."""
+    try:
+        text = (session / "manifest.jsonl").read_bytes()
+    except FileNotFoundError:
+        return False
+    return any(b'"type":"step"' in line and f'"step":{step},'.encode() in line for line in text.split(b"\n")[:-1])
+
+
 @pytest.fixture(scope="module")
 def killed(tmp_path_factory):
     """A session killed (SIGKILL) a few steps in: most of its work is left for a resume."""
     d = tmp_path_factory.mktemp("lock") / "s"
     proc = _gc(*RUN[:4], "--duration", "24h", *RUN[6:], "--session", str(d))
     deadline = time.time() + 60
-    while time.time() < deadline and not (d / "segments" / "000002.parquet").exists():
+    # killed once step 2's record is whole in the manifest: a kill right after its segment file
+    # appears can land inside that record's line (a torn tail, which resume mends, but which these
+    # tests do not set out to make: once, beside a CPU hog, the fixture read it half written)
+    while time.time() < deadline and not _has_whole_step(d, 2):
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
