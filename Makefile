@@ -30,8 +30,11 @@ browser:
 # the compiled kernels into numba's cache once, before the suite's workers would each compile them
 WARM = $(PY) tools/warm_kernels.py
 
-# the whole suite, what CI runs, on both cores
-SUITE = $(PY) -m pytest -q -n 4 --dist loadgroup
+# the whole suite, what CI runs, on both cores: six workers on two, since a good part of the
+# suite waits on real time or on the processes it starts, and beside other load (CI's machines
+# are loaded) more workers hold more of the cores (beside a hog, alternated: 3:47 with six
+# against 4:21 with four, the CPU time alike; 3:17 and 3:49 with five against 3:40 and 4:31)
+SUITE = $(PY) -m pytest -q -n 6 --dist loadgroup
 test: $(STAMP) browser
 	$(PYC)
 	$(WARM)

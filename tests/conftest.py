@@ -25,7 +25,7 @@ SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
 def pytest_configure(config):
-    """One BLAS thread in every test process: ``make test`` runs four workers on two cores, and a
+    """One BLAS thread in every test process: ``make test`` runs six workers on two cores, and a
     second BLAS thread each would spin against the other workers (as ``montecarlo``'s workers
     limit theirs)."""
     from threadpoolctl import threadpool_limits

@@ -1,7 +1,7 @@
 """Compile the package's numba kernels into numba's cache, once, before the test suite starts.
 
 ``make test`` runs this first.  On a fresh clone nothing is cached yet, and each of the suite's
-four workers, and every command a test starts before the cache is written, would compile the
+six workers, and every command a test starts before the cache is written, would compile the
 same kernels at the same time (about 10 CPU-s each).  Here a few small runs of the commands that
 call them compile each once; when the cache is already there this takes about a second.
 """
