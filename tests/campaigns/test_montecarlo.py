@@ -185,6 +185,39 @@ def test_a_terminated_campaign_says_so_keeps_its_chunks_and_resumes(reference, t
     assert rows[:20] == head
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_stop_signal_to_the_campaigns_whole_process_group_ends_it(signum, tmp_path):
+    # a terminal's Ctrl-C, `timeout`, `kill -TERM -PGID` and a service manager's stop signal every
+    # process of the group, the workers too: the campaign still ends at once, in one line, with its
+    # finished chunks kept and no worker left (on SIGTERM it hung for good: a worker killed by the
+    # signal broke the pool, and the other, blocked writing its result, took the pool's SIGTERM for
+    # the campaign's own stop and wrote that exception into the same full pipe)
+    import psutil
+
+    d = tmp_path / "group"
+    args = [*BASE, "--runs", "400", "--chunk", "5", "--workers", "2", "--out", str(d)]  # a minute of work
+    proc = _gc(*args, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((d / "finals").glob("chunk-*.parquet"))) < 2:
+        time.sleep(0.02)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    assert workers
+    os.killpg(proc.pid, signum)
+    try:
+        _, err = proc.communicate(timeout=60)  # at most a chunk's work (a second or two) and the exit
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("the campaign did not end within 60 s of the stop signal")
+    assert proc.returncode == 128 + signum, err
+    last = "gyrocompass: interrupted" if signum == signal.SIGINT else f"gyrocompass: stopped by signal {int(signum)}"
+    assert err.strip().splitlines()[-1] == last and "Traceback" not in err, err
+    assert 2 <= len(list((d / "finals").glob("chunk-*.parquet"))) < 80
+    _, alive = psutil.wait_procs(workers, timeout=20)
+    assert not alive, [p.pid for p in alive]
+
+
 @pytest.mark.parametrize("args,match", [
     (["--runs", "0"], "not in the range"),
     (["--runs", "-5"], "not in the range"),

@@ -91,6 +91,34 @@ def test_a_cpu_bound_main_thread_costs_the_sampling_nothing():
     assert g.describe()["sampling"] == "a process of its own"
 
 
+@pytest.mark.slow  # real time
+def test_the_sampling_process_leaves_ctrl_c_to_the_run(capfd):
+    # a terminal's Ctrl-C (and Ctrl-\\) reaches every process of the foreground group, the sampler
+    # too: the run decides to stop (it stops the stage and writes the end record, then closes the
+    # gyro); the sampler must go on until told, with no traceback of its own (it died of the
+    # KeyboardInterrupt, printing one, and the rest of the run's samples were lost)
+    import os
+    import signal
+
+    clock = HardwareClock()
+    g = ProcessPolledGyro(open_stub, clock, rate_hz=1000.0, range_deg_s=100.0)
+    try:
+        time.sleep(0.3)
+        g.read()
+        for signum in (signal.SIGINT, signal.SIGQUIT):
+            os.kill(g._proc.pid, signum)
+        time.sleep(0.5)
+        t0 = clock.now_s()
+        time.sleep(1.0)
+        b = g.read()
+        assert g._proc.is_alive()
+    finally:
+        g.close()
+    assert _rate_hz(b, t0, float(b.time_s[-1])) == pytest.approx(1000.0, rel=0.1)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
 def test_a_part_that_cannot_be_opened_is_its_one_line():
     with pytest.raises(DeviceError, match=r"^SCC1300: no answer on SPI"):
         ProcessPolledGyro(open_broken, HardwareClock(), rate_hz=1000.0, range_deg_s=100.0)

@@ -553,7 +553,17 @@ def raise_sampling_priority() -> str:
 
 
 def _poll_in_child(opener: Callable[[], Any], rates: tuple[float, float, float], conn: Any, stop: Any) -> None:
-    """The body of :class:`ProcessPolledGyro`'s process: open the part, say so, poll, report."""
+    """The body of :class:`ProcessPolledGyro`'s process: open the part, say so, poll, report.
+
+    A terminal's Ctrl-C and Ctrl-\\ reach every process of its foreground group, this one too:
+    it ignores them and samples on until the run, which decides to stop, closes the gyro (it died
+    of the KeyboardInterrupt, with a traceback of its own, and the samples still to come were lost).
+    SIGTERM and SIGHUP keep their default: they end it at once, as its parent's clean-up does."""
+    import signal
+
+    for name in ("SIGINT", "SIGQUIT"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
     priority = raise_sampling_priority()
     try:
         part = opener()
