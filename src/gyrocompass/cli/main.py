@@ -104,8 +104,9 @@ def console_main() -> int:
 
     Before it ends, every object left is moved out of the cyclic garbage collector's reach
     (``gc.freeze``).  An interpreter that has loaded numba and scipy holds over 10^5 objects, and
-    its shutdown walks them in several full collections: 0.4-0.5 s of the wall time of every
-    command, a third of a short one.  Nothing is lost by skipping them: every file and session is
+    its shutdown walks them in several full collections: measured from :func:`main`'s return to
+    the process' end, 0.18 s for a short ``run seek`` (0.04 s without them) and 0.4-0.6 s for
+    ``allan`` at 1e8 samples (0.04-0.08 s).  Nothing is lost by skipping them: every file and session is
     closed by the time :func:`main` returns, buffered output is flushed as usual, and objects that
     are not in reference cycles are still freed (and finalized) one by one.  Only the process does
     this, never a caller of :func:`main` that goes on running.
