@@ -185,6 +185,26 @@ def test_a_terminated_campaign_says_so_keeps_its_chunks_and_resumes(reference, t
     assert rows[:20] == head
 
 
+def _stop_signal_dispositions_in_a_run():
+    """What SIGINT, SIGQUIT, SIGTERM and SIGHUP do inside a run in this process, as names."""
+    from gyrocompass.sessions.signals import stop_signals_as_interrupts
+
+    with stop_signals_as_interrupts():
+        return [getattr(signal.getsignal(s), "name", "handler")
+                for s in (signal.SIGINT, signal.SIGQUIT, signal.SIGTERM, signal.SIGHUP)]
+
+
+def test_a_pool_worker_leaves_stop_signals_to_the_campaigns_driver():
+    # the cause of the hang below, without the race: a run inside a worker installed the run's
+    # raising handlers again, so the pool's SIGTERM to a worker stuck in a write was raised there
+    from concurrent.futures import ProcessPoolExecutor
+
+    from gyrocompass.campaigns.runs import warm_worker
+
+    with ProcessPoolExecutor(max_workers=1, initializer=warm_worker) as ex:
+        assert ex.submit(_stop_signal_dispositions_in_a_run).result(timeout=120) == ["SIG_IGN", "SIG_IGN", "SIG_DFL", "SIG_DFL"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_a_stop_signal_to_the_campaigns_whole_process_group_ends_it(signum, tmp_path):

@@ -38,7 +38,7 @@ from gyrocompass.devices.sim.sim_rig import SimRig, SimRigConfig
 from gyrocompass.experiments.base import Experiment, ExperimentConfig, Quantity
 from gyrocompass.experiments.registry import experiment_class
 from gyrocompass.sessions.documents import Document, StepDone
-from gyrocompass.sessions.signals import stop_signals_deferred
+from gyrocompass.sessions.signals import leave_stop_signals_to_parent, stop_signals_deferred
 
 
 @dataclass(frozen=True)
@@ -165,31 +165,9 @@ def warm_kernels() -> None:
     warm_estimators()
 
 
-def worker_signals() -> None:
-    """A pool worker's stop signals: the campaign's driver decides when a campaign stops, not its
-    workers.
-
-    A terminal's Ctrl-C and Ctrl-\\ (SIGINT, SIGQUIT) reach every process of the foreground group,
-    the workers too: they ignore them, and the driver, which stops the campaign, lets the chunks
-    under way end.  SIGTERM and SIGHUP end a worker at once, as their default does: the pool
-    itself ends workers with SIGTERM once one has died, so a worker must never take it for a
-    signal to handle.  A forked worker would otherwise run the driver's own handlers (which raise
-    the stop in the run): one blocked writing its result into a full pipe then wrote that
-    exception into the same pipe, and the pool waited for it for good.  Main thread only (a
-    dask worker runs its tasks on other threads and keeps its own signals)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return
-    for name, action in (("SIGINT", signal.SIG_IGN), ("SIGQUIT", signal.SIG_IGN),
-                         ("SIGTERM", signal.SIG_DFL), ("SIGHUP", signal.SIG_DFL)):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), action)
-
-
 def warm_worker(parent_pid: int | None = None) -> None:
-    """Start a worker process: its stop signals (:func:`worker_signals`), one BLAS thread, the
+    """Start a worker process: its stop signals left to the campaign's driver
+    (:func:`~gyrocompass.sessions.signals.leave_stop_signals_to_parent`), one BLAS thread, the
     compiled kernels a run calls loaded (from numba's cache, so the first chunk does not pay for
     it), and, given the pid of the process that started it, end this worker when that process is
     gone (a campaign killed with SIGKILL leaves no worker behind, waiting forever for work).  The
@@ -199,7 +177,7 @@ def warm_worker(parent_pid: int | None = None) -> None:
 
     from threadpoolctl import threadpool_limits
 
-    worker_signals()
+    leave_stop_signals_to_parent()
 
     # one BLAS thread a worker: the pool has a worker per core, and the small factorisations of
     # a run (the bias-step search) would otherwise spin a second thread against the other worker

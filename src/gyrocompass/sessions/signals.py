@@ -45,6 +45,30 @@ class _CriticalSections:
 
 _SECTIONS = _CriticalSections()
 
+#: set in a helper process whose parent acts on stop signals (:func:`leave_stop_signals_to_parent`)
+_LEFT_TO_PARENT = [False]
+
+
+def leave_stop_signals_to_parent() -> None:
+    """Make this process a helper whose parent decides when to stop (a campaign's pool worker).
+
+    A terminal's Ctrl-C and Ctrl-\\ (SIGINT, SIGQUIT) reach every process of the foreground group,
+    the helpers too: they are ignored here, and the parent, which stops the work, lets what is
+    under way end.  SIGTERM and SIGHUP end the process at once, as their default does: a process
+    pool ends its workers with SIGTERM once one has died, so a worker must never take it for a
+    stop to handle.  And the runs started here raise nothing on a stop signal
+    (:func:`stop_signals_as_interrupts` installs no handler): a worker that did, blocked writing
+    its result into a full pipe, wrote the raised stop into the same pipe, and the pool waited for
+    it for good.  Main thread only (a dask worker runs its tasks on other threads and keeps its
+    own signals)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    _LEFT_TO_PARENT[0] = True
+    for name, action in (("SIGINT", signal.SIG_IGN), ("SIGQUIT", signal.SIG_IGN),
+                         ("SIGTERM", signal.SIG_DFL), ("SIGHUP", signal.SIG_DFL)):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), action)
+
 
 def in_critical_section() -> bool:
     """Whether the main thread is inside a write whose bookkeeping a stop signal must not cut."""
@@ -107,7 +131,7 @@ def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
     """Within the block, a stop signal raises :class:`Interrupted` (main thread only), until the
     guard it yields is told to :meth:`~SignalGuard.hold`."""
     guard = SignalGuard()
-    if threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread() or _LEFT_TO_PARENT[0]:
         yield guard
         return
 
