@@ -216,7 +216,7 @@ def test_a_stop_signal_to_the_campaigns_whole_process_group_ends_it(signum, tmp_
     import psutil
 
     d = tmp_path / "group"
-    args = [*BASE, "--runs", "400", "--chunk", "5", "--workers", "2", "--out", str(d)]  # a minute of work
+    args = [*BASE, "--runs", "1000", "--chunk", "5", "--workers", "2", "--out", str(d)]  # 200 chunks, 20 s or more
     proc = _gc(*args, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((d / "finals").glob("chunk-*.parquet"))) < 2:
@@ -233,7 +233,7 @@ def test_a_stop_signal_to_the_campaigns_whole_process_group_ends_it(signum, tmp_
     assert proc.returncode == 128 + signum, err
     last = "gyrocompass: interrupted" if signum == signal.SIGINT else f"gyrocompass: stopped by signal {int(signum)}"
     assert err.strip().splitlines()[-1] == last and "Traceback" not in err, err
-    assert 2 <= len(list((d / "finals").glob("chunk-*.parquet"))) < 80
+    assert 2 <= len(list((d / "finals").glob("chunk-*.parquet"))) < 200
     _, alive = psutil.wait_procs(workers, timeout=20)
     assert not alive, [p.pid for p in alive]
 
