@@ -46,7 +46,7 @@ class _CriticalSections:
 _SECTIONS = _CriticalSections()
 
 #: set in a helper process whose parent acts on stop signals (:func:`leave_stop_signals_to_parent`)
-_LEFT_TO_PARENT = [False]
+_left_to_parent = False
 
 
 def leave_stop_signals_to_parent() -> None:
@@ -61,9 +61,10 @@ def leave_stop_signals_to_parent() -> None:
     its result into a full pipe, wrote the raised stop into the same pipe, and the pool waited for
     it for good.  Main thread only (a dask worker runs its tasks on other threads and keeps its
     own signals)."""
+    global _left_to_parent
     if threading.current_thread() is not threading.main_thread():
         return
-    _LEFT_TO_PARENT[0] = True
+    _left_to_parent = True
     for name, action in (("SIGINT", signal.SIG_IGN), ("SIGQUIT", signal.SIG_IGN),
                          ("SIGTERM", signal.SIG_DFL), ("SIGHUP", signal.SIG_DFL)):
         if hasattr(signal, name):
@@ -131,7 +132,7 @@ def stop_signals_as_interrupts() -> Iterator[SignalGuard]:
     """Within the block, a stop signal raises :class:`Interrupted` (main thread only), until the
     guard it yields is told to :meth:`~SignalGuard.hold`."""
     guard = SignalGuard()
-    if threading.current_thread() is not threading.main_thread() or _LEFT_TO_PARENT[0]:
+    if threading.current_thread() is not threading.main_thread() or _left_to_parent:
         yield guard
         return
 

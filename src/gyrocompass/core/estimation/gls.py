@@ -70,7 +70,8 @@ import numpy as np
 from gyrocompass.core.physics.earth import EARTH_RATE_RAD_S
 from gyrocompass.core.estimation._gls_kernel import residual_runs
 from gyrocompass.core.estimation.gls_fit import (BIAS as _BIAS, DIR as _DIR, NU0, STEPS as _STEPS, TEMP as _TEMP,
-                                                 GramFits, fit_gram, fit_grams, reported_var_rad2, residuals)
+                                                 GramFits, OneFit, fit_gram, fit_grams, reported_var_rad2,
+                                                 residuals)
 from gyrocompass.core.estimation.heading import HeadingEstimator, HeadingReport
 from gyrocompass.core.estimation.measurements import DifferencedRate, Dwell
 from gyrocompass.core.estimation.noise_model import FilterTuning, NoiseModel
@@ -137,15 +138,22 @@ class GLSFit:
     amplitude_sd_rad_s: float
 
     @classmethod
+    def of_fields(cls, fields: OneFit) -> GLSFit:
+        """A fit from :func:`~.gls_fit.fit_gram`'s fields (the rival minimum nan where there is none)."""
+        heading, var, noise, temp, stage, factor, dof, ambiguous, other, amp, amp_sd = fields
+        return cls(heading, var, noise, temp, stage, factor, dof, ambiguous, None if math.isnan(other) else other,
+                   amp, amp_sd)
+
+    @classmethod
     def of_run(cls, fits: GramFits, r: int) -> GLSFit | None:
         """Run ``r``'s fit of a batch's (:func:`~.gls_fit.fit_grams`), or None where it has none."""
         if not fits.valid[r]:
             return None
-        other = float(fits.other_heading_rad[r])
-        return cls(float(fits.heading_rad[r]), float(fits.heading_var_rad2[r]), float(fits.noise_var_rad2[r]),
-                   float(fits.temperature_var_rad2[r]), float(fits.stage_var_rad2[r]), float(fits.variance_factor[r]),
-                   float(fits.dof[r]), bool(fits.ambiguous[r]), None if math.isnan(other) else other,
-                   float(fits.amplitude_rad_s[r]), float(fits.amplitude_sd_rad_s[r]))
+        return cls.of_fields((float(fits.heading_rad[r]), float(fits.heading_var_rad2[r]), float(fits.noise_var_rad2[r]),
+                              float(fits.temperature_var_rad2[r]), float(fits.stage_var_rad2[r]),
+                              float(fits.variance_factor[r]), float(fits.dof[r]), bool(fits.ambiguous[r]),
+                              float(fits.other_heading_rad[r]), float(fits.amplitude_rad_s[r]),
+                              float(fits.amplitude_sd_rad_s[r])))
 
     def diagnostics(self) -> dict[str, Any]:
         """The fit's parts for the result: quadrant, uncertainty budget (2-sigma, deg), variance
@@ -416,9 +424,7 @@ class GLSEstimator(HeadingEstimator):
             return None
         fields, nuisances = got
         self._nu = [j for j in (_BIAS, _DIR, *range(_STEPS, self._mu), _TEMP) if nuisances[j]]
-        heading, var, noise, temp, stage, factor, dof, ambiguous, other, amp, amp_sd = fields
-        return GLSFit(heading, var, noise, temp, stage, factor, dof, ambiguous, None if math.isnan(other) else other,
-                      amp, amp_sd)
+        return GLSFit.of_fields(fields)
 
     # ---------------------------------------------------------------- state
     def state_dict(self) -> dict[str, Any]:
