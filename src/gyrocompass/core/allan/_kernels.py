@@ -7,6 +7,9 @@ plain sums of squared phase differences; the estimators and their normalisation 
 
 Families: 0 = second difference (ADEV, OADEV), 1 = third difference (HDEV, OHDEV),
 2 = second difference summed over ``m`` adjacent starts (MDEV), kept as a running window sum.
+
+The longest lags' second and third differences are served from the rates instead of the phase
+(:func:`chain_sums`): each term follows from the one before it by a difference of rates.
 """
 
 from __future__ import annotations
@@ -163,3 +166,64 @@ def stream_sums(x0, x1, x2, x3, nt, fam, m, g, strided, wstate):
             else:
                 ss = _sum_d3(x0[r:nt:m], x1[r:nt:m], x2[r:nt:m], x3[r:nt:m])
     return s, ss, w
+
+
+@njit(cache=True, nogil=True)
+def _chain(fam, y0, a, b, c, lo, hi, d):
+    """Terms ``lo .. hi-1`` of a chain from ``d``, the term at ``lo``: returns the term at ``hi``
+    and the sum of the squares.  ``y0[t]``, ``a[t]``, ``b[t]``, ``c[t]`` are the rates at
+    ``i, i+m, i+2m, i+3m`` for the start ``i`` of position ``t``."""
+    s = 0.0
+    if fam == D2:
+        for t in range(lo, hi):
+            s += d * d
+            d += b[t] - 2.0 * a[t] + y0[t]
+    else:
+        for t in range(lo, hi):
+            s += d * d
+            d += (c[t] - y0[t]) - 3.0 * (b[t] - a[t])
+    return d, s
+
+
+@njit(cache=True, nogil=True)
+def chain_sums(y0, ys, g, fams, ms, k1, k2, k3, counts, strided, d, next_s, out_all, out_str):
+    """Advance every chain job over its starts ``g .. g+len(y0)-1``.
+
+    A job's terms are ``d_i = x_{i+2m} - 2x_{i+m} + x_i`` (``fams[j] == D2``) or
+    ``x_{i+3m} - 3x_{i+2m} + 3x_{i+m} - x_i`` (``D3``) for starts ``i = 0 .. counts[j]-1``; with
+    ``x_{k+1} - x_k = y_k`` they obey ``d_{i+1} = d_i + y_{i+2m} - 2y_{i+m} + y_i`` (third
+    difference: ``+ y_{i+3m} - 3y_{i+2m} + 3y_{i+m} - y_i``), so the rates at the job's lags and
+    its current term ``d[j]`` are all a step needs.  ``y0`` holds the rates from ``g``, row ``k``
+    of ``ys`` those from ``g`` plus the ``k``-th lag; ``k1[j]``, ``k2[j]``, ``k3[j]`` are the rows
+    of ``m``, ``2m``, ``3m`` (the third unused by a second difference).  Adds each term's square into
+    ``out_all[j]``, and for ``strided`` jobs the squares of the terms at ``next_s[j]``,
+    ``next_s[j] + m``, ... into ``out_str[j]``.  Reads no rate past the record's last sample.
+    """
+    L = y0.size
+    for j in range(ms.size):
+        cnt = counts[j]
+        hi = min(L, cnt - g)
+        if hi <= 0:
+            continue
+        upd = min(hi, cnt - 1 - g)  # (the job's last term has no successor)
+        fam = fams[j]
+        a = ys[k1[j]]
+        b = ys[k2[j]]
+        c = ys[k3[j]]
+        dj = d[j]
+        t = 0
+        total = 0.0
+        if strided[j]:
+            while next_s[j] - g < hi:
+                r = next_s[j] - g
+                dj, s = _chain(fam, y0, a, b, c, t, r, dj)
+                total += s
+                out_str[j] += dj * dj
+                t = r
+                next_s[j] += ms[j]
+        dj, s = _chain(fam, y0, a, b, c, t, upd, dj)
+        total += s
+        if upd < hi:
+            total += dj * dj
+        out_all[j] += total
+        d[j] = dj

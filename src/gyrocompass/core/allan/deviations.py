@@ -16,20 +16,25 @@ sampled every ``tau0 = 1/fs``.  Its phase (the integrated angle) is ``x[k] = tau
 
 Algorithm
 ---------
-Two passes over the record, each with its reads on a thread of their own a few chunks ahead
-(:class:`_ReadAhead`; no source is ever read from two threads at once). The first pass checks
-every sample is finite, takes the mean, records the phase at chunk boundaries, and serves every
-lag short enough for a sliding window of the phase (all but a few of the longest) as it goes;
-that phase is taken about the mean of the first chunk, since the record's mean is not known yet
-(the phase of a constant rate is a straight line, which has no second or third difference: the
-deviations do not depend on the choice; it only keeps the phase small). The second pass, needed
-only for the longest lags, walks the record again with the main reader and extra sequential
-readers ``m``, ``2m``, ``3m`` samples ahead, which start from the phase the first pass recorded.
-Memory is bounded by the window (about 70 MB by default) whatever the record length; nothing
-holds the whole record. The sums themselves run in compiled loops (:mod:`._kernels`) that serve
-every tau from each cache-sized block of the phase. The modified variance keeps a running sum of
-``m`` second differences, slid one start at a time; a long lag's first window sum comes from the
-identity
+One pass over the record, with its reads on a thread of their own a few chunks ahead
+(:class:`_ReadAhead`; no source is ever read from two threads at once), and a second only for
+the modified variance's longest lags.  The first pass checks every sample is finite, takes the
+mean, records the phase at chunk boundaries, and serves every lag short enough for a sliding
+window of the phase (all but a few of the longest) as it goes; that phase is taken about the mean
+of the first chunk, since the record's mean is not known yet (the phase of a constant rate is a
+straight line, which has no second or third difference: the deviations do not depend on the
+choice; it only keeps the phase small).  The longest lags' second and third differences need no
+phase: with ``x_{k+1} - x_k = y_k``, each term follows from the one before it,
+``d_{i+1} = d_i + y_{i+2m} - 2 y_{i+m} + y_i`` (third difference:
+``+ y_{i+3m} - 3 y_{i+2m} + 3 y_{i+m} - y_i``), so the reading thread reads the rates ``m``,
+``2m`` (``3m``) samples ahead of the pass and carries these chains along (:class:`_Chains`),
+each from its first term, summed before the pass.  The second pass, for the modified variance's long lags (a running
+window sum of ``m`` second differences, whose start is not known until the first pass has passed
+``3m``), walks the record again with the main reader and extra sequential readers ``m``, ``2m``,
+``3m`` samples ahead, which start from the phase the first pass recorded.  Memory is bounded by
+the window (about 70 MB by default) whatever the record length; nothing holds the whole record.
+The sums themselves run in compiled loops (:mod:`._kernels`) that serve every tau from each
+cache-sized block of the phase.  A long lag's first window sum comes from the identity
 ``sum_{i=j}^{j+m-1} (x_{i+2m} - 2x_{i+m} + x_i) = X_{j+3m} - 3X_{j+2m} + 3X_{j+m} - X_j`` with ``X``
 the cumulative sum of the phase.
 """
@@ -402,15 +407,20 @@ def analyse_source(
                 )
             )
     window_jobs = [j for j in jobs if j.span <= window_span]
-    stream_jobs = [j for j in jobs if j.span > window_span]
+    # the lags too long for the window: second and third differences as chains in the first
+    # pass, the modified variance's window sums in a second pass
+    chain_jobs = [j for j in jobs if j.span > window_span and j.family != "mod"]
+    stream_jobs = [j for j in jobs if j.span > window_span and j.family == "mod"]
     noise_ids = [_NoiseIdPoints(m, n) for m in ms]
     threaded = threads >= 2
 
-    scan = _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on_chunk)
+    first_progress = progress
+    if progress is not None and not stream_jobs:  # one pass: it reports both passes' counts
+        def first_progress(k: int) -> None:
+            progress(2 * k)
+    scan = _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, first_progress, on_chunk)
     if stream_jobs:
         _second_pass(source, scan, chunk, stream_jobs, threaded, progress)
-    elif progress is not None:
-        progress(n)  # no lag needs the second pass: both passes' counts in all
 
     # ---- assemble
     alpha_adev, alpha_hdev = _identify_noise(noise_ids)
@@ -486,17 +496,18 @@ def analyse_source(
     )
 
 
-def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on_chunk) -> _Scan:
+def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, progress, on_chunk) -> _Scan:
     """The scan (finite samples, the mean, the phase at chunk boundaries) and, in the same
-    pass, every window job and the noise identification's points, from the phase about the
-    first chunk's mean.  The reading thread also checks each chunk and hands it to ``on_chunk``,
-    in order, before the window sees it."""
+    pass, every window job, every chain job and the noise identification's points, the window's
+    from the phase about the first chunk's mean.  The reading thread also checks each chunk and
+    hands it to ``on_chunk``, in order, before the window sees it, and advances the chains."""
     first = np.array(source.read(0, min(chunk, n)), dtype=np.float64)  # a copy: the next read reuses the buffer
     with np.errstate(over="ignore", invalid="ignore"):  # (a sample that is not finite is named by its chunk's check)
         mean0 = float(first.mean()) if first.size else 0.0
     n_chunks = -(-n // chunk)
     reads = _ReadAhead(n_chunks, threaded, _FIRST_PASS_DEPTH)
     bufs = [np.empty(chunk) for _ in range(reads.slots)]  # (a source's own buffer is reused by its next read)
+    chains = _Chains(chain_jobs, source, n, chunk, mean0, bufs[0]) if chain_jobs else None
 
     def fetch(c: int, slot: int):
         start = c * chunk
@@ -504,6 +515,8 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
         sums = _check_chunk(y, start, mean0)
         if on_chunk is not None:
             on_chunk(y, start)
+        if chains is not None:
+            chains.step(y, start)
         return y, sums
 
     x0_b = np.zeros(n_chunks + 1)
@@ -547,8 +560,70 @@ def _first_pass(source, n, chunk, window_jobs, noise_ids, threaded, progress, on
                 progress(y.size)
     finally:
         steps.close()
+    if chains is not None:
+        chains.finish()
     delta = x_run / n if n else 0.0
     return _Scan(n, chunk, mean0 + delta, mean0, delta, x0_b, X0_b)
+
+
+class _Chains:
+    """The long lags' second and third differences, served in the first pass from the rates at
+    their lags (:func:`._kernels.chain_sums`): a term follows from the one before it by a
+    difference of rates, so these lags need no phase, no window and no second pass.
+
+    Each job's first term comes from the phase about ``mean0`` at its lags, summed before the
+    pass from the samples up to the longest job's span (a third of the record at most, for the
+    default taus); each step then reads the rates ``m``, ``2m`` (``3m``) samples ahead of the
+    pass' chunk, on the pass' reading thread.
+    """
+
+    def __init__(self, jobs: list[_Job], source: RateSource, n: int, chunk: int, mean0: float, buf: np.ndarray) -> None:
+        self.jobs, self.source, self.n = jobs, source, n
+        lags = [[k * j.m for k in range(1, 3 if j.family == "d2" else 4)] for j in jobs]
+        self.offsets = sorted({o for ls in lags for o in ls})
+        row = {o: i for i, o in enumerate(self.offsets)}
+        self.ms = np.array([j.m for j in jobs], dtype=np.int64)
+        self.fams = np.array([_FAMILY_CODE[j.family] for j in jobs], dtype=np.int64)
+        self.k1, self.k2, self.k3 = (np.array([row[ls[min(k, len(ls) - 1)]] for ls in lags], dtype=np.int64)
+                                     for k in range(3))
+        self.counts = np.array([j.count for j in jobs], dtype=np.int64)
+        self.strided = np.array([j.strided for j in jobs], dtype=np.bool_)
+        self.next_s = np.zeros(len(jobs), dtype=np.int64)
+        self.out_all = np.zeros(len(jobs))
+        self.out_str = np.zeros(len(jobs))
+        self.ys = np.empty((len(self.offsets), chunk))
+        x = _phases_about(source, mean0, [o for ls in lags for o in ls], buf)
+        self.d = np.array([x[2 * j.m] - 2.0 * x[j.m] if j.family == "d2" else x[3 * j.m] - 3.0 * x[2 * j.m] + 3.0 * x[j.m]
+                           for j in jobs])
+
+    def step(self, y: np.ndarray, g: int) -> None:
+        """Every job's starts ``g .. g+len(y)-1``, ``y`` the rates from ``g``."""
+        n = self.n
+        for k, o in enumerate(self.offsets):
+            read_into(self.source, min(g + o, n), min(g + o + y.size, n), self.ys[k])  # (no job reads past the end)
+        _k.chain_sums(y, self.ys, g, self.fams, self.ms, self.k1, self.k2, self.k3, self.counts, self.strided,
+                      self.d, self.next_s, self.out_all, self.out_str)
+
+    def finish(self) -> None:
+        for idx, job in enumerate(self.jobs):
+            job.sum_all = float(self.out_all[idx])
+            job.sum_strided = float(self.out_str[idx])
+            job.next_i = job.count
+
+
+def _phases_about(source: RateSource, mean0: float, positions: list[int], buf: np.ndarray) -> dict[int, float]:
+    """``sum_{i<p} (y_i - mean0)`` at each of ``positions``, from one read of the samples before
+    the last of them, ``buf`` the reads' buffer."""
+    out: dict[int, float] = {0: 0.0}
+    acc = 0.0
+    pos = 0
+    for p in sorted(set(positions)):
+        while pos < p:
+            end = min(p, pos + buf.size)
+            acc += _k.scan_chunk(read_into(source, pos, end, buf), mean0)[0]
+            pos = end
+        out[p] = acc
+    return out
 
 
 def _second_pass(source, scan: _Scan, chunk: int, stream_jobs: list[_Job], threaded: bool, progress) -> None:
