@@ -79,9 +79,9 @@ def identify_alpha(bin_means: np.ndarray, *, dmax: int = 2) -> int:
     z = np.asarray(bin_means, dtype=float)
     if z.size < NOISE_ID_MIN_POINTS:
         raise ValueError(f"noise identification needs >= {NOISE_ID_MIN_POINTS} points, got {z.size}")
-    t = np.arange(z.size, dtype=float)
-    slope, intercept = np.polyfit(t, z, 1)
-    z = z - (slope * t + intercept)
+    t = np.arange(z.size, dtype=float) - 0.5 * (z.size - 1)  # centred: the line's slope and level apart
+    z = z - z.mean()
+    z = z - (float(np.dot(t, z)) / float(np.dot(t, t))) * t
     d = 0
     while True:
         r1 = lag1_autocorrelation(z)

@@ -359,7 +359,7 @@ def analyse_source(
         on it.
     on_chunk : callable, optional
         Called with every chunk of the first pass and its first sample's index, in order (on
-        the reading thread): a second consumer of the samples (the screening) that then needs no
+        the calling thread): a second consumer of the samples (the screening) that then needs no
         pass of its own.
 
     Returns
@@ -423,7 +423,7 @@ def analyse_source(
         _second_pass(source, scan, chunk, stream_jobs, threaded, progress)
 
     # ---- assemble
-    alpha_adev, alpha_hdev = _identify_noise(noise_ids)
+    alpha_adev, alpha_hdev = _identify_noise(noise_ids, hadamard=any(KIND_ORDER[k] == 3 for k in kinds))
     deviations: dict[str, Deviation] = {}
     by_key = {(j.m, j.family): j for j in jobs}
     for kind in kinds:
@@ -500,7 +500,8 @@ def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, 
     """The scan (finite samples, the mean, the phase at chunk boundaries) and, in the same
     pass, every window job, every chain job and the noise identification's points, the window's
     from the phase about the first chunk's mean.  The reading thread also checks each chunk and
-    hands it to ``on_chunk``, in order, before the window sees it, and advances the chains."""
+    advances the chains; this thread hands each chunk to ``on_chunk``, in order, before the
+    window sees it (the two threads' shares of the work about equal)."""
     first = np.array(source.read(0, min(chunk, n)), dtype=np.float64)  # a copy: the next read reuses the buffer
     with np.errstate(over="ignore", invalid="ignore"):  # (a sample that is not finite is named by its chunk's check)
         mean0 = float(first.mean()) if first.size else 0.0
@@ -513,8 +514,6 @@ def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, 
         start = c * chunk
         y = first if c == 0 else read_into(source, start, min(start + chunk, n), bufs[slot])
         sums = _check_chunk(y, start, mean0)
-        if on_chunk is not None:
-            on_chunk(y, start)
         if chains is not None:
             chains.step(y, start)
         return y, sums
@@ -539,6 +538,8 @@ def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, 
             x_run += total
             x0_b[c + 1] = x_run
             X0_b[c + 1] = X_run
+            if on_chunk is not None:
+                on_chunk(y, start)
             k = y.size + (2 if start + y.size == n else 0)
             if window_jobs:
                 if b_len + k > cap:
@@ -717,8 +718,9 @@ class _NoiseIdPoints:
         return np.diff(edges) / self.m
 
 
-def _identify_noise(points: list[_NoiseIdPoints]) -> tuple[list[int], list[int]]:
-    """Noise exponent per tau from the lag-1 autocorrelation of bin means.
+def _identify_noise(points: list[_NoiseIdPoints], hadamard: bool = True) -> tuple[list[int], list[int]]:
+    """Noise exponent per tau from the lag-1 autocorrelation of bin means, for the Allan family
+    and (with ``hadamard``; zeros otherwise) for the Hadamard family.
 
     Where fewer than 30 bins remain, the exponent of the next shorter identifiable tau is carried
     forward (white rate noise, alpha = 0, if none).  The exponent never rises with tau: in the
@@ -737,7 +739,7 @@ def _identify_noise(points: list[_NoiseIdPoints]) -> tuple[list[int], list[int]]
         means = pts.bin_means()
         if means.size >= _ci.NOISE_ID_MIN_POINTS:
             a2 = _ci.identify_alpha(means, dmax=2)
-            a3 = _ci.identify_alpha(means, dmax=3)
+            a3 = _ci.identify_alpha(means, dmax=3) if hadamard else 0
             last2 = a2 if last2 is None else min(a2, last2)
             last3 = a3 if last3 is None else min(a3, last3)
         out2.append(0 if last2 is None else last2)
