@@ -178,7 +178,7 @@ def characterize_recording(
 ) -> Characterization:
     """Characterize an opened recording (see the module notes).
 
-    ``progress`` is called with sample counts; a full analysis reports ``3 N`` in all.
+    ``progress`` is called with sample counts, ``N`` in all.
     """
     notes = list(recording.time.warnings())
     if latitude_deg is not None:

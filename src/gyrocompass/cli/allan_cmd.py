@@ -225,8 +225,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
     _import_in_background("scipy.special", "scipy.optimize")  # the passes' own modules are loaded by now
     for rec in pieces:
         path = rec.path
-        # the analysis reports its two passes over the samples: the bar counts samples
-        with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}", per_unit=2.0) as tick:
+        with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}") as tick:
             results.append(
                 characterize_recording(
                     rec, kinds=kinds, taus=tau_spec, latitude_deg=latitude_deg, confidence=confidence, progress=tick

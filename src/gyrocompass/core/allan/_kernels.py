@@ -144,86 +144,86 @@ def _sum_first_window(x, p, m):
 
 
 @njit(cache=True, nogil=True)
-def stream_sums(x0, x1, x2, x3, nt, fam, m, g, strided, wstate):
-    """Squared differences of ``nt`` starts ``g..g+nt-1`` from aligned phase chunks.
-
-    ``xk[t]`` is the phase at ``g + t + k m``.  Returns ``(sum, strided sum, new window sum)``.
-    """
+def _chain(fam, r0, r1, r2, r3, lo, hi, d, u):
+    """Starts of positions ``lo .. hi-1`` of a chain from ``d`` (and ``u``), the state at ``lo``,
+    each followed by its update: returns the state at ``hi`` and the sum of the terms' squares.
+    ``r0[t]``, ``r1[t]``, ``r2[t]``, ``r3[t]`` are the rates at ``i, i+m, i+2m, i+3m`` for the
+    start ``i`` of position ``t``; each increment is written as differences of rates, so that its
+    rounding is that of the rates' spread, not of their level."""
     s = 0.0
-    ss = 0.0
-    w = wstate
     if fam == D2:
-        s = _sum_d2(x0[:nt], x1[:nt], x2[:nt])
+        for t in range(lo, hi):
+            s += d * d
+            d += (r2[t] - r1[t]) - (r1[t] - r0[t])
     elif fam == D3:
-        s = _sum_d3(x0[:nt], x1[:nt], x2[:nt], x3[:nt])
-    else:
-        s, w = _sum_mod(x0[:nt], x1[:nt], x2[:nt], x3[:nt], w)
-    if strided and fam != MOD:
-        r = (-g) % m
-        if r < nt:
-            if fam == D2:
-                ss = _sum_d2(x0[r:nt:m], x1[r:nt:m], x2[r:nt:m])
-            else:
-                ss = _sum_d3(x0[r:nt:m], x1[r:nt:m], x2[r:nt:m], x3[r:nt:m])
-    return s, ss, w
-
-
-@njit(cache=True, nogil=True)
-def _chain(fam, y0, a, b, c, lo, hi, d):
-    """Terms ``lo .. hi-1`` of a chain from ``d``, the term at ``lo``: returns the term at ``hi``
-    and the sum of the squares.  ``y0[t]``, ``a[t]``, ``b[t]``, ``c[t]`` are the rates at
-    ``i, i+m, i+2m, i+3m`` for the start ``i`` of position ``t``."""
-    s = 0.0
-    if fam == D2:
         for t in range(lo, hi):
             s += d * d
-            d += b[t] - 2.0 * a[t] + y0[t]
+            d += (r3[t] - r0[t]) - 3.0 * (r2[t] - r1[t])
     else:
         for t in range(lo, hi):
             s += d * d
-            d += (c[t] - y0[t]) - 3.0 * (b[t] - a[t])
-    return d, s
+            d += u
+            u += (r3[t] - r0[t]) - 3.0 * (r2[t] - r1[t])
+    return d, u, s
 
 
 @njit(cache=True, nogil=True)
-def chain_sums(y0, ys, g, fams, ms, k1, k2, k3, counts, strided, d, next_s, out_all, out_str):
-    """Advance every chain job over its starts ``g .. g+len(y0)-1``.
+def chain_sums(y, ys, g, fams, ms, spans, rows, counts, strided, d, u, next_i, next_s, out_all, out_str, last):
+    """Advance every chain job over the starts whose last rate is in ``y``, the rates from ``g``
+    (all its remaining starts with ``last``, the record's last chunk).
 
-    A job's terms are ``d_i = x_{i+2m} - 2x_{i+m} + x_i`` (``fams[j] == D2``) or
-    ``x_{i+3m} - 3x_{i+2m} + 3x_{i+m} - x_i`` (``D3``) for starts ``i = 0 .. counts[j]-1``; with
-    ``x_{k+1} - x_k = y_k`` they obey ``d_{i+1} = d_i + y_{i+2m} - 2y_{i+m} + y_i`` (third
-    difference: ``+ y_{i+3m} - 3y_{i+2m} + 3y_{i+m} - y_i``), so the rates at the job's lags and
-    its current term ``d[j]`` are all a step needs.  ``y0`` holds the rates from ``g``, row ``k``
-    of ``ys`` those from ``g`` plus the ``k``-th lag; ``k1[j]``, ``k2[j]``, ``k3[j]`` are the rows
-    of ``m``, ``2m``, ``3m`` (the third unused by a second difference).  Adds each term's square into
-    ``out_all[j]``, and for ``strided`` jobs the squares of the terms at ``next_s[j]``,
-    ``next_s[j] + m``, ... into ``out_str[j]``.  Reads no rate past the record's last sample.
+    A job's terms, for starts ``i = 0 .. counts[j]-1``, are ``d_i = x_{i+2m} - 2x_{i+m} + x_i``
+    (``D2``), ``x_{i+3m} - 3x_{i+2m} + 3x_{i+m} - x_i`` (``D3``), or the sum of ``m`` second
+    differences from ``i`` (``MOD``).  With ``x_{k+1} - x_k = y_k`` they obey
+    ``d_{i+1} = d_i + y_{i+2m} - 2y_{i+m} + y_i`` (``D2``) and
+    ``d_{i+1} = d_i + y_{i+3m} - 3y_{i+2m} + 3y_{i+m} - y_i`` (``D3``); a modified job's sum
+    slides by ``u_i = d_{i+m} - d_i``, which itself moves by the ``D3`` increment.  So a step
+    needs only the rates at the job's lags and its state ``d[j]`` (``u[j]``).
+
+    A start ``i`` is served at the step whose chunk holds the rate at ``i + spans[j]``; position
+    ``t`` of ``y`` and of every row of ``ys`` belongs to the start ``g - spans[j] + t``, and
+    ``rows[j, k]`` is the row of ``ys`` with the rates at ``i + k m`` for ``k < spans[j] / m``
+    (the rate at ``i + spans[j]`` is ``y``'s).  Adds each term's square into ``out_all[j]``, and
+    for ``strided`` jobs the squares of the terms at ``next_s[j]``, ``next_s[j] + m``, ... into
+    ``out_str[j]``.  Reads no rate past the record's last sample.
     """
-    L = y0.size
+    L = y.size
     for j in range(ms.size):
         cnt = counts[j]
-        hi = min(L, cnt - g)
-        if hi <= 0:
+        base = g - spans[j]
+        hi = cnt if last else min(cnt, g + L - spans[j])
+        if hi <= next_i[j]:
             continue
-        upd = min(hi, cnt - 1 - g)  # (the job's last term has no successor)
         fam = fams[j]
-        a = ys[k1[j]]
-        b = ys[k2[j]]
-        c = ys[k3[j]]
+        r0 = ys[rows[j, 0]]
+        r1 = ys[rows[j, 1]]
+        r2 = y if fam == D2 else ys[rows[j, 2]]
+        r3 = y
+        # starts below `full` read rates for their update; a modified job's last two and the
+        # others' last one read none
+        full = min(hi, cnt - 2 if fam == MOD else cnt - 1)
+        t = next_i[j] - base
+        t_full = max(t, full - base)
         dj = d[j]
-        t = 0
+        uj = u[j]
         total = 0.0
         if strided[j]:
-            while next_s[j] - g < hi:
-                r = next_s[j] - g
-                dj, s = _chain(fam, y0, a, b, c, t, r, dj)
+            while next_s[j] - base < t_full:
+                r = next_s[j] - base
+                dj, uj, s = _chain(fam, r0, r1, r2, r3, t, r, dj, uj)
                 total += s
                 out_str[j] += dj * dj
                 t = r
                 next_s[j] += ms[j]
-        dj, s = _chain(fam, y0, a, b, c, t, upd, dj)
+        dj, uj, s = _chain(fam, r0, r1, r2, r3, t, t_full, dj, uj)
         total += s
-        if upd < hi:
+        for t in range(t_full, hi - base):  # the job's last starts: no rate to read
             total += dj * dj
+            if strided[j] and base + t == next_s[j]:
+                out_str[j] += dj * dj
+                next_s[j] += ms[j]
+            dj += uj  # (only a modified job's next-to-last start has a successor here; u is 0 for the others)
         out_all[j] += total
         d[j] = dj
+        u[j] = uj
+        next_i[j] = hi

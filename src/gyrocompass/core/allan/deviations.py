@@ -17,26 +17,27 @@ sampled every ``tau0 = 1/fs``.  Its phase (the integrated angle) is ``x[k] = tau
 Algorithm
 ---------
 One pass over the record, with its reads on a thread of their own a few chunks ahead
-(:class:`_ReadAhead`; no source is ever read from two threads at once), and a second only for
-the modified variance's longest lags.  The first pass checks every sample is finite, takes the
-mean, records the phase at chunk boundaries, and serves every lag short enough for a sliding
-window of the phase (all but a few of the longest) as it goes; that phase is taken about the mean
-of the first chunk, since the record's mean is not known yet (the phase of a constant rate is a
-straight line, which has no second or third difference: the deviations do not depend on the
-choice; it only keeps the phase small).  The longest lags' second and third differences need no
-phase: with ``x_{k+1} - x_k = y_k``, each term follows from the one before it,
-``d_{i+1} = d_i + y_{i+2m} - 2 y_{i+m} + y_i`` (third difference:
-``+ y_{i+3m} - 3 y_{i+2m} + 3 y_{i+m} - y_i``), so the reading thread reads the rates ``m``,
-``2m`` (``3m``) samples ahead of the pass and carries these chains along (:class:`_Chains`),
-each from its first term, summed before the pass.  The second pass, for the modified variance's long lags (a running
-window sum of ``m`` second differences, whose start is not known until the first pass has passed
-``3m``), walks the record again with the main reader and extra sequential readers ``m``, ``2m``,
-``3m`` samples ahead, which start from the phase the first pass recorded.  Memory is bounded by
-the window (about 70 MB by default) whatever the record length; nothing holds the whole record.
-The sums themselves run in compiled loops (:mod:`._kernels`) that serve every tau from each
-cache-sized block of the phase.  A long lag's first window sum comes from the identity
+(:class:`_ReadAhead`; no source is ever read from two threads at once).  It checks every sample
+is finite, takes the mean, and serves every lag short enough for a sliding window of the phase
+(all but a few of the longest) as it goes; that phase is taken about the mean of the first
+chunk, since the record's mean is not known yet (the phase of a constant rate is a straight
+line, which has no second or third difference: the deviations do not depend on the choice; it
+only keeps the phase small).  The sums run in compiled loops (:mod:`._kernels`) that serve every
+tau from each cache-sized block of the phase; the modified variance keeps a running sum of ``m``
+second differences, slid one start at a time, its first from the identity
 ``sum_{i=j}^{j+m-1} (x_{i+2m} - 2x_{i+m} + x_i) = X_{j+3m} - 3X_{j+2m} + 3X_{j+m} - X_j`` with ``X``
 the cumulative sum of the phase.
+
+The longest lags need no phase.  With ``x_{k+1} - x_k = y_k``, a second difference follows from
+the one before it, ``d_{i+1} = d_i + y_{i+2m} - 2 y_{i+m} + y_i``, a third difference by
+``y_{i+3m} - 3 y_{i+2m} + 3 y_{i+m} - y_i``, and the modified variance's window sum slides by
+``u_i = d_{i+m} - d_i``, which itself moves by that third-difference increment.  So the reading
+thread carries these chains along (:class:`_Chains`): a start is served at the step whose chunk
+holds its last rate, from the rates ``m``, ``2m`` (``3m``) samples back, read again; a chain
+starts from its first term, which the phase at ``0, m, 2m (, 3m)`` gives once the pass is there.
+Written as differences of rates, an increment rounds at the rates' spread, not at their level.
+Memory is bounded by the window (about 70 MB by default) whatever the record length; nothing
+holds the whole record.
 """
 
 from __future__ import annotations
@@ -62,11 +63,9 @@ TOTDEV_MAX_SAMPLES = 50_000_000
 #: Starts processed per step of the window jobs: small enough to keep the phase in cache.
 _BLOCK = 1 << 15
 
-#: Chunks read ahead of the sums in the first pass (a Parquet row group of 2**20 samples is four
-#: chunks: its decode overlaps the sums of the chunks before it) and in the second (six reads a
-#: step): 2 MB a chunk and reader.
-_FIRST_PASS_DEPTH = 4
-_SECOND_PASS_DEPTH = 2
+#: Chunks read ahead of the sums (a Parquet row group of 2**20 samples is four chunks: its decode
+#: overlaps the sums of the chunks before it): 2 MB a chunk.
+_READ_DEPTH = 4
 
 #: Bins collected per tau for noise identification (lag-1 autocorrelation).
 NOISE_ID_MAX_BINS = 1 << 16
@@ -176,17 +175,6 @@ class _ReadAhead:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-@dataclass
-class _Scan:
-    n: int
-    chunk: int
-    mean: float
-    mean0: float
-    delta: float
-    x0_bounds: np.ndarray  # sum (y - mean0) up to each chunk boundary
-    X0_bounds: np.ndarray  # cumulative sum of that phase up to each chunk boundary
-
-
 def _check_chunk(y: np.ndarray, start: int, mean0: float) -> tuple[float, float]:
     """The first pass' sums of one chunk (:func:`._kernels.scan_chunk`), or the error of its
     first sample that is not finite, or of sums that overflow."""
@@ -199,49 +187,6 @@ def _check_chunk(y: np.ndarray, start: int, mean0: float) -> tuple[float, float]
         raise ValueError("the rates overflow a float64 when integrated (values near 1e308: not a rate "
                          "recording, or the wrong --units)")
     return total, weighted
-
-
-def _phase_at(source: RateSource, scan: _Scan, p: int) -> tuple[float, float]:
-    """Mean-removed phase ``x[p]`` and its cumulative sum ``X[p]`` (rate x samples units)."""
-    c = min(p // scan.chunk, scan.x0_bounds.size - 1)
-    start = c * scan.chunk
-    x0 = scan.x0_bounds[c]
-    X0 = scan.X0_bounds[c]
-    if p > start:
-        seg = np.asarray(source.read(start, p), dtype=np.float64) - scan.mean0
-        xs = x0 + np.concatenate(([0.0], np.cumsum(seg)))
-        X0 = X0 + float(xs[:-1].sum())
-        x0 = float(xs[-1])
-    return x0 - scan.delta * p, X0 - scan.delta * p * (p - 1) / 2.0
-
-
-class _PhaseStream:
-    """Sequential phase, about ``mean``, from position ``p`` on, made from the rate samples read
-    for it (``span``, then ``advance``).
-
-    Positions run ``0 .. N``; one more position, ``N+1``, is returned as NaN so that any misuse
-    poisons the sums instead of passing unseen.
-    """
-
-    def __init__(self, n: int, mean: float, p: int, x_p: float) -> None:
-        self.n, self.mean, self.start, self.p, self.x_p = n, mean, p, p, x_p
-
-    def span(self, count: int, step: int) -> tuple[int, int]:
-        """The samples to read for the ``step``-th ``count`` phase points (from position
-        ``start + step count``): a function of the step alone, for a reader ahead of ``advance``."""
-        p = self.start + step * count
-        return min(p, self.n), min(p + count, self.n)
-
-    def advance(self, y: np.ndarray, count: int, out: np.ndarray) -> np.ndarray:
-        """Phase at ``p .. p+count-1`` (fewer at the end) from the samples of :meth:`span`,
-        written into ``out``."""
-        p = self.p
-        k = max(0, min(p + count, self.n + 2) - p)
-        if k == 0:
-            return out[:0]
-        self.x_p = _k.phase_chunk(y, self.mean, self.x_p, out[:k])
-        self.p = p + k
-        return out[:k]
 
 
 def _n_terms(kind: str, n: int, m: int) -> int:
@@ -312,12 +257,6 @@ def _window_pass(jobs: list[_Job], wx: np.ndarray, b0: int, b_end: int) -> None:
         job.next_i = hi
 
 
-def _initial_window_sum(source: RateSource, scan: _Scan, m: int) -> float:
-    """Sum of the first ``m`` second differences, ``X_3m - 3 X_2m + 3 X_m - X_0``."""
-    X = [_phase_at(source, scan, k * m)[1] for k in range(4)]
-    return (X[3] - X[0]) - 3.0 * (X[2] - X[1])
-
-
 def analyse_source(
     source: RateSource,
     *,
@@ -349,17 +288,18 @@ def analyse_source(
     chunk : int
         Samples read per step.
     window_span : int
-        Longest term span (samples) served from the in-memory window; longer ones use extra
-        sequential readers.  The window takes about ``16 * window_span`` bytes.
+        Longest term span (samples) served from the in-memory window; longer ones are chains
+        of rate differences, each a read of the record ``m``, ``2m`` (``3m``) samples behind the
+        pass.  The window takes about ``16 * window_span`` bytes.
     progress : callable, optional
-        Called with the number of samples just processed (both passes, so ``2 N`` in all).
+        Called with the number of samples just processed (``N`` in all).
     threads : int
-        1 or 2: with 2, each pass reads the record on a thread of its own, a few chunks ahead of
-        its sums (the source is still read by one thread at a time).  The result does not depend
-        on it.
+        1 or 2: with 2, the pass reads the record on a thread of its own, a few chunks ahead of
+        its sums, which also carries the chains (the source is still read by one thread at a
+        time).  The result does not depend on it.
     on_chunk : callable, optional
-        Called with every chunk of the first pass and its first sample's index, in order (on
-        the calling thread): a second consumer of the samples (the screening) that then needs no
+        Called with every chunk of the pass and its first sample's index, in order (on the
+        calling thread): a second consumer of the samples (the screening) that then needs no
         pass of its own.
 
     Returns
@@ -407,20 +347,9 @@ def analyse_source(
                 )
             )
     window_jobs = [j for j in jobs if j.span <= window_span]
-    # the lags too long for the window: second and third differences as chains in the first
-    # pass, the modified variance's window sums in a second pass
-    chain_jobs = [j for j in jobs if j.span > window_span and j.family != "mod"]
-    stream_jobs = [j for j in jobs if j.span > window_span and j.family == "mod"]
+    chain_jobs = [j for j in jobs if j.span > window_span]  # the lags too long for the window
     noise_ids = [_NoiseIdPoints(m, n) for m in ms]
-    threaded = threads >= 2
-
-    first_progress = progress
-    if progress is not None and not stream_jobs:  # one pass: it reports both passes' counts
-        def first_progress(k: int) -> None:
-            progress(2 * k)
-    scan = _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, first_progress, on_chunk)
-    if stream_jobs:
-        _second_pass(source, scan, chunk, stream_jobs, threaded, progress)
+    mean = _pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threads >= 2, progress, on_chunk)
 
     # ---- assemble
     alpha_adev, alpha_hdev = _identify_noise(noise_ids, hadamard=any(KIND_ORDER[k] == 3 for k in kinds))
@@ -492,36 +421,34 @@ def analyse_source(
         deviations=deviations,
         alpha=np.asarray(alpha_adev, dtype=np.int64),
         confidence=float(confidence),
-        mean_rate=scan.mean,
+        mean_rate=mean,
     )
 
 
-def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, progress, on_chunk) -> _Scan:
-    """The scan (finite samples, the mean, the phase at chunk boundaries) and, in the same
-    pass, every window job, every chain job and the noise identification's points, the window's
-    from the phase about the first chunk's mean.  The reading thread also checks each chunk and
-    advances the chains; this thread hands each chunk to ``on_chunk``, in order, before the
-    window sees it (the two threads' shares of the work about equal)."""
+def _pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, progress, on_chunk) -> float:
+    """The pass over the record (module notes): checks every sample is finite, serves every
+    window job, every chain job and the noise identification's points; returns the record's mean.
+
+    The window's phase is taken about the first chunk's mean.  The reading thread checks each
+    chunk and advances the chains; this thread hands each chunk to ``on_chunk``, in order, before
+    the window sees it (the two threads' shares of the work about equal)."""
     first = np.array(source.read(0, min(chunk, n)), dtype=np.float64)  # a copy: the next read reuses the buffer
     with np.errstate(over="ignore", invalid="ignore"):  # (a sample that is not finite is named by its chunk's check)
         mean0 = float(first.mean()) if first.size else 0.0
     n_chunks = -(-n // chunk)
-    reads = _ReadAhead(n_chunks, threaded, _FIRST_PASS_DEPTH)
+    reads = _ReadAhead(n_chunks, threaded, _READ_DEPTH)
     bufs = [np.empty(chunk) for _ in range(reads.slots)]  # (a source's own buffer is reused by its next read)
-    chains = _Chains(chain_jobs, source, n, chunk, mean0, bufs[0]) if chain_jobs else None
+    chains = _Chains(chain_jobs, source, n, chunk, mean0) if chain_jobs else None
 
     def fetch(c: int, slot: int):
         start = c * chunk
         y = first if c == 0 else read_into(source, start, min(start + chunk, n), bufs[slot])
-        sums = _check_chunk(y, start, mean0)
+        total, weighted = _check_chunk(y, start, mean0)
         if chains is not None:
-            chains.step(y, start)
-        return y, sums
+            chains.step(y, start, total, weighted)
+        return y, total
 
-    x0_b = np.zeros(n_chunks + 1)
-    X0_b = np.zeros(n_chunks + 1)
-    x_run = 0.0
-    X_run = 0.0
+    x_run = 0.0  # the phase about mean0 at the chunk's start
     keep = max((j.span for j in window_jobs), default=0) + 1
     cap = 2 * keep + chunk + 2  # (the last chunk brings the last phase point and a NaN past it)
     wx = np.empty(cap) if window_jobs else np.empty(chunk + 2)
@@ -530,14 +457,9 @@ def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, 
     x_w = 0.0  # the window's phase (about mean0) at the next position
     steps = reads.steps(fetch)
     try:
-        for c, (y, (total, weighted)) in enumerate(steps):
+        for c, (y, total) in enumerate(steps):
             start = c * chunk
-            # A chunk's increments give the sum of its phase values with no cumsum (scan_chunk):
-            # sum_{t<L} x[start+t] = L x[start] + sum_t (L-1-t) z_t.
-            X_run += y.size * x_run + weighted
             x_run += total
-            x0_b[c + 1] = x_run
-            X0_b[c + 1] = X_run
             if on_chunk is not None:
                 on_chunk(y, start)
             k = y.size + (2 if start + y.size == n else 0)
@@ -563,126 +485,84 @@ def _first_pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threaded, 
         steps.close()
     if chains is not None:
         chains.finish()
-    delta = x_run / n if n else 0.0
-    return _Scan(n, chunk, mean0 + delta, mean0, delta, x0_b, X0_b)
+    return mean0 + (x_run / n if n else 0.0)
 
 
 class _Chains:
-    """The long lags' second and third differences, served in the first pass from the rates at
-    their lags (:func:`._kernels.chain_sums`): a term follows from the one before it by a
-    difference of rates, so these lags need no phase, no window and no second pass.
+    """The lags too long for the window, served from the rates at their lags
+    (:func:`._kernels.chain_sums`, module notes): a start's term is taken at the step whose chunk
+    holds the start's last rate, and the rates before it, ``m``, ``2m`` (``3m``) samples back,
+    are read again, on the pass' reading thread.
 
-    Each job's first term comes from the phase about ``mean0`` at its lags, summed before the
-    pass from the samples up to the longest job's span (a third of the record at most, for the
-    default taus); each step then reads the rates ``m``, ``2m`` (``3m``) samples ahead of the
-    pass' chunk, on the pass' reading thread.
+    A job's first term (and a modified job's first slide) comes from the phase about ``mean0``
+    and its cumulative sum at ``0, m, 2m (, 3m)``, which this object keeps from the chunks' sums
+    as they pass; the job starts at the step that brings its span's end.
     """
 
-    def __init__(self, jobs: list[_Job], source: RateSource, n: int, chunk: int, mean0: float, buf: np.ndarray) -> None:
-        self.jobs, self.source, self.n = jobs, source, n
-        lags = [[k * j.m for k in range(1, 3 if j.family == "d2" else 4)] for j in jobs]
-        self.offsets = sorted({o for ls in lags for o in ls})
+    def __init__(self, jobs: list[_Job], source: RateSource, n: int, chunk: int, mean0: float) -> None:
+        self.jobs, self.source, self.n, self.mean0 = jobs, source, n, mean0
+        n_lags = [j.span // j.m for j in jobs]  # rates a start reads before its last one
+        lags_back = [[j.span - k * j.m for k in range(K)] for j, K in zip(jobs, n_lags)]
+        self.offsets = sorted({o for ls in lags_back for o in ls})
         row = {o: i for i, o in enumerate(self.offsets)}
+        self.rows = np.zeros((len(jobs), 3), dtype=np.int64)
+        for idx, ls in enumerate(lags_back):
+            self.rows[idx, : len(ls)] = [row[o] for o in ls]
+        self.ys = np.empty((len(self.offsets), chunk))
         self.ms = np.array([j.m for j in jobs], dtype=np.int64)
+        self.spans = np.array([j.span for j in jobs], dtype=np.int64)
         self.fams = np.array([_FAMILY_CODE[j.family] for j in jobs], dtype=np.int64)
-        self.k1, self.k2, self.k3 = (np.array([row[ls[min(k, len(ls) - 1)]] for ls in lags], dtype=np.int64)
-                                     for k in range(3))
         self.counts = np.array([j.count for j in jobs], dtype=np.int64)
         self.strided = np.array([j.strided for j in jobs], dtype=np.bool_)
+        self.d = np.zeros(len(jobs))
+        self.u = np.zeros(len(jobs))
+        self.next_i = np.zeros(len(jobs), dtype=np.int64)
         self.next_s = np.zeros(len(jobs), dtype=np.int64)
         self.out_all = np.zeros(len(jobs))
         self.out_str = np.zeros(len(jobs))
-        self.ys = np.empty((len(self.offsets), chunk))
-        x = _phases_about(source, mean0, [o for ls in lags for o in ls], buf)
-        self.d = np.array([x[2 * j.m] - 2.0 * x[j.m] if j.family == "d2" else x[3 * j.m] - 3.0 * x[2 * j.m] + 3.0 * x[j.m]
-                           for j in jobs])
+        self.waiting = list(range(len(jobs)))  # jobs whose first term is not known yet
+        self.wanted = sorted({k * j.m for j, K in zip(jobs, n_lags) for k in range(1, K + 1)})
+        self.x = {0: 0.0}  # phase about mean0 at the wanted positions passed so far
+        self.X = {0: 0.0}  # its cumulative sum, sum_{q<p} x_q
+        self.x_run = 0.0
+        self.X_run = 0.0
 
-    def step(self, y: np.ndarray, g: int) -> None:
-        """Every job's starts ``g .. g+len(y)-1``, ``y`` the rates from ``g``."""
+    def step(self, y: np.ndarray, g: int, total: float, weighted: float) -> None:
+        """The chunk ``y`` of the rates from ``g``, in order, with its sums (:func:`_check_chunk`)."""
+        L = y.size
+        for p in self.wanted:
+            if g < p <= g + L:
+                t, w = (total, weighted) if p == g + L else _k.scan_chunk(y[: p - g], self.mean0)
+                self.x[p] = self.x_run + t
+                self.X[p] = self.X_run + (p - g) * self.x_run + w
+        self.X_run += L * self.x_run + weighted
+        self.x_run += total
+        for idx in [i for i in self.waiting if self.spans[i] <= g + L]:
+            self.waiting.remove(idx)
+            m, fam = int(self.ms[idx]), self.jobs[idx].family
+            x, X = self.x, self.X
+            if fam == "d2":
+                self.d[idx] = (x[2 * m] - x[m]) - (x[m] - x[0])
+            else:
+                third = (x[3 * m] - x[0]) - 3.0 * (x[2 * m] - x[m])
+                if fam == "d3":
+                    self.d[idx] = third
+                else:  # the first window sum (module notes) and its first slide
+                    self.d[idx] = (X[3 * m] - X[0]) - 3.0 * (X[2 * m] - X[m])
+                    self.u[idx] = third
         n = self.n
-        for k, o in enumerate(self.offsets):
-            read_into(self.source, min(g + o, n), min(g + o + y.size, n), self.ys[k])  # (no job reads past the end)
-        _k.chain_sums(y, self.ys, g, self.fams, self.ms, self.k1, self.k2, self.k3, self.counts, self.strided,
-                      self.d, self.next_s, self.out_all, self.out_str)
+        for k, o in enumerate(self.offsets):  # the rates o samples back (none before the record)
+            lo, hi = max(0, g - o), min(n, g - o + L)
+            if hi > lo:
+                read_into(self.source, lo, hi, self.ys[k, lo - (g - o):])
+        _k.chain_sums(y, self.ys, g, self.fams, self.ms, self.spans, self.rows, self.counts, self.strided,
+                      self.d, self.u, self.next_i, self.next_s, self.out_all, self.out_str, g + L == n)
 
     def finish(self) -> None:
         for idx, job in enumerate(self.jobs):
             job.sum_all = float(self.out_all[idx])
             job.sum_strided = float(self.out_str[idx])
-            job.next_i = job.count
-
-
-def _phases_about(source: RateSource, mean0: float, positions: list[int], buf: np.ndarray) -> dict[int, float]:
-    """``sum_{i<p} (y_i - mean0)`` at each of ``positions``, from one read of the samples before
-    the last of them, ``buf`` the reads' buffer."""
-    out: dict[int, float] = {0: 0.0}
-    acc = 0.0
-    pos = 0
-    for p in sorted(set(positions)):
-        while pos < p:
-            end = min(p, pos + buf.size)
-            acc += _k.scan_chunk(read_into(source, pos, end, buf), mean0)[0]
-            pos = end
-        out[p] = acc
-    return out
-
-
-def _second_pass(source, scan: _Scan, chunk: int, stream_jobs: list[_Job], threaded: bool, progress) -> None:
-    """The lags too long for the window: the main reader and readers ``m``, ``2m``, ``3m``
-    ahead of it, all from the phase about the record's mean."""
-    n = scan.n
-    for job in stream_jobs:
-        if job.family == "mod":
-            job.wsum = _initial_window_sum(source, scan, job.m)
-    offsets = [0, *sorted({k * j.m for j in stream_jobs for k in range(1, 4 if j.family != "d2" else 3)})]
-    streams = [_PhaseStream(n, scan.mean, o, _phase_at(source, scan, o)[0] if o > 0 else 0.0) for o in offsets]
-    n_steps = -(-max(j.count for j in stream_jobs) // chunk)
-    reads = _ReadAhead(n_steps, threaded, _SECOND_PASS_DEPTH)
-    raw = [[np.empty(chunk) for _ in offsets] for _ in range(reads.slots)]
-    # The reading thread also integrates the main reader's phase and the farthest one's (a third
-    # of the phase's samples: its reads and theirs weigh about what the other phases and the sums
-    # weigh on this thread); each stream is integrated by one thread only, in order.
-    on_reader = {0, offsets[-1]} if reads.threaded else set()
-    phase_slots = [{o: np.empty(chunk) for o in on_reader} for _ in range(reads.slots)]
-    phase = {o: np.empty(chunk) for o in offsets if o not in on_reader}
-
-    def fetch(step: int, slot: int) -> list[np.ndarray]:
-        out = []
-        for o, st, buf in zip(offsets, streams, raw[slot]):
-            lo, hi = st.span(chunk, step)
-            y = read_into(source, lo, hi, buf)  # (the next read reuses the source's own buffer)
-            out.append(st.advance(y, chunk, phase_slots[slot][o]) if o in on_reader else y)
-        return out
-
-    reported = 0
-    steps = reads.steps(fetch)
-    try:
-        for step, ys in enumerate(steps):
-            g = step * chunk
-            ahead = {o: y if o in on_reader else st.advance(y, chunk, phase[o]) for o, st, y in zip(offsets, streams, ys)}
-            xs = ahead[0]
-            empty = xs[:0]
-            for job in stream_jobs:
-                if job.done:
-                    continue
-                nt = min(job.count, g + xs.size) - g
-                parts = [xs] + [ahead[i * job.m] for i in range(1, 4 if job.family != "d2" else 3)]
-                x3 = parts[3] if len(parts) > 3 else empty
-                s, ss, w = _k.stream_sums(
-                    parts[0], parts[1], parts[2], x3, nt, _FAMILY_CODE[job.family], job.m, g, job.strided, job.wsum
-                )
-                job.sum_all += s
-                job.sum_strided += ss
-                job.wsum = w
-                job.next_i = g + nt
-            if progress is not None:
-                done = max(0, min(xs.size, n - g))
-                progress(done)
-                reported += done
-    finally:
-        steps.close()
-    if progress is not None and reported < n:
-        progress(n - reported)  # the record's tail, which no long lag reads
+            job.next_i = int(self.next_i[idx])
 
 
 class _NoiseIdPoints:
