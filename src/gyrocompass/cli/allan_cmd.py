@@ -6,6 +6,7 @@ import contextlib
 import importlib
 import json
 import math
+import sys
 import threading
 
 import click
@@ -21,18 +22,39 @@ from gyrocompass.sessions import is_session_dir
 _SESSION = object()
 
 
+#: The interpreter's switch interval while the background imports run, s (its default is 5 ms)
+_IMPORT_SWITCH_S = 2e-4
+
+
 def _import_in_background(*names: str) -> None:
     """Import modules ``names`` on a thread of their own.  What an analysis needs only after its
-    passes, ``scipy.special`` for the deviations' intervals and ``scipy.optimize`` for the
-    noise-term fit (0.1-0.2 s each to import), is imported beside the passes, whose compiled
-    loops hold no GIL, and is there when they end.  Should an import fail, the user's own import
-    of it says why."""
-    def run() -> None:
-        for name in names:
-            with contextlib.suppress(Exception):
-                importlib.import_module(name)
+    pass, ``scipy.special`` for the deviations' intervals and ``scipy.optimize`` for the
+    noise-term fit (0.1-0.3 s each to import), is imported beside the pass, whose compiled loops
+    hold no GIL, and is there when it ends.  Should an import fail, the user's own import of it
+    says why.
 
-    threading.Thread(target=run, name="imports after the passes", daemon=True).start()
+    Two things keep the imports off the pass' way.  The compiled loops are set up first (numba
+    loads its registries, and scipy.linalg, at its first compiled call: 0.3 s that the pass waits
+    for; with the imports beside it, that took 0.1 s longer).  And while the imports run, the
+    interpreter hands the GIL on after 0.2 ms instead of 5: the pass' two threads take it only
+    between compiled calls, and at the default each of those waits could last a whole interval.
+    Together: 1.91 s against 2.07 s for ``allan`` on 1e8 samples (medians of eight, alternated).
+    """
+    from gyrocompass.core.allan import prepare_compiled_loops
+
+    prepare_compiled_loops()
+    default = sys.getswitchinterval()
+
+    def run() -> None:
+        try:
+            for name in names:
+                with contextlib.suppress(Exception):
+                    importlib.import_module(name)
+        finally:
+            sys.setswitchinterval(default)
+
+    sys.setswitchinterval(_IMPORT_SWITCH_S)
+    threading.Thread(target=run, name="imports beside the pass", daemon=True).start()
 
 
 def _parse_taus(text: str):
@@ -222,7 +244,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         for a, b in skipped:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
         pieces += kept
-    _import_in_background("scipy.special", "scipy.optimize")  # the passes' own modules are loaded by now
+    _import_in_background("scipy.special", "scipy.optimize")  # the pass' own modules are loaded by now
     for rec in pieces:
         path = rec.path
         with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}") as tick:

@@ -18,7 +18,8 @@ from typing import Any
 # constant of this package does not pay for numba and scipy.stats at start-up
 _WHERE = {
     "KINDS": "deviations", "AllanResult": "deviations", "ArraySource": "deviations", "RateSource": "deviations",
-    "allan_deviation": "deviations", "analyse_source": "deviations", "NoiseTerm": "noise_terms",
+    "allan_deviation": "deviations", "analyse_source": "deviations", "prepare_compiled_loops": "deviations",
+    "NoiseTerm": "noise_terms",
     "NoiseTerms": "noise_terms", "estimate_noise_terms": "noise_terms", "averaging_factors": "taus",
     "Verdict": "verdict", "gyrocompass_verdict": "verdict",
 }

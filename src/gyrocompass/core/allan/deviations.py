@@ -175,6 +175,12 @@ class _ReadAhead:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
+def prepare_compiled_loops() -> None:
+    """Set up the compiled loops now, not at the analysis' first step: numba loads its
+    registries (and scipy.linalg) at the first call of any compiled function, about 0.3 s."""
+    _k.scan_chunk(np.zeros(1), 0.0)
+
+
 def _check_chunk(y: np.ndarray, start: int, mean0: float) -> tuple[float, float]:
     """The first pass' sums of one chunk (:func:`._kernels.scan_chunk`), or the error of its
     first sample that is not finite, or of sums that overflow."""
