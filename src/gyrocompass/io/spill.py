@@ -1,21 +1,21 @@
 """A record made of pieces that each cost a decode (Parquet row groups, a session's segments),
 decoded once.
 
-The Allan deviations read a long record several times over: a first pass, then the main pass
-and, for the longest taus, sequential readers that run ``m``, ``2m`` and ``3m`` samples ahead of
-it (:mod:`gyrocompass.core.allan.deviations`).  From a ``.npy`` every such read is a copy out of
+The Allan deviations read a long record several times over: the pass itself and, for the
+longest taus, readers ``m``, ``2m`` and ``3m`` samples behind it
+(:mod:`gyrocompass.core.allan.deviations`).  From a ``.npy`` every such read is a copy out of
 the page cache; from Parquet each one decompresses its row group again (5.5 times over at 1e8
 samples in row groups of 2**20), unless the pieces between the readers stay in memory (hundreds
 of MB).
 
-:class:`SpilledSource` decodes each piece once, in order, as the first pass reaches it, and
+:class:`SpilledSource` decodes each piece once, in order, as the pass reaches it, and
 writes its float64 samples to an unlinked temporary file (``tempfile.TemporaryFile``: in
 ``TMPDIR``, gone when the process ends, however it ends; 8 bytes a sample of disk).  Every later
 read comes back from that file as a ``.npy``'s does.  A read far ahead of the pieces written
-(a sample of the record taken before the first pass) is decoded where it lies and does not
-write the pieces before it, but is written to its own place in the file, so that the first pass
+(a sample of the record taken before the pass) is decoded where it lies and does not
+write the pieces before it, but is written to its own place in the file, so that the pass
 reads it back there instead of decoding it again (the screening's noise estimate reads 16 blocks
-spread over the record before the first pass: 16 of 95 row groups at 1e8 samples, decoded
+spread over the record before the pass: 16 of 95 row groups at 1e8 samples, decoded
 twice before, 0.4 s); the file starts at the piece first read (a window's start).  If the file
 cannot be made or written (a full disk), the pieces are decoded again wherever they are read, as
 without it: slower, never different.
@@ -27,7 +27,10 @@ piece, which hold no GIL): the kernel's work of taking new pages for the file (0
 samples where its memory was recently used, 1.5 s where it was not, on a virtual machine that
 hands freed memory back to its host) then runs beside the decoding instead of after it.  The
 last two pieces decoded stay in memory until their writes are done, and reads of them are
-served from there.
+served from there; a read from the file waits only for the writes of the pieces it reads (the
+readers behind the pass read pieces long written: waiting for every write under way made them
+wait for the newest piece's, and the analysis of 1e8 samples from Parquet took 3.18 s against
+2.76 s, medians of six, alternated).
 """
 
 from __future__ import annotations
@@ -136,6 +139,15 @@ class SpilledSource:
         if self._done == len(self._starts) - 1:
             self.pieces.clear_cache()  # all written: the pieces decoded for reads far ahead are not needed
 
+    def _settle_range(self, start: int, stop: int) -> None:
+        """Wait for the writes of the pieces in memory that hold samples ``start .. stop`` (what is
+        read from the file must be in it); the writes of others go on beside the read."""
+        for h in list(self._recent):
+            if self._fh is None:
+                return
+            if self._starts[h] < stop and start < self._starts[h + 1]:
+                self._settle(h)
+
     def _from_recent(self, start: int, stop: int) -> np.ndarray | None:
         """Samples ``start .. stop`` if the pieces in memory hold them all."""
         parts = []
@@ -174,7 +186,7 @@ class SpilledSource:
                 got = self._from_recent(start, stop)
                 if got is not None:
                     return got
-                self._settle()  # what is read from the file must be in it
+                self._settle_range(start, stop)
             if self._fh is None:
                 return self.pieces.read(start, stop)
             buf = getattr(self._local, "buf", None)
@@ -204,7 +216,7 @@ class SpilledSource:
                 if got is not None:
                     out[: stop - start] = got
                     return
-                self._settle()  # what is read from the file must be in it
+                self._settle_range(start, stop)
                 if self._fh is not None:
                     self._from_file(start, stop, out)
                     return
