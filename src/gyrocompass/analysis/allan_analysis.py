@@ -175,10 +175,13 @@ def characterize_recording(
     latitude_deg: float | None = None,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: Callable[[int], None] | None = None,
+    noise_sd: float | None = None,
 ) -> Characterization:
     """Characterize an opened recording (see the module notes).
 
-    ``progress`` is called with sample counts, ``N`` in all.
+    ``progress`` is called with sample counts, ``N`` in all.  ``noise_sd`` is the screening's
+    noise deviation, if taken ahead (:func:`~gyrocompass.core.records.screening.screening_noise_sd`
+    of the recording's source).
     """
     notes = list(recording.time.warnings())
     if latitude_deg is not None:
@@ -190,7 +193,7 @@ def characterize_recording(
                 raise InputError(str(exc)) from None
         notes.extend(str(w.message) for w in caught)
     wanted = tuple(dict.fromkeys(["oadev", *[k.lower() for k in kinds]]))
-    screen = OutlierScreen(recording.source)  # fed by the analysis' first pass: one read
+    screen = OutlierScreen(recording.source, noise_sd=noise_sd)  # fed by the analysis' pass: one read
     try:
         result = analyse_source(
             recording.source,

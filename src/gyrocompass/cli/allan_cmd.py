@@ -22,39 +22,59 @@ from gyrocompass.sessions import is_session_dir
 _SESSION = object()
 
 
-#: The interpreter's switch interval while the background imports run, s (its default is 5 ms)
-_IMPORT_SWITCH_S = 2e-4
+#: The interpreter's switch interval while the start-up's work runs beside the analysis, s (its
+#: default is 5 ms)
+_BESIDE_SWITCH_S = 2e-4
 
 
-def _import_in_background(*names: str) -> None:
-    """Import modules ``names`` on a thread of their own.  What an analysis needs only after its
-    pass, ``scipy.special`` for the deviations' intervals and ``scipy.optimize`` for the
-    noise-term fit (0.1-0.3 s each to import), is imported beside the pass, whose compiled loops
-    hold no GIL, and is there when it ends.  Should an import fail, the user's own import of it
-    says why.
+def _start_analyses(first_source, *after: str) -> float:
+    """Start-up of the analyses: returns the first record's screening noise deviation, and leaves
+    modules ``after`` importing on a thread of their own.
 
-    Two things keep the imports off the pass' way.  The compiled loops are set up first (numba
-    loads its registries, and scipy.linalg, at its first compiled call: 0.3 s that the pass waits
-    for; with the imports beside it, that took 0.1 s longer).  And while the imports run, the
-    interpreter hands the GIL on after 0.2 ms instead of 5: the pass' two threads take it only
-    between compiled calls, and at the default each of those waits could last a whole interval.
-    Together: 1.91 s against 2.07 s for ``allan`` on 1e8 samples (medians of eight, alternated).
+    Three pieces of work wait on one another unless they run side by side:
+
+    - numba sets up its compiled loops at the first compiled call: it loads its registries and
+      scipy.linalg, 0.3 s of Python that the analysis' pass waits for (done here, first);
+    - the screening's noise deviation (:func:`screening_noise_sd`) reads 16 blocks spread over the
+      record, which from Parquet are 16 row groups to decode; its reads, decodes and medians
+      hold no GIL, so it runs on a thread beside numba's set-up (0.04 s from a ``.npy`` of 1e8
+      samples, 0.2-0.5 s from Parquet, that the pass no longer waits for);
+    - what the analysis needs only after its pass, ``scipy.special`` for the deviations'
+      intervals and ``scipy.optimize`` for the noise-term fit (0.2 s), is imported beside the
+      pass, whose compiled loops hold no GIL, and is there when it ends.  Should an import fail,
+      the user's own import of it says why.
+
+    Meanwhile the interpreter hands the GIL on after 0.2 ms instead of 5: each thread takes it
+    only between calls that release it, and at the default each of those waits could last a
+    whole interval.  The imports starting after numba's set-up, with this interval: 1.91 s
+    against 2.07 s for ``allan`` on 1e8 samples (medians of eight, alternated).
     """
-    from gyrocompass.core.allan import prepare_compiled_loops
+    from concurrent.futures import ThreadPoolExecutor
 
-    prepare_compiled_loops()
+    from gyrocompass.core.allan import prepare_compiled_loops
+    from gyrocompass.core.records.screening import screening_noise_sd
+
     default = sys.getswitchinterval()
+    sys.setswitchinterval(_BESIDE_SWITCH_S)
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="screening-sd") as pool:
+            sd = pool.submit(screening_noise_sd, first_source)
+            prepare_compiled_loops()
+            noise_sd = sd.result()
+    except BaseException:
+        sys.setswitchinterval(default)
+        raise
 
     def run() -> None:
         try:
-            for name in names:
+            for name in after:
                 with contextlib.suppress(Exception):
                     importlib.import_module(name)
         finally:
             sys.setswitchinterval(default)
 
-    sys.setswitchinterval(_IMPORT_SWITCH_S)
     threading.Thread(target=run, name="imports beside the pass", daemon=True).start()
+    return noise_sd
 
 
 def _parse_taus(text: str):
@@ -244,13 +264,14 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         for a, b in skipped:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
         pieces += kept
-    _import_in_background("scipy.special", "scipy.optimize")  # the pass' own modules are loaded by now
-    for rec in pieces:
+    first_sd = _start_analyses(pieces[0].source, "scipy.special", "scipy.optimize") if pieces else None
+    for k, rec in enumerate(pieces):
         path = rec.path
         with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}") as tick:
             results.append(
                 characterize_recording(
-                    rec, kinds=kinds, taus=tau_spec, latitude_deg=latitude_deg, confidence=confidence, progress=tick
+                    rec, kinds=kinds, taus=tau_spec, latitude_deg=latitude_deg, confidence=confidence, progress=tick,
+                    noise_sd=first_sd if k == 0 else None,
                 )
             )
     # the results first: a plot that cannot be written must not lose the analysis

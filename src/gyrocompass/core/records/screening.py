@@ -86,7 +86,13 @@ class OutlierReport:
         }
 
 
-def _robust_noise_sd(source: RateSource) -> float:
+def screening_noise_sd(source: RateSource) -> float:
+    """The noise deviation the screening tests residuals against (module notes): the median
+    absolute deviation of first differences from up to 16 blocks spread over the record, about
+    2^20 samples in all; NaN for fewer than 3 samples.  A caller may take it ahead of the
+    screening, beside other work (:class:`OutlierScreen`'s ``noise_sd``)."""
+    if int(source.n_samples) < 3:
+        return math.nan
     n = source.n_samples
     # Up to 16 evenly spread blocks, about 2^20 samples in all.
     blocks = min(16, max(1, n // 4096))
@@ -135,10 +141,10 @@ class OutlierScreen:
     sample is fed once, in order, in chunks of any size.
     """
 
-    def __init__(self, source: RateSource, *, threshold: float = DEFAULT_THRESHOLD) -> None:
+    def __init__(self, source: RateSource, *, threshold: float = DEFAULT_THRESHOLD, noise_sd: float | None = None) -> None:
         self.n = int(source.n_samples)
         self.threshold = float(threshold)
-        self.sd = _robust_noise_sd(source) if self.n >= 3 else math.nan
+        self.sd = screening_noise_sd(source) if noise_sd is None else float(noise_sd)
         self.limit = self.threshold * self.sd * math.sqrt(1.5) if self.sd > 0 else None
         self.runs = _Runs()
         self.carry = np.empty(0)
