@@ -63,6 +63,29 @@ def test_window_and_stream_paths_agree(chunk, window):
         np.testing.assert_allclose(got[k].value, ref[k].value, rtol=1e-9)
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_every_chunking_and_window_agrees_with_allantools(threads):
+    # chunks of one sample and of the whole record, a window of one lag (every lag a chain of
+    # rate differences, modified and Hadamard ones too) and of many: each kind against allantools
+    # wherever the tau grid gives it a value
+    import itertools
+
+    kinds = ["adev", "oadev", "mdev", "hdev", "ohdev"]
+    checked = 0
+    for n, chunk, window in itertools.product([9, 257, 1000], [1, 3, 1000], [1, 64]):
+        y = np.random.default_rng(n + chunk).normal(size=n) + 3.0
+        got = analyse_source(ArraySource(y), fs_hz=2.0, taus="octave", kinds=kinds, chunk=chunk, window_span=window,
+                             threads=threads)
+        for kind in kinds:
+            ok = np.isfinite(got[kind].value)
+            assert ok[0]
+            _, dev, _, ns = REFERENCE[kind](y, rate=2.0, data_type="freq", taus=got.taus_s[ok])
+            np.testing.assert_allclose(got[kind].value[ok], dev, rtol=1e-9, err_msg=f"{kind} n={n} chunk={chunk} window={window}")
+            np.testing.assert_array_equal(got[kind].n_terms[ok], ns.astype(int))
+            checked += int(ok.sum())
+    assert checked > 400
+
+
 def test_two_threads_give_the_same_result():
     rng = np.random.default_rng(12)
     y = rng.normal(size=40_000)
