@@ -445,3 +445,32 @@ def test_a_characterize_session_is_analysed_from_its_dwells_and_other_sessions_a
         assert main(["allan", *args]) == 2
         err = [line for line in capsys.readouterr().err.strip().splitlines() if "warning" not in line]
         assert len(err) == 1 and match in err[0], err
+
+
+def test_calls_in_one_process_leave_the_switch_interval_as_they_found_it(csv_file, capsys, monkeypatch):
+    # the start-up shortens the interpreter's switch interval while its work runs beside the
+    # analysis (cli/allan_cmd); calls that overlap that work (here imports made slow), or follow
+    # one another, give it back
+    import importlib
+    import sys
+    import threading
+    import time
+
+    from gyrocompass.cli import allan_cmd
+
+    real = importlib.import_module
+
+    def slow_import(name, package=None):
+        if name.startswith("scipy"):  # (the start-up's imports only)
+            time.sleep(0.5)
+        return real(name, package)
+
+    monkeypatch.setattr(allan_cmd.importlib, "import_module", slow_import)
+    before = sys.getswitchinterval()
+    for _ in range(3):
+        assert main(["allan", str(csv_file), "--json"]) == 0
+    deadline = time.monotonic() + 30.0
+    while any(t.name == "imports beside the pass" for t in threading.enumerate()) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert sys.getswitchinterval() == before
+    capsys.readouterr()

@@ -25,6 +25,23 @@ _SESSION = object()
 #: The interpreter's switch interval while the start-up's work runs beside the analysis, s (its
 #: default is 5 ms)
 _BESIDE_SWITCH_S = 2e-4
+_beside_lock = threading.Lock()
+_beside = {"users": 0, "default": 0.0}  # analyses whose start-up work is running, and the interval before them
+
+
+def _shorter_switch_interval() -> None:
+    with _beside_lock:
+        if _beside["users"] == 0:
+            _beside["default"] = sys.getswitchinterval()
+            sys.setswitchinterval(_BESIDE_SWITCH_S)
+        _beside["users"] += 1
+
+
+def _default_switch_interval() -> None:
+    with _beside_lock:
+        _beside["users"] -= 1
+        if _beside["users"] == 0:
+            sys.setswitchinterval(_beside["default"])
 
 
 def _start_analyses(first_source, *after: str) -> float:
@@ -54,15 +71,14 @@ def _start_analyses(first_source, *after: str) -> float:
     from gyrocompass.core.allan import prepare_compiled_loops
     from gyrocompass.core.records.screening import screening_noise_sd
 
-    default = sys.getswitchinterval()
-    sys.setswitchinterval(_BESIDE_SWITCH_S)
+    _shorter_switch_interval()
     try:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="screening-sd") as pool:
             sd = pool.submit(screening_noise_sd, first_source)
             prepare_compiled_loops()
             noise_sd = sd.result()
     except BaseException:
-        sys.setswitchinterval(default)
+        _default_switch_interval()
         raise
 
     def run() -> None:
@@ -71,7 +87,7 @@ def _start_analyses(first_source, *after: str) -> float:
                 with contextlib.suppress(Exception):
                     importlib.import_module(name)
         finally:
-            sys.setswitchinterval(default)
+            _default_switch_interval()
 
     threading.Thread(target=run, name="imports beside the pass", daemon=True).start()
     return noise_sd
