@@ -44,7 +44,7 @@ _FAST = {"reassoc", "contract", "nsz", "arcp"}
 
 @njit(cache=True, nogil=True, fastmath=_FAST)
 def scan_chunk(y, mean0):
-    """The first pass' sums of a chunk of ``L`` samples: ``sum_t z_t`` and ``sum_t (L-1-t) z_t``,
+    """The pass' sums of a chunk of ``L`` samples: ``sum_t z_t`` and ``sum_t (L-1-t) z_t``,
     ``z = y - mean0`` (the phase's increase over the chunk, and the sum of its phase values less
     ``L`` times its first one); not finite where a sample is not, or where they overflow."""
     n = y.size

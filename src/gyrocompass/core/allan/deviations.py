@@ -133,7 +133,7 @@ class AllanResult:
 
 
 # --------------------------------------------------------------------------------------------
-# Reading ahead, and the first pass' sums
+# Reading ahead, and the pass' sums
 
 
 class _ReadAhead:
@@ -182,7 +182,7 @@ def prepare_compiled_loops() -> None:
 
 
 def _check_chunk(y: np.ndarray, start: int, mean0: float) -> tuple[float, float]:
-    """The first pass' sums of one chunk (:func:`._kernels.scan_chunk`), or the error of its
+    """The pass' sums of one chunk (:func:`._kernels.scan_chunk`), or the error of its
     first sample that is not finite, or of sums that overflow."""
     total, weighted = _k.scan_chunk(y, mean0)
     if not (math.isfinite(total) and math.isfinite(weighted)):
@@ -526,8 +526,8 @@ class _Chains:
         self.next_s = np.zeros(len(jobs), dtype=np.int64)
         self.out_all = np.zeros(len(jobs))
         self.out_str = np.zeros(len(jobs))
-        self.waiting = list(range(len(jobs)))  # jobs whose first term is not known yet
-        self.wanted = sorted({k * j.m for j, K in zip(jobs, n_lags) for k in range(1, K + 1)})
+        self.waiting = deque(sorted(range(len(jobs)), key=lambda i: jobs[i].span))  # first term not known yet
+        self.wanted = deque(sorted({k * j.m for j, K in zip(jobs, n_lags) for k in range(1, K + 1)}))
         self.x = {0: 0.0}  # phase about mean0 at the wanted positions passed so far
         self.X = {0: 0.0}  # its cumulative sum, sum_{q<p} x_q
         self.x_run = 0.0
@@ -536,15 +536,15 @@ class _Chains:
     def step(self, y: np.ndarray, g: int, total: float, weighted: float) -> None:
         """The chunk ``y`` of the rates from ``g``, in order, with its sums (:func:`_check_chunk`)."""
         L = y.size
-        for p in self.wanted:
-            if g < p <= g + L:
-                t, w = (total, weighted) if p == g + L else _k.scan_chunk(y[: p - g], self.mean0)
-                self.x[p] = self.x_run + t
-                self.X[p] = self.X_run + (p - g) * self.x_run + w
+        while self.wanted and self.wanted[0] <= g + L:  # (positions in order: each in this chunk or a later one)
+            p = self.wanted.popleft()
+            t, w = (total, weighted) if p == g + L else _k.scan_chunk(y[: p - g], self.mean0)
+            self.x[p] = self.x_run + t
+            self.X[p] = self.X_run + (p - g) * self.x_run + w
         self.X_run += L * self.x_run + weighted
         self.x_run += total
-        for idx in [i for i in self.waiting if self.spans[i] <= g + L]:
-            self.waiting.remove(idx)
+        while self.waiting and self.spans[self.waiting[0]] <= g + L:
+            idx = self.waiting.popleft()
             m, fam = int(self.ms[idx]), self.jobs[idx].family
             x, X = self.x, self.X
             if fam == "d2":

@@ -135,7 +135,7 @@ def screen_outliers(
 
 class OutlierScreen:
     """The screening of :func:`screen_outliers`, fed the record's chunks in order by whoever
-    reads them (the Allan analysis' first pass), so that the record is read once.
+    reads them (the Allan analysis' pass), so that the record is read once.
 
     The noise deviation is estimated up front from blocks spread over the record; then every
     sample is fed once, in order, in chunks of any size.
