@@ -29,7 +29,7 @@ hands freed memory back to its host) then runs beside the decoding instead of af
 last two pieces decoded stay in memory until their writes are done, and reads of them are
 served from there; a read from the file waits only for the writes of the pieces it reads (the
 readers behind the pass read pieces long written: waiting for every write under way made them
-wait for the newest piece's, and the analysis of 1e8 samples from Parquet took 3.18 s against
+wait for the newest piece's: a process analysing 1e8 samples from Parquet took 3.18 s against
 2.76 s, medians of six, alternated).
 """
 
