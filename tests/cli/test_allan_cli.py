@@ -447,7 +447,7 @@ def test_a_characterize_session_is_analysed_from_its_dwells_and_other_sessions_a
         assert len(err) == 1 and match in err[0], err
 
 
-def test_calls_in_one_process_leave_the_switch_interval_as_they_found_it(csv_file, capsys, monkeypatch):
+def test_calls_in_one_process_leave_the_switch_interval_as_they_found_it(tmp_path, capsys, monkeypatch):
     # the start-up shortens the interpreter's switch interval while its work runs beside the
     # analysis (cli/allan_cmd); calls that overlap that work (here imports made slow), or follow
     # one another, give it back
@@ -466,9 +466,11 @@ def test_calls_in_one_process_leave_the_switch_interval_as_they_found_it(csv_fil
         return real(name, package)
 
     monkeypatch.setattr(allan_cmd.importlib, "import_module", slow_import)
+    path = tmp_path / "rate_deg_s.npy"
+    np.save(path, 0.05 * np.random.default_rng(3).normal(size=5000))
     before = sys.getswitchinterval()
     for _ in range(3):
-        assert main(["allan", str(csv_file), "--json"]) == 0
+        assert main(["allan", str(path), "--rate", "100", "--units", "deg/s", "--json"]) == 0
     deadline = time.monotonic() + 30.0
     while any(t.name == "imports beside the pass" for t in threading.enumerate()) and time.monotonic() < deadline:
         time.sleep(0.01)
