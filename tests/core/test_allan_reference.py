@@ -63,12 +63,18 @@ def test_window_and_stream_paths_agree(chunk, window):
         np.testing.assert_allclose(got[k].value, ref[k].value, rtol=1e-9)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_every_chunking_and_window_agrees_with_allantools(threads):
+@pytest.mark.parametrize("threads,rows_bytes", [(1, None), (2, None), (2, 512)])
+def test_every_chunking_and_window_agrees_with_allantools(threads, rows_bytes, monkeypatch):
     # chunks of one sample and of the whole record, a window of one lag (every lag a chain of
     # rate differences, modified and Hadamard ones too) and of many: each kind against allantools
-    # wherever the tau grid gives it a value
+    # wherever the tau grid gives it a value; and with the chains' rows held to 512 bytes, each
+    # chunk served in parts of a few samples
     import itertools
+
+    from gyrocompass.core.allan import deviations
+
+    if rows_bytes is not None:
+        monkeypatch.setattr(deviations, "_CHAIN_ROWS_BYTES", rows_bytes)
 
     kinds = ["adev", "oadev", "mdev", "hdev", "ohdev"]
     checked = 0

@@ -67,8 +67,16 @@ _BLOCK = 1 << 15
 #: overlaps the sums of the chunks before it): 2 MB a chunk.
 _READ_DEPTH = 4
 
-#: Bins collected per tau for noise identification (lag-1 autocorrelation).
+#: Most bytes the chains' rows take (the rates read back for the long lags, a chunk of them per
+#: lag): a fine grid has hundreds of long lags, whose rows are then read and served in parts of a
+#: chunk (``100perdecade`` at 1e8 samples: 619 taus, 360 lags read back).
+_CHAIN_ROWS_BYTES = 32 << 20
+
+#: Bins collected per tau for noise identification (lag-1 autocorrelation), and the most bytes
+#: all taus' bins take: a fine grid collects fewer a tau (``100perdecade``, 619 taus: 6777 each;
+#: the identification needs 30).
 NOISE_ID_MAX_BINS = 1 << 16
+_NOISE_ID_BYTES = 32 << 20
 
 
 class NonFiniteSampleError(ValueError):
@@ -354,7 +362,8 @@ def analyse_source(
             )
     window_jobs = [j for j in jobs if j.span <= window_span]
     chain_jobs = [j for j in jobs if j.span > window_span]  # the lags too long for the window
-    noise_ids = [_NoiseIdPoints(m, n) for m in ms]
+    bins = max(_ci.NOISE_ID_MIN_POINTS + 1, min(NOISE_ID_MAX_BINS, _NOISE_ID_BYTES // (8 * max(1, len(ms)))))
+    noise_ids = [_NoiseIdPoints(m, n, bins) for m in ms]
     mean = _pass(source, n, chunk, window_jobs, chain_jobs, noise_ids, threads >= 2, progress, on_chunk)
 
     # ---- assemble
@@ -514,7 +523,8 @@ class _Chains:
         self.rows = np.zeros((len(jobs), 3), dtype=np.int64)
         for idx, ls in enumerate(lags_back):
             self.rows[idx, : len(ls)] = [row[o] for o in ls]
-        self.ys = np.empty((len(self.offsets), chunk))
+        self.part = max(1, min(chunk, _CHAIN_ROWS_BYTES // (8 * len(self.offsets))))  # starts a kernel call serves
+        self.ys = np.empty((len(self.offsets), self.part))
         self.ms = np.array([j.m for j in jobs], dtype=np.int64)
         self.spans = np.array([j.span for j in jobs], dtype=np.int64)
         self.fams = np.array([_FAMILY_CODE[j.family] for j in jobs], dtype=np.int64)
@@ -557,12 +567,15 @@ class _Chains:
                     self.d[idx] = (X[3 * m] - X[0]) - 3.0 * (X[2 * m] - X[m])
                     self.u[idx] = third
         n = self.n
-        for k, o in enumerate(self.offsets):  # the rates o samples back (none before the record)
-            lo, hi = max(0, g - o), min(n, g - o + L)
-            if hi > lo:
-                read_into(self.source, lo, hi, self.ys[k, lo - (g - o):])
-        _k.chain_sums(y, self.ys, g, self.fams, self.ms, self.spans, self.rows, self.counts, self.strided,
-                      self.d, self.u, self.next_i, self.next_s, self.out_all, self.out_str, g + L == n)
+        for a in range(0, L, self.part):
+            b = min(L, a + self.part)
+            ga = g + a
+            for k, o in enumerate(self.offsets):  # the rates o samples back (none before the record)
+                lo, hi = max(0, ga - o), min(n, ga - o + (b - a))
+                if hi > lo:
+                    read_into(self.source, lo, hi, self.ys[k, lo - (ga - o):])
+            _k.chain_sums(y[a:b], self.ys, ga, self.fams, self.ms, self.spans, self.rows, self.counts, self.strided,
+                          self.d, self.u, self.next_i, self.next_s, self.out_all, self.out_str, g + b == n)
 
     def finish(self) -> None:
         for idx, job in enumerate(self.jobs):
@@ -574,14 +587,14 @@ class _Chains:
 class _NoiseIdPoints:
     """Collects the phase at bin edges ``k m`` for a contiguous run of bins.
 
-    Bin means follow as ``(x[(k+1)m] - x[km]) / m``.  Up to :data:`NOISE_ID_MAX_BINS` bins from
-    the middle of the record are kept (the identification needs about 30; more only steadies it).
+    Bin means follow as ``(x[(k+1)m] - x[km]) / m``.  Up to ``max_bins`` bins from the middle of
+    the record are kept (the identification needs about 30; more only steadies it).
     """
 
-    def __init__(self, m: int, n: int) -> None:
+    def __init__(self, m: int, n: int, max_bins: int = NOISE_ID_MAX_BINS) -> None:
         self.m = m
         n_bins = n // m
-        self.k = min(n_bins, NOISE_ID_MAX_BINS)
+        self.k = min(n_bins, max_bins)
         self.k0 = (n_bins - self.k) // 2
         self.first = self.k0 * m
         self.last = (self.k0 + self.k) * m  # inclusive
