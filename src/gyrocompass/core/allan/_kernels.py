@@ -170,7 +170,7 @@ def _chain(fam, r0, r1, r2, r3, lo, hi, d, u):
 @njit(cache=True, nogil=True)
 def chain_sums(y, ys, g, fams, ms, spans, rows, counts, strided, d, u, next_i, next_s, out_all, out_str, last):
     """Advance every chain job over the starts whose last rate is in ``y``, the rates from ``g``
-    (all its remaining starts with ``last``, the record's last chunk).
+    (with ``last``, ``y`` ends the record: over all the remaining starts).
 
     A job's terms, for starts ``i = 0 .. counts[j]-1``, are ``d_i = x_{i+2m} - 2x_{i+m} + x_i``
     (``D2``), ``x_{i+3m} - 3x_{i+2m} + 3x_{i+m} - x_i`` (``D3``), or the sum of ``m`` second
