@@ -217,16 +217,17 @@ def test_ci_uses_requested_confidence():
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_a_record_that_starts_far_from_its_mean(threads):
-    # the first pass serves the window's lags from the phase about the first chunk's mean (the
+    # the pass serves the window's lags from the phase about the first chunk's mean (the
     # record's is not known yet): a start 1000 noise deviations off makes that phase climb by
-    # about 1e3 a sample, and still allantools' figures hold, on both passes' lags
+    # about 1e3 a sample, and still allantools' figures hold, on the window's lags and on the
+    # chains' (whose first terms come from that phase)
     rng = np.random.default_rng(5)
     n = 60_000
     y = rng.normal(size=n) + 2e-3 * np.cumsum(rng.normal(size=n))
     y[:1500] += 1000.0
     got = analyse_source(ArraySource(y), fs_hz=10.0, taus="octave", kinds=["oadev", "mdev", "ohdev"],
                          chunk=1000, window_span=2000, threads=threads)
-    assert (got.m * 2 > 2000).any() and (got.m * 3 <= 2000).any()  # lags of both passes
+    assert (got.m * 2 > 2000).any() and (got.m * 3 <= 2000).any()  # lags of the window and chains
     for kind in ("oadev", "mdev", "ohdev"):
         t, dev, _, _ = REFERENCE[kind](y, rate=10.0, data_type="freq", taus=got.taus_s)
         np.testing.assert_allclose(got[kind].value[: len(dev)], dev, rtol=1e-8)
