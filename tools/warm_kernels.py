@@ -37,7 +37,12 @@ def warm() -> None:
         _quietly(["--quiet", "montecarlo", "--runs", "8", "--duration", "1h", "--workers", "1",
                   "--out", str(d / "mc"), "--json"])
     from gyrocompass.campaigns.runs import warm_kernels
+    from gyrocompass.core.allan import ArraySource, analyse_source
     from gyrocompass.core.estimation import _gls_kernel
+
+    # the long lags' chains (a record of 1e8 samples reaches them; a window of 64 reaches them here)
+    analyse_source(ArraySource(np.random.default_rng(1).normal(size=4000)), fs_hz=1.0, window_span=64,
+                   kinds=["adev", "oadev", "mdev", "hdev", "ohdev"])
 
     warm_kernels()
     # the bias-step search's (only a run with a step in it reaches it), with the types it is given
