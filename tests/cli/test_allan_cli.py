@@ -449,14 +449,12 @@ def test_a_characterize_session_is_analysed_from_its_dwells_and_other_sessions_a
 
 def test_calls_in_one_process_leave_the_switch_interval_as_they_found_it(tmp_path, capsys, monkeypatch):
     # the start-up shortens the interpreter's switch interval while its work runs beside the
-    # analysis (cli/allan_cmd); calls that overlap that work (here imports made slow), or follow
+    # analysis (analysis/allan_analysis.start_analyses); calls that overlap that work (here imports made slow), or follow
     # one another, give it back
     import importlib
     import sys
     import threading
     import time
-
-    from gyrocompass.cli import allan_cmd
 
     real = importlib.import_module
 
@@ -465,7 +463,7 @@ def test_calls_in_one_process_leave_the_switch_interval_as_they_found_it(tmp_pat
             time.sleep(0.5)
         return real(name, package)
 
-    monkeypatch.setattr(allan_cmd.importlib, "import_module", slow_import)
+    monkeypatch.setattr(importlib, "import_module", slow_import)
     path = tmp_path / "rate_deg_s.npy"
     np.save(path, 0.05 * np.random.default_rng(3).normal(size=5000))
     before = sys.getswitchinterval()

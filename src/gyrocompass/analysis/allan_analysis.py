@@ -7,7 +7,11 @@ IEEE Std 952 noise terms and, given a latitude, tells whether the gyro can find 
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import math
+import sys
+import threading
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -161,6 +165,81 @@ def noise_term_rows(noise: dict) -> list[tuple[str, str, str]]:
             left = f"< {_num(r['value'])} (upper bound) at tau {r['tau_s']:g} s"
         rows.append((label, left, f"{_num(f['value'])} [{_num(f['low'])}, {_num(f['high'])}]"))
     return rows
+
+
+#: What an analysis imports only after its pass (the deviations' intervals, the noise-term fit)
+_AFTER_THE_PASS = ("scipy.special", "scipy.optimize")
+
+#: The interpreter's switch interval while the start-up's work runs beside the analysis, s (its
+#: default is 5 ms)
+_BESIDE_SWITCH_S = 2e-4
+_beside_lock = threading.Lock()
+_beside = {"users": 0, "default": 0.0}  # analyses whose start-up work is running, and the interval before them
+
+
+def _shorter_switch_interval() -> None:
+    with _beside_lock:
+        if _beside["users"] == 0:
+            _beside["default"] = sys.getswitchinterval()
+            sys.setswitchinterval(_BESIDE_SWITCH_S)
+        _beside["users"] += 1
+
+
+def _default_switch_interval() -> None:
+    with _beside_lock:
+        _beside["users"] -= 1
+        if _beside["users"] == 0:
+            sys.setswitchinterval(_beside["default"])
+
+
+def start_analyses(first_source) -> float:
+    """Start-up of a command's analyses: returns the first record's screening noise deviation
+    (for :func:`characterize_recording`'s ``noise_sd``), and leaves what the analyses need after
+    their pass importing on a thread of their own.
+
+    Three pieces of work wait on one another unless they run side by side:
+
+    - numba sets up its compiled loops at the first compiled call: it loads its registries and
+      scipy.linalg, 0.3 s of Python that the analysis' pass waits for (done here, first);
+    - the screening's noise deviation (:func:`screening_noise_sd`) reads 16 blocks spread over the
+      record, which from Parquet are 16 row groups to decode; its reads, decodes and medians
+      hold no GIL, so it runs on a thread beside numba's set-up (0.04 s from a ``.npy`` of 1e8
+      samples, 0.2-0.5 s from Parquet, that the pass no longer waits for);
+    - what the analysis needs only after its pass, ``scipy.special`` for the deviations'
+      intervals and ``scipy.optimize`` for the noise-term fit (0.2 s), is imported beside the
+      pass, whose compiled loops hold no GIL, and is there when it ends.  Should an import fail,
+      the user's own import of it says why.
+
+    Meanwhile the interpreter hands the GIL on after 0.2 ms instead of 5: each thread takes it
+    only between calls that release it, and at the default each of those waits could last a
+    whole interval.  The imports starting after numba's set-up, with this interval: 1.91 s
+    against 2.07 s for ``allan`` on 1e8 samples (medians of eight, alternated).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from gyrocompass.core.allan import prepare_compiled_loops
+    from gyrocompass.core.records.screening import screening_noise_sd
+
+    _shorter_switch_interval()
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="screening-sd") as pool:
+            sd = pool.submit(screening_noise_sd, first_source)
+            prepare_compiled_loops()
+            noise_sd = sd.result()
+    except BaseException:
+        _default_switch_interval()
+        raise
+
+    def run() -> None:
+        try:
+            for name in _AFTER_THE_PASS:
+                with contextlib.suppress(Exception):
+                    importlib.import_module(name)
+        finally:
+            _default_switch_interval()
+
+    threading.Thread(target=run, name="imports beside the pass", daemon=True).start()
+    return noise_sd
 
 
 #: A fitted model further than this from the curve (in units of the points' spreads) is said so.

@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
-import importlib
 import json
 import math
-import sys
-import threading
 
 import click
 
@@ -20,77 +16,6 @@ from gyrocompass.sessions import is_session_dir
 
 #: The column of a session's directory among ``allan``'s inputs (its dwell samples)
 _SESSION = object()
-
-
-#: The interpreter's switch interval while the start-up's work runs beside the analysis, s (its
-#: default is 5 ms)
-_BESIDE_SWITCH_S = 2e-4
-_beside_lock = threading.Lock()
-_beside = {"users": 0, "default": 0.0}  # analyses whose start-up work is running, and the interval before them
-
-
-def _shorter_switch_interval() -> None:
-    with _beside_lock:
-        if _beside["users"] == 0:
-            _beside["default"] = sys.getswitchinterval()
-            sys.setswitchinterval(_BESIDE_SWITCH_S)
-        _beside["users"] += 1
-
-
-def _default_switch_interval() -> None:
-    with _beside_lock:
-        _beside["users"] -= 1
-        if _beside["users"] == 0:
-            sys.setswitchinterval(_beside["default"])
-
-
-def _start_analyses(first_source, *after: str) -> float:
-    """Start-up of the analyses: returns the first record's screening noise deviation, and leaves
-    modules ``after`` importing on a thread of their own.
-
-    Three pieces of work wait on one another unless they run side by side:
-
-    - numba sets up its compiled loops at the first compiled call: it loads its registries and
-      scipy.linalg, 0.3 s of Python that the analysis' pass waits for (done here, first);
-    - the screening's noise deviation (:func:`screening_noise_sd`) reads 16 blocks spread over the
-      record, which from Parquet are 16 row groups to decode; its reads, decodes and medians
-      hold no GIL, so it runs on a thread beside numba's set-up (0.04 s from a ``.npy`` of 1e8
-      samples, 0.2-0.5 s from Parquet, that the pass no longer waits for);
-    - what the analysis needs only after its pass, ``scipy.special`` for the deviations'
-      intervals and ``scipy.optimize`` for the noise-term fit (0.2 s), is imported beside the
-      pass, whose compiled loops hold no GIL, and is there when it ends.  Should an import fail,
-      the user's own import of it says why.
-
-    Meanwhile the interpreter hands the GIL on after 0.2 ms instead of 5: each thread takes it
-    only between calls that release it, and at the default each of those waits could last a
-    whole interval.  The imports starting after numba's set-up, with this interval: 1.91 s
-    against 2.07 s for ``allan`` on 1e8 samples (medians of eight, alternated).
-    """
-    from concurrent.futures import ThreadPoolExecutor
-
-    from gyrocompass.core.allan import prepare_compiled_loops
-    from gyrocompass.core.records.screening import screening_noise_sd
-
-    _shorter_switch_interval()
-    try:
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="screening-sd") as pool:
-            sd = pool.submit(screening_noise_sd, first_source)
-            prepare_compiled_loops()
-            noise_sd = sd.result()
-    except BaseException:
-        _default_switch_interval()
-        raise
-
-    def run() -> None:
-        try:
-            for name in after:
-                with contextlib.suppress(Exception):
-                    importlib.import_module(name)
-        finally:
-            _default_switch_interval()
-
-    threading.Thread(target=run, name="imports beside the pass", daemon=True).start()
-    return noise_sd
 
 
 def _parse_taus(text: str):
@@ -230,7 +155,7 @@ def _print_table(res) -> None:
 def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_deg, confidence, window, split_gaps,
           csv_path, kalibr_path, plot_path, as_json):
     """Allan analysis of gyro rate recordings, with the gyrocompassing verdict at --latitude."""
-    from gyrocompass.analysis.allan_analysis import characterize_recording
+    from gyrocompass.analysis.allan_analysis import characterize_recording, start_analyses
     from gyrocompass.cli.progress import progress_bar
     from gyrocompass.io.recordings import list_rate_columns, open_recording, recording_pieces
     from gyrocompass.io.spill import decoded_once
@@ -280,7 +205,7 @@ def allan(paths, column, rate_hz, units, input_kind, deviation, taus, latitude_d
         for a, b in skipped:
             click.echo(f"warning: {rec.path}: samples {a} to {b} ({b - a}) are too few to analyse; left out", err=True)
         pieces += kept
-    first_sd = _start_analyses(pieces[0].source, "scipy.special", "scipy.optimize") if pieces else None
+    first_sd = start_analyses(pieces[0].source) if pieces else None
     for k, rec in enumerate(pieces):
         path = rec.path
         with progress_bar(rec.n_samples, f"allan {path.split('/')[-1]} {rec.column}") as tick:

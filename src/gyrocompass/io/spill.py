@@ -104,19 +104,21 @@ class SpilledSource:
             return
         self._ahead.add(g)
 
-    def _settle(self, g: int | None = None) -> None:
-        """Wait for the write of piece ``g`` (of every recent piece if None); a failed write lets
-        go of the file."""
-        for h, (_, fut) in list(self._recent.items()):
-            if fut is not None and (g is None or h == g):
-                try:
-                    fut.result()
-                except OSError:  # a full disk: read on as the pieces give it, decoding again
-                    self.close()
-                    return
-                if self._fh is None:
-                    return
-                self._recent[h] = (self._recent[h][0], None)
+    def _settle(self, start: int, stop: int) -> None:
+        """Wait for the writes of the pieces in memory that hold samples ``start .. stop`` (what is
+        read from the file must be in it; the writes of others go on beside the read); a failed
+        write lets go of the file."""
+        for h, (arr, fut) in list(self._recent.items()):
+            if fut is None or not (self._starts[h] < stop and start < self._starts[h + 1]):
+                continue
+            try:
+                fut.result()
+            except OSError:  # a full disk: read on as the pieces give it, decoding again
+                self.close()
+                return
+            if self._fh is None:
+                return
+            self._recent[h] = (arr, None)
 
     def _advance(self) -> None:
         """Decode the next piece and have it written to the file (or take it as written, if a
@@ -128,7 +130,7 @@ class SpilledSource:
             arr = self._decode(g)
             while len(self._recent) >= 2:  # the oldest leaves memory once it is in the file
                 old = next(iter(self._recent))
-                self._settle(old)
+                self._settle(int(self._starts[old]), int(self._starts[old + 1]))
                 if self._fh is None:
                     return
                 self._recent.pop(old, None)
@@ -138,15 +140,6 @@ class SpilledSource:
         self._done = g + 1
         if self._done == len(self._starts) - 1:
             self.pieces.clear_cache()  # all written: the pieces decoded for reads far ahead are not needed
-
-    def _settle_range(self, start: int, stop: int) -> None:
-        """Wait for the writes of the pieces in memory that hold samples ``start .. stop`` (what is
-        read from the file must be in it); the writes of others go on beside the read."""
-        for h in list(self._recent):
-            if self._fh is None:
-                return
-            if self._starts[h] < stop and start < self._starts[h + 1]:
-                self._settle(h)
 
     def _from_recent(self, start: int, stop: int) -> np.ndarray | None:
         """Samples ``start .. stop`` if the pieces in memory hold them all."""
@@ -186,7 +179,7 @@ class SpilledSource:
                 got = self._from_recent(start, stop)
                 if got is not None:
                     return got
-                self._settle_range(start, stop)
+                self._settle(start, stop)
             if self._fh is None:
                 return self.pieces.read(start, stop)
             buf = getattr(self._local, "buf", None)
@@ -216,7 +209,7 @@ class SpilledSource:
                 if got is not None:
                     out[: stop - start] = got
                     return
-                self._settle_range(start, stop)
+                self._settle(start, stop)
                 if self._fh is not None:
                     self._from_file(start, stop, out)
                     return

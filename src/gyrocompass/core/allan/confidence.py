@@ -236,7 +236,7 @@ def deviation_interval(dev: float, edf: float, confidence: float) -> tuple[float
         return math.nan, math.nan
     # chi-square quantiles through the inverse regularised gamma function (scipy.special is
     # far lighter to import than scipy.stats, which matters for the streaming memory budget; imported
-    # here, not at the module's top, since the intervals come after the passes: see cli/allan_cmd)
+    # here, not at the module's top, since the intervals come after the pass: see analysis/allan_analysis.start_analyses)
     from scipy import special
 
     lo_q = 2.0 * special.gammaincinv(0.5 * edf, 0.5 * (1.0 + confidence))

@@ -196,7 +196,7 @@ def _fit(taus, avar, edf, confidence, gm_tau_s: float | None = None) -> tuple[di
     than that; the covariance is inflated by the reduced chi-square when the fit is worse than
     the spreads allow, so the intervals stay honest for a poor fit.
     """
-    from scipy import optimize, special  # only the fit needs them (imported early beside the passes: cli/allan_cmd)
+    from scipy import optimize, special  # only the fit needs them (imported beside the pass: analysis/allan_analysis.start_analyses)
 
     A = _design(taus, gm_tau_s)
     n_terms = A.shape[1]
